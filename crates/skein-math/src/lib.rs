@@ -1,0 +1,14 @@
+//! Pure numerical building blocks for Skein: rotations and frames (paper Eqs 1–4),
+//! fixed-step integration, and small linear-systems tools (exact discretisation,
+//! Lyapunov equations, observer gains).
+//!
+//! Nothing in this crate performs I/O, reads a clock or keeps global state.
+
+pub mod integrate;
+pub mod lti;
+pub mod rotation;
+
+pub use nalgebra;
+
+/// Standard gravity, m/s² (ISO 80000-3 / CGPM 1901 conventional value).
+pub const STANDARD_GRAVITY_MPS2: f64 = 9.80665;
