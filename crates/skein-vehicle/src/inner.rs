@@ -1,0 +1,227 @@
+//! The inner loops every real multirotor has: a commanded world-frame acceleration
+//! and a yaw reference become a collective thrust and a desired attitude, an
+//! attitude controller turns the attitude error into body torques, and the mixer
+//! (inverse of Eq 7) turns the wrench into rotor speed commands.
+//!
+//! The attitude controller is a proportional–derivative law on SO(3) (Lee, Leok,
+//! McClamroch 2010) with the gyroscopic feed-forward `ω × Iω`; its gains follow from
+//! the vehicle's natural frequency and damping: `K_R = I ω_n²`, `K_ω = 2 ζ ω_n I`.
+
+use crate::params::VehicleParams;
+use crate::rotor::{MixerOutput, Mixer, Wrench};
+use crate::VehicleError;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use skein_math::rotation::vee;
+
+/// What the inner loop holds between two outer-loop updates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeSetpoint {
+    /// Desired body attitude.
+    pub world_from_body: UnitQuaternion<f64>,
+    /// Desired thrust force in the world frame (after tilt limiting).
+    pub thrust_world_n: Vector3<f64>,
+    pub yaw_rad: f64,
+}
+
+/// Acceleration → thrust → attitude → torques → rotor speeds, from the *nominal*
+/// vehicle constants (the controller does not know the true mass or inertia).
+#[derive(Debug, Clone)]
+pub struct InnerLoop {
+    mass_kg: f64,
+    drag: Vector3<f64>,
+    inertia: Vector3<f64>,
+    gravity_mps2: f64,
+    tan_max_tilt: f64,
+    max_thrust_n: f64,
+    kr: Vector3<f64>,
+    kw: Vector3<f64>,
+    mixer: Mixer,
+}
+
+impl InnerLoop {
+    pub fn new(nominal: &VehicleParams, gravity_mps2: f64) -> Result<Self, VehicleError> {
+        nominal.validate(gravity_mps2)?;
+        let inertia = Vector3::from(nominal.inertia_diag_kg_m2());
+        let (wn, wy, z) = (
+            nominal.attitude_natural_freq_radps,
+            nominal.yaw_natural_freq_radps,
+            nominal.attitude_damping_ratio,
+        );
+        Ok(Self {
+            mass_kg: nominal.mass_kg,
+            drag: Vector3::from(nominal.drag_diag_n_s_per_m()),
+            inertia,
+            gravity_mps2,
+            tan_max_tilt: nominal.max_tilt_deg.to_radians().tan(),
+            max_thrust_n: 4.0 * nominal.thrust_coeff_n_per_radps2 * nominal.rotor_speed_max_radps.powi(2),
+            kr: inertia.component_mul(&Vector3::new(wn * wn, wn * wn, wy * wy)),
+            kw: inertia.component_mul(&Vector3::new(2.0 * z * wn, 2.0 * z * wn, 2.0 * z * wy)),
+            mixer: Mixer::new(nominal)?,
+        })
+    }
+
+    pub fn mixer(&self) -> &Mixer {
+        &self.mixer
+    }
+
+    /// Largest horizontal acceleration the tilt limit allows at hover thrust.
+    pub fn max_horizontal_accel_mps2(&self) -> f64 {
+        self.gravity_mps2 * self.tan_max_tilt
+    }
+
+    /// The thrust force that realises `accel_cmd_mps2` on the nominal model
+    /// (`m (a + g) + K v`, drag compensated from the velocity estimate), limited to
+    /// the tilt and thrust envelope; vertical authority has priority over horizontal.
+    pub fn thrust_world(&self, accel_cmd_mps2: &Vector3<f64>, velocity_est_mps: &Vector3<f64>) -> Vector3<f64> {
+        let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.gravity_mps2)) * self.mass_kg
+            + self.drag.component_mul(velocity_est_mps);
+        let fz_min = 0.1 * self.mass_kg * self.gravity_mps2;
+        let fz_max = 0.95 * self.max_thrust_n;
+        f.z = f.z.clamp(fz_min, fz_max);
+        let horizontal_max = (f.z * self.tan_max_tilt).min((fz_max * fz_max - f.z * f.z).max(0.0).sqrt());
+        let h = f.xy().norm();
+        if h > horizontal_max {
+            let s = horizontal_max / h;
+            f.x *= s;
+            f.y *= s;
+        }
+        f
+    }
+
+    /// Desired attitude: body z along the thrust, heading `yaw_rad`.
+    pub fn setpoint(&self, accel_cmd_mps2: &Vector3<f64>, yaw_rad: f64, velocity_est_mps: &Vector3<f64>) -> AttitudeSetpoint {
+        let f = self.thrust_world(accel_cmd_mps2, velocity_est_mps);
+        AttitudeSetpoint {
+            world_from_body: attitude_from_thrust(&f, yaw_rad),
+            thrust_world_n: f,
+            yaw_rad,
+        }
+    }
+
+    /// Body torques of the SO(3) PD law for the current attitude and rates.
+    pub fn torque(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>, body_rates_radps: &Vector3<f64>) -> Vector3<f64> {
+        let r = world_from_body.to_rotation_matrix();
+        let rd = sp.world_from_body.to_rotation_matrix();
+        let e_r = attitude_error(rd.matrix(), r.matrix());
+        let iw = self.inertia.component_mul(body_rates_radps);
+        -self.kr.component_mul(&e_r) - self.kw.component_mul(body_rates_radps) + body_rates_radps.cross(&iw)
+    }
+
+    /// Rotor speed commands for the current attitude and rates.
+    pub fn rotor_commands(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>, body_rates_radps: &Vector3<f64>) -> MixerOutput {
+        let body_z = world_from_body * Vector3::z();
+        let thrust_n = sp.thrust_world_n.dot(&body_z).max(0.0);
+        let torque = self.torque(sp, world_from_body, body_rates_radps);
+        self.mixer.mix(&Wrench {
+            thrust_n,
+            torque_body_nm: [torque.x, torque.y, torque.z],
+        })
+    }
+}
+
+/// Attitude whose body z axis is along `thrust_world` and whose heading is `yaw_rad`.
+pub fn attitude_from_thrust(thrust_world: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    let zb = thrust_world
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::z);
+    let heading = Vector3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
+    let yb = zb.cross(&heading).try_normalize(1e-9).unwrap_or_else(Vector3::y);
+    let xb = yb.cross(&zb);
+    let m = Matrix3::from_columns(&[xb, yb, zb]);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
+}
+
+/// `e_R = ½ vee(R_dᵀ R − Rᵀ R_d)` (Lee et al. 2010).
+pub fn attitude_error(rd: &Matrix3<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
+    vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Preset;
+    use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
+    use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+    use skein_math::STANDARD_GRAVITY_MPS2 as G;
+
+    #[test]
+    fn hover_command_gives_level_attitude_and_weight() {
+        let p = Preset::Iris.params();
+        let inner = InnerLoop::new(&p, G).unwrap();
+        let sp = inner.setpoint(&Vector3::zeros(), 0.4, &Vector3::zeros());
+        let e = EulerZyx::from_quaternion(&sp.world_from_body);
+        assert!(e.roll_rad.abs() < 1e-12 && e.pitch_rad.abs() < 1e-12);
+        assert!((e.yaw_rad - 0.4).abs() < 1e-12);
+        assert!((sp.thrust_world_n.z - p.mass_kg * G).abs() < 1e-9);
+    }
+
+    #[test]
+    fn tilt_limit_is_respected() {
+        let p = Preset::Iris.params();
+        let inner = InnerLoop::new(&p, G).unwrap();
+        let sp = inner.setpoint(&Vector3::new(50.0, 0.0, 0.0), 0.0, &Vector3::zeros());
+        let tilt = sp.thrust_world_n.xy().norm().atan2(sp.thrust_world_n.z).to_degrees();
+        assert!(tilt <= p.max_tilt_deg + 1e-9, "{tilt}");
+    }
+
+    /// Step response of the closed attitude loop on the full plant: the time after
+    /// which every listed angle error stays inside `band_rad`.
+    fn settle_time(preset: Preset, target: EulerZyx, band_rad: f64) -> (f64, f64) {
+        let p = preset.params();
+        let inner = InnerLoop::new(&p, G).unwrap();
+        let plant = QuadrotorPlant::new(p.clone(), G).unwrap();
+        let hover = p.hover_rotor_speed_radps(G);
+        let mut s = QuadState::at_rest(Vector3::new(0.0, 0.0, 100.0), 0.0, hover);
+        let rd = skein_math::rotation::quaternion_world_from_body(&target);
+        let sp = AttitudeSetpoint {
+            world_from_body: rd,
+            thrust_world_n: (rd * Vector3::z()) * (p.mass_kg * G / (rd * Vector3::z()).z),
+            yaw_rad: target.yaw_rad,
+        };
+        let dt = 0.001;
+        let mut last_outside = 0.0;
+        let mut max_overshoot: f64 = 0.0;
+        let mut cmd = PlantInput::default();
+        for k in 0..6000 {
+            let t = k as f64 * dt;
+            if k % 2 == 0 {
+                cmd.rotor_speed_cmd_radps = inner
+                    .rotor_commands(&sp, &s.world_from_body, &s.body_rates_radps)
+                    .rotor_speed_cmd_radps;
+            }
+            s = plant.step(&s, &cmd, dt).0;
+            let e = s.euler();
+            let errs = [
+                e.roll_rad - target.roll_rad,
+                e.pitch_rad - target.pitch_rad,
+                wrap_angle_rad(e.yaw_rad - target.yaw_rad),
+            ];
+            if errs.iter().any(|x| x.abs() > band_rad) {
+                last_outside = t + dt;
+            }
+            if target.roll_rad != 0.0 {
+                max_overshoot = max_overshoot.max((e.roll_rad - target.roll_rad) / target.roll_rad);
+            }
+        }
+        (last_outside, max_overshoot)
+    }
+
+    #[test]
+    fn roll_and_pitch_steps_settle_within_3_s_on_both_presets() {
+        for preset in Preset::ALL {
+            let target = EulerZyx::new(20f64.to_radians(), -15f64.to_radians(), 0.0);
+            let (t, overshoot) = settle_time(preset, target, 0.02 * 20f64.to_radians());
+            assert!(t < 3.0, "{}: roll/pitch settle {t} s", preset.name());
+            assert!(overshoot < 0.15, "{}: overshoot {overshoot}", preset.name());
+        }
+    }
+
+    #[test]
+    fn yaw_step_converges_within_2_s_on_both_presets() {
+        for preset in Preset::ALL {
+            let target = EulerZyx::new(0.0, 0.0, 60f64.to_radians());
+            let (t, _) = settle_time(preset, target, 0.02 * 60f64.to_radians());
+            assert!(t < 2.0, "{}: yaw settle {t} s", preset.name());
+        }
+    }
+}
