@@ -11,7 +11,8 @@ use crate::params::VehicleParams;
 use crate::rotor::{MixerOutput, Mixer, Wrench};
 use crate::VehicleError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use skein_math::rotation::vee;
+use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
+use skein_math::rotation::{vee, wrap_angle_rad, EulerZyx};
 
 /// What the inner loop holds between two outer-loop updates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -136,12 +137,88 @@ pub fn attitude_error(rd: &Matrix3<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
     vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5
 }
 
+
+/// Settling of the closed attitude loop after a step, on the full plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepResponse {
+    /// Time after which every stepped angle stays within 2 % of its step.
+    pub settle_s: f64,
+    /// Largest overshoot of the roll response, as a fraction of the step.
+    pub roll_overshoot: f64,
+}
+
+/// The paper's Fig 6 test: from hover, command the attitude `target` and measure the
+/// 2 %-band settling time of the closed loop (inner loop from `nominal`, plant from
+/// `truth`), attitude loop at `inner_rate_hz`, plant at `plant_rate_hz`, for 6 s.
+pub fn attitude_step_response(
+    nominal: &VehicleParams,
+    truth: &VehicleParams,
+    gravity_mps2: f64,
+    target: EulerZyx,
+    plant_rate_hz: u32,
+    inner_rate_hz: u32,
+) -> Result<StepResponse, VehicleError> {
+    let inner = InnerLoop::new(nominal, gravity_mps2)?;
+    let plant = QuadrotorPlant::new(truth.clone(), gravity_mps2)?;
+    let hover = truth.hover_rotor_speed_radps(gravity_mps2);
+    let mut s = QuadState::at_rest(Vector3::new(0.0, 0.0, 100.0), 0.0, hover);
+    let rd = skein_math::rotation::quaternion_world_from_body(&target);
+    let lift = rd * Vector3::z();
+    let sp = AttitudeSetpoint {
+        world_from_body: rd,
+        thrust_world_n: lift * (nominal.mass_kg * gravity_mps2 / lift.z),
+        yaw_rad: target.yaw_rad,
+    };
+    let dt = 1.0 / plant_rate_hz as f64;
+    let div = (plant_rate_hz / inner_rate_hz.max(1)).max(1) as usize;
+    let band = |step: f64| (0.02 * step.abs()).max(1e-3);
+    let bands = [band(target.roll_rad), band(target.pitch_rad), band(target.yaw_rad)];
+    let mut last_outside: f64 = 0.0;
+    let mut roll_overshoot: f64 = 0.0;
+    let mut cmd = PlantInput::default();
+    let steps = 6 * plant_rate_hz as usize;
+    for k in 0..steps {
+        if k % div == 0 {
+            cmd.rotor_speed_cmd_radps = inner
+                .rotor_commands(&sp, &s.world_from_body, &s.body_rates_radps)
+                .rotor_speed_cmd_radps;
+        }
+        s = plant.step(&s, &cmd, dt).0;
+        let e = s.euler();
+        let errs = [
+            e.roll_rad - target.roll_rad,
+            e.pitch_rad - target.pitch_rad,
+            wrap_angle_rad(e.yaw_rad - target.yaw_rad),
+        ];
+        // Only the stepped axes count: the others see a coupling disturbance, not a step.
+        let stepped = [target.roll_rad, target.pitch_rad, target.yaw_rad];
+        if errs
+            .iter()
+            .zip(bands)
+            .zip(stepped)
+            .any(|((x, b), step)| step != 0.0 && x.abs() > b)
+        {
+            last_outside = (k + 1) as f64 * dt;
+        }
+        if target.roll_rad != 0.0 {
+            roll_overshoot = roll_overshoot.max((e.roll_rad - target.roll_rad) / target.roll_rad);
+        }
+    }
+    Ok(StepResponse {
+        settle_s: last_outside,
+        roll_overshoot,
+    })
+}
+
+/// The Fig 6 roll/pitch step used in summaries: roll 20°, pitch −15°.
+pub const ROLL_PITCH_STEP: EulerZyx = EulerZyx::new(0.349_065_850_398_865_9, -0.261_799_387_799_149_4, 0.0);
+/// The Fig 6 yaw step used in summaries: 60°.
+pub const YAW_STEP: EulerZyx = EulerZyx::new(0.0, 0.0, 1.047_197_551_196_597_6);
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::params::Preset;
-    use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
-    use skein_math::rotation::{wrap_angle_rad, EulerZyx};
     use skein_math::STANDARD_GRAVITY_MPS2 as G;
 
     #[test]
@@ -164,64 +241,29 @@ mod tests {
         assert!(tilt <= p.max_tilt_deg + 1e-9, "{tilt}");
     }
 
-    /// Step response of the closed attitude loop on the full plant: the time after
-    /// which every listed angle error stays inside `band_rad`.
-    fn settle_time(preset: Preset, target: EulerZyx, band_rad: f64) -> (f64, f64) {
-        let p = preset.params();
-        let inner = InnerLoop::new(&p, G).unwrap();
-        let plant = QuadrotorPlant::new(p.clone(), G).unwrap();
-        let hover = p.hover_rotor_speed_radps(G);
-        let mut s = QuadState::at_rest(Vector3::new(0.0, 0.0, 100.0), 0.0, hover);
-        let rd = skein_math::rotation::quaternion_world_from_body(&target);
-        let sp = AttitudeSetpoint {
-            world_from_body: rd,
-            thrust_world_n: (rd * Vector3::z()) * (p.mass_kg * G / (rd * Vector3::z()).z),
-            yaw_rad: target.yaw_rad,
-        };
-        let dt = 0.001;
-        let mut last_outside = 0.0;
-        let mut max_overshoot: f64 = 0.0;
-        let mut cmd = PlantInput::default();
-        for k in 0..6000 {
-            let t = k as f64 * dt;
-            if k % 2 == 0 {
-                cmd.rotor_speed_cmd_radps = inner
-                    .rotor_commands(&sp, &s.world_from_body, &s.body_rates_radps)
-                    .rotor_speed_cmd_radps;
-            }
-            s = plant.step(&s, &cmd, dt).0;
-            let e = s.euler();
-            let errs = [
-                e.roll_rad - target.roll_rad,
-                e.pitch_rad - target.pitch_rad,
-                wrap_angle_rad(e.yaw_rad - target.yaw_rad),
-            ];
-            if errs.iter().any(|x| x.abs() > band_rad) {
-                last_outside = t + dt;
-            }
-            if target.roll_rad != 0.0 {
-                max_overshoot = max_overshoot.max((e.roll_rad - target.roll_rad) / target.roll_rad);
-            }
-        }
-        (last_outside, max_overshoot)
-    }
-
     #[test]
     fn roll_and_pitch_steps_settle_within_3_s_on_both_presets() {
         for preset in Preset::ALL {
-            let target = EulerZyx::new(20f64.to_radians(), -15f64.to_radians(), 0.0);
-            let (t, overshoot) = settle_time(preset, target, 0.02 * 20f64.to_radians());
-            assert!(t < 3.0, "{}: roll/pitch settle {t} s", preset.name());
-            assert!(overshoot < 0.15, "{}: overshoot {overshoot}", preset.name());
+            let p = preset.params();
+            let r = attitude_step_response(&p, &p, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
+            assert!(r.settle_s > 0.05 && r.settle_s < 3.0, "{}: roll/pitch settle {} s", preset.name(), r.settle_s);
+            assert!(r.roll_overshoot < 0.15, "{}: overshoot {}", preset.name(), r.roll_overshoot);
+            // Still within the claim with the model errors of the example scenario.
+            let mut truth = p.clone();
+            truth.mass_kg *= 1.1;
+            truth.ixx_kg_m2 *= 1.2;
+            truth.iyy_kg_m2 *= 1.2;
+            let r = attitude_step_response(&p, &truth, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
+            assert!(r.settle_s < 3.0, "{}: mismatched roll/pitch settle {} s", preset.name(), r.settle_s);
         }
     }
 
     #[test]
     fn yaw_step_converges_within_2_s_on_both_presets() {
         for preset in Preset::ALL {
-            let target = EulerZyx::new(0.0, 0.0, 60f64.to_radians());
-            let (t, _) = settle_time(preset, target, 0.02 * 60f64.to_radians());
-            assert!(t < 2.0, "{}: yaw settle {t} s", preset.name());
+            let p = preset.params();
+            let r = attitude_step_response(&p, &p, G, YAW_STEP, 1000, 500).unwrap();
+            assert!(r.settle_s > 0.05 && r.settle_s < 2.0, "{}: yaw settle {} s", preset.name(), r.settle_s);
         }
     }
 }

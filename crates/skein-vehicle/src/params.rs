@@ -181,7 +181,7 @@ const M300_SOURCES: &[ParamSource] = &[
     ParamSource { field: "k6_n_m_s_per_rad", unit: "N m s/rad", source: "as k4" },
     ParamSource { field: "body_radius_m", unit: "m", source: "arm length 0.4475 m + 21-inch propeller radius 0.267 m" },
     ParamSource { field: "max_tilt_deg", unit: "deg", source: "design: 30°, below the airframe's sport-mode tilt" },
-    ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: ≈ 1/(3 τ_down) for the 0.08 s motor lag" },
+    ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: fastest 2 % settling of the Fig 6 step test with the 0.08 s motor lag in a sweep over 4.5–16 rad/s (0.78 s, 6 % overshoot at 9 rad/s)" },
     ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: within the yaw torque authority of the larger rotors" },
     ParamSource { field: "attitude_damping_ratio", unit: "-", source: "design: 0.8" },
 ];
@@ -274,8 +274,8 @@ impl Preset {
                 k6_n_m_s_per_rad: 0.038,
                 body_radius_m: 0.715,
                 max_tilt_deg: 30.0,
-                attitude_natural_freq_radps: 4.5,
-                yaw_natural_freq_radps: 2.5,
+                attitude_natural_freq_radps: 9.0,
+                yaw_natural_freq_radps: 3.0,
                 attitude_damping_ratio: 0.8,
             },
         }

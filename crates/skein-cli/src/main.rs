@@ -1,0 +1,195 @@
+//! `skein`: run, validate and benchmark formation-flight scenarios.
+
+mod bench;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use skein_io::{load_scenario, write_summary_atomic, CsvTrajectoryWriter};
+use skein_sim::{Simulation, Summary};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser)]
+#[command(name = "skein", version, about = "Cooperative formation flight of UAVs: simulate, validate and benchmark scenarios", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scenario to completion and write trajectory.csv and summary.json.
+    Run {
+        /// Scenario file (TOML, schema = 1).
+        scenario: PathBuf,
+        /// Output directory [default: out/<scenario name>].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override the scenario's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// No progress bar and no printed summary.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Check a scenario file without running it.
+    Validate {
+        /// Scenario file (TOML, schema = 1).
+        scenario: PathBuf,
+    },
+    /// Measure plant-only and full-stack agent steps per second in one run.
+    Bench {
+        /// Seconds to spend on each measurement.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Scenario for the full-stack measurement [default: the built-in single-waypoints].
+        #[arg(long)]
+        scenario: Option<PathBuf>,
+    },
+    /// List the vehicle presets with every constant, its unit and its source.
+    Vehicles,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Run { scenario, out, seed, quiet } => run(&scenario, out, seed, quiet),
+        Command::Validate { scenario } => validate(&scenario),
+        Command::Bench { seconds, scenario } => bench::bench(seconds, scenario.as_deref()),
+        Command::Vehicles => {
+            vehicles();
+            Ok(ExitCode::SUCCESS)
+        }
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("skein: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn validate(path: &Path) -> Result<ExitCode> {
+    let scenario = load_scenario(path)?;
+    // Building the engine checks what only the models can check.
+    Simulation::new(scenario.clone()).map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    println!(
+        "{}: ok — \"{}\", {} UAV(s), {} s on the {} plant, vehicle {}",
+        path.display(),
+        scenario.name,
+        scenario.uavs.len(),
+        scenario.duration_s,
+        scenario.sim.plant.name(),
+        scenario.vehicle_preset.name()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Result<ExitCode> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut scenario = skein_io::parse_scenario(&text, path)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create output directory", out.display()))?;
+    std::fs::write(out.join("scenario.toml"), &text).with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
+    let mut sim = Simulation::new(scenario)
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    let duration = sim.scenario().duration_s;
+
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden())
+    } else {
+        let bar = ProgressBar::new(1000);
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% eta {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(sim.scenario().name.clone());
+        bar
+    };
+
+    let trajectory_path = out.join("trajectory.csv");
+    let summary_path = out.join("summary.json");
+    let mut writer = CsvTrajectoryWriter::create(&trajectory_path)?;
+    let wall = Instant::now();
+    let result = sim.run(&mut writer, |t| bar.set_position((1000.0 * t / duration) as u64));
+    bar.finish_and_clear();
+    let elapsed = wall.elapsed().as_secs_f64();
+    let summary = match result {
+        Ok(summary) => {
+            writer.finish()?;
+            summary
+        }
+        Err(e) => {
+            // Keep what was written and say why the run stopped.
+            let mut summary = sim.summary();
+            summary.status = "aborted";
+            summary.status_detail = Some(e.to_string());
+            let _ = writer.finish();
+            write_summary_atomic(&summary_path, &summary)?;
+            return Err(e.into());
+        }
+    };
+    write_summary_atomic(&summary_path, &summary)?;
+    if !quiet {
+        print_summary(&summary, elapsed, &out);
+    }
+    Ok(if summary.status == "completed" { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "—".to_string(), |x| format!("{x:.3} {unit}"))
+}
+
+fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
+    println!(
+        "{} (seed {}): {} — {:.1} s simulated in {:.2} s on the {} plant, vehicle {}",
+        s.scenario, s.seed, s.status, s.simulated_s, wall_s, s.plant, s.vehicle
+    );
+    if let Some(detail) = &s.status_detail {
+        println!("  {detail}");
+    }
+    for u in &s.uavs {
+        println!(
+            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
+            u.id,
+            s.settle_s,
+            fmt_opt(u.formation_error_ss_max_m, "m"),
+            fmt_opt(u.formation_error_ss_rms_m, "m"),
+            fmt_opt(u.convergence_time_s, "s"),
+            fmt_opt(u.roll_pitch_settle_s, "s"),
+            fmt_opt(u.yaw_settle_s, "s"),
+            s.settle_s,
+            fmt_opt(u.attitude_error_ss_max_deg, "°"),
+        );
+    }
+    println!("  wrote {}/trajectory.csv and {}/summary.json", out.display(), out.display());
+}
+
+fn vehicles() {
+    for preset in skein_vehicle::Preset::ALL {
+        let params = preset.params();
+        println!("{} — {}", preset.name(), preset.description());
+        println!("  reference: {}", preset.reference());
+        let values = params.numeric_fields();
+        for src in preset.sources() {
+            let value = if src.field == "frame" {
+                params.frame.name().to_string()
+            } else {
+                values
+                    .iter()
+                    .find(|(n, _)| *n == src.field)
+                    .map_or_else(String::new, |(_, v)| format!("{v}"))
+            };
+            println!("  {:<28} {:>12} {:<13} {}", src.field, value, src.unit, src.source);
+        }
+        println!();
+    }
+}

@@ -1,0 +1,36 @@
+//! The file edge of Skein: scenario files in (TOML, `schema = 1`, validated with
+//! errors that name the file and the field), run outputs out (a streamed
+//! `trajectory.csv`, an atomically written `summary.json`).
+
+pub mod output;
+pub mod scenario_file;
+
+pub use output::{write_summary_atomic, CsvTrajectoryWriter, TRAJECTORY_COLUMNS};
+pub use scenario_file::{load_scenario, parse_scenario};
+
+use std::path::PathBuf;
+
+/// Errors at the file edge. Every variant names the file it concerns.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    #[error("{path}: cannot read: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("{path}: field `{field}`: {message}")]
+    Invalid {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+    #[error("{path}: cannot write: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}

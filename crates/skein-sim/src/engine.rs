@@ -1,0 +1,488 @@
+//! The fixed-step, multi-rate engine. One tick is one plant step; the outer loop,
+//! the attitude loop and the logger run every `plant_rate / rate` ticks. Each UAV
+//! is an [`Agent`]: its plant, its inner loops, its estimator and controller, and the
+//! seeded disturbances that act on it.
+
+use crate::metrics::{AttitudeStepTest, MetricSample, Summary, UavMetrics};
+use crate::record::{Recorder, TrajectoryRow};
+use crate::scenario::{PlantKind, Scenario, ScenarioError};
+use crate::SCHEMA_VERSION;
+use nalgebra::{UnitQuaternion, Vector3};
+use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+use skein_traj::ReferenceSample;
+use skein_vehicle::atmosphere::{seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity};
+use skein_vehicle::estimator::ExtendedStateObserver;
+use skein_vehicle::inner::{attitude_step_response, AttitudeSetpoint, InnerLoop, ROLL_PITCH_STEP, YAW_STEP};
+use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
+use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
+use skein_vehicle::position::PositionPid;
+
+/// Position or speed beyond which a run counts as diverged.
+const DIVERGED_POSITION_M: f64 = 1.0e5;
+const DIVERGED_SPEED_MPS: f64 = 500.0;
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunStatus {
+    Completed,
+    /// A state became non-finite or ran away.
+    Diverged { uav: u32, t_s: f64, reason: String },
+    /// Roll or pitch left assumption (7)'s (−90°, 90°).
+    AttitudeLimit { uav: u32, t_s: f64, roll_deg: f64, pitch_deg: f64 },
+    /// True geometry touched something.
+    Collision { uav: u32, t_s: f64, with: String, speed_mps: f64 },
+}
+
+impl RunStatus {
+    pub fn name(&self) -> &'static str {
+        match self {
+            RunStatus::Completed => "completed",
+            RunStatus::Diverged { .. } => "diverged",
+            RunStatus::AttitudeLimit { .. } => "attitude_limit",
+            RunStatus::Collision { .. } => "collision",
+        }
+    }
+
+    pub fn detail(&self) -> Option<String> {
+        match self {
+            RunStatus::Completed => None,
+            RunStatus::Diverged { uav, t_s, reason } => Some(format!("UAV {uav} diverged at t = {t_s:.3} s: {reason}")),
+            RunStatus::AttitudeLimit { uav, t_s, roll_deg, pitch_deg } => Some(format!(
+                "UAV {uav} left the attitude limits of assumption (7) at t = {t_s:.3} s (roll {roll_deg:.1}°, pitch {pitch_deg:.1}°)"
+            )),
+            RunStatus::Collision { uav, t_s, with, speed_mps } => {
+                Some(format!("UAV {uav} hit {with} at t = {t_s:.3} s at {speed_mps:.2} m/s"))
+            }
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Airframe {
+    Quadrotor { plant: QuadrotorPlant, state: QuadState },
+    PointMass { plant: PointMassPlant, state: PointMassState },
+}
+
+impl Airframe {
+    fn position(&self) -> Vector3<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.position_m,
+            Airframe::PointMass { state, .. } => state.position_m,
+        }
+    }
+
+    fn velocity(&self) -> Vector3<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.velocity_mps,
+            Airframe::PointMass { state, .. } => state.velocity_mps,
+        }
+    }
+
+    fn attitude(&self) -> UnitQuaternion<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.world_from_body,
+            Airframe::PointMass { state, .. } => state.world_from_body,
+        }
+    }
+}
+
+/// One UAV: plant, inner loops, estimator, controller and its disturbances.
+#[derive(Debug, Clone)]
+struct Agent {
+    id: u32,
+    offset_m: Vector3<f64>,
+    airframe: Airframe,
+    inner: InnerLoop,
+    pid: PositionPid,
+    observer: ExtendedStateObserver,
+    position_noise: GaussianNoise,
+    turbulence: Option<DrydenTurbulence>,
+    accel_disturbance: Option<GaussMarkovAccel>,
+    mean_wind_mps: Vector3<f64>,
+    setpoint: AttitudeSetpoint,
+    accel_cmd_mps2: Vector3<f64>,
+    rotor_cmd_radps: [f64; 4],
+    reference: ReferenceSample,
+    measured_position_m: Vector3<f64>,
+    metrics: UavMetrics,
+}
+
+impl Agent {
+    fn wind(&self) -> Vector3<f64> {
+        self.mean_wind_mps + self.turbulence.as_ref().map_or(Vector3::zeros(), |t| t.gust_world_mps())
+    }
+
+    fn accel_disturbance(&self) -> Vector3<f64> {
+        self.accel_disturbance.as_ref().map_or(Vector3::zeros(), |d| d.value_mps2())
+    }
+}
+
+/// A running simulation of one scenario.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    scenario: Scenario,
+    agents: Vec<Agent>,
+    tick: u64,
+    total_ticks: u64,
+    dt_s: f64,
+    control_div: u64,
+    inner_div: u64,
+    log_div: u64,
+    status: Option<RunStatus>,
+}
+
+impl Simulation {
+    /// Builds the engine; fails with the scenario field that makes it impossible.
+    pub fn new(scenario: Scenario) -> Result<Self, ScenarioError> {
+        scenario.validate()?;
+        let s = &scenario.sim;
+        let g = s.gravity_mps2;
+        let dt_s = 1.0 / s.plant_rate_hz as f64;
+        let control_dt = 1.0 / s.control_rate_hz as f64;
+        let true_vehicle = scenario.true_vehicle();
+        let d = &scenario.disturbance;
+        let step_test = match s.plant {
+            PlantKind::Quadrotor => {
+                let run = |target| {
+                    attitude_step_response(&scenario.vehicle, &true_vehicle, g, target, s.plant_rate_hz, s.inner_rate_hz)
+                        .map(|r| r.settle_s)
+                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))
+                };
+                Some(AttitudeStepTest {
+                    roll_pitch_settle_s: run(ROLL_PITCH_STEP)?,
+                    yaw_settle_s: run(YAW_STEP)?,
+                })
+            }
+            PlantKind::DoubleIntegrator => None,
+        };
+        let mut agents = Vec::with_capacity(scenario.uavs.len());
+        for (index, u) in scenario.uavs.iter().enumerate() {
+            let field = |f: &str| format!("uav[{index}].{f}");
+            let inner = InnerLoop::new(&scenario.vehicle, g).map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
+            let airborne = u.start_m.z > 0.0;
+            let airframe = match s.plant {
+                PlantKind::Quadrotor => {
+                    let plant = QuadrotorPlant::new(true_vehicle.clone(), g)
+                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
+                    // A UAV that starts above the ground starts in hover there.
+                    let w0 = if airborne { true_vehicle.hover_rotor_speed_radps(g) } else { true_vehicle.rotor_speed_min_radps };
+                    Airframe::Quadrotor {
+                        plant,
+                        state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
+                    }
+                }
+                PlantKind::DoubleIntegrator => Airframe::PointMass {
+                    plant: PointMassPlant {
+                        mass_kg: true_vehicle.mass_kg,
+                        drag_n_s_per_m: Vector3::from(true_vehicle.drag_diag_n_s_per_m()),
+                        gravity_mps2: g,
+                    },
+                    state: PointMassState {
+                        position_m: u.start_m,
+                        velocity_mps: Vector3::zeros(),
+                        world_from_body: UnitQuaternion::from_euler_angles(0.0, 0.0, u.start_yaw_rad),
+                    },
+                },
+            };
+            let stream = index as u64 * 16;
+            let turbulence = match d.turbulence {
+                TurbulenceSeverity::None => None,
+                sev => Some(
+                    DrydenTurbulence::new(
+                        sev,
+                        scenario.turbulence_altitude_m(),
+                        scenario.turbulence_airspeed_mps(),
+                        d.wind_mps,
+                        control_dt,
+                        seeded_rng(scenario.seed, stream + 1),
+                    )
+                    .map_err(|e| ScenarioError::new("disturbance.turbulence", e.to_string()))?,
+                ),
+            };
+            let accel_disturbance = (d.accel_noise_mps2 > 0.0).then(|| {
+                GaussMarkovAccel::new(d.accel_noise_mps2, d.accel_noise_correlation_s, control_dt, seeded_rng(scenario.seed, stream + 2))
+            });
+            let observer = ExtendedStateObserver::new(control_dt, scenario.controller.observer_bandwidth_radps, u.start_m)
+                .map_err(|e| ScenarioError::new("controller.observer_bandwidth_radps", e.to_string()))?;
+            let pid = PositionPid::new(scenario.controller.pid, inner.max_horizontal_accel_mps2(), 0.8 * g);
+            let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
+            let rotor0 = match &airframe {
+                Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
+                Airframe::PointMass { .. } => [f64::NAN; 4],
+            };
+            if !u.start_yaw_rad.is_finite() {
+                return Err(ScenarioError::new(field("start_yaw_deg"), "must be finite"));
+            }
+            agents.push(Agent {
+                id: u.id,
+                offset_m: u.offset_m,
+                airframe,
+                inner,
+                pid,
+                observer,
+                position_noise: GaussianNoise::new(d.position_noise_m, seeded_rng(scenario.seed, stream)),
+                turbulence,
+                accel_disturbance,
+                mean_wind_mps: d.wind_mps,
+                setpoint: hover_sp,
+                accel_cmd_mps2: Vector3::zeros(),
+                rotor_cmd_radps: rotor0,
+                reference: ReferenceSample::default(),
+                measured_position_m: u.start_m,
+                metrics: UavMetrics::new(u.id, s.settle_s, control_dt, step_test),
+            });
+        }
+        let total_ticks = (scenario.duration_s * s.plant_rate_hz as f64).round() as u64;
+        Ok(Self {
+            control_div: (s.plant_rate_hz / s.control_rate_hz) as u64,
+            inner_div: (s.plant_rate_hz / s.inner_rate_hz) as u64,
+            log_div: (s.plant_rate_hz / s.log_rate_hz) as u64,
+            scenario,
+            agents,
+            tick: 0,
+            total_ticks,
+            dt_s,
+            status: None,
+        })
+    }
+
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.tick as f64 * self.dt_s
+    }
+
+    pub fn total_ticks(&self) -> u64 {
+        self.total_ticks
+    }
+
+    pub fn status(&self) -> Option<&RunStatus> {
+        self.status.as_ref()
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.status.is_some()
+    }
+
+    /// Outer loop of every UAV at the current time.
+    fn control(&mut self) {
+        let t = self.time_s();
+        let leader = self.scenario.leader.sample(t);
+        let dt = 1.0 / self.scenario.sim.control_rate_hz as f64;
+        for a in &mut self.agents {
+            a.reference = ReferenceSample {
+                position_m: leader.position_m + a.offset_m,
+                ..leader
+            };
+            a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
+            let est = a.observer.correct(&a.measured_position_m);
+            a.accel_cmd_mps2 = a.pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
+            a.observer.predict(&a.accel_cmd_mps2);
+            a.setpoint = a.inner.setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &est.velocity_mps);
+            if let Some(turb) = a.turbulence.as_mut() {
+                turb.step();
+            }
+            if let Some(dist) = a.accel_disturbance.as_mut() {
+                dist.step();
+            }
+        }
+    }
+
+    fn metrics_and_log<R: Recorder>(&mut self, recorder: &mut R, log: bool) -> Result<(), R::Error> {
+        let t = self.time_s();
+        let leader = self.scenario.leader.sample(t);
+        for a in &mut self.agents {
+            let p = a.airframe.position();
+            let error = (p - leader.position_m - a.offset_m).norm();
+            let q = a.airframe.attitude();
+            let e = EulerZyx::from_quaternion(&q);
+            let cmd = EulerZyx::from_quaternion(&a.setpoint.world_from_body);
+            let body_z = q * Vector3::z();
+            let sample = MetricSample {
+                t_s: t,
+                formation_error_m: error,
+                roll_pitch_error_rad: match a.airframe {
+                    Airframe::Quadrotor { .. } => Some(
+                        wrap_angle_rad(e.roll_rad - cmd.roll_rad)
+                            .abs()
+                            .max(wrap_angle_rad(e.pitch_rad - cmd.pitch_rad).abs()),
+                    ),
+                    Airframe::PointMass { .. } => None,
+                },
+                yaw_error_rad: wrap_angle_rad(e.yaw_rad - a.reference.yaw_rad),
+                tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
+            };
+            a.metrics.observe(&sample);
+            if log {
+                let (rates, rotors) = match &a.airframe {
+                    Airframe::Quadrotor { state, .. } => (state.body_rates_radps, state.rotor_speeds_radps),
+                    Airframe::PointMass { .. } => (Vector3::repeat(f64::NAN), [f64::NAN; 4]),
+                };
+                recorder.record(&TrajectoryRow {
+                    t_s: t,
+                    uav: a.id,
+                    position_m: p,
+                    velocity_mps: a.airframe.velocity(),
+                    roll_rad: e.roll_rad,
+                    pitch_rad: e.pitch_rad,
+                    yaw_rad: e.yaw_rad,
+                    body_rates_radps: rates,
+                    rotor_speeds_radps: rotors,
+                    accel_cmd_mps2: a.accel_cmd_mps2,
+                    roll_cmd_rad: cmd.roll_rad,
+                    pitch_cmd_rad: cmd.pitch_rad,
+                    yaw_cmd_rad: cmd.yaw_rad,
+                    thrust_cmd_n: a.setpoint.thrust_world_n.norm(),
+                    ref_position_m: a.reference.position_m,
+                    ref_velocity_mps: a.reference.velocity_mps,
+                    measured_position_m: a.measured_position_m,
+                    formation_error_m: error,
+                    wind_mps: a.wind(),
+                })?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Advances every plant by one step and checks the validity of the result.
+    fn plant_step(&mut self) {
+        let dt = self.dt_s;
+        let inner_tick = self.tick % self.inner_div == 0;
+        let t_next = (self.tick + 1) as f64 * dt;
+        for a in &mut self.agents {
+            let wind = a.wind();
+            let dist = a.accel_disturbance();
+            let failure = match &mut a.airframe {
+                Airframe::Quadrotor { plant, state } => {
+                    if inner_tick {
+                        a.rotor_cmd_radps = a
+                            .inner
+                            .rotor_commands(&a.setpoint, &state.world_from_body, &state.body_rates_radps)
+                            .rotor_speed_cmd_radps;
+                    }
+                    let input = PlantInput {
+                        rotor_speed_cmd_radps: a.rotor_cmd_radps,
+                        wind_world_mps: wind,
+                        accel_disturbance_mps2: dist,
+                    };
+                    let (next, contact) = plant.step(state, &input, dt);
+                    *state = next;
+                    check_quadrotor(a.id, t_next, state, contact)
+                }
+                Airframe::PointMass { plant, state } => {
+                    let accel = plant.acceleration(state, &a.setpoint.thrust_world_n, &wind, &dist);
+                    *state = plant.step(state, &accel, dt);
+                    state.world_from_body = a.setpoint.world_from_body;
+                    check_finite(a.id, t_next, &state.position_m, &state.velocity_mps)
+                }
+            };
+            if let Some(status) = failure {
+                self.status.get_or_insert(status);
+            }
+        }
+        self.tick += 1;
+    }
+
+    /// Runs one plant tick (with whatever loops are due) and returns whether the run
+    /// goes on.
+    pub fn step<R: Recorder>(&mut self, recorder: &mut R) -> Result<bool, R::Error> {
+        if self.is_finished() {
+            return Ok(false);
+        }
+        if self.tick >= self.total_ticks {
+            // Final sample at t = duration.
+            self.control();
+            self.metrics_and_log(recorder, true)?;
+            self.status = Some(RunStatus::Completed);
+            return Ok(false);
+        }
+        if self.tick % self.control_div == 0 {
+            self.control();
+            self.metrics_and_log(recorder, self.tick % self.log_div == 0)?;
+        }
+        self.plant_step();
+        if self.is_finished() {
+            // Log the state that ended the run.
+            self.metrics_and_log(recorder, true)?;
+            return Ok(false);
+        }
+        Ok(true)
+    }
+
+    /// Runs to the end. `progress` is called with the simulated time now and then.
+    pub fn run<R: Recorder>(&mut self, recorder: &mut R, mut progress: impl FnMut(f64)) -> Result<Summary, R::Error> {
+        let report_every = (self.scenario.sim.plant_rate_hz as u64 / 10).max(1);
+        while self.step(recorder)? {
+            if self.tick % report_every == 0 {
+                progress(self.time_s());
+            }
+        }
+        progress(self.time_s());
+        Ok(self.summary())
+    }
+
+    /// The summary as of now (complete once the run is finished).
+    pub fn summary(&self) -> Summary {
+        let status = self.status.clone().unwrap_or(RunStatus::Completed);
+        let sc = &self.scenario;
+        Summary {
+            schema: SCHEMA_VERSION,
+            scenario: sc.name.clone(),
+            seed: sc.seed,
+            status: status.name(),
+            status_detail: status.detail(),
+            duration_s: sc.duration_s,
+            simulated_s: self.time_s(),
+            plant: sc.sim.plant.name(),
+            vehicle: sc.vehicle_preset.name(),
+            controller: sc.controller.kind.name(),
+            settle_s: sc.sim.settle_s,
+            turbulence: sc.disturbance.turbulence.name(),
+            turbulence_airspeed_mps: sc.turbulence_airspeed_mps(),
+            plant_steps: self.tick,
+            uavs: self.agents.iter().map(|a| a.metrics.summary()).collect(),
+        }
+    }
+}
+
+fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option<RunStatus> {
+    if !(p.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())) {
+        return Some(RunStatus::Diverged { uav, t_s, reason: "non-finite state".into() });
+    }
+    if p.norm() > DIVERGED_POSITION_M || v.norm() > DIVERGED_SPEED_MPS {
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: format!("state ran away (|p| = {:.0} m, |v| = {:.0} m/s)", p.norm(), v.norm()),
+        });
+    }
+    None
+}
+
+fn check_quadrotor(uav: u32, t_s: f64, s: &QuadState, contact: GroundContact) -> Option<RunStatus> {
+    if !s.is_finite() {
+        return Some(RunStatus::Diverged { uav, t_s, reason: "non-finite state".into() });
+    }
+    if let Some(st) = check_finite(uav, t_s, &s.position_m, &s.velocity_mps) {
+        return Some(st);
+    }
+    if let GroundContact::Impact { vertical_speed_mps } = contact {
+        return Some(RunStatus::Collision { uav, t_s, with: "the ground".into(), speed_mps: -vertical_speed_mps });
+    }
+    // Assumption (7): |φ| < π/2, |θ| < π/2. Body z pointing below the horizon means
+    // |roll| or |pitch| reached 90°; pitch is read directly from the Euler angles.
+    let e = s.euler();
+    let body_z_up = (s.world_from_body * Vector3::z()).z;
+    let limit = std::f64::consts::FRAC_PI_2 - 1e-6;
+    if body_z_up <= 0.0 || e.roll_rad.abs() >= limit || e.pitch_rad.abs() >= limit {
+        return Some(RunStatus::AttitudeLimit {
+            uav,
+            t_s,
+            roll_deg: e.roll_rad.to_degrees(),
+            pitch_deg: e.pitch_rad.to_degrees(),
+        });
+    }
+    None
+}

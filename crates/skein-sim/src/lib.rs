@@ -1,0 +1,19 @@
+//! The simulation layer: a typed [`Scenario`], the fixed-step multi-rate engine
+//! ([`Simulation`]), run metrics and the [`Recorder`] trait through which the engine
+//! hands out its trajectory. Pure: no files, clocks or printing — the caller injects
+//! a recorder and a progress callback.
+
+pub mod engine;
+pub mod metrics;
+pub mod record;
+pub mod scenario;
+
+pub use engine::{RunStatus, Simulation};
+pub use metrics::{Summary, UavSummary};
+pub use record::{NullRecorder, Recorder, TrajectoryRow};
+pub use scenario::{
+    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
+};
+
+/// Version of the scenario format and of summary.json.
+pub const SCHEMA_VERSION: u32 = 1;

@@ -1,0 +1,226 @@
+//! Run metrics, accumulated as the run goes, and the summary they produce.
+
+use serde::Serialize;
+
+/// Formation error below which a UAV counts as converged (issue contract: 0.1 m).
+pub const CONVERGENCE_THRESHOLD_M: f64 = 0.1;
+/// Band for in-run yaw convergence: |yaw − yaw_ref| ≤ 2° from then on.
+pub const ATTITUDE_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
+
+/// "Stays inside a band from some time on": remembers the last time outside.
+#[derive(Debug, Clone, Copy, Default)]
+struct SettleTracker {
+    last_outside_s: Option<f64>,
+    samples: u64,
+    outside_at_last_sample: bool,
+}
+
+impl SettleTracker {
+    fn observe(&mut self, t_s: f64, inside: bool) {
+        self.samples += 1;
+        self.outside_at_last_sample = !inside;
+        if !inside {
+            self.last_outside_s = Some(t_s);
+        }
+    }
+
+    /// Time from which the signal stayed inside (0 if always), None if it ends outside.
+    fn settle_time_s(&self, sample_period_s: f64) -> Option<f64> {
+        if self.samples == 0 || self.outside_at_last_sample {
+            return None;
+        }
+        Some(self.last_outside_s.map_or(0.0, |t| t + sample_period_s))
+    }
+}
+
+/// Per-UAV accumulators fed at the control rate.
+#[derive(Debug, Clone)]
+pub struct UavMetrics {
+    pub id: u32,
+    settle_s: f64,
+    sample_period_s: f64,
+    ss_count: u64,
+    ss_sum_sq: f64,
+    ss_max: f64,
+    max_error: f64,
+    convergence: SettleTracker,
+    yaw: SettleTracker,
+    attitude_ss_max: Option<f64>,
+    attitude_ss_sum_sq: f64,
+    attitude_ss_count: u64,
+    max_tilt_rad: f64,
+    final_error: f64,
+    step_test: Option<AttitudeStepTest>,
+}
+
+/// Settling times of the Fig 6 attitude step test on a UAV's true vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeStepTest {
+    pub roll_pitch_settle_s: f64,
+    pub yaw_settle_s: f64,
+}
+
+/// One control-rate sample for the metrics.
+#[derive(Debug, Clone, Copy)]
+pub struct MetricSample {
+    pub t_s: f64,
+    pub formation_error_m: f64,
+    /// max(|roll − roll_cmd|, |pitch − pitch_cmd|); None on the point-mass plant.
+    pub roll_pitch_error_rad: Option<f64>,
+    pub yaw_error_rad: f64,
+    pub tilt_rad: f64,
+}
+
+impl UavMetrics {
+    /// `step_test` is None on the point-mass plant, which has no attitude dynamics.
+    pub fn new(id: u32, settle_s: f64, sample_period_s: f64, step_test: Option<AttitudeStepTest>) -> Self {
+        Self {
+            id,
+            settle_s,
+            sample_period_s,
+            ss_count: 0,
+            ss_sum_sq: 0.0,
+            ss_max: 0.0,
+            max_error: 0.0,
+            convergence: SettleTracker::default(),
+            yaw: SettleTracker::default(),
+            attitude_ss_max: None,
+            attitude_ss_sum_sq: 0.0,
+            attitude_ss_count: 0,
+            max_tilt_rad: 0.0,
+            final_error: f64::NAN,
+            step_test,
+        }
+    }
+
+    pub fn observe(&mut self, s: &MetricSample) {
+        let e = s.formation_error_m;
+        self.max_error = self.max_error.max(e);
+        self.final_error = e;
+        if s.t_s >= self.settle_s - 1e-9 {
+            self.ss_count += 1;
+            self.ss_sum_sq += e * e;
+            self.ss_max = self.ss_max.max(e);
+            if let Some(att) = s.roll_pitch_error_rad {
+                self.attitude_ss_max = Some(self.attitude_ss_max.unwrap_or(0.0).max(att));
+                self.attitude_ss_sum_sq += att * att;
+                self.attitude_ss_count += 1;
+            }
+        }
+        self.convergence.observe(s.t_s, e < CONVERGENCE_THRESHOLD_M);
+        self.yaw.observe(s.t_s, s.yaw_error_rad.abs() <= ATTITUDE_BAND_RAD);
+        self.max_tilt_rad = self.max_tilt_rad.max(s.tilt_rad);
+    }
+
+    pub fn summary(&self) -> UavSummary {
+        let ss = self.ss_count > 0;
+        UavSummary {
+            id: self.id,
+            formation_error_ss_max_m: ss.then_some(self.ss_max),
+            formation_error_ss_rms_m: ss.then(|| (self.ss_sum_sq / self.ss_count as f64).sqrt()),
+            convergence_time_s: self.convergence.settle_time_s(self.sample_period_s),
+            roll_pitch_settle_s: self.step_test.map(|t| t.roll_pitch_settle_s),
+            yaw_settle_s: self.step_test.map(|t| t.yaw_settle_s),
+            yaw_convergence_time_s: self.yaw.settle_time_s(self.sample_period_s),
+            attitude_error_ss_max_deg: self.attitude_ss_max.map(f64::to_degrees),
+            attitude_error_ss_rms_deg: (self.attitude_ss_count > 0)
+                .then(|| (self.attitude_ss_sum_sq / self.attitude_ss_count as f64).sqrt().to_degrees()),
+            formation_error_max_m: self.max_error,
+            formation_error_final_m: self.final_error,
+            max_tilt_deg: self.max_tilt_rad.to_degrees(),
+        }
+    }
+}
+
+/// Per-UAV results in summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct UavSummary {
+    pub id: u32,
+    /// max ‖p_i − p_0 − q_i‖ over t ≥ settle_s (true state); null if the run ended before.
+    pub formation_error_ss_max_m: Option<f64>,
+    pub formation_error_ss_rms_m: Option<f64>,
+    /// First time after which the formation error stays below 0.1 m; null if it never does.
+    pub convergence_time_s: Option<f64>,
+    /// Fig 6 test: 2 %-band settling time of a 20°/−15° roll/pitch step on this UAV's
+    /// true vehicle with its inner loop; null on the point-mass plant.
+    pub roll_pitch_settle_s: Option<f64>,
+    /// Fig 6 test: 2 %-band settling time of a 60° yaw step; null on the point-mass plant.
+    pub yaw_settle_s: Option<f64>,
+    /// In this run: time after which yaw stays within 2° of the reference.
+    pub yaw_convergence_time_s: Option<f64>,
+    /// In this run, t ≥ settle_s: max(|roll − roll_cmd|, |pitch − pitch_cmd|).
+    pub attitude_error_ss_max_deg: Option<f64>,
+    pub attitude_error_ss_rms_deg: Option<f64>,
+    pub formation_error_max_m: f64,
+    pub formation_error_final_m: f64,
+    pub max_tilt_deg: f64,
+}
+
+/// The contents of summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    pub schema: u32,
+    pub scenario: String,
+    pub seed: u64,
+    /// completed | diverged | attitude_limit | collision
+    pub status: &'static str,
+    /// Human-readable reason when the run ended early.
+    pub status_detail: Option<String>,
+    /// Planned duration of the scenario.
+    pub duration_s: f64,
+    /// Simulated time actually covered (less than duration_s if the run ended early).
+    pub simulated_s: f64,
+    pub plant: &'static str,
+    pub vehicle: &'static str,
+    pub controller: &'static str,
+    pub settle_s: f64,
+    pub turbulence: &'static str,
+    pub turbulence_airspeed_mps: f64,
+    pub plant_steps: u64,
+    pub uavs: Vec<UavSummary>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const STEP: Option<AttitudeStepTest> = Some(AttitudeStepTest { roll_pitch_settle_s: 0.5, yaw_settle_s: 0.9 });
+
+    fn sample(t: f64, e: f64) -> MetricSample {
+        MetricSample {
+            t_s: t,
+            formation_error_m: e,
+            roll_pitch_error_rad: Some(0.0),
+            yaw_error_rad: 0.0,
+            tilt_rad: 0.0,
+        }
+    }
+
+    #[test]
+    fn convergence_is_the_start_of_the_final_stay_below_threshold() {
+        let mut m = UavMetrics::new(1, 1.0, 0.1, STEP);
+        for (k, e) in [0.5, 0.3, 0.05, 0.2, 0.08, 0.07, 0.06].iter().enumerate() {
+            m.observe(&sample(k as f64 * 0.1, *e));
+        }
+        let s = m.summary();
+        assert!((s.convergence_time_s.unwrap() - 0.4).abs() < 1e-12);
+        assert_eq!(s.formation_error_ss_max_m, None);
+        let mut m = UavMetrics::new(1, 0.0, 0.1, STEP);
+        m.observe(&sample(0.0, 0.01));
+        m.observe(&sample(0.1, 0.5));
+        assert_eq!(m.summary().convergence_time_s, None);
+    }
+
+    #[test]
+    fn steady_state_window_starts_at_settle() {
+        let mut m = UavMetrics::new(1, 0.2, 0.1, None);
+        for (k, e) in [1.0, 1.0, 0.03, 0.04].iter().enumerate() {
+            m.observe(&sample(k as f64 * 0.1, *e));
+        }
+        let s = m.summary();
+        assert_eq!(s.formation_error_ss_max_m, Some(0.04));
+        assert!((s.formation_error_ss_rms_m.unwrap() - (0.5f64 * (0.03f64.powi(2) + 0.04f64.powi(2))).sqrt()).abs() < 1e-12);
+        assert_eq!(s.roll_pitch_settle_s, None);
+        assert_eq!(s.attitude_error_ss_max_deg, Some(0.0));
+    }
+}

@@ -1,0 +1,334 @@
+//! The typed scenario the engine runs. Files are parsed into it at the edge
+//! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
+
+use nalgebra::Vector3;
+use skein_math::STANDARD_GRAVITY_MPS2;
+use skein_traj::Trajectory;
+use skein_vehicle::atmosphere::TurbulenceSeverity;
+use skein_vehicle::position::PositionPidGains;
+use skein_vehicle::{Preset, VehicleParams};
+
+/// Which airframe model the engine integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlantKind {
+    /// The 6-DOF Newton–Euler quadrotor with motors (Eqs 5–8), RK4.
+    Quadrotor,
+    /// The paper's analysis model: a double integrator per axis, exact ZOH.
+    DoubleIntegrator,
+}
+
+impl PlantKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Quadrotor => "quadrotor",
+            PlantKind::DoubleIntegrator => "double-integrator",
+        }
+    }
+}
+
+/// Engine rates and metric windows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    pub plant: PlantKind,
+    pub plant_rate_hz: u32,
+    /// Outer loop: estimator and position/formation controller.
+    pub control_rate_hz: u32,
+    /// Attitude loop and mixer.
+    pub inner_rate_hz: u32,
+    pub log_rate_hz: u32,
+    /// Steady-state metrics use t ≥ settle_s.
+    pub settle_s: f64,
+    pub gravity_mps2: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            plant: PlantKind::Quadrotor,
+            plant_rate_hz: 1000,
+            control_rate_hz: 100,
+            inner_rate_hz: 500,
+            log_rate_hz: 50,
+            settle_s: 0.0,
+            gravity_mps2: STANDARD_GRAVITY_MPS2,
+        }
+    }
+}
+
+/// One UAV of the formation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct UavSpec {
+    pub id: u32,
+    pub start_m: Vector3<f64>,
+    /// Desired position relative to the leader (q_i's position part; velocity offsets are zero).
+    pub offset_m: Vector3<f64>,
+    pub start_yaw_rad: f64,
+}
+
+/// Disturbances and model errors, all seeded from the scenario seed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisturbanceSpec {
+    pub wind_mps: Vector3<f64>,
+    pub turbulence: TurbulenceSeverity,
+    /// Frozen-turbulence speed V of the Dryden filters; None: max(‖wind‖, leader cruise speed, 1 m/s).
+    pub turbulence_airspeed_mps: Option<f64>,
+    /// Altitude for the Dryden scales; None: the leader's start altitude.
+    pub turbulence_altitude_m: Option<f64>,
+    /// Standard deviation of the Gauss–Markov acceleration disturbance per axis.
+    pub accel_noise_mps2: f64,
+    pub accel_noise_correlation_s: f64,
+    /// Standard deviation of the position measurement noise per axis.
+    pub position_noise_m: f64,
+    /// True mass / nominal mass (the controller only knows the nominal).
+    pub mass_scale: f64,
+    /// True inertia / nominal inertia.
+    pub inertia_scale: f64,
+}
+
+impl Default for DisturbanceSpec {
+    fn default() -> Self {
+        Self {
+            wind_mps: Vector3::zeros(),
+            turbulence: TurbulenceSeverity::None,
+            turbulence_airspeed_mps: None,
+            turbulence_altitude_m: None,
+            accel_noise_mps2: 0.0,
+            accel_noise_correlation_s: 1.0,
+            position_noise_m: 0.0,
+            mass_scale: 1.0,
+            inertia_scale: 1.0,
+        }
+    }
+}
+
+/// Which outer-loop controller each UAV runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// Cascaded PID tracking the leader's reference plus the UAV's offset.
+    PositionPid,
+}
+
+impl ControllerKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::PositionPid => "pid",
+        }
+    }
+}
+
+/// Controller choice and tuning.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSpec {
+    pub kind: ControllerKind,
+    pub pid: PositionPidGains,
+    /// Bandwidth of the extended-state observer that estimates velocity.
+    pub observer_bandwidth_radps: f64,
+}
+
+impl ControllerSpec {
+    pub fn default_for(vehicle: &VehicleParams) -> Self {
+        Self {
+            kind: ControllerKind::PositionPid,
+            pid: PositionPidGains::for_attitude_bandwidth(vehicle.attitude_natural_freq_radps),
+            observer_bandwidth_radps: 8.0,
+        }
+    }
+}
+
+/// A complete, typed scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub name: String,
+    pub duration_s: f64,
+    pub seed: u64,
+    pub sim: SimConfig,
+    pub vehicle_preset: Preset,
+    /// The nominal vehicle: what the controllers know. The true vehicle applies the
+    /// disturbance section's mass and inertia scales to it.
+    pub vehicle: VehicleParams,
+    pub leader: Trajectory,
+    pub uavs: Vec<UavSpec>,
+    pub disturbance: DisturbanceSpec,
+    pub controller: ControllerSpec,
+}
+
+/// A semantic error in a scenario, naming the offending field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("`{field}`: {message}")]
+pub struct ScenarioError {
+    pub field: String,
+    pub message: String,
+}
+
+impl ScenarioError {
+    pub fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+fn finite3(field: &str, v: &Vector3<f64>) -> Result<(), ScenarioError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(())
+    } else {
+        Err(ScenarioError::new(field, format!("must be finite, got [{}, {}, {}]", v.x, v.y, v.z)))
+    }
+}
+
+impl Scenario {
+    /// The vehicle as it really is (nominal constants with the model errors applied).
+    pub fn true_vehicle(&self) -> VehicleParams {
+        let mut v = self.vehicle.clone();
+        v.mass_kg *= self.disturbance.mass_scale;
+        v.ixx_kg_m2 *= self.disturbance.inertia_scale;
+        v.iyy_kg_m2 *= self.disturbance.inertia_scale;
+        v.izz_kg_m2 *= self.disturbance.inertia_scale;
+        v
+    }
+
+    /// Frozen-turbulence speed used by the Dryden filters.
+    pub fn turbulence_airspeed_mps(&self) -> f64 {
+        self.disturbance.turbulence_airspeed_mps.unwrap_or_else(|| {
+            self.disturbance
+                .wind_mps
+                .norm()
+                .max(self.leader.cruise_speed_mps())
+                .max(1.0)
+        })
+    }
+
+    /// Altitude used for the Dryden scale lengths and intensities.
+    pub fn turbulence_altitude_m(&self) -> f64 {
+        self.disturbance
+            .turbulence_altitude_m
+            .unwrap_or_else(|| self.leader.start_m().z)
+    }
+
+    /// Checks ranges, rates and consistency; errors name the scenario field.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if self.name.trim().is_empty() {
+            return Err(ScenarioError::new("name", "must not be empty"));
+        }
+        if !(self.duration_s > 0.0 && self.duration_s.is_finite()) {
+            return Err(ScenarioError::new("duration_s", format!("must be a positive number, got {}", self.duration_s)));
+        }
+        if self.duration_s > 86_400.0 {
+            return Err(ScenarioError::new("duration_s", "longer than a day; split the study"));
+        }
+        let s = &self.sim;
+        for (field, rate) in [
+            ("sim.plant_rate_hz", s.plant_rate_hz),
+            ("sim.control_rate_hz", s.control_rate_hz),
+            ("sim.inner_rate_hz", s.inner_rate_hz),
+            ("sim.log_rate_hz", s.log_rate_hz),
+        ] {
+            if rate == 0 {
+                return Err(ScenarioError::new(field, "must be positive"));
+            }
+            if rate > s.plant_rate_hz {
+                return Err(ScenarioError::new(field, format!("{rate} Hz exceeds sim.plant_rate_hz = {} Hz", s.plant_rate_hz)));
+            }
+            if s.plant_rate_hz % rate != 0 {
+                return Err(ScenarioError::new(field, format!("{rate} Hz must divide sim.plant_rate_hz = {} Hz", s.plant_rate_hz)));
+            }
+        }
+        if s.plant == PlantKind::Quadrotor && s.plant_rate_hz < 200 {
+            return Err(ScenarioError::new("sim.plant_rate_hz", "the quadrotor plant needs at least 200 Hz (motor lag of 12.5 ms)"));
+        }
+        if s.inner_rate_hz < s.control_rate_hz {
+            return Err(ScenarioError::new("sim.inner_rate_hz", format!("must be at least sim.control_rate_hz = {}", s.control_rate_hz)));
+        }
+        if !(s.settle_s >= 0.0 && s.settle_s < self.duration_s) {
+            return Err(ScenarioError::new("sim.settle_s", format!("must lie in [0, duration_s = {}), got {}", self.duration_s, s.settle_s)));
+        }
+        if !(s.gravity_mps2 > 0.0 && s.gravity_mps2.is_finite()) {
+            return Err(ScenarioError::new("sim.gravity_mps2", "must be positive"));
+        }
+        self.vehicle
+            .validate(s.gravity_mps2)
+            .map_err(|e| ScenarioError::new(vehicle_field(&e), e.to_string()))?;
+        let d = &self.disturbance;
+        finite3("disturbance.wind_mps", &d.wind_mps)?;
+        for (field, value, positive) in [
+            ("disturbance.mass_scale", d.mass_scale, true),
+            ("disturbance.inertia_scale", d.inertia_scale, true),
+            ("disturbance.position_noise_m", d.position_noise_m, false),
+            ("disturbance.accel_noise_mps2", d.accel_noise_mps2, false),
+            ("disturbance.accel_noise_correlation_s", d.accel_noise_correlation_s, true),
+        ] {
+            let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
+            if !ok {
+                let what = if positive { "positive" } else { "non-negative" };
+                return Err(ScenarioError::new(field, format!("must be a {what} number, got {value}")));
+            }
+        }
+        if !(0.2..=5.0).contains(&d.mass_scale) {
+            return Err(ScenarioError::new("disturbance.mass_scale", format!("{} is outside the plausible range [0.2, 5]", d.mass_scale)));
+        }
+        if let Some(v) = d.turbulence_airspeed_mps {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(ScenarioError::new("disturbance.turbulence_airspeed_mps", format!("must be positive, got {v}")));
+            }
+        }
+        if let Some(h) = d.turbulence_altitude_m {
+            if !h.is_finite() {
+                return Err(ScenarioError::new("disturbance.turbulence_altitude_m", "must be finite"));
+            }
+        }
+        self.true_vehicle().validate(s.gravity_mps2).map_err(|e| {
+            ScenarioError::new("disturbance.mass_scale", format!("the true vehicle is invalid with these model errors: {e}"))
+        })?;
+        if self.uavs.is_empty() {
+            return Err(ScenarioError::new("uav", "at least one [[uav]] is required"));
+        }
+        let mut ids: Vec<u32> = Vec::with_capacity(self.uavs.len());
+        for (i, u) in self.uavs.iter().enumerate() {
+            if ids.contains(&u.id) {
+                return Err(ScenarioError::new(format!("uav[{i}].id"), format!("id {} is used twice", u.id)));
+            }
+            ids.push(u.id);
+            finite3(&format!("uav[{i}].start_m"), &u.start_m)?;
+            finite3(&format!("uav[{i}].offset_m"), &u.offset_m)?;
+            if u.start_m.z < 0.0 {
+                return Err(ScenarioError::new(format!("uav[{i}].start_m"), format!("starts below the ground (z = {})", u.start_m.z)));
+            }
+            if !u.start_yaw_rad.is_finite() {
+                return Err(ScenarioError::new(format!("uav[{i}].start_yaw_deg"), "must be finite"));
+            }
+        }
+        let c = &self.controller;
+        if !(c.observer_bandwidth_radps > 0.0 && c.observer_bandwidth_radps.is_finite()) {
+            return Err(ScenarioError::new("controller.observer_bandwidth_radps", "must be positive"));
+        }
+        let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
+        if c.observer_bandwidth_radps > 0.5 * nyquist {
+            return Err(ScenarioError::new("controller.observer_bandwidth_radps", format!("{} rad/s is too fast for sim.control_rate_hz = {}", c.observer_bandwidth_radps, s.control_rate_hz)));
+        }
+        let g = &c.pid;
+        for (field, value) in [
+            ("controller.pos_p_xy_per_s", g.pos_p_xy_per_s),
+            ("controller.pos_p_z_per_s", g.pos_p_z_per_s),
+            ("controller.vel_p_xy_per_s", g.vel_p_xy_per_s),
+            ("controller.vel_p_z_per_s", g.vel_p_z_per_s),
+            ("controller.vel_i_xy_per_s2", g.vel_i_xy_per_s2),
+            ("controller.vel_i_z_per_s2", g.vel_i_z_per_s2),
+            ("controller.max_correction_xy_mps", g.max_correction_xy_mps),
+            ("controller.max_correction_z_mps", g.max_correction_z_mps),
+            ("controller.max_integral_mps2", g.max_integral_mps2),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(ScenarioError::new(field, format!("must be a non-negative number, got {value}")));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn vehicle_field(e: &skein_vehicle::VehicleError) -> String {
+    match e {
+        skein_vehicle::VehicleError::InvalidParameter { field, .. } => format!("vehicle.{field}"),
+        _ => "vehicle".to_string(),
+    }
+}
