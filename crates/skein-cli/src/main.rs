@@ -158,12 +158,13 @@ fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
     }
     for u in &s.uavs {
         println!(
-            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
+            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; converged at {}; yaw converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
             u.id,
             s.settle_s,
             fmt_opt(u.formation_error_ss_max_m, "m"),
             fmt_opt(u.formation_error_ss_rms_m, "m"),
             fmt_opt(u.convergence_time_s, "s"),
+            fmt_opt(u.yaw_convergence_time_s, "s"),
             fmt_opt(u.roll_pitch_settle_s, "s"),
             fmt_opt(u.yaw_settle_s, "s"),
             s.settle_s,

@@ -120,14 +120,14 @@ impl InnerLoop {
     }
 }
 
-/// Attitude whose body z axis is along `thrust_world` and whose heading is `yaw_rad`.
+/// Attitude whose body z axis is along `thrust_world` and whose ZYX yaw is exactly
+/// `yaw_rad`: body x is taken perpendicular to the heading's lateral axis
+/// `y_c = [−sin ψ, cos ψ, 0]`, so its horizontal projection points along the heading.
 pub fn attitude_from_thrust(thrust_world: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
-    let zb = thrust_world
-        .try_normalize(1e-9)
-        .unwrap_or_else(Vector3::z);
-    let heading = Vector3::new(yaw_rad.cos(), yaw_rad.sin(), 0.0);
-    let yb = zb.cross(&heading).try_normalize(1e-9).unwrap_or_else(Vector3::y);
-    let xb = yb.cross(&zb);
+    let zb = thrust_world.try_normalize(1e-9).unwrap_or_else(Vector3::z);
+    let lateral = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
+    let xb = lateral.cross(&zb).try_normalize(1e-9).unwrap_or_else(Vector3::x);
+    let yb = zb.cross(&xb);
     let m = Matrix3::from_columns(&[xb, yb, zb]);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
@@ -230,6 +230,17 @@ mod tests {
         assert!(e.roll_rad.abs() < 1e-12 && e.pitch_rad.abs() < 1e-12);
         assert!((e.yaw_rad - 0.4).abs() < 1e-12);
         assert!((sp.thrust_world_n.z - p.mass_kg * G).abs() < 1e-9);
+    }
+
+    #[test]
+    fn desired_attitude_keeps_the_commanded_yaw_when_tilted() {
+        for (fx, fy, yaw) in [(3.0, -2.0, 0.7), (-4.0, 1.0, -2.5), (0.0, 5.0, 3.0)] {
+            let q = attitude_from_thrust(&Vector3::new(fx, fy, 12.0), yaw);
+            let e = EulerZyx::from_quaternion(&q);
+            assert!(wrap_angle_rad(e.yaw_rad - yaw).abs() < 1e-12, "{e:?} vs {yaw}");
+            let z = q * Vector3::z();
+            assert!((z - Vector3::new(fx, fy, 12.0).normalize()).norm() < 1e-12);
+        }
     }
 
     #[test]
