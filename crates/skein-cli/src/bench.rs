@@ -42,18 +42,20 @@ fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
 /// controller, disturbances, metrics, log rows built but discarded).
 fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
     let mut agent_steps = 0u64;
-    let mut runs = 0u64;
+    let mut stepping_s = 0.0;
     let mut one_run_s = f64::INFINITY;
     let t0 = Instant::now();
-    while t0.elapsed().as_secs_f64() < seconds || runs == 0 {
+    while t0.elapsed().as_secs_f64() < seconds || agent_steps == 0 {
+        // One run as a user sees it: construction (with the Fig 6 step tests) and stepping.
         let r0 = Instant::now();
         let mut sim = Simulation::new(scenario.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let s0 = Instant::now();
         let Ok(summary) = sim.run(&mut NullRecorder, |_| {});
+        stepping_s += s0.elapsed().as_secs_f64();
         one_run_s = one_run_s.min(r0.elapsed().as_secs_f64());
         agent_steps += summary.plant_steps * summary.uavs.len() as u64;
-        runs += 1;
     }
-    Ok((agent_steps as f64 / t0.elapsed().as_secs_f64(), one_run_s))
+    Ok((agent_steps as f64 / stepping_s, one_run_s))
 }
 
 pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
@@ -67,9 +69,15 @@ pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
     let plant_again = plant_rate(seconds, scenario.vehicle_preset)?;
     let plant = plant.max(plant_again);
     println!("scenario            {}", scenario.name);
-    println!("plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors)", plant);
+    println!(
+        "plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors)",
+        plant
+    );
     println!("full stack          {:>12.0} agent-steps/s", full);
     println!("ratio plant/full    {:>12.2}", plant / full);
-    println!("one run             {:>12.3} s  ({} s simulated)", one_run_s, scenario.duration_s);
+    println!(
+        "one run             {:>12.3} s  ({} s simulated)",
+        one_run_s, scenario.duration_s
+    );
     Ok(ExitCode::SUCCESS)
 }

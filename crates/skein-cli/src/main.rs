@@ -56,7 +56,12 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scenario, out, seed, quiet } => run(&scenario, out, seed, quiet),
+        Command::Run {
+            scenario,
+            out,
+            seed,
+            quiet,
+        } => run(&scenario, out, seed, quiet),
         Command::Validate { scenario } => validate(&scenario),
         Command::Bench { seconds, scenario } => bench::bench(seconds, scenario.as_deref()),
         Command::Vehicles => {
@@ -76,7 +81,8 @@ fn main() -> ExitCode {
 fn validate(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     // Building the engine checks what only the models can check.
-    Simulation::new(scenario.clone()).map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    Simulation::new(scenario.clone())
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
     println!(
         "{}: ok — \"{}\", {} UAV(s), {} s on the {} plant, vehicle {}",
         path.display(),
@@ -90,14 +96,17 @@ fn validate(path: &Path) -> Result<ExitCode> {
 }
 
 fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut scenario = skein_io::parse_scenario(&text, path)?;
     if let Some(seed) = seed {
         scenario.seed = seed;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create output directory", out.display()))?;
-    std::fs::write(out.join("scenario.toml"), &text).with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("{}: cannot create output directory", out.display()))?;
+    std::fs::write(out.join("scenario.toml"), &text)
+        .with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
     let mut sim = Simulation::new(scenario)
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
     let duration = sim.scenario().duration_s;
@@ -119,7 +128,9 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
     let summary_path = out.join("summary.json");
     let mut writer = CsvTrajectoryWriter::create(&trajectory_path)?;
     let wall = Instant::now();
-    let result = sim.run(&mut writer, |t| bar.set_position((1000.0 * t / duration) as u64));
+    let result = sim.run(&mut writer, |t| {
+        bar.set_position((1000.0 * t / duration) as u64)
+    });
     bar.finish_and_clear();
     let elapsed = wall.elapsed().as_secs_f64();
     let summary = match result {
@@ -141,7 +152,11 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
     if !quiet {
         print_summary(&summary, elapsed, &out);
     }
-    Ok(if summary.status == "completed" { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if summary.status == "completed" {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {
@@ -171,7 +186,11 @@ fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
             fmt_opt(u.attitude_error_ss_max_deg, "°"),
         );
     }
-    println!("  wrote {}/trajectory.csv and {}/summary.json", out.display(), out.display());
+    println!(
+        "  wrote {}/trajectory.csv and {}/summary.json",
+        out.display(),
+        out.display()
+    );
 }
 
 fn vehicles() {
@@ -189,7 +208,10 @@ fn vehicles() {
                     .find(|(n, _)| *n == src.field)
                     .map_or_else(String::new, |(_, v)| format!("{v}"))
             };
-            println!("  {:<28} {:>12} {:<13} {}", src.field, value, src.unit, src.source);
+            println!(
+                "  {:<28} {:>12} {:<13} {}",
+                src.field, value, src.unit, src.source
+            );
         }
         println!();
     }

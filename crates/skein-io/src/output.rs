@@ -10,19 +10,44 @@ use std::path::{Path, PathBuf};
 
 /// Columns of trajectory.csv, one row per UAV per logged instant (long format).
 pub const TRAJECTORY_COLUMNS: &[&str] = &[
-    "t_s", "uav",
-    "x_m", "y_m", "z_m",
-    "vx_mps", "vy_mps", "vz_mps",
-    "roll_rad", "pitch_rad", "yaw_rad",
-    "p_radps", "q_radps", "r_radps",
-    "rotor1_radps", "rotor2_radps", "rotor3_radps", "rotor4_radps",
-    "ax_cmd_mps2", "ay_cmd_mps2", "az_cmd_mps2",
-    "roll_cmd_rad", "pitch_cmd_rad", "yaw_cmd_rad", "thrust_cmd_n",
-    "ref_x_m", "ref_y_m", "ref_z_m",
-    "ref_vx_mps", "ref_vy_mps", "ref_vz_mps",
-    "meas_x_m", "meas_y_m", "meas_z_m",
+    "t_s",
+    "uav",
+    "x_m",
+    "y_m",
+    "z_m",
+    "vx_mps",
+    "vy_mps",
+    "vz_mps",
+    "roll_rad",
+    "pitch_rad",
+    "yaw_rad",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "rotor1_radps",
+    "rotor2_radps",
+    "rotor3_radps",
+    "rotor4_radps",
+    "ax_cmd_mps2",
+    "ay_cmd_mps2",
+    "az_cmd_mps2",
+    "roll_cmd_rad",
+    "pitch_cmd_rad",
+    "yaw_cmd_rad",
+    "thrust_cmd_n",
+    "ref_x_m",
+    "ref_y_m",
+    "ref_z_m",
+    "ref_vx_mps",
+    "ref_vy_mps",
+    "ref_vz_mps",
+    "meas_x_m",
+    "meas_y_m",
+    "meas_z_m",
     "formation_error_m",
-    "wind_x_mps", "wind_y_mps", "wind_z_mps",
+    "wind_x_mps",
+    "wind_y_mps",
+    "wind_z_mps",
 ];
 
 /// Bytes buffered before a write; each write ends on a row boundary.
@@ -61,10 +86,12 @@ impl CsvTrajectoryWriter {
 
     fn flush_chunk(&mut self) -> Result<(), IoError> {
         // One write of whole rows: a kill between writes never leaves half a row.
-        self.file.write_all(self.buffer.as_bytes()).map_err(|source| IoError::Write {
-            path: self.path.clone(),
-            source,
-        })?;
+        self.file
+            .write_all(self.buffer.as_bytes())
+            .map_err(|source| IoError::Write {
+                path: self.path.clone(),
+                source,
+            })?;
         self.buffer.clear();
         Ok(())
     }
@@ -103,10 +130,20 @@ impl Recorder for CsvTrajectoryWriter {
         for v in [r.roll_rad, r.pitch_rad, r.yaw_rad] {
             push(b, v);
         }
-        for v in r.body_rates_radps.iter().chain(r.rotor_speeds_radps.iter()).chain(r.accel_cmd_mps2.iter()) {
+        for v in r
+            .body_rates_radps
+            .iter()
+            .chain(r.rotor_speeds_radps.iter())
+            .chain(r.accel_cmd_mps2.iter())
+        {
             push(b, *v);
         }
-        for v in [r.roll_cmd_rad, r.pitch_cmd_rad, r.yaw_cmd_rad, r.thrust_cmd_n] {
+        for v in [
+            r.roll_cmd_rad,
+            r.pitch_cmd_rad,
+            r.yaw_cmd_rad,
+            r.thrust_cmd_n,
+        ] {
             push(b, v);
         }
         for v in r
@@ -137,7 +174,8 @@ pub fn write_summary_atomic(path: &Path, summary: &Summary) -> Result<(), IoErro
         path: path.to_path_buf(),
         source,
     };
-    let mut text = serde_json::to_string_pretty(summary).map_err(|e| err(std::io::Error::other(e)))?;
+    let mut text =
+        serde_json::to_string_pretty(summary).map_err(|e| err(std::io::Error::other(e)))?;
     text.push('\n');
     let tmp = path.with_extension("json.tmp");
     {

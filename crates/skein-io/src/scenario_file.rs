@@ -4,7 +4,9 @@
 use crate::IoError;
 use nalgebra::Vector3;
 use serde::Deserialize;
-use skein_sim::{ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, SimConfig, UavSpec};
+use skein_sim::{
+    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, SimConfig, UavSpec,
+};
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
 use skein_vehicle::params::{FrameLayout, NUMERIC_FIELDS};
@@ -24,7 +26,7 @@ struct RawScenario {
     sim: RawSim,
     #[serde(default)]
     vehicle: toml::Table,
-    leader: RawLeader,
+    leader: toml::Table,
     #[serde(default, rename = "uav")]
     uavs: Vec<RawUav>,
     #[serde(default)]
@@ -52,8 +54,10 @@ enum RawPlant {
     DoubleIntegrator,
 }
 
+/// The leader table, dispatched on `kind` by hand so that errors name the field
+/// (serde's internally tagged enums lose the key of a mistyped value).
 #[derive(Debug, Deserialize)]
-#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+#[serde(rename_all = "lowercase", deny_unknown_fields)]
 enum RawLeader {
     Hover {
         point_m: [f64; 3],
@@ -165,16 +169,28 @@ pub fn parse_scenario(text: &str, origin: &Path) -> Result<Scenario, IoError> {
     match value.get("schema") {
         Some(toml::Value::Integer(1)) => {}
         Some(other) => {
-            return Err(invalid(&path, "schema", format!("unsupported schema {other}; this Skein reads schema = 1")));
+            return Err(invalid(
+                &path,
+                "schema",
+                format!("unsupported schema {other}; this Skein reads schema = 1"),
+            ));
         }
-        None => return Err(invalid(&path, "schema", "missing; add `schema = 1` at the top")),
+        None => {
+            return Err(invalid(
+                &path,
+                "schema",
+                "missing; add `schema = 1` at the top",
+            ))
+        }
     }
     let raw: RawScenario = toml::from_str(text).map_err(|e| IoError::Parse {
         path: path.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
     let scenario = build(raw, &path)?;
-    scenario.validate().map_err(|e| invalid(&path, &e.field, e.message))?;
+    scenario
+        .validate()
+        .map_err(|e| invalid(&path, &e.field, e.message))?;
     Ok(scenario)
 }
 
@@ -189,10 +205,18 @@ fn invalid(path: &Path, field: &str, message: impl Into<String>) -> IoError {
 /// TOML admits `nan` and `inf`; no Skein field does.
 fn reject_non_finite(v: &toml::Value, at: &str, path: &PathBuf) -> Result<(), IoError> {
     match v {
-        toml::Value::Float(f) if !f.is_finite() => Err(invalid(path, at, format!("must be a finite number, got {f}"))),
+        toml::Value::Float(f) if !f.is_finite() => Err(invalid(
+            path,
+            at,
+            format!("must be a finite number, got {f}"),
+        )),
         toml::Value::Table(t) => {
             for (k, v) in t {
-                let child = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                let child = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
                 reject_non_finite(v, &child, path)?;
             }
             Ok(())
@@ -216,6 +240,61 @@ fn default_ramp_s(speed_mps: f64) -> f64 {
     (speed_mps / 2.0).max(2.0)
 }
 
+fn parse_leader(table: &toml::Table, path: &Path) -> Result<RawLeader, IoError> {
+    let kind = match table.get("kind") {
+        Some(toml::Value::String(k)) => k.clone(),
+        Some(other) => {
+            return Err(invalid(
+                path,
+                "leader.kind",
+                format!("must be a string, got {other}"),
+            ))
+        }
+        None => {
+            return Err(invalid(
+                path,
+                "leader.kind",
+                "missing; one of hover, line, circle, waypoints",
+            ))
+        }
+    };
+    let mut rest = table.clone();
+    rest.remove("kind");
+    let mut wrapped = toml::Table::new();
+    wrapped.insert(kind.clone(), toml::Value::Table(rest));
+    let text = toml::to_string(&wrapped).map_err(|e| invalid(path, "leader", e.to_string()))?;
+    toml::from_str::<RawLeader>(&text).map_err(|e| {
+        let message = e.message().to_string();
+        if message.contains("unknown variant") {
+            return invalid(
+                path,
+                "leader.kind",
+                format!("unknown kind `{kind}`; one of hover, line, circle, waypoints"),
+            );
+        }
+        if message.contains("unexpected keys") || message.contains("unknown field") {
+            invalid(path, "leader", message)
+        } else if message.contains("unknown variant") {
+            invalid(
+                path,
+                "leader.kind",
+                format!("unknown kind `{kind}`; one of hover, line, circle, waypoints"),
+            )
+        } else {
+            // Re-map the span onto the key inside the leader table.
+            let key = e
+                .span()
+                .and_then(|span| text.get(..span.start))
+                .and_then(|before| before.lines().last())
+                .and_then(|line| line.split('=').next())
+                .map(|k| k.trim().to_string())
+                .filter(|k| !k.is_empty() && !k.starts_with('['));
+            let field = key.map_or_else(|| "leader".to_string(), |k| format!("leader.{k}"));
+            invalid(path, &field, message)
+        }
+    })
+}
+
 fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     let (preset, vehicle) = build_vehicle(&raw.vehicle, path)?;
     let defaults = SimConfig::default();
@@ -232,11 +311,21 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         gravity_mps2: raw.sim.gravity_mps2.unwrap_or(defaults.gravity_mps2),
     };
     let traj_err = |e: skein_traj::TrajectoryError| match e {
-        skein_traj::TrajectoryError::Invalid { field, reason } => invalid(path, &format!("leader.{field}"), reason),
+        skein_traj::TrajectoryError::Invalid { field, reason } => {
+            invalid(path, &format!("leader.{field}"), reason)
+        }
     };
-    let leader = match raw.leader {
-        RawLeader::Hover { point_m, yaw_deg } => Trajectory::hover(v3(point_m), yaw_deg.to_radians()),
-        RawLeader::Line { start_m, speed_mps, course_deg, ramp_s, yaw_deg } => Trajectory::line(
+    let leader = match parse_leader(&raw.leader, path)? {
+        RawLeader::Hover { point_m, yaw_deg } => {
+            Trajectory::hover(v3(point_m), yaw_deg.to_radians())
+        }
+        RawLeader::Line {
+            start_m,
+            speed_mps,
+            course_deg,
+            ramp_s,
+            yaw_deg,
+        } => Trajectory::line(
             v3(start_m),
             speed_mps,
             course_deg,
@@ -244,7 +333,14 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             yaw_deg.to_radians(),
         )
         .map_err(traj_err)?,
-        RawLeader::Circle { center_m, radius_m, speed_mps, phase_deg, ramp_s, yaw_deg } => Trajectory::circle(
+        RawLeader::Circle {
+            center_m,
+            radius_m,
+            speed_mps,
+            phase_deg,
+            ramp_s,
+            yaw_deg,
+        } => Trajectory::circle(
             v3(center_m),
             radius_m,
             speed_mps,
@@ -253,7 +349,13 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             yaw_deg.to_radians(),
         )
         .map_err(traj_err)?,
-        RawLeader::Waypoints { points_m, speed_mps, ramp_s, hold_s, yaw_deg } => Trajectory::waypoints(
+        RawLeader::Waypoints {
+            points_m,
+            speed_mps,
+            ramp_s,
+            hold_s,
+            yaw_deg,
+        } => Trajectory::waypoints(
             points_m.into_iter().map(v3).collect(),
             speed_mps,
             ramp_s.unwrap_or_else(|| default_ramp_s(speed_mps)),
@@ -285,7 +387,9 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         turbulence_airspeed_mps: d.turbulence_airspeed_mps,
         turbulence_altitude_m: d.turbulence_altitude_m,
         accel_noise_mps2: d.accel_noise_mps2.unwrap_or(dd.accel_noise_mps2),
-        accel_noise_correlation_s: d.accel_noise_correlation_s.unwrap_or(dd.accel_noise_correlation_s),
+        accel_noise_correlation_s: d
+            .accel_noise_correlation_s
+            .unwrap_or(dd.accel_noise_correlation_s),
         position_noise_m: d.position_noise_m.unwrap_or(dd.position_noise_m),
         mass_scale: d.mass_scale.unwrap_or(dd.mass_scale),
         inertia_scale: d.inertia_scale.unwrap_or(dd.inertia_scale),
@@ -297,7 +401,10 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     };
     let g = &mut controller.pid;
     for (slot, value) in [
-        (&mut controller.observer_bandwidth_radps, c.observer_bandwidth_radps),
+        (
+            &mut controller.observer_bandwidth_radps,
+            c.observer_bandwidth_radps,
+        ),
         (&mut g.pos_p_xy_per_s, c.pos_p_xy_per_s),
         (&mut g.pos_p_z_per_s, c.pos_p_z_per_s),
         (&mut g.vel_p_xy_per_s, c.vel_p_xy_per_s),
@@ -326,14 +433,27 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     })
 }
 
-fn build_vehicle(table: &toml::Table, path: &Path) -> Result<(Preset, skein_vehicle::VehicleParams), IoError> {
+fn build_vehicle(
+    table: &toml::Table,
+    path: &Path,
+) -> Result<(Preset, skein_vehicle::VehicleParams), IoError> {
     let preset = match table.get("preset") {
         None => Preset::Iris,
         Some(toml::Value::String(name)) => Preset::from_name(name).ok_or_else(|| {
             let known: Vec<&str> = Preset::ALL.iter().map(|p| p.name()).collect();
-            invalid(path, "vehicle.preset", format!("unknown preset `{name}`; known: {}", known.join(", ")))
+            invalid(
+                path,
+                "vehicle.preset",
+                format!("unknown preset `{name}`; known: {}", known.join(", ")),
+            )
         })?,
-        Some(other) => return Err(invalid(path, "vehicle.preset", format!("must be a string, got {other}"))),
+        Some(other) => {
+            return Err(invalid(
+                path,
+                "vehicle.preset",
+                format!("must be a string, got {other}"),
+            ))
+        }
     };
     let mut params = preset.params();
     for (key, value) in table {
@@ -344,7 +464,13 @@ fn build_vehicle(table: &toml::Table, path: &Path) -> Result<(Preset, skein_vehi
                 params.frame = match value.as_str() {
                     Some("x") => FrameLayout::X,
                     Some("plus") => FrameLayout::Plus,
-                    _ => return Err(invalid(path, &field, format!("must be \"x\" or \"plus\", got {value}"))),
+                    _ => {
+                        return Err(invalid(
+                            path,
+                            &field,
+                            format!("must be \"x\" or \"plus\", got {value}"),
+                        ))
+                    }
                 }
             }
             name => {
@@ -352,13 +478,22 @@ fn build_vehicle(table: &toml::Table, path: &Path) -> Result<(Preset, skein_vehi
                     invalid(
                         path,
                         &field,
-                        format!("unknown vehicle field; known: preset, frame, {}", NUMERIC_FIELDS.join(", ")),
+                        format!(
+                            "unknown vehicle field; known: preset, frame, {}",
+                            NUMERIC_FIELDS.join(", ")
+                        ),
                     )
                 })?;
                 *slot = match value {
                     toml::Value::Float(f) => *f,
                     toml::Value::Integer(i) => *i as f64,
-                    other => return Err(invalid(path, &field, format!("must be a number, got {other}"))),
+                    other => {
+                        return Err(invalid(
+                            path,
+                            &field,
+                            format!("must be a number, got {other}"),
+                        ))
+                    }
                 };
             }
         }
@@ -403,7 +538,9 @@ mass_scale = 1.1
 "#;
 
     fn err(text: &str) -> String {
-        parse_scenario(text, Path::new("test.toml")).unwrap_err().to_string()
+        parse_scenario(text, Path::new("test.toml"))
+            .unwrap_err()
+            .to_string()
     }
 
     #[test]
@@ -440,21 +577,35 @@ mass_scale = 1.1
     fn contradictory_values_are_rejected() {
         let e = err(&EXAMPLE.replace("settle_s = 15.0", "settle_s = 45.0"));
         assert!(e.contains("sim.settle_s"), "{e}");
-        let e = err(&EXAMPLE.replace("plant_rate_hz = 1000", "plant_rate_hz = 1000\ncontrol_rate_hz = 300"));
+        let e = err(&EXAMPLE.replace(
+            "plant_rate_hz = 1000",
+            "plant_rate_hz = 1000\ncontrol_rate_hz = 300",
+        ));
         assert!(e.contains("sim.control_rate_hz"), "{e}");
-        let e = err(&EXAMPLE.replace("preset = \"iris\"", "preset = \"iris\"\nrotor_speed_max_radps = 50.0"));
-        assert!(e.contains("vehicle.rotor_speed_min_radps") || e.contains("hover"), "{e}");
+        let e = err(&EXAMPLE.replace(
+            "preset = \"iris\"",
+            "preset = \"iris\"\nrotor_speed_max_radps = 50.0",
+        ));
+        assert!(
+            e.contains("vehicle.rotor_speed_min_radps") || e.contains("hover"),
+            "{e}"
+        );
         let e = err(&EXAMPLE.replace("mass_scale = 1.1", "mass_scale = 3.0"));
         assert!(e.contains("disturbance.mass_scale"), "{e}");
         let e = err(&EXAMPLE.replace("start_m = [0.0, 0.0, 0.0]", "start_m = [0.0, 0.0, -1.0]"));
         assert!(e.contains("uav[0].start_m"), "{e}");
         let e = err(&EXAMPLE.replace("schema = 1", "schema = 2"));
         assert!(e.contains("schema"), "{e}");
-        let e = err(&EXAMPLE.replace("[10.0, 0.0, 5.0], ", ""  ).replace("[10.0, 10.0, 8.0]", "[0.0, 0.0, 5.0]"));
+        let e = err(&EXAMPLE
+            .replace("[10.0, 0.0, 5.0], ", "")
+            .replace("[10.0, 10.0, 8.0]", "[0.0, 0.0, 5.0]"));
         assert!(e.contains("leader.points_m"), "{e}");
         let e = err(&EXAMPLE.replace("preset = \"iris\"", "preset = \"tello\""));
         assert!(e.contains("tello") && e.contains("m300"), "{e}");
-        let e = err(&EXAMPLE.replace("\n[[uav]]\nid = 1\nstart_m = [0.0, 0.0, 0.0]\noffset_m = [0.0, 0.0, 0.0]\n", "\n"));
+        let e = err(&EXAMPLE.replace(
+            "\n[[uav]]\nid = 1\nstart_m = [0.0, 0.0, 0.0]\noffset_m = [0.0, 0.0, 0.0]\n",
+            "\n",
+        ));
         assert!(e.contains("uav"), "{e}");
         let e = err(&EXAMPLE.replace("kind = \"waypoints\"", "kind = \"spiral\""));
         assert!(e.contains("spiral"), "{e}");
@@ -462,7 +613,14 @@ mass_scale = 1.1
 
     #[test]
     fn vehicle_overrides_apply() {
-        let s = parse_scenario(&EXAMPLE.replace("preset = \"iris\"", "preset = \"m300\"\nmass_kg = 7\nframe = \"plus\""), Path::new("t.toml")).unwrap();
+        let s = parse_scenario(
+            &EXAMPLE.replace(
+                "preset = \"iris\"",
+                "preset = \"m300\"\nmass_kg = 7\nframe = \"plus\"",
+            ),
+            Path::new("t.toml"),
+        )
+        .unwrap();
         assert_eq!(s.vehicle.mass_kg, 7.0);
         assert_eq!(s.vehicle.frame, FrameLayout::Plus);
         assert_eq!(s.vehicle_preset, Preset::M300);

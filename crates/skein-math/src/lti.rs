@@ -68,7 +68,10 @@ pub fn lyapunov_continuous(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix
     // vec(A X) = (I ⊗ A) vec X, vec(X Aᵀ) = (A ⊗ I) vec X (column-major vec).
     let k = eye.kronecker(a) + a.kronecker(&eye);
     let rhs = -DVector::from_column_slice(q.as_slice());
-    let x = k.lu().solve(&rhs).ok_or(LtiError::Singular("Lyapunov solution"))?;
+    let x = k
+        .lu()
+        .solve(&rhs)
+        .ok_or(LtiError::Singular("Lyapunov solution"))?;
     let x = DMatrix::from_column_slice(n, n, x.as_slice());
     Ok((&x + x.transpose()) * 0.5)
 }
@@ -151,20 +154,13 @@ mod tests {
     #[test]
     fn ackermann_places_the_observer_poles() {
         let dt = 0.01;
-        let a = DMatrix::from_row_slice(
-            3,
-            3,
-            &[1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0],
-        );
+        let a =
+            DMatrix::from_row_slice(3, 3, &[1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0]);
         let c = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
         let poles = [0.9, 0.92, 0.95];
         let l = observer_gain_ackermann(&a, &c, &poles).unwrap();
         let closed = &a - &l * &c;
-        let mut eig: Vec<f64> = closed
-            .complex_eigenvalues()
-            .iter()
-            .map(|z| z.re)
-            .collect();
+        let mut eig: Vec<f64> = closed.complex_eigenvalues().iter().map(|z| z.re).collect();
         eig.sort_by(|x, y| x.partial_cmp(y).unwrap());
         for (got, want) in eig.iter().zip(poles) {
             assert!((got - want).abs() < 1e-6, "{eig:?}");

@@ -10,9 +10,13 @@ use crate::SCHEMA_VERSION;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
 use skein_traj::ReferenceSample;
-use skein_vehicle::atmosphere::{seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity};
+use skein_vehicle::atmosphere::{
+    seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
+};
 use skein_vehicle::estimator::ExtendedStateObserver;
-use skein_vehicle::inner::{attitude_step_response, AttitudeSetpoint, InnerLoop, ROLL_PITCH_STEP, YAW_STEP};
+use skein_vehicle::inner::{
+    attitude_step_response, AttitudeSetpoint, InnerLoop, ROLL_PITCH_STEP, YAW_STEP,
+};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 use skein_vehicle::position::PositionPid;
@@ -26,11 +30,25 @@ const DIVERGED_SPEED_MPS: f64 = 500.0;
 pub enum RunStatus {
     Completed,
     /// A state became non-finite or ran away.
-    Diverged { uav: u32, t_s: f64, reason: String },
+    Diverged {
+        uav: u32,
+        t_s: f64,
+        reason: String,
+    },
     /// Roll or pitch left assumption (7)'s (−90°, 90°).
-    AttitudeLimit { uav: u32, t_s: f64, roll_deg: f64, pitch_deg: f64 },
+    AttitudeLimit {
+        uav: u32,
+        t_s: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    },
     /// True geometry touched something.
-    Collision { uav: u32, t_s: f64, with: String, speed_mps: f64 },
+    Collision {
+        uav: u32,
+        t_s: f64,
+        with: String,
+        speed_mps: f64,
+    },
 }
 
 impl RunStatus {
@@ -57,10 +75,19 @@ impl RunStatus {
     }
 }
 
+// One value per UAV, built once and never moved in the hot loop: the size difference
+// between the variants costs nothing, boxing would cost a pointer chase per step.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 enum Airframe {
-    Quadrotor { plant: QuadrotorPlant, state: QuadState },
-    PointMass { plant: PointMassPlant, state: PointMassState },
+    Quadrotor {
+        plant: QuadrotorPlant,
+        state: QuadState,
+    },
+    PointMass {
+        plant: PointMassPlant,
+        state: PointMassState,
+    },
 }
 
 impl Airframe {
@@ -109,11 +136,17 @@ struct Agent {
 
 impl Agent {
     fn wind(&self) -> Vector3<f64> {
-        self.mean_wind_mps + self.turbulence.as_ref().map_or(Vector3::zeros(), |t| t.gust_world_mps())
+        self.mean_wind_mps
+            + self
+                .turbulence
+                .as_ref()
+                .map_or(Vector3::zeros(), |t| t.gust_world_mps())
     }
 
     fn accel_disturbance(&self) -> Vector3<f64> {
-        self.accel_disturbance.as_ref().map_or(Vector3::zeros(), |d| d.value_mps2())
+        self.accel_disturbance
+            .as_ref()
+            .map_or(Vector3::zeros(), |d| d.value_mps2())
     }
 }
 
@@ -144,9 +177,16 @@ impl Simulation {
         let step_test = match s.plant {
             PlantKind::Quadrotor => {
                 let run = |target| {
-                    attitude_step_response(&scenario.vehicle, &true_vehicle, g, target, s.plant_rate_hz, s.inner_rate_hz)
-                        .map(|r| r.settle_s)
-                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))
+                    attitude_step_response(
+                        &scenario.vehicle,
+                        &true_vehicle,
+                        g,
+                        target,
+                        s.plant_rate_hz,
+                        s.inner_rate_hz,
+                    )
+                    .map(|r| r.settle_s)
+                    .map_err(|e| ScenarioError::new("vehicle", e.to_string()))
                 };
                 Some(AttitudeStepTest {
                     roll_pitch_settle_s: run(ROLL_PITCH_STEP)?,
@@ -158,14 +198,19 @@ impl Simulation {
         let mut agents = Vec::with_capacity(scenario.uavs.len());
         for (index, u) in scenario.uavs.iter().enumerate() {
             let field = |f: &str| format!("uav[{index}].{f}");
-            let inner = InnerLoop::new(&scenario.vehicle, g).map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
+            let inner = InnerLoop::new(&scenario.vehicle, g)
+                .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
             let airborne = u.start_m.z > 0.0;
             let airframe = match s.plant {
                 PlantKind::Quadrotor => {
                     let plant = QuadrotorPlant::new(true_vehicle.clone(), g)
                         .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
                     // A UAV that starts above the ground starts in hover there.
-                    let w0 = if airborne { true_vehicle.hover_rotor_speed_radps(g) } else { true_vehicle.rotor_speed_min_radps };
+                    let w0 = if airborne {
+                        true_vehicle.hover_rotor_speed_radps(g)
+                    } else {
+                        true_vehicle.rotor_speed_min_radps
+                    };
                     Airframe::Quadrotor {
                         plant,
                         state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
@@ -180,7 +225,11 @@ impl Simulation {
                     state: PointMassState {
                         position_m: u.start_m,
                         velocity_mps: Vector3::zeros(),
-                        world_from_body: UnitQuaternion::from_euler_angles(0.0, 0.0, u.start_yaw_rad),
+                        world_from_body: UnitQuaternion::from_euler_angles(
+                            0.0,
+                            0.0,
+                            u.start_yaw_rad,
+                        ),
                     },
                 },
             };
@@ -200,11 +249,26 @@ impl Simulation {
                 ),
             };
             let accel_disturbance = (d.accel_noise_mps2 > 0.0).then(|| {
-                GaussMarkovAccel::new(d.accel_noise_mps2, d.accel_noise_correlation_s, control_dt, seeded_rng(scenario.seed, stream + 2))
+                GaussMarkovAccel::new(
+                    d.accel_noise_mps2,
+                    d.accel_noise_correlation_s,
+                    control_dt,
+                    seeded_rng(scenario.seed, stream + 2),
+                )
             });
-            let observer = ExtendedStateObserver::new(control_dt, scenario.controller.observer_bandwidth_radps, u.start_m)
-                .map_err(|e| ScenarioError::new("controller.observer_bandwidth_radps", e.to_string()))?;
-            let pid = PositionPid::new(scenario.controller.pid, inner.max_horizontal_accel_mps2(), 0.8 * g);
+            let observer = ExtendedStateObserver::new(
+                control_dt,
+                scenario.controller.observer_bandwidth_radps,
+                u.start_m,
+            )
+            .map_err(|e| {
+                ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
+            })?;
+            let pid = PositionPid::new(
+                scenario.controller.pid,
+                inner.max_horizontal_accel_mps2(),
+                0.8 * g,
+            );
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
                 Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
@@ -220,7 +284,10 @@ impl Simulation {
                 inner,
                 pid,
                 observer,
-                position_noise: GaussianNoise::new(d.position_noise_m, seeded_rng(scenario.seed, stream)),
+                position_noise: GaussianNoise::new(
+                    d.position_noise_m,
+                    seeded_rng(scenario.seed, stream),
+                ),
                 turbulence,
                 accel_disturbance,
                 mean_wind_mps: d.wind_mps,
@@ -278,9 +345,13 @@ impl Simulation {
             };
             a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
             let est = a.observer.correct(&a.measured_position_m);
-            a.accel_cmd_mps2 = a.pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
+            a.accel_cmd_mps2 = a
+                .pid
+                .update(dt, &est.position_m, &est.velocity_mps, &a.reference);
             a.observer.predict(&a.accel_cmd_mps2);
-            a.setpoint = a.inner.setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &est.velocity_mps);
+            a.setpoint =
+                a.inner
+                    .setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &est.velocity_mps);
             if let Some(turb) = a.turbulence.as_mut() {
                 turb.step();
             }
@@ -290,7 +361,11 @@ impl Simulation {
         }
     }
 
-    fn metrics_and_log<R: Recorder>(&mut self, recorder: &mut R, log: bool) -> Result<(), R::Error> {
+    fn metrics_and_log<R: Recorder>(
+        &mut self,
+        recorder: &mut R,
+        log: bool,
+    ) -> Result<(), R::Error> {
         let t = self.time_s();
         let leader = self.scenario.leader.sample(t);
         for a in &mut self.agents {
@@ -317,7 +392,9 @@ impl Simulation {
             a.metrics.observe(&sample);
             if log {
                 let (rates, rotors) = match &a.airframe {
-                    Airframe::Quadrotor { state, .. } => (state.body_rates_radps, state.rotor_speeds_radps),
+                    Airframe::Quadrotor { state, .. } => {
+                        (state.body_rates_radps, state.rotor_speeds_radps)
+                    }
                     Airframe::PointMass { .. } => (Vector3::repeat(f64::NAN), [f64::NAN; 4]),
                 };
                 recorder.record(&TrajectoryRow {
@@ -349,7 +426,7 @@ impl Simulation {
     /// Advances every plant by one step and checks the validity of the result.
     fn plant_step(&mut self) {
         let dt = self.dt_s;
-        let inner_tick = self.tick % self.inner_div == 0;
+        let inner_tick = self.tick.is_multiple_of(self.inner_div);
         let t_next = (self.tick + 1) as f64 * dt;
         for a in &mut self.agents {
             let wind = a.wind();
@@ -359,7 +436,11 @@ impl Simulation {
                     if inner_tick {
                         a.rotor_cmd_radps = a
                             .inner
-                            .rotor_commands(&a.setpoint, &state.world_from_body, &state.body_rates_radps)
+                            .rotor_commands(
+                                &a.setpoint,
+                                &state.world_from_body,
+                                &state.body_rates_radps,
+                            )
                             .rotor_speed_cmd_radps;
                     }
                     let input = PlantInput {
@@ -398,9 +479,9 @@ impl Simulation {
             self.status = Some(RunStatus::Completed);
             return Ok(false);
         }
-        if self.tick % self.control_div == 0 {
+        if self.tick.is_multiple_of(self.control_div) {
             self.control();
-            self.metrics_and_log(recorder, self.tick % self.log_div == 0)?;
+            self.metrics_and_log(recorder, self.tick.is_multiple_of(self.log_div))?;
         }
         self.plant_step();
         if self.is_finished() {
@@ -412,10 +493,14 @@ impl Simulation {
     }
 
     /// Runs to the end. `progress` is called with the simulated time now and then.
-    pub fn run<R: Recorder>(&mut self, recorder: &mut R, mut progress: impl FnMut(f64)) -> Result<Summary, R::Error> {
+    pub fn run<R: Recorder>(
+        &mut self,
+        recorder: &mut R,
+        mut progress: impl FnMut(f64),
+    ) -> Result<Summary, R::Error> {
         let report_every = (self.scenario.sim.plant_rate_hz as u64 / 10).max(1);
         while self.step(recorder)? {
-            if self.tick % report_every == 0 {
+            if self.tick.is_multiple_of(report_every) {
                 progress(self.time_s());
             }
         }
@@ -449,13 +534,21 @@ impl Simulation {
 
 fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option<RunStatus> {
     if !(p.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())) {
-        return Some(RunStatus::Diverged { uav, t_s, reason: "non-finite state".into() });
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: "non-finite state".into(),
+        });
     }
     if p.norm() > DIVERGED_POSITION_M || v.norm() > DIVERGED_SPEED_MPS {
         return Some(RunStatus::Diverged {
             uav,
             t_s,
-            reason: format!("state ran away (|p| = {:.0} m, |v| = {:.0} m/s)", p.norm(), v.norm()),
+            reason: format!(
+                "state ran away (|p| = {:.0} m, |v| = {:.0} m/s)",
+                p.norm(),
+                v.norm()
+            ),
         });
     }
     None
@@ -463,13 +556,22 @@ fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Optio
 
 fn check_quadrotor(uav: u32, t_s: f64, s: &QuadState, contact: GroundContact) -> Option<RunStatus> {
     if !s.is_finite() {
-        return Some(RunStatus::Diverged { uav, t_s, reason: "non-finite state".into() });
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: "non-finite state".into(),
+        });
     }
     if let Some(st) = check_finite(uav, t_s, &s.position_m, &s.velocity_mps) {
         return Some(st);
     }
     if let GroundContact::Impact { vertical_speed_mps } = contact {
-        return Some(RunStatus::Collision { uav, t_s, with: "the ground".into(), speed_mps: -vertical_speed_mps });
+        return Some(RunStatus::Collision {
+            uav,
+            t_s,
+            with: "the ground".into(),
+            speed_mps: -vertical_speed_mps,
+        });
     }
     // Assumption (7): |φ| < π/2, |θ| < π/2. Body z pointing below the horizon means
     // |roll| or |pitch| reached 90°; pitch is read directly from the Euler angles.

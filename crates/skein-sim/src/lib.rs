@@ -12,7 +12,8 @@ pub use engine::{RunStatus, Simulation};
 pub use metrics::{Summary, UavSummary};
 pub use record::{NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{
-    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
+    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, ScenarioError, SimConfig,
+    UavSpec,
 };
 
 /// Version of the scenario format and of summary.json.

@@ -56,8 +56,8 @@ pub struct UavMetrics {
 /// Settling times of the Fig 6 attitude step test on a UAV's true vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeStepTest {
-    pub roll_pitch_settle_s: f64,
-    pub yaw_settle_s: f64,
+    pub roll_pitch_settle_s: Option<f64>,
+    pub yaw_settle_s: Option<f64>,
 }
 
 /// One control-rate sample for the metrics.
@@ -73,7 +73,12 @@ pub struct MetricSample {
 
 impl UavMetrics {
     /// `step_test` is None on the point-mass plant, which has no attitude dynamics.
-    pub fn new(id: u32, settle_s: f64, sample_period_s: f64, step_test: Option<AttitudeStepTest>) -> Self {
+    pub fn new(
+        id: u32,
+        settle_s: f64,
+        sample_period_s: f64,
+        step_test: Option<AttitudeStepTest>,
+    ) -> Self {
         Self {
             id,
             settle_s,
@@ -108,7 +113,8 @@ impl UavMetrics {
             }
         }
         self.convergence.observe(s.t_s, e < CONVERGENCE_THRESHOLD_M);
-        self.yaw.observe(s.t_s, s.yaw_error_rad.abs() <= ATTITUDE_BAND_RAD);
+        self.yaw
+            .observe(s.t_s, s.yaw_error_rad.abs() <= ATTITUDE_BAND_RAD);
         self.max_tilt_rad = self.max_tilt_rad.max(s.tilt_rad);
     }
 
@@ -119,12 +125,15 @@ impl UavMetrics {
             formation_error_ss_max_m: ss.then_some(self.ss_max),
             formation_error_ss_rms_m: ss.then(|| (self.ss_sum_sq / self.ss_count as f64).sqrt()),
             convergence_time_s: self.convergence.settle_time_s(self.sample_period_s),
-            roll_pitch_settle_s: self.step_test.map(|t| t.roll_pitch_settle_s),
-            yaw_settle_s: self.step_test.map(|t| t.yaw_settle_s),
+            roll_pitch_settle_s: self.step_test.and_then(|t| t.roll_pitch_settle_s),
+            yaw_settle_s: self.step_test.and_then(|t| t.yaw_settle_s),
             yaw_convergence_time_s: self.yaw.settle_time_s(self.sample_period_s),
             attitude_error_ss_max_deg: self.attitude_ss_max.map(f64::to_degrees),
-            attitude_error_ss_rms_deg: (self.attitude_ss_count > 0)
-                .then(|| (self.attitude_ss_sum_sq / self.attitude_ss_count as f64).sqrt().to_degrees()),
+            attitude_error_ss_rms_deg: (self.attitude_ss_count > 0).then(|| {
+                (self.attitude_ss_sum_sq / self.attitude_ss_count as f64)
+                    .sqrt()
+                    .to_degrees()
+            }),
             formation_error_max_m: self.max_error,
             formation_error_final_m: self.final_error,
             max_tilt_deg: self.max_tilt_rad.to_degrees(),
@@ -142,7 +151,8 @@ pub struct UavSummary {
     /// First time after which the formation error stays below 0.1 m; null if it never does.
     pub convergence_time_s: Option<f64>,
     /// Fig 6 test: 2 %-band settling time of a 20°/−15° roll/pitch step on this UAV's
-    /// true vehicle with its inner loop; null on the point-mass plant.
+    /// true vehicle with its inner loop; null on the point-mass plant or if it does
+    /// not settle within the 6 s test.
     pub roll_pitch_settle_s: Option<f64>,
     /// Fig 6 test: 2 %-band settling time of a 60° yaw step; null on the point-mass plant.
     pub yaw_settle_s: Option<f64>,
@@ -184,7 +194,10 @@ pub struct Summary {
 mod tests {
     use super::*;
 
-    const STEP: Option<AttitudeStepTest> = Some(AttitudeStepTest { roll_pitch_settle_s: 0.5, yaw_settle_s: 0.9 });
+    const STEP: Option<AttitudeStepTest> = Some(AttitudeStepTest {
+        roll_pitch_settle_s: Some(0.5),
+        yaw_settle_s: Some(0.9),
+    });
 
     fn sample(t: f64, e: f64) -> MetricSample {
         MetricSample {
@@ -219,7 +232,12 @@ mod tests {
         }
         let s = m.summary();
         assert_eq!(s.formation_error_ss_max_m, Some(0.04));
-        assert!((s.formation_error_ss_rms_m.unwrap() - (0.5f64 * (0.03f64.powi(2) + 0.04f64.powi(2))).sqrt()).abs() < 1e-12);
+        assert!(
+            (s.formation_error_ss_rms_m.unwrap()
+                - (0.5f64 * (0.03f64.powi(2) + 0.04f64.powi(2))).sqrt())
+            .abs()
+                < 1e-12
+        );
         assert_eq!(s.roll_pitch_settle_s, None);
         assert_eq!(s.attitude_error_ss_max_deg, Some(0.0));
     }

@@ -173,7 +173,10 @@ fn finite3(field: &str, v: &Vector3<f64>) -> Result<(), ScenarioError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(())
     } else {
-        Err(ScenarioError::new(field, format!("must be finite, got [{}, {}, {}]", v.x, v.y, v.z)))
+        Err(ScenarioError::new(
+            field,
+            format!("must be finite, got [{}, {}, {}]", v.x, v.y, v.z),
+        ))
     }
 }
 
@@ -212,10 +215,16 @@ impl Scenario {
             return Err(ScenarioError::new("name", "must not be empty"));
         }
         if !(self.duration_s > 0.0 && self.duration_s.is_finite()) {
-            return Err(ScenarioError::new("duration_s", format!("must be a positive number, got {}", self.duration_s)));
+            return Err(ScenarioError::new(
+                "duration_s",
+                format!("must be a positive number, got {}", self.duration_s),
+            ));
         }
         if self.duration_s > 86_400.0 {
-            return Err(ScenarioError::new("duration_s", "longer than a day; split the study"));
+            return Err(ScenarioError::new(
+                "duration_s",
+                "longer than a day; split the study",
+            ));
         }
         let s = &self.sim;
         for (field, rate) in [
@@ -228,20 +237,47 @@ impl Scenario {
                 return Err(ScenarioError::new(field, "must be positive"));
             }
             if rate > s.plant_rate_hz {
-                return Err(ScenarioError::new(field, format!("{rate} Hz exceeds sim.plant_rate_hz = {} Hz", s.plant_rate_hz)));
+                return Err(ScenarioError::new(
+                    field,
+                    format!(
+                        "{rate} Hz exceeds sim.plant_rate_hz = {} Hz",
+                        s.plant_rate_hz
+                    ),
+                ));
             }
-            if s.plant_rate_hz % rate != 0 {
-                return Err(ScenarioError::new(field, format!("{rate} Hz must divide sim.plant_rate_hz = {} Hz", s.plant_rate_hz)));
+            if !s.plant_rate_hz.is_multiple_of(rate) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!(
+                        "{rate} Hz must divide sim.plant_rate_hz = {} Hz",
+                        s.plant_rate_hz
+                    ),
+                ));
             }
         }
         if s.plant == PlantKind::Quadrotor && s.plant_rate_hz < 200 {
-            return Err(ScenarioError::new("sim.plant_rate_hz", "the quadrotor plant needs at least 200 Hz (motor lag of 12.5 ms)"));
+            return Err(ScenarioError::new(
+                "sim.plant_rate_hz",
+                "the quadrotor plant needs at least 200 Hz (motor lag of 12.5 ms)",
+            ));
         }
         if s.inner_rate_hz < s.control_rate_hz {
-            return Err(ScenarioError::new("sim.inner_rate_hz", format!("must be at least sim.control_rate_hz = {}", s.control_rate_hz)));
+            return Err(ScenarioError::new(
+                "sim.inner_rate_hz",
+                format!(
+                    "must be at least sim.control_rate_hz = {}",
+                    s.control_rate_hz
+                ),
+            ));
         }
         if !(s.settle_s >= 0.0 && s.settle_s < self.duration_s) {
-            return Err(ScenarioError::new("sim.settle_s", format!("must lie in [0, duration_s = {}), got {}", self.duration_s, s.settle_s)));
+            return Err(ScenarioError::new(
+                "sim.settle_s",
+                format!(
+                    "must lie in [0, duration_s = {}), got {}",
+                    self.duration_s, s.settle_s
+                ),
+            ));
         }
         if !(s.gravity_mps2 > 0.0 && s.gravity_mps2.is_finite()) {
             return Err(ScenarioError::new("sim.gravity_mps2", "must be positive"));
@@ -256,55 +292,95 @@ impl Scenario {
             ("disturbance.inertia_scale", d.inertia_scale, true),
             ("disturbance.position_noise_m", d.position_noise_m, false),
             ("disturbance.accel_noise_mps2", d.accel_noise_mps2, false),
-            ("disturbance.accel_noise_correlation_s", d.accel_noise_correlation_s, true),
+            (
+                "disturbance.accel_noise_correlation_s",
+                d.accel_noise_correlation_s,
+                true,
+            ),
         ] {
             let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
             if !ok {
                 let what = if positive { "positive" } else { "non-negative" };
-                return Err(ScenarioError::new(field, format!("must be a {what} number, got {value}")));
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a {what} number, got {value}"),
+                ));
             }
         }
         if !(0.2..=5.0).contains(&d.mass_scale) {
-            return Err(ScenarioError::new("disturbance.mass_scale", format!("{} is outside the plausible range [0.2, 5]", d.mass_scale)));
+            return Err(ScenarioError::new(
+                "disturbance.mass_scale",
+                format!("{} is outside the plausible range [0.2, 5]", d.mass_scale),
+            ));
         }
         if let Some(v) = d.turbulence_airspeed_mps {
             if !(v > 0.0 && v.is_finite()) {
-                return Err(ScenarioError::new("disturbance.turbulence_airspeed_mps", format!("must be positive, got {v}")));
+                return Err(ScenarioError::new(
+                    "disturbance.turbulence_airspeed_mps",
+                    format!("must be positive, got {v}"),
+                ));
             }
         }
         if let Some(h) = d.turbulence_altitude_m {
             if !h.is_finite() {
-                return Err(ScenarioError::new("disturbance.turbulence_altitude_m", "must be finite"));
+                return Err(ScenarioError::new(
+                    "disturbance.turbulence_altitude_m",
+                    "must be finite",
+                ));
             }
         }
         self.true_vehicle().validate(s.gravity_mps2).map_err(|e| {
-            ScenarioError::new("disturbance.mass_scale", format!("the true vehicle is invalid with these model errors: {e}"))
+            ScenarioError::new(
+                "disturbance.mass_scale",
+                format!("the true vehicle is invalid with these model errors: {e}"),
+            )
         })?;
         if self.uavs.is_empty() {
-            return Err(ScenarioError::new("uav", "at least one [[uav]] is required"));
+            return Err(ScenarioError::new(
+                "uav",
+                "at least one [[uav]] is required",
+            ));
         }
         let mut ids: Vec<u32> = Vec::with_capacity(self.uavs.len());
         for (i, u) in self.uavs.iter().enumerate() {
             if ids.contains(&u.id) {
-                return Err(ScenarioError::new(format!("uav[{i}].id"), format!("id {} is used twice", u.id)));
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].id"),
+                    format!("id {} is used twice", u.id),
+                ));
             }
             ids.push(u.id);
             finite3(&format!("uav[{i}].start_m"), &u.start_m)?;
             finite3(&format!("uav[{i}].offset_m"), &u.offset_m)?;
             if u.start_m.z < 0.0 {
-                return Err(ScenarioError::new(format!("uav[{i}].start_m"), format!("starts below the ground (z = {})", u.start_m.z)));
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_m"),
+                    format!("starts below the ground (z = {})", u.start_m.z),
+                ));
             }
             if !u.start_yaw_rad.is_finite() {
-                return Err(ScenarioError::new(format!("uav[{i}].start_yaw_deg"), "must be finite"));
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_yaw_deg"),
+                    "must be finite",
+                ));
             }
         }
         let c = &self.controller;
         if !(c.observer_bandwidth_radps > 0.0 && c.observer_bandwidth_radps.is_finite()) {
-            return Err(ScenarioError::new("controller.observer_bandwidth_radps", "must be positive"));
+            return Err(ScenarioError::new(
+                "controller.observer_bandwidth_radps",
+                "must be positive",
+            ));
         }
         let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
         if c.observer_bandwidth_radps > 0.5 * nyquist {
-            return Err(ScenarioError::new("controller.observer_bandwidth_radps", format!("{} rad/s is too fast for sim.control_rate_hz = {}", c.observer_bandwidth_radps, s.control_rate_hz)));
+            return Err(ScenarioError::new(
+                "controller.observer_bandwidth_radps",
+                format!(
+                    "{} rad/s is too fast for sim.control_rate_hz = {}",
+                    c.observer_bandwidth_radps, s.control_rate_hz
+                ),
+            ));
         }
         let g = &c.pid;
         for (field, value) in [
@@ -319,7 +395,10 @@ impl Scenario {
             ("controller.max_integral_mps2", g.max_integral_mps2),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
-                return Err(ScenarioError::new(field, format!("must be a non-negative number, got {value}")));
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
             }
         }
         Ok(())

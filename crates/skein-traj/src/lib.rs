@@ -69,7 +69,11 @@ impl RestToRest {
         } else {
             speed_mps
         };
-        let duration_s = if peak > 0.0 { length_m / peak + ramp_s.max(0.0) } else { 0.0 };
+        let duration_s = if peak > 0.0 {
+            length_m / peak + ramp_s.max(0.0)
+        } else {
+            0.0
+        };
         Self {
             length_m,
             ramp: SpeedRamp {
@@ -132,7 +136,13 @@ impl Trajectory {
         Trajectory::Hover { point_m, yaw_rad }
     }
 
-    pub fn line(start_m: Vector3<f64>, speed_mps: f64, course_deg: f64, ramp_s: f64, yaw_rad: f64) -> Result<Self, TrajectoryError> {
+    pub fn line(
+        start_m: Vector3<f64>,
+        speed_mps: f64,
+        course_deg: f64,
+        ramp_s: f64,
+        yaw_rad: f64,
+    ) -> Result<Self, TrajectoryError> {
         check_speed(speed_mps, ramp_s)?;
         Ok(Trajectory::Line {
             start_m,
@@ -142,10 +152,20 @@ impl Trajectory {
         })
     }
 
-    pub fn circle(center_m: Vector3<f64>, radius_m: f64, speed_mps: f64, phase_deg: f64, ramp_s: f64, yaw_rad: f64) -> Result<Self, TrajectoryError> {
+    pub fn circle(
+        center_m: Vector3<f64>,
+        radius_m: f64,
+        speed_mps: f64,
+        phase_deg: f64,
+        ramp_s: f64,
+        yaw_rad: f64,
+    ) -> Result<Self, TrajectoryError> {
         check_speed(speed_mps, ramp_s)?;
         if !(radius_m > 0.0 && radius_m.is_finite()) {
-            return Err(invalid("radius_m", format!("must be positive, got {radius_m}")));
+            return Err(invalid(
+                "radius_m",
+                format!("must be positive, got {radius_m}"),
+            ));
         }
         Ok(Trajectory::Circle {
             center_m,
@@ -156,23 +176,38 @@ impl Trajectory {
         })
     }
 
-    pub fn waypoints(points_m: Vec<Vector3<f64>>, speed_mps: f64, ramp_s: f64, hold_s: f64, yaw_rad: f64) -> Result<Self, TrajectoryError> {
+    pub fn waypoints(
+        points_m: Vec<Vector3<f64>>,
+        speed_mps: f64,
+        ramp_s: f64,
+        hold_s: f64,
+        yaw_rad: f64,
+    ) -> Result<Self, TrajectoryError> {
         check_speed(speed_mps, ramp_s)?;
         if speed_mps <= 0.0 {
             return Err(invalid("speed_mps", "must be positive for waypoints"));
         }
         if points_m.len() < 2 {
-            return Err(invalid("points_m", format!("needs at least two points, got {}", points_m.len())));
+            return Err(invalid(
+                "points_m",
+                format!("needs at least two points, got {}", points_m.len()),
+            ));
         }
         if !(hold_s >= 0.0 && hold_s.is_finite()) {
-            return Err(invalid("hold_s", format!("must be non-negative, got {hold_s}")));
+            return Err(invalid(
+                "hold_s",
+                format!("must be non-negative, got {hold_s}"),
+            ));
         }
         let mut segments = Vec::with_capacity(points_m.len() - 1);
         let mut t = 0.0;
         for (i, pair) in points_m.windows(2).enumerate() {
             let length = (pair[1] - pair[0]).norm();
             if length < 1e-9 {
-                return Err(invalid("points_m", format!("points {i} and {} coincide", i + 1)));
+                return Err(invalid(
+                    "points_m",
+                    format!("points {i} and {} coincide", i + 1),
+                ));
             }
             let motion = RestToRest::new(length, speed_mps, ramp_s);
             segments.push(WaypointSegment { start_s: t, motion });
@@ -196,7 +231,10 @@ impl Trajectory {
         match self {
             Trajectory::Hover { .. } => 0.0,
             Trajectory::Line { ramp, .. } | Trajectory::Circle { ramp, .. } => ramp.speed_mps,
-            Trajectory::Waypoints { segments, .. } => segments.iter().map(|s| s.motion.ramp.speed_mps).fold(0.0, f64::max),
+            Trajectory::Waypoints { segments, .. } => segments
+                .iter()
+                .map(|s| s.motion.ramp.speed_mps)
+                .fold(0.0, f64::max),
         }
     }
 
@@ -205,7 +243,9 @@ impl Trajectory {
         match self {
             Trajectory::Hover { .. } => Some(0.0),
             Trajectory::Line { .. } | Trajectory::Circle { .. } => None,
-            Trajectory::Waypoints { segments, .. } => segments.last().map(|s| s.start_s + s.motion.duration_s),
+            Trajectory::Waypoints { segments, .. } => {
+                segments.last().map(|s| s.start_s + s.motion.duration_s)
+            }
         }
     }
 
@@ -218,7 +258,12 @@ impl Trajectory {
                 accel_mps2: Vector3::zeros(),
                 yaw_rad: *yaw_rad,
             },
-            Trajectory::Line { start_m, course_deg, ramp, yaw_rad } => {
+            Trajectory::Line {
+                start_m,
+                course_deg,
+                ramp,
+                yaw_rad,
+            } => {
                 let (s, v, a) = ramp.eval(t_s);
                 let c = course_deg.to_radians();
                 let dir = Vector3::new(c.sin(), c.cos(), 0.0);
@@ -229,7 +274,13 @@ impl Trajectory {
                     yaw_rad: *yaw_rad,
                 }
             }
-            Trajectory::Circle { center_m, radius_m, phase_deg, ramp, yaw_rad } => {
+            Trajectory::Circle {
+                center_m,
+                radius_m,
+                phase_deg,
+                ramp,
+                yaw_rad,
+            } => {
                 let (s, v, a) = ramp.eval(t_s);
                 let th = phase_deg.to_radians() + s / radius_m;
                 let radial = Vector3::new(th.cos(), th.sin(), 0.0);
@@ -241,8 +292,15 @@ impl Trajectory {
                     yaw_rad: *yaw_rad,
                 }
             }
-            Trajectory::Waypoints { points_m, segments, yaw_rad, .. } => {
-                let idx = segments.partition_point(|s| s.start_s <= t_s).saturating_sub(1);
+            Trajectory::Waypoints {
+                points_m,
+                segments,
+                yaw_rad,
+                ..
+            } => {
+                let idx = segments
+                    .partition_point(|s| s.start_s <= t_s)
+                    .saturating_sub(1);
                 let seg = &segments[idx];
                 let (s, v, a) = seg.motion.eval(t_s - seg.start_s);
                 let (p0, p1) = (points_m[idx], points_m[idx + 1]);
@@ -260,10 +318,16 @@ impl Trajectory {
 
 fn check_speed(speed_mps: f64, ramp_s: f64) -> Result<(), TrajectoryError> {
     if !(speed_mps >= 0.0 && speed_mps.is_finite()) {
-        return Err(invalid("speed_mps", format!("must be a non-negative number, got {speed_mps}")));
+        return Err(invalid(
+            "speed_mps",
+            format!("must be a non-negative number, got {speed_mps}"),
+        ));
     }
     if !(ramp_s >= 0.0 && ramp_s.is_finite()) {
-        return Err(invalid("ramp_s", format!("must be a non-negative number, got {ramp_s}")));
+        return Err(invalid(
+            "ramp_s",
+            format!("must be a non-negative number, got {ramp_s}"),
+        ));
     }
     Ok(())
 }
@@ -283,8 +347,16 @@ mod tests {
             let m = traj.sample(t);
             let v_num = (b.position_m - a.position_m) / (2.0 * h);
             let a_num = (b.velocity_mps - a.velocity_mps) / (2.0 * h);
-            assert!((v_num - m.velocity_mps).norm() < 1e-4, "v at {t}: {v_num} vs {}", m.velocity_mps);
-            assert!((a_num - m.accel_mps2).norm() < 1e-3, "a at {t}: {a_num} vs {}", m.accel_mps2);
+            assert!(
+                (v_num - m.velocity_mps).norm() < 1e-4,
+                "v at {t}: {v_num} vs {}",
+                m.velocity_mps
+            );
+            assert!(
+                (a_num - m.accel_mps2).norm() < 1e-3,
+                "a at {t}: {a_num} vs {}",
+                m.accel_mps2
+            );
             t += 0.0731;
         }
     }
@@ -300,7 +372,8 @@ mod tests {
 
     #[test]
     fn circle_derivatives_and_radius() {
-        let traj = Trajectory::circle(Vector3::new(1.0, 2.0, 5.0), 10.0, 2.0, 30.0, 3.0, 0.0).unwrap();
+        let traj =
+            Trajectory::circle(Vector3::new(1.0, 2.0, 5.0), 10.0, 2.0, 30.0, 3.0, 0.0).unwrap();
         check_derivatives(&traj, 20.0);
         let s = traj.sample(17.0);
         assert!(((s.position_m - Vector3::new(1.0, 2.0, 5.0)).norm() - 10.0).abs() < 1e-9);
@@ -309,7 +382,11 @@ mod tests {
 
     #[test]
     fn waypoints_visit_every_point_and_stop_at_the_end() {
-        let pts = vec![Vector3::new(0.0, 0.0, 5.0), Vector3::new(10.0, 0.0, 5.0), Vector3::new(10.0, 10.0, 8.0)];
+        let pts = vec![
+            Vector3::new(0.0, 0.0, 5.0),
+            Vector3::new(10.0, 0.0, 5.0),
+            Vector3::new(10.0, 10.0, 8.0),
+        ];
         let traj = Trajectory::waypoints(pts.clone(), 2.0, 2.0, 0.0, 0.0).unwrap();
         check_derivatives(&traj, 15.0);
         let end = traj.end_time_s().unwrap();
@@ -318,14 +395,23 @@ mod tests {
         assert!((traj.sample(end + 1.0).position_m - pts[2]).norm() < 1e-9);
         assert_eq!(traj.sample(end + 1.0).velocity_mps, Vector3::zeros());
         // Cruise speed is reached and never exceeded.
-        let vmax = (0..2000).map(|k| traj.sample(k as f64 * 0.01).velocity_mps.norm()).fold(0.0, f64::max);
+        let vmax = (0..2000)
+            .map(|k| traj.sample(k as f64 * 0.01).velocity_mps.norm())
+            .fold(0.0, f64::max);
         assert!((vmax - 2.0).abs() < 1e-6, "{vmax}");
     }
 
     #[test]
     fn rejects_bad_definitions() {
         assert!(Trajectory::waypoints(vec![Vector3::zeros()], 1.0, 1.0, 0.0, 0.0).is_err());
-        assert!(Trajectory::waypoints(vec![Vector3::zeros(), Vector3::zeros()], 1.0, 1.0, 0.0, 0.0).is_err());
+        assert!(Trajectory::waypoints(
+            vec![Vector3::zeros(), Vector3::zeros()],
+            1.0,
+            1.0,
+            0.0,
+            0.0
+        )
+        .is_err());
         assert!(Trajectory::line(Vector3::zeros(), f64::NAN, 0.0, 1.0, 0.0).is_err());
         assert!(Trajectory::circle(Vector3::zeros(), 0.0, 1.0, 0.0, 1.0, 0.0).is_err());
     }

@@ -110,8 +110,8 @@ impl ShapingFilter {
     ) -> Result<Self, VehicleError> {
         let n = a.nrows();
         let q = &b * b.transpose();
-        let cov = lyapunov_continuous(&a, &q)
-            .map_err(|e| VehicleError::Turbulence(e.to_string()))?;
+        let cov =
+            lyapunov_continuous(&a, &q).map_err(|e| VehicleError::Turbulence(e.to_string()))?;
         let out_var = (c.transpose() * &cov * &c)[(0, 0)];
         if out_var <= 0.0 || !out_var.is_finite() {
             return Err(VehicleError::Turbulence("degenerate shaping filter".into()));
@@ -286,9 +286,7 @@ impl GaussianNoise {
         if self.sigma == 0.0 {
             return Vector3::zeros();
         }
-        Vector3::from_fn(|_, _| {
-            self.sigma * std_normal(&mut self.rng)
-        })
+        Vector3::from_fn(|_, _| self.sigma * std_normal(&mut self.rng))
     }
 }
 
@@ -301,7 +299,12 @@ mod tests {
         let s = DrydenScales::low_altitude(TurbulenceSeverity::Light, 10.0);
         // σ_w = 0.1 × 15 kt = 0.772 m/s; h = 32.8 ft.
         assert!((s.sigma_w_mps - 0.7717).abs() < 1e-3);
-        assert!((s.sigma_u_mps / s.sigma_w_mps - 1.0 / (0.177 + 0.000823 * (10.0 / 0.3048f64)).powf(0.4)).abs() < 1e-9);
+        assert!(
+            (s.sigma_u_mps / s.sigma_w_mps
+                - 1.0 / (0.177 + 0.000823 * (10.0 / 0.3048f64)).powf(0.4))
+            .abs()
+                < 1e-9
+        );
         assert!((1.4..1.6).contains(&s.sigma_u_mps), "{}", s.sigma_u_mps);
         assert!((s.length_w_m - 10.0).abs() < 1e-9);
     }
@@ -334,19 +337,28 @@ mod tests {
         }
         let su = sample_std(&along);
         let sw = sample_std(&vertical);
-        assert!((su / t.scales.sigma_u_mps - 1.0).abs() < 0.1, "σu {su} vs {}", t.scales.sigma_u_mps);
-        assert!((sw / t.scales.sigma_w_mps - 1.0).abs() < 0.1, "σw {sw} vs {}", t.scales.sigma_w_mps);
+        assert!(
+            (su / t.scales.sigma_u_mps - 1.0).abs() < 0.1,
+            "σu {su} vs {}",
+            t.scales.sigma_u_mps
+        );
+        assert!(
+            (sw / t.scales.sigma_w_mps - 1.0).abs() < 0.1,
+            "σw {sw} vs {}",
+            t.scales.sigma_w_mps
+        );
     }
 
     #[test]
     fn same_seed_same_path_different_seed_different_path() {
         let make = |seed| {
             let mut g = GaussMarkovAccel::new(0.5, 1.0, 0.01, seeded_rng(seed, 3));
-            (0..100).map(|_| {
-                g.step();
-                g.value_mps2().x
-            })
-            .collect::<Vec<_>>()
+            (0..100)
+                .map(|_| {
+                    g.step();
+                    g.value_mps2().x
+                })
+                .collect::<Vec<_>>()
         };
         assert_eq!(make(5), make(5));
         assert_ne!(make(5), make(6));

@@ -29,7 +29,11 @@ pub struct ExtendedStateObserver {
 
 impl ExtendedStateObserver {
     /// `bandwidth_radps` places the three observer poles at `e^{−ω dt}`.
-    pub fn new(dt_s: f64, bandwidth_radps: f64, initial_position_m: Vector3<f64>) -> Result<Self, LtiError> {
+    pub fn new(
+        dt_s: f64,
+        bandwidth_radps: f64,
+        initial_position_m: Vector3<f64>,
+    ) -> Result<Self, LtiError> {
         let dt = dt_s;
         let a = Matrix3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
         let b = Vector3::new(0.5 * dt * dt, dt, 0.0);
@@ -38,7 +42,9 @@ impl ExtendedStateObserver {
         let c = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
         let predictor_gain = observer_gain_ackermann(&ad, &c, &[z, z, z])?;
         // Predictor gain L_p = A L_c for the current-estimator form.
-        let a_inv = a.try_inverse().ok_or(LtiError::Singular("observer model"))?;
+        let a_inv = a
+            .try_inverse()
+            .ok_or(LtiError::Singular("observer model"))?;
         let gain = a_inv * Vector3::new(predictor_gain[0], predictor_gain[1], predictor_gain[2]);
         let mut predicted = Matrix3::zeros();
         predicted.set_row(0, &initial_position_m.transpose());
@@ -96,7 +102,11 @@ mod tests {
             v += a * dt;
         }
         let e = obs.correct(&p);
-        assert!((e.velocity_mps - v).norm() < 1e-6, "{} vs {v}", e.velocity_mps);
+        assert!(
+            (e.velocity_mps - v).norm() < 1e-6,
+            "{} vs {v}",
+            e.velocity_mps
+        );
         assert!((e.disturbance_mps2 - d).norm() < 1e-6);
     }
 }

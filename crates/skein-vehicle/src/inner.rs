@@ -8,10 +8,10 @@
 //! the vehicle's natural frequency and damping: `K_R = I ω_n²`, `K_ω = 2 ζ ω_n I`.
 
 use crate::params::VehicleParams;
-use crate::rotor::{MixerOutput, Mixer, Wrench};
+use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
+use crate::rotor::{Mixer, MixerOutput, Wrench};
 use crate::VehicleError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
 use skein_math::rotation::{vee, wrap_angle_rad, EulerZyx};
 
 /// What the inner loop holds between two outer-loop updates.
@@ -54,7 +54,9 @@ impl InnerLoop {
             inertia,
             gravity_mps2,
             tan_max_tilt: nominal.max_tilt_deg.to_radians().tan(),
-            max_thrust_n: 4.0 * nominal.thrust_coeff_n_per_radps2 * nominal.rotor_speed_max_radps.powi(2),
+            max_thrust_n: 4.0
+                * nominal.thrust_coeff_n_per_radps2
+                * nominal.rotor_speed_max_radps.powi(2),
             kr: inertia.component_mul(&Vector3::new(wn * wn, wn * wn, wy * wy)),
             kw: inertia.component_mul(&Vector3::new(2.0 * z * wn, 2.0 * z * wn, 2.0 * z * wy)),
             mixer: Mixer::new(nominal)?,
@@ -73,13 +75,18 @@ impl InnerLoop {
     /// The thrust force that realises `accel_cmd_mps2` on the nominal model
     /// (`m (a + g) + K v`, drag compensated from the velocity estimate), limited to
     /// the tilt and thrust envelope; vertical authority has priority over horizontal.
-    pub fn thrust_world(&self, accel_cmd_mps2: &Vector3<f64>, velocity_est_mps: &Vector3<f64>) -> Vector3<f64> {
+    pub fn thrust_world(
+        &self,
+        accel_cmd_mps2: &Vector3<f64>,
+        velocity_est_mps: &Vector3<f64>,
+    ) -> Vector3<f64> {
         let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.gravity_mps2)) * self.mass_kg
             + self.drag.component_mul(velocity_est_mps);
         let fz_min = 0.1 * self.mass_kg * self.gravity_mps2;
         let fz_max = 0.95 * self.max_thrust_n;
         f.z = f.z.clamp(fz_min, fz_max);
-        let horizontal_max = (f.z * self.tan_max_tilt).min((fz_max * fz_max - f.z * f.z).max(0.0).sqrt());
+        let horizontal_max =
+            (f.z * self.tan_max_tilt).min((fz_max * fz_max - f.z * f.z).max(0.0).sqrt());
         let h = f.xy().norm();
         if h > horizontal_max {
             let s = horizontal_max / h;
@@ -90,7 +97,12 @@ impl InnerLoop {
     }
 
     /// Desired attitude: body z along the thrust, heading `yaw_rad`.
-    pub fn setpoint(&self, accel_cmd_mps2: &Vector3<f64>, yaw_rad: f64, velocity_est_mps: &Vector3<f64>) -> AttitudeSetpoint {
+    pub fn setpoint(
+        &self,
+        accel_cmd_mps2: &Vector3<f64>,
+        yaw_rad: f64,
+        velocity_est_mps: &Vector3<f64>,
+    ) -> AttitudeSetpoint {
         let f = self.thrust_world(accel_cmd_mps2, velocity_est_mps);
         AttitudeSetpoint {
             world_from_body: attitude_from_thrust(&f, yaw_rad),
@@ -100,16 +112,27 @@ impl InnerLoop {
     }
 
     /// Body torques of the SO(3) PD law for the current attitude and rates.
-    pub fn torque(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>, body_rates_radps: &Vector3<f64>) -> Vector3<f64> {
+    pub fn torque(
+        &self,
+        sp: &AttitudeSetpoint,
+        world_from_body: &UnitQuaternion<f64>,
+        body_rates_radps: &Vector3<f64>,
+    ) -> Vector3<f64> {
         let r = world_from_body.to_rotation_matrix();
         let rd = sp.world_from_body.to_rotation_matrix();
         let e_r = attitude_error(rd.matrix(), r.matrix());
         let iw = self.inertia.component_mul(body_rates_radps);
-        -self.kr.component_mul(&e_r) - self.kw.component_mul(body_rates_radps) + body_rates_radps.cross(&iw)
+        -self.kr.component_mul(&e_r) - self.kw.component_mul(body_rates_radps)
+            + body_rates_radps.cross(&iw)
     }
 
     /// Rotor speed commands for the current attitude and rates.
-    pub fn rotor_commands(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>, body_rates_radps: &Vector3<f64>) -> MixerOutput {
+    pub fn rotor_commands(
+        &self,
+        sp: &AttitudeSetpoint,
+        world_from_body: &UnitQuaternion<f64>,
+        body_rates_radps: &Vector3<f64>,
+    ) -> MixerOutput {
         let body_z = world_from_body * Vector3::z();
         let thrust_n = sp.thrust_world_n.dot(&body_z).max(0.0);
         let torque = self.torque(sp, world_from_body, body_rates_radps);
@@ -126,7 +149,10 @@ impl InnerLoop {
 pub fn attitude_from_thrust(thrust_world: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
     let zb = thrust_world.try_normalize(1e-9).unwrap_or_else(Vector3::z);
     let lateral = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
-    let xb = lateral.cross(&zb).try_normalize(1e-9).unwrap_or_else(Vector3::x);
+    let xb = lateral
+        .cross(&zb)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
     let yb = zb.cross(&xb);
     let m = Matrix3::from_columns(&[xb, yb, zb]);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
@@ -137,12 +163,12 @@ pub fn attitude_error(rd: &Matrix3<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
     vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5
 }
 
-
 /// Settling of the closed attitude loop after a step, on the full plant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepResponse {
-    /// Time after which every stepped angle stays within 2 % of its step.
-    pub settle_s: f64,
+    /// Time after which every stepped angle stays within 2 % of its step; None if it
+    /// is still outside the band at the end of the test.
+    pub settle_s: Option<f64>,
     /// Largest overshoot of the roll response, as a fraction of the step.
     pub roll_overshoot: f64,
 }
@@ -172,8 +198,13 @@ pub fn attitude_step_response(
     let dt = 1.0 / plant_rate_hz as f64;
     let div = (plant_rate_hz / inner_rate_hz.max(1)).max(1) as usize;
     let band = |step: f64| (0.02 * step.abs()).max(1e-3);
-    let bands = [band(target.roll_rad), band(target.pitch_rad), band(target.yaw_rad)];
+    let bands = [
+        band(target.roll_rad),
+        band(target.pitch_rad),
+        band(target.yaw_rad),
+    ];
     let mut last_outside: f64 = 0.0;
+    let mut outside_at_end = false;
     let mut roll_overshoot: f64 = 0.0;
     let mut cmd = PlantInput::default();
     let steps = 6 * plant_rate_hz as usize;
@@ -199,19 +230,21 @@ pub fn attitude_step_response(
             .any(|((x, b), step)| step != 0.0 && x.abs() > b)
         {
             last_outside = (k + 1) as f64 * dt;
+            outside_at_end = k + 1 == steps;
         }
         if target.roll_rad != 0.0 {
             roll_overshoot = roll_overshoot.max((e.roll_rad - target.roll_rad) / target.roll_rad);
         }
     }
     Ok(StepResponse {
-        settle_s: last_outside,
+        settle_s: (!outside_at_end).then_some(last_outside),
         roll_overshoot,
     })
 }
 
 /// The Fig 6 roll/pitch step used in summaries: roll 20°, pitch −15°.
-pub const ROLL_PITCH_STEP: EulerZyx = EulerZyx::new(0.349_065_850_398_865_9, -0.261_799_387_799_149_4, 0.0);
+pub const ROLL_PITCH_STEP: EulerZyx =
+    EulerZyx::new(0.349_065_850_398_865_9, -0.261_799_387_799_149_4, 0.0);
 /// The Fig 6 yaw step used in summaries: 60°.
 pub const YAW_STEP: EulerZyx = EulerZyx::new(0.0, 0.0, 1.047_197_551_196_597_6);
 
@@ -237,7 +270,10 @@ mod tests {
         for (fx, fy, yaw) in [(3.0, -2.0, 0.7), (-4.0, 1.0, -2.5), (0.0, 5.0, 3.0)] {
             let q = attitude_from_thrust(&Vector3::new(fx, fy, 12.0), yaw);
             let e = EulerZyx::from_quaternion(&q);
-            assert!(wrap_angle_rad(e.yaw_rad - yaw).abs() < 1e-12, "{e:?} vs {yaw}");
+            assert!(
+                wrap_angle_rad(e.yaw_rad - yaw).abs() < 1e-12,
+                "{e:?} vs {yaw}"
+            );
             let z = q * Vector3::z();
             assert!((z - Vector3::new(fx, fy, 12.0).normalize()).norm() < 1e-12);
         }
@@ -248,7 +284,12 @@ mod tests {
         let p = Preset::Iris.params();
         let inner = InnerLoop::new(&p, G).unwrap();
         let sp = inner.setpoint(&Vector3::new(50.0, 0.0, 0.0), 0.0, &Vector3::zeros());
-        let tilt = sp.thrust_world_n.xy().norm().atan2(sp.thrust_world_n.z).to_degrees();
+        let tilt = sp
+            .thrust_world_n
+            .xy()
+            .norm()
+            .atan2(sp.thrust_world_n.z)
+            .to_degrees();
         assert!(tilt <= p.max_tilt_deg + 1e-9, "{tilt}");
     }
 
@@ -257,16 +298,40 @@ mod tests {
         for preset in Preset::ALL {
             let p = preset.params();
             let r = attitude_step_response(&p, &p, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
-            assert!(r.settle_s > 0.05 && r.settle_s < 3.0, "{}: roll/pitch settle {} s", preset.name(), r.settle_s);
-            assert!(r.roll_overshoot < 0.15, "{}: overshoot {}", preset.name(), r.roll_overshoot);
+            let t = r.settle_s.expect("settles");
+            assert!(
+                t > 0.05 && t < 3.0,
+                "{}: roll/pitch settle {t} s",
+                preset.name()
+            );
+            assert!(
+                r.roll_overshoot < 0.15,
+                "{}: overshoot {}",
+                preset.name(),
+                r.roll_overshoot
+            );
             // Still within the claim with the model errors of the example scenario.
             let mut truth = p.clone();
             truth.mass_kg *= 1.1;
             truth.ixx_kg_m2 *= 1.2;
             truth.iyy_kg_m2 *= 1.2;
             let r = attitude_step_response(&p, &truth, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
-            assert!(r.settle_s < 3.0, "{}: mismatched roll/pitch settle {} s", preset.name(), r.settle_s);
+            assert!(
+                r.settle_s.expect("settles") < 3.0,
+                "{}: mismatched roll/pitch settle {:?} s",
+                preset.name(),
+                r.settle_s
+            );
         }
+    }
+
+    #[test]
+    fn an_unstable_attitude_loop_never_settles() {
+        let mut p = Preset::Iris.params();
+        p.attitude_natural_freq_radps = 300.0;
+        p.attitude_damping_ratio = 0.05;
+        let r = attitude_step_response(&p, &p, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
+        assert_eq!(r.settle_s, None);
     }
 
     #[test]
@@ -274,7 +339,8 @@ mod tests {
         for preset in Preset::ALL {
             let p = preset.params();
             let r = attitude_step_response(&p, &p, G, YAW_STEP, 1000, 500).unwrap();
-            assert!(r.settle_s > 0.05 && r.settle_s < 2.0, "{}: yaw settle {} s", preset.name(), r.settle_s);
+            let t = r.settle_s.expect("settles");
+            assert!(t > 0.05 && t < 2.0, "{}: yaw settle {t} s", preset.name());
         }
     }
 }

@@ -347,13 +347,22 @@ impl VehicleParams {
             ("izz_kg_m2", self.izz_kg_m2),
             ("arm_length_m", self.arm_length_m),
             ("thrust_coeff_n_per_radps2", self.thrust_coeff_n_per_radps2),
-            ("torque_coeff_nm_per_radps2", self.torque_coeff_nm_per_radps2),
+            (
+                "torque_coeff_nm_per_radps2",
+                self.torque_coeff_nm_per_radps2,
+            ),
             ("motor_time_constant_up_s", self.motor_time_constant_up_s),
-            ("motor_time_constant_down_s", self.motor_time_constant_down_s),
+            (
+                "motor_time_constant_down_s",
+                self.motor_time_constant_down_s,
+            ),
             ("rotor_speed_max_radps", self.rotor_speed_max_radps),
             ("body_radius_m", self.body_radius_m),
             ("max_tilt_deg", self.max_tilt_deg),
-            ("attitude_natural_freq_radps", self.attitude_natural_freq_radps),
+            (
+                "attitude_natural_freq_radps",
+                self.attitude_natural_freq_radps,
+            ),
             ("yaw_natural_freq_radps", self.yaw_natural_freq_radps),
             ("attitude_damping_ratio", self.attitude_damping_ratio),
         ];
@@ -415,7 +424,8 @@ impl VehicleParams {
                 reason: "must lie in [5°, 85°] for an X frame",
             });
         }
-        let max_thrust_n = 4.0 * self.thrust_coeff_n_per_radps2 * self.rotor_speed_max_radps.powi(2);
+        let max_thrust_n =
+            4.0 * self.thrust_coeff_n_per_radps2 * self.rotor_speed_max_radps.powi(2);
         let weight_n = self.mass_kg * gravity_mps2;
         if max_thrust_n <= 1.05 * weight_n {
             return Err(VehicleError::CannotHover {
@@ -441,7 +451,9 @@ mod tests {
                 assert_eq!(hits, 1, "{} field {field}", preset.name());
             }
             assert_eq!(sources.len(), NUMERIC_FIELDS.len() + 1);
-            assert!(sources.iter().all(|s| !s.source.is_empty() && !s.unit.is_empty()));
+            assert!(sources
+                .iter()
+                .all(|s| !s.source.is_empty() && !s.unit.is_empty()));
         }
     }
 
@@ -466,7 +478,10 @@ mod tests {
         assert!(err.to_string().contains("mass_kg"), "{err}");
         let mut p = Preset::Iris.params();
         p.rotor_speed_max_radps = 500.0;
-        assert!(matches!(p.validate(G), Err(VehicleError::CannotHover { .. })));
+        assert!(matches!(
+            p.validate(G),
+            Err(VehicleError::CannotHover { .. })
+        ));
     }
 
     #[test]

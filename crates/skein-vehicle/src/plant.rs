@@ -98,7 +98,9 @@ pub enum GroundContact {
     /// Resting on (or touching) the ground at a safe speed.
     OnGround,
     /// Hit the ground faster than the landing gear tolerates.
-    Impact { vertical_speed_mps: f64 },
+    Impact {
+        vertical_speed_mps: f64,
+    },
 }
 
 /// The quadrotor plant: constants of the *true* vehicle and its rotor layout.
@@ -135,7 +137,10 @@ impl QuadrotorPlant {
 
     fn motor_rate(&self, speed: f64, cmd: f64) -> f64 {
         let p = &self.params;
-        let target = cmd.clamp(p.rotor_speed_min_radps.min(speed.max(0.0)), p.rotor_speed_max_radps);
+        let target = cmd.clamp(
+            p.rotor_speed_min_radps.min(speed.max(0.0)),
+            p.rotor_speed_max_radps,
+        );
         let tau = if target > speed {
             p.motor_time_constant_up_s
         } else {
@@ -175,7 +180,8 @@ impl QuadrotorPlant {
             p.arm_length_m * p.k5_n_s_per_rad * w_b.y,
             p.k6_n_m_s_per_rad * w_b.z,
         );
-        let angular_momentum = self.inertia.component_mul(&w_b) + Vector3::new(0.0, 0.0, rotor_momentum);
+        let angular_momentum =
+            self.inertia.component_mul(&w_b) + Vector3::new(0.0, 0.0, rotor_momentum);
         let body_rates_dot = (torque - w_b.cross(&angular_momentum)).component_div(&self.inertia);
 
         let q = s.world_from_body;
@@ -253,7 +259,8 @@ impl QuadDerivative {
         x[7] = self.quaternion_dot.i;
         x[8] = self.quaternion_dot.j;
         x[9] = self.quaternion_dot.k;
-        x.fixed_rows_mut::<3>(10).copy_from(&self.body_rates_dot_radps2);
+        x.fixed_rows_mut::<3>(10)
+            .copy_from(&self.body_rates_dot_radps2);
         for i in 0..4 {
             x[13 + i] = self.rotor_accel_radps2[i];
         }
@@ -302,7 +309,11 @@ mod tests {
             for _ in 0..5000 {
                 s = p.step(&s, &input, 0.001).0;
             }
-            assert!((s.position_m - Vector3::new(0.0, 0.0, 10.0)).norm() < 1e-9, "{}", s.position_m);
+            assert!(
+                (s.position_m - Vector3::new(0.0, 0.0, 10.0)).norm() < 1e-9,
+                "{}",
+                s.position_m
+            );
             assert!(s.body_rates_radps.norm() < 1e-12);
         }
     }
@@ -325,7 +336,11 @@ mod tests {
         let v_inf = G / k;
         let v = -v_inf * (1.0 - (-k * t).exp());
         let z = 1000.0 - v_inf * (t - (1.0 - (-k * t).exp()) / k);
-        assert!((s.velocity_mps.z - v).abs() < 1e-8, "{} vs {v}", s.velocity_mps.z);
+        assert!(
+            (s.velocity_mps.z - v).abs() < 1e-8,
+            "{} vs {v}",
+            s.velocity_mps.z
+        );
         assert!((s.position_m.z - z).abs() < 1e-8);
         assert!(s.velocity_mps.xy().norm() < 1e-12);
     }
@@ -344,13 +359,26 @@ mod tests {
             body_rates_radps: Vector3::zeros(),
             rotor_speeds_radps: [700.0, 720.0, 710.0, 730.0],
         };
-        let d = p.derivative(&s, &PlantInput { rotor_speed_cmd_radps: s.rotor_speeds_radps, ..Default::default() });
-        let u1: f64 = s.rotor_speeds_radps.iter().map(|w| prm.thrust_coeff_n_per_radps2 * w * w).sum::<f64>() / prm.mass_kg;
+        let d = p.derivative(
+            &s,
+            &PlantInput {
+                rotor_speed_cmd_radps: s.rotor_speeds_radps,
+                ..Default::default()
+            },
+        );
+        let u1: f64 = s
+            .rotor_speeds_radps
+            .iter()
+            .map(|w| prm.thrust_coeff_n_per_radps2 * w * w)
+            .sum::<f64>()
+            / prm.mass_kg;
         let (sf, cf) = e.roll_rad.sin_cos();
         let (st, ct) = e.pitch_rad.sin_cos();
         let (sp, cp) = e.yaw_rad.sin_cos();
-        let xdd = -prm.k1_n_s_per_m * s.velocity_mps.x / prm.mass_kg + (st * cf * cp + sf * sp) * u1;
-        let ydd = -prm.k2_n_s_per_m * s.velocity_mps.y / prm.mass_kg + (st * cf * sp - sf * cp) * u1;
+        let xdd =
+            -prm.k1_n_s_per_m * s.velocity_mps.x / prm.mass_kg + (st * cf * cp + sf * sp) * u1;
+        let ydd =
+            -prm.k2_n_s_per_m * s.velocity_mps.y / prm.mass_kg + (st * cf * sp - sf * cp) * u1;
         let zdd = -prm.k3_n_s_per_m * s.velocity_mps.z / prm.mass_kg - G + ct * cf * u1;
         assert!((d.accel_mps2 - Vector3::new(xdd, ydd, zdd)).norm() < 1e-12);
         assert!((r * Vector3::z() - s.world_from_body * Vector3::z()).norm() < 1e-12);
@@ -374,8 +402,18 @@ mod tests {
         let mut no_gyro = prm.clone();
         no_gyro.rotor_inertia_kg_m2 = 0.0;
         let p0 = QuadrotorPlant::new(no_gyro, G).unwrap();
-        let d = p0.derivative(&s, &PlantInput { rotor_speed_cmd_radps: w, ..Default::default() });
-        let (b, c, l) = (prm.thrust_coeff_n_per_radps2, prm.torque_coeff_nm_per_radps2, prm.arm_length_m);
+        let d = p0.derivative(
+            &s,
+            &PlantInput {
+                rotor_speed_cmd_radps: w,
+                ..Default::default()
+            },
+        );
+        let (b, c, l) = (
+            prm.thrust_coeff_n_per_radps2,
+            prm.torque_coeff_nm_per_radps2,
+            prm.arm_length_m,
+        );
         let (i1, i2, i3) = (prm.ixx_kg_m2, prm.iyy_kg_m2, prm.izz_kg_m2);
         let sq = |x: f64| x * x;
         let u2 = l * b * (sq(w[3]) - sq(w[1])) / i1;
@@ -386,9 +424,19 @@ mod tests {
         let theta_dd = u3 - l * prm.k5_n_s_per_rad * qr / i2 + (i3 - i1) / i2 * pr * rr;
         let psi_dd = u4 - prm.k6_n_m_s_per_rad * rr / i3 + (i1 - i2) / i3 * pr * qr;
         let expected = Vector3::new(phi_dd, theta_dd, psi_dd);
-        assert!((d.body_rates_dot_radps2 - expected).norm() < 1e-9, "{} vs {expected}", d.body_rates_dot_radps2);
+        assert!(
+            (d.body_rates_dot_radps2 - expected).norm() < 1e-9,
+            "{} vs {expected}",
+            d.body_rates_dot_radps2
+        );
         // And the gyroscopic term is what the real plant adds on top.
-        let dg = p.derivative(&s, &PlantInput { rotor_speed_cmd_radps: w, ..Default::default() });
+        let dg = p.derivative(
+            &s,
+            &PlantInput {
+                rotor_speed_cmd_radps: w,
+                ..Default::default()
+            },
+        );
         assert!((dg.body_rates_dot_radps2 - expected).norm() > 1e-6);
     }
 
@@ -397,7 +445,10 @@ mod tests {
         let p = plant(Preset::Iris);
         let prm = p.params().clone();
         let mut s = QuadState::at_rest(Vector3::new(0.0, 0.0, 50.0), 0.0, 400.0);
-        let input = PlantInput { rotor_speed_cmd_radps: [5000.0; 4], ..Default::default() };
+        let input = PlantInput {
+            rotor_speed_cmd_radps: [5000.0; 4],
+            ..Default::default()
+        };
         let dt = 0.0005;
         let steps = (prm.motor_time_constant_up_s / dt).round() as usize;
         for _ in 0..steps {
@@ -405,7 +456,11 @@ mod tests {
         }
         // After one time constant: 63.2 % of the way to the clamped command.
         let expected = 400.0 + (1100.0 - 400.0) * (1.0 - (-1.0f64).exp());
-        assert!((s.rotor_speeds_radps[0] - expected).abs() < 1.0, "{}", s.rotor_speeds_radps[0]);
+        assert!(
+            (s.rotor_speeds_radps[0] - expected).abs() < 1.0,
+            "{}",
+            s.rotor_speeds_radps[0]
+        );
         for _ in 0..2000 {
             s = p.step(&s, &input, dt).0;
         }
@@ -416,7 +471,10 @@ mod tests {
     fn resting_on_the_ground_is_stable_and_impacts_are_reported() {
         let p = plant(Preset::Iris);
         let mut s = QuadState::at_rest(Vector3::zeros(), 0.0, 100.0);
-        let input = PlantInput { rotor_speed_cmd_radps: [100.0; 4], ..Default::default() };
+        let input = PlantInput {
+            rotor_speed_cmd_radps: [100.0; 4],
+            ..Default::default()
+        };
         for _ in 0..100 {
             let (n, contact) = p.step(&s, &input, 0.001);
             assert_eq!(contact, GroundContact::OnGround);

@@ -33,13 +33,20 @@ impl PointMassPlant {
         wind_world_mps: &Vector3<f64>,
         accel_disturbance_mps2: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let drag = self.drag_n_s_per_m.component_mul(&(state.velocity_mps - wind_world_mps));
+        let drag = self
+            .drag_n_s_per_m
+            .component_mul(&(state.velocity_mps - wind_world_mps));
         (thrust_world_n - drag) / self.mass_kg - Vector3::new(0.0, 0.0, self.gravity_mps2)
             + accel_disturbance_mps2
     }
 
     /// Exact ZOH step with `accel_mps2` held over `dt_s`; a flat ground at z = 0.
-    pub fn step(&self, state: &PointMassState, accel_mps2: &Vector3<f64>, dt_s: f64) -> PointMassState {
+    pub fn step(
+        &self,
+        state: &PointMassState,
+        accel_mps2: &Vector3<f64>,
+        dt_s: f64,
+    ) -> PointMassState {
         let mut next = *state;
         next.position_m += state.velocity_mps * dt_s + accel_mps2 * (0.5 * dt_s * dt_s);
         next.velocity_mps += accel_mps2 * dt_s;

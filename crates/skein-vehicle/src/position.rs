@@ -86,14 +86,20 @@ impl PositionPid {
     ) -> Vector3<f64> {
         let g = &self.gains;
         let e_p = reference.position_m - position_m;
-        let mut corr = Vector3::new(g.pos_p_xy_per_s * e_p.x, g.pos_p_xy_per_s * e_p.y, g.pos_p_z_per_s * e_p.z);
+        let mut corr = Vector3::new(
+            g.pos_p_xy_per_s * e_p.x,
+            g.pos_p_xy_per_s * e_p.y,
+            g.pos_p_z_per_s * e_p.z,
+        );
         let h = corr.xy().norm();
         if h > g.max_correction_xy_mps {
             let s = g.max_correction_xy_mps / h;
             corr.x *= s;
             corr.y *= s;
         }
-        corr.z = corr.z.clamp(-g.max_correction_z_mps, g.max_correction_z_mps);
+        corr.z = corr
+            .z
+            .clamp(-g.max_correction_z_mps, g.max_correction_z_mps);
         let e_v = reference.velocity_mps + corr - velocity_mps;
         let kp = Vector3::new(g.vel_p_xy_per_s, g.vel_p_xy_per_s, g.vel_p_z_per_s);
         let ki = Vector3::new(g.vel_i_xy_per_s2, g.vel_i_xy_per_s2, g.vel_i_z_per_s2);

@@ -39,7 +39,7 @@ pub fn rotor_layout(params: &VehicleParams) -> [Rotor; 4] {
     let l = params.arm_length_m;
     // Assumption (8): odd rotors clockwise, even rotors counter-clockwise.
     let spin = |i: usize| {
-        if i % 2 == 0 {
+        if i.is_multiple_of(2) {
             Spin::Clockwise
         } else {
             Spin::CounterClockwise
@@ -49,7 +49,12 @@ pub fn rotor_layout(params: &VehicleParams) -> [Rotor; 4] {
         FrameLayout::Plus => [(l, 0.0), (0.0, -l), (-l, 0.0), (0.0, l)],
         FrameLayout::X => {
             let (s, c) = params.arm_angle_deg.to_radians().sin_cos();
-            [(l * c, -l * s), (-l * c, -l * s), (-l * c, l * s), (l * c, l * s)]
+            [
+                (l * c, -l * s),
+                (-l * c, -l * s),
+                (-l * c, l * s),
+                (l * c, l * s),
+            ]
         }
     };
     std::array::from_fn(|i| Rotor {
@@ -187,7 +192,11 @@ impl Mixer {
             lo = lo.max((self.w_min - base[i]) / per_newton[i]);
             hi = hi.min((self.w_max - base[i]) / per_newton[i]);
         }
-        let shift = if lo <= hi { 0.0f64.clamp(lo, hi) } else { 0.5 * (lo + hi) };
+        let shift = if lo <= hi {
+            0.0f64.clamp(lo, hi)
+        } else {
+            0.5 * (lo + hi)
+        };
         let thrust_clipped = shift != 0.0;
         let base = base + per_newton * shift;
 
@@ -290,8 +299,8 @@ mod tests {
             let speeds = [w1, w2, w3, w4];
             let wrench = mixer.allocation().wrench(&speeds);
             let out = mixer.mix(&wrench);
-            for i in 0..4 {
-                prop_assert!((out.rotor_speed_cmd_radps[i] - speeds[i]).abs() < 1e-6);
+            for (got, want) in out.rotor_speed_cmd_radps.iter().zip(speeds) {
+                prop_assert!((got - want).abs() < 1e-6);
             }
             prop_assert_eq!(out.yaw_scale, 1.0);
         }

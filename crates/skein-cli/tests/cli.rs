@@ -1,0 +1,258 @@
+//! The `skein` binary end to end: outputs, determinism, partial outputs, errors.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn skein() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_skein"))
+}
+
+fn scenario(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(name)
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("skein-cli-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn run_to(dir: &Path, file: &Path, extra: &[&str]) -> std::process::Output {
+    skein()
+        .arg("run")
+        .arg(file)
+        .arg("--out")
+        .arg(dir)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn run_writes_trajectory_and_summary() {
+    let dir = temp_dir("run");
+    let out = run_to(&dir, &scenario("single-waypoints.toml"), &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        stdout.contains("completed") && stdout.contains("UAV 1"),
+        "{stdout}"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in ["schema", "scenario", "seed", "status", "duration_s", "uavs"] {
+        assert!(summary.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(summary["status"], "completed");
+    let uav = &summary["uavs"][0];
+    for key in [
+        "id",
+        "formation_error_ss_max_m",
+        "formation_error_ss_rms_m",
+        "convergence_time_s",
+        "roll_pitch_settle_s",
+        "yaw_settle_s",
+    ] {
+        assert!(uav.get(key).is_some(), "uav summary lacks {key}");
+    }
+    let csv = std::fs::read_to_string(dir.join("trajectory.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    // 30 s at 50 Hz plus the t = 0 and t = 30 s rows.
+    assert_eq!(lines.len(), 1 + 1501);
+    assert!(lines[0].starts_with("t_s,uav,x_m,y_m,z_m"));
+    assert!(dir.join("scenario.toml").exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn same_seed_gives_byte_identical_outputs() {
+    let (a, b, c) = (temp_dir("det-a"), temp_dir("det-b"), temp_dir("det-c"));
+    let file = scenario("single-waypoints-light.toml");
+    assert!(run_to(&a, &file, &["--quiet"]).status.success());
+    assert!(run_to(&b, &file, &["--quiet"]).status.success());
+    assert!(run_to(&c, &file, &["--quiet", "--seed", "8"])
+        .status
+        .success());
+    for name in ["trajectory.csv", "summary.json"] {
+        let x = std::fs::read(a.join(name)).unwrap();
+        let y = std::fs::read(b.join(name)).unwrap();
+        assert!(x == y, "{name} differs between identical runs");
+        let z = std::fs::read(c.join(name)).unwrap();
+        assert!(x != z, "{name} does not depend on the seed");
+    }
+    for d in [a, b, c] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+#[test]
+fn a_killed_run_leaves_a_valid_partial_trajectory() {
+    let dir = temp_dir("kill");
+    let long = dir.join("long.toml");
+    let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
+        .unwrap()
+        .replace("duration_s = 30.0", "duration_s = 20000.0")
+        .replace("log_rate_hz = 50", "log_rate_hz = 1000");
+    std::fs::write(&long, text).unwrap();
+    let out = dir.join("out");
+    let mut child = skein()
+        .arg("run")
+        .arg(&long)
+        .arg("--out")
+        .arg(&out)
+        .arg("--quiet")
+        .stdout(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until some chunks have reached the file, then kill without warning.
+    let csv = out.join("trajectory.csv");
+    for _ in 0..200 {
+        std::thread::sleep(std::time::Duration::from_millis(25));
+        if std::fs::metadata(&csv)
+            .map(|m| m.len() > 300_000)
+            .unwrap_or(false)
+        {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert!(text.ends_with('\n'), "partial file ends mid-row");
+    let mut lines = text.lines();
+    let columns = lines.next().unwrap().split(',').count();
+    let mut rows = 0;
+    for line in lines {
+        assert_eq!(line.split(',').count(), columns, "{line}");
+        for field in line.split(',') {
+            assert!(field.parse::<f64>().is_ok(), "{field}");
+        }
+        rows += 1;
+    }
+    assert!(rows > 1000, "only {rows} rows");
+    assert!(
+        !out.join("summary.json").exists(),
+        "killed before the end, no summary expected"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
+    let dir = temp_dir("unstable");
+    let file = dir.join("unstable.toml");
+    // An attitude loop far faster than the motors can follow goes unstable.
+    let text = std::fs::read_to_string(scenario("hover-yaw.toml"))
+        .unwrap()
+        .replace(
+            "preset = \"iris\"",
+            "preset = \"iris\"\nattitude_natural_freq_radps = 300.0\nattitude_damping_ratio = 0.05",
+        )
+        .replace("start_m = [0.0, 0.0, 0.0]", "start_m = [0.0, 0.0, 10.0]");
+    std::fs::write(&file, text).unwrap();
+    let out = run_to(&dir.join("out"), &file, &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+            .unwrap();
+    let status = summary["status"].as_str().unwrap();
+    assert!(
+        ["attitude_limit", "diverged", "collision"].contains(&status),
+        "{status}"
+    );
+    assert!(summary["status_detail"].as_str().unwrap().contains("UAV 1"));
+    assert!(summary["simulated_s"].as_f64().unwrap() < 20.0);
+    assert!(summary["uavs"][0]["roll_pitch_settle_s"].is_null());
+    // The trajectory up to the end is kept and ends on a whole row.
+    let csv = std::fs::read_to_string(dir.join("out/trajectory.csv")).unwrap();
+    assert!(csv.lines().count() > 10 && csv.ends_with('\n'));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_files_get_errors_naming_file_and_field() {
+    let dir = temp_dir("bad");
+    let cases = [
+        (
+            "mass_scale = 1.1",
+            "mass_scale = -1.0",
+            "disturbance.mass_scale",
+        ),
+        (
+            "speed_mps = 2.0",
+            "speed_mps = \"fast\"",
+            "leader.speed_mps",
+        ),
+        ("seed = 7", "seed = 7\nunknown_key = 1", "unknown_key"),
+        (
+            "position_noise_m = 0.01",
+            "position_noise_m = nan",
+            "disturbance.position_noise_m",
+        ),
+    ];
+    for (i, (from, to, field)) in cases.iter().enumerate() {
+        let file = dir.join(format!("bad{i}.toml"));
+        let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
+            .unwrap()
+            .replace(from, to);
+        std::fs::write(&file, text).unwrap();
+        let out = skein().arg("validate").arg(&file).output().unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8(out.stderr).unwrap();
+        assert!(
+            err.contains(&format!("bad{i}.toml")) && err.contains(field),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let out = skein()
+        .arg("validate")
+        .arg(dir.join("missing.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let ok = skein()
+        .arg("validate")
+        .arg(scenario("single-waypoints.toml"))
+        .output()
+        .unwrap();
+    assert!(ok.status.success());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn help_explains_every_subcommand() {
+    let out = skein().arg("--help").output().unwrap();
+    let text = String::from_utf8(out.stdout).unwrap();
+    for cmd in ["run", "validate", "bench", "vehicles"] {
+        assert!(text.contains(cmd), "{text}");
+        let sub = skein().args([cmd, "--help"]).output().unwrap();
+        assert!(sub.status.success());
+    }
+}
+
+#[test]
+fn bench_prints_both_rates_and_their_ratio() {
+    let out = skein()
+        .args(["bench", "--seconds", "0.2"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(
+        text.contains("plant-only") && text.contains("full stack") && text.contains("ratio"),
+        "{text}"
+    );
+}
