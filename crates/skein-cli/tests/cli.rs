@@ -256,3 +256,19 @@ fn bench_prints_both_rates_and_their_ratio() {
         "{text}"
     );
 }
+
+#[test]
+fn vehicles_doc_matches_the_command() {
+    let out = skein().arg("vehicles").output().unwrap();
+    assert!(out.status.success());
+    let listing = String::from_utf8(out.stdout).unwrap();
+    assert!(listing.contains("iris") && listing.contains("m300"));
+    let doc = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/vehicles.md"),
+    )
+    .unwrap();
+    assert!(
+        doc.contains(listing.trim_end()),
+        "docs/vehicles.md is out of date: regenerate it from `skein vehicles`"
+    );
+}

@@ -3,7 +3,9 @@
 
 use nalgebra::Vector3;
 use skein_math::STANDARD_GRAVITY_MPS2 as G;
-use skein_sim::{ControllerSpec, DisturbanceSpec, NullRecorder, Scenario, SimConfig, Simulation, UavSpec};
+use skein_sim::{
+    ControllerSpec, DisturbanceSpec, NullRecorder, Scenario, SimConfig, Simulation, UavSpec,
+};
 use skein_traj::Trajectory;
 use skein_vehicle::plant::{PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::Preset;

@@ -1,0 +1,1 @@
+//! Holder crate for the numbered examples; see examples/README.md.
