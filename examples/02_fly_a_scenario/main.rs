@@ -11,7 +11,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let settle_s = scenario.sim.settle_s;
     let mut sim = Simulation::new(scenario)?;
     let mut rows = MemoryRecorder::default();
-    let Ok(summary) = sim.run(&mut rows, |_| {});
+    let Ok(summary) = sim.run(&mut rows, |_| true);
     let mut worst = [0.0f64; 3];
     for r in rows.rows.iter().filter(|r| r.t_s >= settle_s) {
         let e = r.position_m - r.ref_position_m;

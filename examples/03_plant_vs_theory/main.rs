@@ -12,7 +12,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut scenario = base.clone();
         scenario.sim.plant = plant;
         let mut sim = Simulation::new(scenario)?;
-        let Ok(s) = sim.run(&mut NullRecorder, |_| {});
+        let Ok(s) = sim.run(&mut NullRecorder, |_| true);
         let u = &s.uavs[0];
         println!(
             "{:<18} steady-state max {:.3} m, rms {:.3} m, converged at {:.2} s",

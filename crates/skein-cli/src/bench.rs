@@ -50,7 +50,7 @@ fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
         let r0 = Instant::now();
         let mut sim = Simulation::new(scenario.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
         let s0 = Instant::now();
-        let Ok(summary) = sim.run(&mut NullRecorder, |_| {});
+        let Ok(summary) = sim.run(&mut NullRecorder, |_| true);
         stepping_s += s0.elapsed().as_secs_f64();
         one_run_s = one_run_s.min(r0.elapsed().as_secs_f64());
         agent_steps += summary.plant_steps * summary.uavs.len() as u64;

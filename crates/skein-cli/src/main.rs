@@ -10,6 +10,8 @@ use skein_sim::{Simulation, Summary};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -127,9 +129,17 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
     let trajectory_path = out.join("trajectory.csv");
     let summary_path = out.join("summary.json");
     let mut writer = CsvTrajectoryWriter::create(&trajectory_path)?;
+    // Ctrl-C ends the run cleanly: the trajectory so far and a summary are kept.
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = Arc::clone(&stop);
+        // Failing to install the handler (already installed) only loses the clean stop.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
+    }
     let wall = Instant::now();
     let result = sim.run(&mut writer, |t| {
-        bar.set_position((1000.0 * t / duration) as u64)
+        bar.set_position((1000.0 * t / duration) as u64);
+        !stop.load(Ordering::SeqCst)
     });
     bar.finish_and_clear();
     let elapsed = wall.elapsed().as_secs_f64();

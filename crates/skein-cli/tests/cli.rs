@@ -145,6 +145,50 @@ fn a_killed_run_leaves_a_valid_partial_trajectory() {
 }
 
 #[test]
+fn ctrl_c_ends_the_run_with_a_summary() {
+    let dir = temp_dir("sigint");
+    let long = dir.join("long.toml");
+    let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
+        .unwrap()
+        .replace("duration_s = 30.0", "duration_s = 20000.0");
+    std::fs::write(&long, text).unwrap();
+    let out = dir.join("out");
+    let mut child = skein()
+        .arg("run")
+        .arg(&long)
+        .arg("--out")
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let csv = out.join("trajectory.csv");
+    for _ in 0..200 {
+        std::thread::sleep(std::time::Duration::from_millis(25));
+        if std::fs::metadata(&csv)
+            .map(|m| m.len() > 200_000)
+            .unwrap_or(false)
+        {
+            break;
+        }
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let result = child.wait().unwrap();
+    assert_eq!(result.code(), Some(1));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "interrupted");
+    let simulated = summary["simulated_s"].as_f64().unwrap();
+    assert!(simulated > 1.0 && simulated < 20000.0, "{simulated}");
+    let csv = std::fs::read_to_string(&csv).unwrap();
+    assert!(csv.ends_with('\n'));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
     let dir = temp_dir("unstable");
     let file = dir.join("unstable.toml");

@@ -11,7 +11,7 @@ fn scenarios_dir() -> PathBuf {
 fn run(file: &str) -> Summary {
     let scenario = load_scenario(&scenarios_dir().join(file)).unwrap();
     let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(summary) = sim.run(&mut NullRecorder, |_| {});
+    let Ok(summary) = sim.run(&mut NullRecorder, |_| true);
     summary
 }
 
@@ -50,7 +50,7 @@ fn light_turbulence_stays_within_10_cm_over_seeds() {
         let mut scenario = base.clone();
         scenario.seed = seed;
         let mut sim = Simulation::new(scenario).unwrap();
-        let Ok(s) = sim.run(&mut NullRecorder, |_| {});
+        let Ok(s) = sim.run(&mut NullRecorder, |_| true);
         let ss_max = s.uavs[0].formation_error_ss_max_m.unwrap();
         assert!(ss_max < 0.10, "seed {seed}: {ss_max}");
         // Turbulence really acts: the calm run is clearly better.

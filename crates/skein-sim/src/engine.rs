@@ -49,6 +49,10 @@ pub enum RunStatus {
         with: String,
         speed_mps: f64,
     },
+    /// The caller stopped the run (for example on Ctrl-C).
+    Interrupted {
+        t_s: f64,
+    },
 }
 
 impl RunStatus {
@@ -58,6 +62,7 @@ impl RunStatus {
             RunStatus::Diverged { .. } => "diverged",
             RunStatus::AttitudeLimit { .. } => "attitude_limit",
             RunStatus::Collision { .. } => "collision",
+            RunStatus::Interrupted { .. } => "interrupted",
         }
     }
 
@@ -71,6 +76,7 @@ impl RunStatus {
             RunStatus::Collision { uav, t_s, with, speed_mps } => {
                 Some(format!("UAV {uav} hit {with} at t = {t_s:.3} s at {speed_mps:.2} m/s"))
             }
+            RunStatus::Interrupted { t_s } => Some(format!("interrupted at t = {t_s:.3} s")),
         }
     }
 }
@@ -197,7 +203,6 @@ impl Simulation {
         };
         let mut agents = Vec::with_capacity(scenario.uavs.len());
         for (index, u) in scenario.uavs.iter().enumerate() {
-            let field = |f: &str| format!("uav[{index}].{f}");
             let inner = InnerLoop::new(&scenario.vehicle, g)
                 .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
             let airborne = u.start_m.z > 0.0;
@@ -274,9 +279,6 @@ impl Simulation {
                 Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
                 Airframe::PointMass { .. } => [f64::NAN; 4],
             };
-            if !u.start_yaw_rad.is_finite() {
-                return Err(ScenarioError::new(field("start_yaw_deg"), "must be finite"));
-            }
             agents.push(Agent {
                 id: u.id,
                 offset_m: u.offset_m,
@@ -466,6 +468,12 @@ impl Simulation {
         self.tick += 1;
     }
 
+    /// Stops the run here; the summary then says `interrupted`.
+    pub fn interrupt(&mut self) {
+        let t_s = self.time_s();
+        self.status.get_or_insert(RunStatus::Interrupted { t_s });
+    }
+
     /// Runs one plant tick (with whatever loops are due) and returns whether the run
     /// goes on.
     pub fn step<R: Recorder>(&mut self, recorder: &mut R) -> Result<bool, R::Error> {
@@ -492,16 +500,18 @@ impl Simulation {
         Ok(true)
     }
 
-    /// Runs to the end. `progress` is called with the simulated time now and then.
+    /// Runs to the end. `progress` is called with the simulated time now and then;
+    /// returning `false` from it interrupts the run (status `interrupted`).
     pub fn run<R: Recorder>(
         &mut self,
         recorder: &mut R,
-        mut progress: impl FnMut(f64),
+        mut progress: impl FnMut(f64) -> bool,
     ) -> Result<Summary, R::Error> {
-        let report_every = (self.scenario.sim.plant_rate_hz as u64 / 10).max(1);
+        let report_every = (self.scenario.sim.plant_rate_hz as u64 / 20).max(1);
         while self.step(recorder)? {
-            if self.tick.is_multiple_of(report_every) {
-                progress(self.time_s());
+            if self.tick.is_multiple_of(report_every) && !progress(self.time_s()) {
+                self.interrupt();
+                break;
             }
         }
         progress(self.time_s());
