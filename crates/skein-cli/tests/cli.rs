@@ -31,6 +31,42 @@ fn run_to(dir: &Path, file: &Path, extra: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// Starts `skein run` on a 20 000 s version of the example and returns once its
+/// trajectory has grown past `min_bytes`.
+fn start_long_run(
+    dir: &Path,
+    log_rate_hz: u32,
+    min_bytes: u64,
+    stdout: Stdio,
+) -> (std::process::Child, PathBuf) {
+    let long = dir.join("long.toml");
+    let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
+        .unwrap()
+        .replace("duration_s = 30.0", "duration_s = 20000.0")
+        .replace("log_rate_hz = 50", &format!("log_rate_hz = {log_rate_hz}"));
+    std::fs::write(&long, text).unwrap();
+    let out = dir.join("out");
+    let child = skein()
+        .arg("run")
+        .arg(&long)
+        .arg("--out")
+        .arg(&out)
+        .stdout(stdout)
+        .spawn()
+        .unwrap();
+    let csv = out.join("trajectory.csv");
+    for _ in 0..400 {
+        std::thread::sleep(std::time::Duration::from_millis(25));
+        if std::fs::metadata(&csv)
+            .map(|m| m.len() > min_bytes)
+            .unwrap_or(false)
+        {
+            break;
+        }
+    }
+    (child, out)
+}
+
 #[test]
 fn run_writes_trajectory_and_summary() {
     let dir = temp_dir("run");
@@ -95,35 +131,11 @@ fn same_seed_gives_byte_identical_outputs() {
 #[test]
 fn a_killed_run_leaves_a_valid_partial_trajectory() {
     let dir = temp_dir("kill");
-    let long = dir.join("long.toml");
-    let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
-        .unwrap()
-        .replace("duration_s = 30.0", "duration_s = 20000.0")
-        .replace("log_rate_hz = 50", "log_rate_hz = 1000");
-    std::fs::write(&long, text).unwrap();
-    let out = dir.join("out");
-    let mut child = skein()
-        .arg("run")
-        .arg(&long)
-        .arg("--out")
-        .arg(&out)
-        .arg("--quiet")
-        .stdout(Stdio::null())
-        .spawn()
-        .unwrap();
-    // Wait until some chunks have reached the file, then kill without warning.
-    let csv = out.join("trajectory.csv");
-    for _ in 0..200 {
-        std::thread::sleep(std::time::Duration::from_millis(25));
-        if std::fs::metadata(&csv)
-            .map(|m| m.len() > 300_000)
-            .unwrap_or(false)
-        {
-            break;
-        }
-    }
+    let (mut child, out) = start_long_run(&dir, 1000, 300_000, Stdio::null());
+    // Kill without warning once some chunks have reached the file.
     child.kill().unwrap();
     child.wait().unwrap();
+    let csv = out.join("trajectory.csv");
     let text = std::fs::read_to_string(&csv).unwrap();
     assert!(text.ends_with('\n'), "partial file ends mid-row");
     let mut lines = text.lines();
@@ -147,30 +159,8 @@ fn a_killed_run_leaves_a_valid_partial_trajectory() {
 #[test]
 fn ctrl_c_ends_the_run_with_a_summary() {
     let dir = temp_dir("sigint");
-    let long = dir.join("long.toml");
-    let text = std::fs::read_to_string(scenario("single-waypoints.toml"))
-        .unwrap()
-        .replace("duration_s = 30.0", "duration_s = 20000.0");
-    std::fs::write(&long, text).unwrap();
-    let out = dir.join("out");
-    let mut child = skein()
-        .arg("run")
-        .arg(&long)
-        .arg("--out")
-        .arg(&out)
-        .stdout(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (mut child, out) = start_long_run(&dir, 50, 200_000, Stdio::piped());
     let csv = out.join("trajectory.csv");
-    for _ in 0..200 {
-        std::thread::sleep(std::time::Duration::from_millis(25));
-        if std::fs::metadata(&csv)
-            .map(|m| m.len() > 200_000)
-            .unwrap_or(false)
-        {
-            break;
-        }
-    }
     let status = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()

@@ -68,15 +68,11 @@ impl QuadState {
         x
     }
 
+    /// Unpacks and renormalises the quaternion (after a completed step).
     fn unpack(x: &Packed) -> Self {
-        let q = Quaternion::new(x[6], x[7], x[8], x[9]);
-        Self {
-            position_m: x.fixed_rows::<3>(0).into_owned(),
-            velocity_mps: x.fixed_rows::<3>(3).into_owned(),
-            world_from_body: UnitQuaternion::from_quaternion(q),
-            body_rates_radps: x.fixed_rows::<3>(10).into_owned(),
-            rotor_speeds_radps: [x[13], x[14], x[15], x[16]],
-        }
+        let mut s = Self::unpack_raw(x);
+        s.world_from_body = UnitQuaternion::from_quaternion(s.world_from_body.into_inner());
+        s
     }
 }
 
