@@ -60,7 +60,7 @@ enum RawPlant {
 #[serde(rename_all = "lowercase", deny_unknown_fields)]
 enum RawLeader {
     Hover {
-        point_m: [f64; 3],
+        position_m: [f64; 3],
         #[serde(default)]
         yaw_deg: f64,
     },
@@ -295,6 +295,18 @@ fn parse_leader(table: &toml::Table, path: &Path) -> Result<RawLeader, IoError> 
     })
 }
 
+/// The attitude loop runs at 500 Hz or faster: the smallest multiple of the control
+/// rate that is at least 500 Hz and divides the plant rate (else the plant rate).
+fn default_inner_rate_hz(plant_rate_hz: u32, control_rate_hz: u32) -> u32 {
+    if control_rate_hz == 0 || plant_rate_hz == 0 {
+        return plant_rate_hz;
+    }
+    (1..=plant_rate_hz / control_rate_hz)
+        .map(|k| k * control_rate_hz)
+        .find(|&r| r >= 500 && plant_rate_hz.is_multiple_of(r))
+        .unwrap_or(plant_rate_hz)
+}
+
 fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     let (preset, vehicle) = build_vehicle(&raw.vehicle, path)?;
     let defaults = SimConfig::default();
@@ -305,7 +317,12 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         },
         plant_rate_hz: raw.sim.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
         control_rate_hz: raw.sim.control_rate_hz.unwrap_or(defaults.control_rate_hz),
-        inner_rate_hz: raw.sim.inner_rate_hz.unwrap_or(defaults.inner_rate_hz),
+        inner_rate_hz: raw.sim.inner_rate_hz.unwrap_or_else(|| {
+            default_inner_rate_hz(
+                raw.sim.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
+                raw.sim.control_rate_hz.unwrap_or(defaults.control_rate_hz),
+            )
+        }),
         log_rate_hz: raw.sim.log_rate_hz.unwrap_or(defaults.log_rate_hz),
         settle_s: raw.sim.settle_s.unwrap_or(defaults.settle_s),
         gravity_mps2: raw.sim.gravity_mps2.unwrap_or(defaults.gravity_mps2),
@@ -316,9 +333,10 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         }
     };
     let leader = match parse_leader(&raw.leader, path)? {
-        RawLeader::Hover { point_m, yaw_deg } => {
-            Trajectory::hover(v3(point_m), yaw_deg.to_radians())
-        }
+        RawLeader::Hover {
+            position_m,
+            yaw_deg,
+        } => Trajectory::hover(v3(position_m), yaw_deg.to_radians()),
         RawLeader::Line {
             start_m,
             speed_mps,
@@ -609,6 +627,24 @@ mass_scale = 1.1
         assert!(e.contains("uav"), "{e}");
         let e = err(&EXAMPLE.replace("kind = \"waypoints\"", "kind = \"spiral\""));
         assert!(e.contains("spiral"), "{e}");
+    }
+
+    #[test]
+    fn inner_rate_defaults_follow_the_control_rate() {
+        assert_eq!(default_inner_rate_hz(1000, 100), 500);
+        assert_eq!(default_inner_rate_hz(1000, 1000), 1000);
+        assert_eq!(default_inner_rate_hz(1000, 250), 500);
+        assert_eq!(default_inner_rate_hz(1200, 100), 600);
+        assert_eq!(default_inner_rate_hz(100, 100), 100);
+        let s = parse_scenario(
+            &EXAMPLE.replace(
+                "plant_rate_hz = 1000",
+                "plant_rate_hz = 1000\ncontrol_rate_hz = 1000",
+            ),
+            Path::new("t.toml"),
+        )
+        .unwrap();
+        assert_eq!(s.sim.inner_rate_hz, 1000);
     }
 
     #[test]

@@ -96,3 +96,65 @@ fn fast_line_is_tracked_on_the_m300() {
     assert_eq!(s.status, "completed");
     assert!(s.uavs[0].formation_error_ss_max_m.unwrap() < 0.1);
 }
+
+#[test]
+fn several_uavs_fly_their_offsets_with_independent_noise() {
+    let text = r#"
+schema = 1
+name = "three-followers"
+duration_s = 20.0
+seed = 4
+
+[sim]
+settle_s = 12.0
+
+[leader]
+kind = "circle"
+center_m = [0.0, 0.0, 6.0]
+radius_m = 8.0
+speed_mps = 2.0
+
+[[uav]]
+id = 1
+start_m = [8.0, 0.0, 0.0]
+offset_m = [0.0, 0.0, 0.0]
+
+[[uav]]
+id = 7
+start_m = [6.0, -2.0, 0.0]
+offset_m = [-2.0, -2.0, 0.0]
+
+[[uav]]
+id = 3
+start_m = [6.0, 2.0, 0.0]
+offset_m = [-2.0, 2.0, 0.0]
+
+[disturbance]
+position_noise_m = 0.01
+"#;
+    let scenario = skein_io::parse_scenario(text, Path::new("three.toml")).unwrap();
+    let mut sim = Simulation::new(scenario).unwrap();
+    let mut rows = skein_sim::record::MemoryRecorder::default();
+    let Ok(s) = sim.run(&mut rows, |_| true);
+    assert_eq!(s.status, "completed");
+    let ids: Vec<u32> = s.uavs.iter().map(|u| u.id).collect();
+    assert_eq!(ids, vec![1, 7, 3]);
+    for u in &s.uavs {
+        assert!(
+            u.formation_error_ss_max_m.unwrap() < 0.05,
+            "UAV {}: {:?}",
+            u.id,
+            u.formation_error_ss_max_m
+        );
+    }
+    // Same controller, same kind of start: only the seeded noise streams differ.
+    let noise = |id: u32| -> Vec<f64> {
+        rows.rows
+            .iter()
+            .filter(|r| r.uav == id)
+            .map(|r| r.measured_position_m.z - r.position_m.z)
+            .collect()
+    };
+    assert_ne!(noise(7), noise(3));
+    assert_eq!(rows.rows.len(), 3 * (20 * 50 + 1));
+}

@@ -99,7 +99,10 @@ impl RestToRest {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trajectory {
     /// Stay at one point.
-    Hover { point_m: Vector3<f64>, yaw_rad: f64 },
+    Hover {
+        position_m: Vector3<f64>,
+        yaw_rad: f64,
+    },
     /// Straight horizontal line from `start_m` at `course_deg` (clockwise from north).
     Line {
         start_m: Vector3<f64>,
@@ -132,8 +135,11 @@ pub struct WaypointSegment {
 }
 
 impl Trajectory {
-    pub fn hover(point_m: Vector3<f64>, yaw_rad: f64) -> Self {
-        Trajectory::Hover { point_m, yaw_rad }
+    pub fn hover(position_m: Vector3<f64>, yaw_rad: f64) -> Self {
+        Trajectory::Hover {
+            position_m,
+            yaw_rad,
+        }
     }
 
     pub fn line(
@@ -252,8 +258,11 @@ impl Trajectory {
     /// Position, velocity, acceleration and yaw at time `t_s`.
     pub fn sample(&self, t_s: f64) -> ReferenceSample {
         match self {
-            Trajectory::Hover { point_m, yaw_rad } => ReferenceSample {
-                position_m: *point_m,
+            Trajectory::Hover {
+                position_m,
+                yaw_rad,
+            } => ReferenceSample {
+                position_m: *position_m,
                 velocity_mps: Vector3::zeros(),
                 accel_mps2: Vector3::zeros(),
                 yaw_rad: *yaw_rad,
