@@ -76,36 +76,59 @@ pub fn lyapunov_continuous(a: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix
     Ok((&x + x.transpose()) * 0.5)
 }
 
-/// Observer gain `L` (predictor form `x̂⁺ = A x̂ + B u + L (y − C x̂)`) placing the
-/// eigenvalues of `A − L C` at `poles`, for a single-output pair (Ackermann's formula).
-pub fn observer_gain_ackermann(
+/// Monic characteristic polynomial coefficients `[c_{n−1}, …, c_0]` of
+/// `z^n + c_{n−1} z^{n−1} + … + c_0` from its roots, given as real roots and complex
+/// conjugate pairs `(re, im)` (one entry per pair).
+pub fn poly_from_roots(real: &[f64], pairs: &[(f64, f64)]) -> Vec<f64> {
+    // Coefficients highest power first, leading 1.
+    let mut poly = vec![1.0];
+    let mul = |poly: &Vec<f64>, factor: &[f64]| {
+        let mut out = vec![0.0; poly.len() + factor.len() - 1];
+        for (i, p) in poly.iter().enumerate() {
+            for (j, f) in factor.iter().enumerate() {
+                out[i + j] += p * f;
+            }
+        }
+        out
+    };
+    for &r in real {
+        poly = mul(&poly, &[1.0, -r]);
+    }
+    for &(re, im) in pairs {
+        poly = mul(&poly, &[1.0, -2.0 * re, re * re + im * im]);
+    }
+    poly[1..].to_vec()
+}
+
+/// Observer gain for a single-output pair from the desired characteristic
+/// polynomial `[c_{n−1}, …, c_0]` of `A − L C` (Ackermann's formula).
+pub fn observer_gain_from_poly(
     a: &DMatrix<f64>,
     c: &DMatrix<f64>,
-    poles: &[f64],
+    coeffs: &[f64],
 ) -> Result<DVector<f64>, LtiError> {
     let n = a.nrows();
-    if a.ncols() != n || c.shape() != (1, n) || poles.len() != n {
+    if a.ncols() != n || c.shape() != (1, n) || coeffs.len() != n {
         return Err(LtiError::Shape(format!(
-            "A is {}x{}, C is {}x{}, {} poles",
+            "A is {}x{}, C is {}x{}, {} coefficients",
             a.nrows(),
             a.ncols(),
             c.nrows(),
             c.ncols(),
-            poles.len()
+            coeffs.len()
         )));
     }
-    // Observability matrix O = [C; C A; …; C A^{n−1}].
     let mut obs = DMatrix::zeros(n, n);
     let mut row = c.clone();
     for i in 0..n {
         obs.row_mut(i).copy_from(&row.row(0));
         row = &row * a;
     }
-    // Desired characteristic polynomial evaluated at A: Π (A − p_i I).
+    // φ(A) = A^n + c_{n−1} A^{n−1} + … + c_0 I (Horner).
     let eye = DMatrix::<f64>::identity(n, n);
     let mut phi = eye.clone();
-    for &p in poles {
-        phi = &phi * (a - &eye * p);
+    for &ck in coeffs {
+        phi = &phi * a + &eye * ck;
     }
     let mut e_last = DVector::zeros(n);
     e_last[n - 1] = 1.0;
@@ -114,6 +137,23 @@ pub fn observer_gain_ackermann(
         .solve(&e_last)
         .ok_or(LtiError::Singular("observer gain (pair not observable)"))?;
     Ok(phi * sol)
+}
+
+/// Observer gain `L` (predictor form `x̂⁺ = A x̂ + B u + L (y − C x̂)`) placing the
+/// eigenvalues of `A − L C` at `poles`, for a single-output pair (Ackermann's formula).
+pub fn observer_gain_ackermann(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    poles: &[f64],
+) -> Result<DVector<f64>, LtiError> {
+    if poles.len() != a.nrows() {
+        return Err(LtiError::Shape(format!(
+            "{} poles for a {}-state system",
+            poles.len(),
+            a.nrows()
+        )));
+    }
+    observer_gain_from_poly(a, c, &poly_from_roots(poles, &[]))
 }
 
 #[cfg(test)]
@@ -149,6 +189,22 @@ mod tests {
         let x = lyapunov_continuous(&a, &q).unwrap();
         let residual = &a * &x + &x * a.transpose() + &q;
         assert!(residual.abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn complex_pole_pairs_are_placed() {
+        let dt = 0.01;
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, dt, 0.0, 1.0]);
+        let c = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+        let coeffs = poly_from_roots(&[], &[(0.97, 0.02)]);
+        let l = observer_gain_from_poly(&a, &c, &coeffs).unwrap();
+        let eig = (&a - &l * &c).complex_eigenvalues();
+        for z in eig.iter() {
+            assert!(
+                (z.re - 0.97).abs() < 1e-9 && (z.im.abs() - 0.02).abs() < 1e-9,
+                "{z}"
+            );
+        }
     }
 
     #[test]
