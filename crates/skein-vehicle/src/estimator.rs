@@ -5,7 +5,21 @@
 //! velocity estimate stays unbiased.
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
-use skein_math::lti::{observer_gain_ackermann, LtiError};
+use skein_math::lti::{observer_gain_from_poly, poly_from_roots, LtiError};
+
+/// Where the observer's continuous-time poles go; each is mapped to `e^{s dt}`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObserverPoles {
+    /// Three poles at −ω (position, velocity and disturbance).
+    Triple { omega_radps: f64 },
+    /// The poles of Eq 12's `H = [2ζω I; ω² I]`: `s² + 2ζω s + ω²`; with a
+    /// disturbance state, one more pole at `−disturbance_omega_radps`.
+    SecondOrder {
+        omega_radps: f64,
+        damping: f64,
+        disturbance_omega_radps: Option<f64>,
+    },
+}
 
 /// Position, velocity and disturbance estimate of one vehicle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -25,6 +39,7 @@ pub struct ExtendedStateObserver {
     /// Predicted state per axis: rows p, v, d; columns x, y, z.
     predicted: Matrix3<f64>,
     estimate: TranslationalEstimate,
+    innovation: Vector3<f64>,
 }
 
 impl ExtendedStateObserver {
@@ -34,18 +49,71 @@ impl ExtendedStateObserver {
         bandwidth_radps: f64,
         initial_position_m: Vector3<f64>,
     ) -> Result<Self, LtiError> {
+        Self::with_poles(
+            dt_s,
+            ObserverPoles::Triple {
+                omega_radps: bandwidth_radps,
+            },
+            initial_position_m,
+        )
+    }
+
+    /// An observer with the given poles, in exact discrete form at `dt_s`.
+    pub fn with_poles(
+        dt_s: f64,
+        poles: ObserverPoles,
+        initial_position_m: Vector3<f64>,
+    ) -> Result<Self, LtiError> {
         let dt = dt_s;
         let a = Matrix3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
         let b = Vector3::new(0.5 * dt * dt, dt, 0.0);
-        let z = (-bandwidth_radps * dt).exp();
-        let ad = DMatrix::from_iterator(3, 3, a.iter().copied());
-        let c = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
-        let predictor_gain = observer_gain_ackermann(&ad, &c, &[z, z, z])?;
+        let to_z = |s: f64| (s * dt).exp();
+        let second_order_roots = |w: f64, zeta: f64| -> (Vec<f64>, Vec<(f64, f64)>) {
+            if zeta < 1.0 {
+                let (sigma, wd) = (-zeta * w, w * (1.0 - zeta * zeta).sqrt());
+                let r = to_z(sigma);
+                (vec![], vec![(r * (wd * dt).cos(), r * (wd * dt).sin())])
+            } else {
+                let root = w * (zeta * zeta - 1.0).sqrt();
+                (vec![to_z(-zeta * w + root), to_z(-zeta * w - root)], vec![])
+            }
+        };
+        let c3 = DMatrix::from_row_slice(1, 3, &[1.0, 0.0, 0.0]);
+        let a3 = DMatrix::from_iterator(3, 3, a.iter().copied());
+        let predictor_gain: Vector3<f64> = match poles {
+            ObserverPoles::Triple { omega_radps } => {
+                let z = to_z(-omega_radps);
+                let l = observer_gain_from_poly(&a3, &c3, &poly_from_roots(&[z, z, z], &[]))?;
+                Vector3::new(l[0], l[1], l[2])
+            }
+            ObserverPoles::SecondOrder {
+                omega_radps,
+                damping,
+                disturbance_omega_radps: Some(wd),
+            } => {
+                let (mut real, pairs) = second_order_roots(omega_radps, damping);
+                real.push(to_z(-wd));
+                let l = observer_gain_from_poly(&a3, &c3, &poly_from_roots(&real, &pairs))?;
+                Vector3::new(l[0], l[1], l[2])
+            }
+            ObserverPoles::SecondOrder {
+                omega_radps,
+                damping,
+                disturbance_omega_radps: None,
+            } => {
+                // No disturbance state: a 2-state observer, the third state stays 0.
+                let a2 = DMatrix::from_row_slice(2, 2, &[1.0, dt, 0.0, 1.0]);
+                let c2 = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
+                let (real, pairs) = second_order_roots(omega_radps, damping);
+                let l = observer_gain_from_poly(&a2, &c2, &poly_from_roots(&real, &pairs))?;
+                Vector3::new(l[0], l[1], 0.0)
+            }
+        };
         // Predictor gain L_p = A L_c for the current-estimator form.
         let a_inv = a
             .try_inverse()
             .ok_or(LtiError::Singular("observer model"))?;
-        let gain = a_inv * Vector3::new(predictor_gain[0], predictor_gain[1], predictor_gain[2]);
+        let gain = a_inv * predictor_gain;
         let mut predicted = Matrix3::zeros();
         predicted.set_row(0, &initial_position_m.transpose());
         Ok(Self {
@@ -57,12 +125,14 @@ impl ExtendedStateObserver {
                 position_m: initial_position_m,
                 ..Default::default()
             },
+            innovation: Vector3::zeros(),
         })
     }
 
     /// Corrects with the newest measured position and returns the estimate.
     pub fn correct(&mut self, measured_position_m: &Vector3<f64>) -> TranslationalEstimate {
         let innovation = measured_position_m.transpose() - self.predicted.row(0);
+        self.innovation = innovation.transpose();
         let corrected = self.predicted + self.gain * innovation;
         self.estimate = TranslationalEstimate {
             position_m: corrected.row(0).transpose(),
@@ -78,6 +148,11 @@ impl ExtendedStateObserver {
         self.predicted = self.a * self.predicted + self.b * accel_cmd_mps2.transpose();
     }
 
+    /// Ỹ = Y − C X̂ before the last correction (the paper's Eq 15 output error).
+    pub fn innovation(&self) -> Vector3<f64> {
+        self.innovation
+    }
+
     pub fn estimate(&self) -> &TranslationalEstimate {
         &self.estimate
     }
@@ -86,6 +161,40 @@ impl ExtendedStateObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn closed_loop_eigenvalues(obs: &ExtendedStateObserver) -> Vec<nalgebra::Complex<f64>> {
+        // Current estimator error dynamics: (I − L_c C) A.
+        let c = nalgebra::RowVector3::new(1.0, 0.0, 0.0);
+        let m = (Matrix3::identity() - obs.gain * c) * obs.a;
+        m.complex_eigenvalues().iter().copied().collect()
+    }
+
+    #[test]
+    fn eq12_poles_are_the_exact_images_of_the_continuous_ones() {
+        let dt = 0.01;
+        let (w, z) = (4.0, std::f64::consts::FRAC_1_SQRT_2);
+        let obs = ExtendedStateObserver::with_poles(
+            dt,
+            ObserverPoles::SecondOrder {
+                omega_radps: w,
+                damping: z,
+                disturbance_omega_radps: None,
+            },
+            Vector3::zeros(),
+        )
+        .unwrap();
+        let eig = closed_loop_eigenvalues(&obs);
+        let r = (-z * w * dt).exp();
+        let wd = w * (1.0 - z * z).sqrt() * dt;
+        let complex: Vec<_> = eig.iter().filter(|e| e.im.abs() > 1e-12).collect();
+        assert_eq!(complex.len(), 2);
+        for e in complex {
+            assert!(
+                (e.norm() - r).abs() < 1e-9 && (e.im.abs() - r * wd.sin()).abs() < 1e-9,
+                "{e}"
+            );
+        }
+    }
 
     #[test]
     fn converges_to_true_velocity_under_a_constant_disturbance() {

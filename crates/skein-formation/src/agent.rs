@@ -1,0 +1,314 @@
+//! One UAV's formation controller: its observer (Eq 12, exact discrete form, with
+//! an optional disturbance state), its consensus error (Eq 13 repaired) from the
+//! latest messages it received, the held control law (Eq 18) with the leader's
+//! acceleration fed forward, and its triggering rule. Pure: time, measurements and
+//! messages come in as arguments; commands and messages go out as values.
+
+use crate::design::FormationDesign;
+use crate::message::{MessageKind, StateMessage};
+use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, TriggerMode};
+use nalgebra::{Vector3, Vector6};
+use skein_traj::ReferenceSample;
+use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles};
+
+/// Static description of one agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentConfig {
+    pub id: u32,
+    pub offset_m: Vector3<f64>,
+    /// c_i: > 0 if this UAV receives the leader.
+    pub leader_gain: f64,
+    /// Ids this UAV receives from (a_ij = 1).
+    pub neighbour_ids: Vec<u32>,
+    pub trigger: TriggerConfig,
+    pub control_dt_s: f64,
+    /// Feed the leader's acceleration forward (not in the paper; control notes).
+    pub leader_feedforward: bool,
+    /// Estimate a lumped acceleration disturbance and cancel it locally (not in the
+    /// paper; control notes). Without it the observer is Eq 12 exactly.
+    pub disturbance_compensation: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Neighbour {
+    id: u32,
+    latest: Option<StateMessage>,
+}
+
+/// What one control step produces.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AgentOutput {
+    /// Commanded world-frame acceleration for the inner loops.
+    pub accel_cmd_mps2: Vector3<f64>,
+    /// The message to broadcast to this UAV's receivers, if any.
+    pub broadcast: Option<StateMessage>,
+    /// Whether the held control was updated this step.
+    pub triggered: bool,
+}
+
+/// The per-UAV distributed controller.
+#[derive(Debug, Clone)]
+pub struct FormationAgent {
+    cfg: AgentConfig,
+    design: FormationDesign,
+    observer: ExtendedStateObserver,
+    neighbours: Vec<Neighbour>,
+    held_z: Vector6<f64>,
+    held_feedback: Vector3<f64>,
+    last_trigger_s: Option<f64>,
+    next_trigger_s: f64,
+    seq: u64,
+    delta_hat: Vector6<f64>,
+    z_now: Vector6<f64>,
+    output_error: Vector3<f64>,
+    fresh_data: bool,
+}
+
+fn v6(a: &[f64; 6]) -> Vector6<f64> {
+    Vector6::from_column_slice(a)
+}
+
+impl FormationAgent {
+    pub fn new(
+        cfg: AgentConfig,
+        design: FormationDesign,
+        initial_position_m: Vector3<f64>,
+    ) -> Result<Self, skein_math::lti::LtiError> {
+        let g = &design.gains;
+        let poles = ObserverPoles::SecondOrder {
+            omega_radps: g.observer_omega_radps,
+            damping: g.observer_damping,
+            disturbance_omega_radps: cfg
+                .disturbance_compensation
+                .then_some(g.observer_omega_radps),
+        };
+        let observer =
+            ExtendedStateObserver::with_poles(cfg.control_dt_s, poles, initial_position_m)?;
+        let neighbours = cfg
+            .neighbour_ids
+            .iter()
+            .map(|&id| Neighbour { id, latest: None })
+            .collect();
+        Ok(Self {
+            cfg,
+            design,
+            observer,
+            neighbours,
+            held_z: Vector6::zeros(),
+            held_feedback: Vector3::zeros(),
+            last_trigger_s: None,
+            next_trigger_s: 0.0,
+            seq: 0,
+            delta_hat: Vector6::zeros(),
+            z_now: Vector6::zeros(),
+            output_error: Vector3::zeros(),
+            fresh_data: false,
+        })
+    }
+
+    pub fn id(&self) -> u32 {
+        self.cfg.id
+    }
+
+    /// Takes a delivered message. Messages from non-neighbours, duplicates and
+    /// stale (reordered) ones are ignored; returns whether it was used.
+    pub fn receive(&mut self, msg: &StateMessage) -> bool {
+        let Some(slot) = self.neighbours.iter_mut().find(|n| n.id == msg.sender) else {
+            return false;
+        };
+        if slot.latest.is_some_and(|old| old.seq >= msg.seq) {
+            return false;
+        }
+        slot.latest = Some(*msg);
+        if msg.kind == MessageKind::Trigger {
+            self.fresh_data = true;
+        }
+        true
+    }
+
+    /// Current δ̂ = X̂ − X_0 − q.
+    pub fn delta_hat(&self) -> Vector6<f64> {
+        self.delta_hat
+    }
+
+    /// z held since the last trigger.
+    pub fn held_z(&self) -> Vector6<f64> {
+        self.held_z
+    }
+
+    /// z from the latest information this UAV has.
+    pub fn z_now(&self) -> Vector6<f64> {
+        self.z_now
+    }
+
+    pub fn config(&self) -> &AgentConfig {
+        &self.cfg
+    }
+
+    /// A neighbour's δ̂ now, extrapolated from its last message with its held control.
+    fn neighbour_delta(msg: &StateMessage, t_s: f64) -> Vector6<f64> {
+        let s = (t_s - msg.stamp_s).max(0.0);
+        let w = Vector3::from_column_slice(&msg.feedback_mps2);
+        trigger::predict_z(&v6(&msg.delta_hat), &w, s)
+    }
+
+    /// The consensus input g = Σ_j a_ij (w_i − w_j) + c_i w_i of the prediction.
+    fn consensus_input(&self, own_feedback: &Vector3<f64>) -> Vector3<f64> {
+        let mut g = own_feedback * self.cfg.leader_gain;
+        for n in &self.neighbours {
+            let wj = n.latest.map_or(*own_feedback, |m| {
+                Vector3::from_column_slice(&m.feedback_mps2)
+            });
+            g += own_feedback - wj;
+        }
+        g
+    }
+
+    /// One control step at time `t_s` with the newest measured position and the
+    /// leader's pre-planned state.
+    pub fn step(
+        &mut self,
+        t_s: f64,
+        measured_position_m: &Vector3<f64>,
+        leader: &ReferenceSample,
+    ) -> AgentOutput {
+        let est = self.observer.correct(measured_position_m);
+        self.output_error = self.observer.innovation();
+        let dp = est.position_m - leader.position_m - self.cfg.offset_m;
+        let dv = est.velocity_mps - leader.velocity_mps;
+        self.delta_hat = Vector6::new(dp.x, dp.y, dp.z, dv.x, dv.y, dv.z);
+        // Eq 13 repaired: z_i = Σ_j a_ij (δ̂_i − δ̂_j) + c_i δ̂_i (= (M δ̂)_i).
+        let mut z = self.delta_hat * self.cfg.leader_gain;
+        for n in &self.neighbours {
+            let dj = n
+                .latest
+                .map_or(self.delta_hat, |m| Self::neighbour_delta(&m, t_s));
+            z += self.delta_hat - dj;
+        }
+        self.z_now = z;
+
+        let tc = &self.cfg.trigger;
+        let dt = self.cfg.control_dt_s;
+        let eps = 1e-9;
+        let since = self.last_trigger_s.map(|t0| t_s - t0);
+        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - eps);
+        let overdue = since.is_none_or(|s| s >= tc.max_interval_s - eps);
+        let g = &self.design.gains;
+        let triggered = match tc.mode {
+            TriggerMode::Continuous => true,
+            TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - eps,
+            TriggerMode::Event { use_h2 } => {
+                overdue
+                    || (dwell_ok
+                        && (trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor)
+                            || (use_h2
+                                && trigger::h2_trips(&self.output_error, &z, g.xi2, tc.floor))))
+            }
+            TriggerMode::SelfTriggered(rule) => {
+                if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
+                    // New neighbour data: re-plan from what we know now.
+                    let gin = self.consensus_input(&self.held_feedback);
+                    let elapsed = since.unwrap_or(0.0);
+                    let delay = if trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor) {
+                        0.0
+                    } else {
+                        trigger::predictive_delay_s(
+                            &self.held_z,
+                            &z,
+                            &gin,
+                            g.xi1,
+                            tc.floor,
+                            dt,
+                            elapsed,
+                            tc.max_interval_s,
+                        )
+                    };
+                    let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
+                    self.next_trigger_s = (t_s + delay).max(earliest);
+                }
+                self.fresh_data = false;
+                overdue || t_s >= self.next_trigger_s - eps
+            }
+        };
+
+        let mut broadcast = None;
+        if triggered {
+            self.held_z = z;
+            // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
+            let zp = z.fixed_rows::<3>(0);
+            let zv = z.fixed_rows::<3>(3);
+            self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * g.eta1;
+            self.last_trigger_s = Some(t_s);
+            self.next_trigger_s = match tc.mode {
+                TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
+                TriggerMode::Periodic { rate_hz } => t_s + (1.0 / rate_hz).max(dt),
+                TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => {
+                    let reports: Vec<NeighbourReport> = self
+                        .neighbours
+                        .iter()
+                        .filter_map(|n| n.latest)
+                        .map(|m| NeighbourReport {
+                            z: v6(&m.z),
+                            output_error: Vector3::from_column_slice(&m.output_error_m),
+                        })
+                        .collect();
+                    let tau = trigger::paper_interval_s(
+                        &self.design,
+                        &z,
+                        &self.output_error,
+                        self.cfg.leader_gain,
+                        &reports,
+                        tc.clip_ratio,
+                        dt,
+                    );
+                    t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
+                }
+                TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
+                    let gin = self.consensus_input(&self.held_feedback);
+                    let delay = trigger::predictive_delay_s(
+                        &z,
+                        &z,
+                        &gin,
+                        g.xi1,
+                        tc.floor,
+                        dt,
+                        0.0,
+                        tc.max_interval_s,
+                    );
+                    t_s + delay.max(tc.min_dwell_s)
+                }
+            };
+        }
+        if triggered || matches!(tc.mode, TriggerMode::Event { .. }) {
+            self.seq += 1;
+            broadcast = Some(StateMessage {
+                sender: self.cfg.id,
+                seq: self.seq,
+                stamp_s: t_s,
+                kind: if triggered {
+                    MessageKind::Trigger
+                } else {
+                    MessageKind::Monitor
+                },
+                delta_hat: self.delta_hat.into(),
+                z: self.held_z.into(),
+                feedback_mps2: self.held_feedback.into(),
+                output_error_m: self.output_error.into(),
+            });
+        }
+
+        let mut accel = self.held_feedback;
+        if self.cfg.leader_feedforward {
+            accel += leader.accel_mps2;
+        }
+        if self.cfg.disturbance_compensation {
+            accel -= est.disturbance_mps2;
+        }
+        self.observer.predict(&accel);
+        AgentOutput {
+            accel_cmd_mps2: accel,
+            broadcast,
+            triggered,
+        }
+    }
+}

@@ -1,0 +1,232 @@
+//! When a UAV updates its control and talks: the triggering rules.
+//!
+//! All rules share an absolute floor (so a relative threshold cannot chatter once
+//! z reaches the noise floor), a minimum dwell time and a maximum interval.
+
+use crate::design::FormationDesign;
+use nalgebra::{Vector3, Vector6};
+
+/// The two self-triggering rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SelfTriggerRule {
+    /// Eqs 25–28 as the control notes read them (a worst-case bound).
+    Paper,
+    /// Skein's rule: predict z over the coming interval from the model and schedule
+    /// the first instant at which the event condition h1 would trip.
+    Predictive,
+}
+
+/// When to trigger.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TriggerMode {
+    /// Every control step.
+    Continuous,
+    /// At a fixed rate.
+    Periodic {
+        rate_hz: f64,
+    },
+    /// Eqs 19–20, monitored every control step with continuous neighbour data.
+    Event {
+        use_h2: bool,
+    },
+    SelfTriggered(SelfTriggerRule),
+}
+
+impl TriggerMode {
+    pub fn name(&self) -> &'static str {
+        match self {
+            TriggerMode::Continuous => "continuous",
+            TriggerMode::Periodic { .. } => "periodic",
+            TriggerMode::Event { .. } => "event",
+            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => "self-paper",
+            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => "self-predictive",
+        }
+    }
+}
+
+/// Triggering settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TriggerConfig {
+    pub mode: TriggerMode,
+    /// Absolute floor added to every threshold (units of z: m and m/s mixed).
+    pub floor: f64,
+    /// No two triggers closer than this.
+    pub min_dwell_s: f64,
+    /// Trigger at least this often (a heartbeat).
+    pub max_interval_s: f64,
+    /// ϑ of Eq 28: neighbours' z clipped to ϑ ‖z_i‖.
+    pub clip_ratio: f64,
+}
+
+impl Default for TriggerConfig {
+    fn default() -> Self {
+        Self {
+            mode: TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
+            floor: 0.01,
+            min_dwell_s: 0.01,
+            max_interval_s: 1.0,
+            clip_ratio: 2.0,
+        }
+    }
+}
+
+/// The event condition h1 (Eq 19): ‖z(t_k) − z(t)‖ ≥ ξ1 ‖z(t)‖ + floor.
+pub fn h1_trips(held_z: &Vector6<f64>, z_now: &Vector6<f64>, xi1: f64, floor: f64) -> bool {
+    (held_z - z_now).norm() >= xi1 * z_now.norm() + floor
+}
+
+/// The event condition h2 (Eq 20): ‖Ỹ(t)‖ ≥ ξ2 ‖z(t)‖ + floor.
+pub fn h2_trips(output_error: &Vector3<f64>, z_now: &Vector6<f64>, xi2: f64, floor: f64) -> bool {
+    output_error.norm() >= xi2 * z_now.norm() + floor
+}
+
+/// What a neighbour last told us, as the paper's rule uses it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NeighbourReport {
+    pub z: Vector6<f64>,
+    pub output_error: Vector3<f64>,
+}
+
+/// Eqs 25–28 solved in closed form (control notes): the next interval
+/// `max(dt, min(τ1, τ2))` with ‖A‖ = 1.
+pub fn paper_interval_s(
+    design: &FormationDesign,
+    z_i: &Vector6<f64>,
+    output_error_i: &Vector3<f64>,
+    leader_gain: f64,
+    neighbours: &[NeighbourReport],
+    clip_ratio: f64,
+    dt_s: f64,
+) -> f64 {
+    let norm_a = 1.0;
+    let g = &design.gains;
+    let zn = z_i.norm();
+    let bbtp = g.eta1 * design.norm_bbt_p;
+    let mut theta = norm_a * zn;
+    for nb in neighbours {
+        // Eq 28: clip the neighbour's z to ϑ ‖z_i‖ (the paper's "t" is this ratio).
+        let mut zj = nb.z;
+        let limit = clip_ratio * zn;
+        if zj.norm() >= limit && zj.norm() > 0.0 {
+            zj *= limit / zj.norm();
+        }
+        theta +=
+            bbtp * (zj - z_i).norm() + design.norm_h * (nb.output_error - output_error_i).norm();
+    }
+    theta += leader_gain * (bbtp * zn + design.norm_h * output_error_i.norm());
+    let s1 = g.xi1 / (1.0 + g.xi1);
+    let tau1 = if theta > 0.0 {
+        (1.0 + norm_a * s1 * zn / theta).ln() / norm_a
+    } else {
+        f64::INFINITY
+    };
+    dt_s.max(tau1.min(design.tau2_s))
+}
+
+/// z(s) of the double integrator from `z0` with the consensus input `g` held:
+/// position part `zp + s zv + s²/2 g`, velocity part `zv + s g`.
+pub fn predict_z(z0: &Vector6<f64>, g: &Vector3<f64>, s: f64) -> Vector6<f64> {
+    let zp = z0.fixed_rows::<3>(0);
+    let zv = z0.fixed_rows::<3>(3);
+    let p = zp + zv * s + g * (0.5 * s * s);
+    let v = zv + g * s;
+    Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z)
+}
+
+/// The predictive rule: the first multiple of `dt_s` after `elapsed_s` (time since
+/// the held z was taken) at which h1 would trip for the prediction from `z_now`,
+/// capped at `max_s` after the trigger. Returns the delay from now.
+#[allow(clippy::too_many_arguments)]
+pub fn predictive_delay_s(
+    held_z: &Vector6<f64>,
+    z_now: &Vector6<f64>,
+    g: &Vector3<f64>,
+    xi1: f64,
+    floor: f64,
+    dt_s: f64,
+    elapsed_s: f64,
+    max_s: f64,
+) -> f64 {
+    let horizon = (max_s - elapsed_s).max(dt_s);
+    let steps = (horizon / dt_s).ceil() as usize;
+    for k in 1..=steps {
+        let s = k as f64 * dt_s;
+        if h1_trips(held_z, &predict_z(z_now, g, s), xi1, floor) {
+            return s;
+        }
+    }
+    horizon
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::FormationGains;
+    use crate::graph::Graph;
+
+    #[test]
+    fn prediction_is_exact_for_the_double_integrator() {
+        let z0 = Vector6::new(1.0, -2.0, 0.5, 0.3, 0.1, -0.2);
+        let g = Vector3::new(0.2, -0.4, 1.0);
+        // Integrate ż = A z + B g with small steps and compare.
+        let mut z = z0;
+        let dt = 1e-4;
+        for _ in 0..10_000 {
+            let zv = z.fixed_rows::<3>(3).into_owned();
+            let dp = zv * dt + g * (0.5 * dt * dt);
+            z[0] += dp.x;
+            z[1] += dp.y;
+            z[2] += dp.z;
+            z[3] += g.x * dt;
+            z[4] += g.y * dt;
+            z[5] += g.z * dt;
+        }
+        assert!((z - predict_z(&z0, &g, 1.0)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn the_predictive_delay_is_the_first_h1_crossing() {
+        let z0 = Vector6::new(0.5, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let g = Vector3::new(-1.0, 0.0, 0.0);
+        let d = predictive_delay_s(&z0, &z0, &g, 0.2, 0.0, 0.001, 0.0, 2.0);
+        // Just before: no trip; at d: trip.
+        assert!(!h1_trips(&z0, &predict_z(&z0, &g, d - 0.001), 0.2, 0.0));
+        assert!(h1_trips(&z0, &predict_z(&z0, &g, d), 0.2, 0.0));
+        assert!(d > 0.05 && d < 1.0, "{d}");
+    }
+
+    #[test]
+    fn the_paper_rule_solves_eq_25() {
+        let g = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
+        let design = FormationDesign::new(FormationGains::default(), &g).unwrap();
+        let z = Vector6::new(0.3, -0.1, 0.05, 0.02, 0.0, 0.01);
+        let y = Vector3::new(0.001, 0.0, -0.002);
+        let nb = [NeighbourReport {
+            z: z * 1.5,
+            output_error: y * 0.5,
+        }];
+        let tau = paper_interval_s(&design, &z, &y, 1.0, &nb, 2.0, 1e-6);
+        let tau1_root = |theta: f64| -> f64 {
+            // Numerical root of Θ (e^t − 1) − s1 ‖z‖ = 0 by bisection.
+            let s1 = 0.2 / 1.2;
+            let (mut lo, mut hi) = (0.0f64, 10.0f64);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if theta * (mid.exp() - 1.0) - s1 * z.norm() > 0.0 {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            lo
+        };
+        let bbtp = 2.0 * design.norm_bbt_p;
+        let zj = z * 1.5;
+        let theta = z.norm()
+            + bbtp * (zj - z).norm()
+            + design.norm_h * (y * 0.5 - y).norm()
+            + (bbtp * z.norm() + design.norm_h * y.norm());
+        let expected = tau1_root(theta).min(design.tau2_s);
+        assert!((tau - expected).abs() < 1e-9, "{tau} vs {expected}");
+    }
+}
