@@ -51,6 +51,11 @@ enum Command {
         #[arg(long)]
         scenario: Option<PathBuf>,
     },
+    /// Print the formation design of a scenario (Riccati solution, gains, checks) as JSON.
+    Design {
+        /// Scenario file (TOML, schema = 1).
+        scenario: PathBuf,
+    },
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles,
 }
@@ -66,6 +71,7 @@ fn main() -> ExitCode {
         } => run(&scenario, out, seed, quiet),
         Command::Validate { scenario } => validate(&scenario),
         Command::Bench { seconds, scenario } => bench::bench(seconds, scenario.as_deref()),
+        Command::Design { scenario } => design(&scenario),
         Command::Vehicles => {
             vehicles();
             Ok(ExitCode::SUCCESS)
@@ -78,6 +84,41 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+fn design(path: &Path) -> Result<ExitCode> {
+    let scenario = load_scenario(path)?;
+    let graph = scenario
+        .graph()
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    let d = scenario
+        .formation_design()
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| m.row(i).iter().copied().collect())
+            .collect()
+    };
+    let json = serde_json::json!({
+        "scenario": scenario.name,
+        "uavs": graph.ids(),
+        "links": graph.link_count(),
+        "P": rows(&d.p),
+        "K1": rows(&d.k1),
+        "H": rows(&d.h),
+        "eig_M": d.eig_m.iter().map(|l| serde_json::json!({"re": l.re, "im": l.im})).collect::<Vec<_>>(),
+        "eta1": d.gains.eta1,
+        "eta1_min": d.eta1_min,
+        "gain_condition_holds": d.gain_condition_holds(),
+        "norm_A_minus_HC": d.norm_a_minus_hc,
+        "norm_BBtP": d.norm_bbt_p,
+        "norm_H": d.norm_h,
+        "tau2_s": d.tau2_s,
+        "closed_loop_max_real_eig": d.closed_loop_max_real_eig,
+        "riccati_residual": d.riccati_residual,
+    });
+    println!("{}", serde_json::to_string_pretty(&json)?);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn validate(path: &Path) -> Result<ExitCode> {
@@ -128,7 +169,8 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
 
     let trajectory_path = out.join("trajectory.csv");
     let summary_path = out.join("summary.json");
-    let mut writer = CsvTrajectoryWriter::create(&trajectory_path)?;
+    let mut writer =
+        CsvTrajectoryWriter::create_with_events(&trajectory_path, &out.join("events.csv"))?;
     // Ctrl-C ends the run cleanly: the trajectory so far and a summary are kept.
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -196,9 +238,21 @@ fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
             fmt_opt(u.attitude_error_ss_max_deg, "°"),
         );
     }
+    if let Some(f) = &s.formation {
+        println!(
+            "  formation ({} trigger): steady-state max {}, rms {}; {} messages ({:.1} per UAV per second)",
+            f.trigger,
+            fmt_opt(f.formation_error_ss_max_m, "m"),
+            fmt_opt(f.formation_error_ss_rms_m, "m"),
+            f.transmissions_total,
+            f.transmissions_per_uav_per_s
+        );
+    }
+    for w in &s.warnings {
+        println!("  warning: {w}");
+    }
     println!(
-        "  wrote {}/trajectory.csv and {}/summary.json",
-        out.display(),
+        "  wrote {}/trajectory.csv, events.csv and summary.json",
         out.display()
     );
 }

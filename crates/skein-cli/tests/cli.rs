@@ -130,10 +130,15 @@ fn same_seed_gives_byte_identical_outputs() {
 
 #[test]
 fn a_killed_run_leaves_a_valid_partial_trajectory() {
+    // `kill PID` (SIGTERM) mid-run: the run stops at a row boundary, keeps every row
+    // written so far and still writes its summary.
     let dir = temp_dir("kill");
     let (mut child, out) = start_long_run(&dir, 1000, 300_000, Stdio::null());
-    // Kill without warning once some chunks have reached the file.
-    child.kill().unwrap();
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
     child.wait().unwrap();
     let csv = out.join("trajectory.csv");
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -149,10 +154,9 @@ fn a_killed_run_leaves_a_valid_partial_trajectory() {
         rows += 1;
     }
     assert!(rows > 1000, "only {rows} rows");
-    assert!(
-        !out.join("summary.json").exists(),
-        "killed before the end, no summary expected"
-    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "interrupted");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

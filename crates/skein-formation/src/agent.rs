@@ -27,6 +27,23 @@ pub struct AgentConfig {
     /// Estimate a lumped acceleration disturbance and cancel it locally (not in the
     /// paper; control notes). Without it the observer is Eq 12 exactly.
     pub disturbance_compensation: bool,
+    /// The acceleration envelope the inner loop can realise: horizontal magnitude,
+    /// and vertical range. The command is saturated to it, and the observer is
+    /// propagated with the saturated command (not with what cannot happen).
+    pub max_horizontal_accel_mps2: f64,
+    pub max_vertical_accel_mps2: f64,
+}
+
+/// Saturates an acceleration command to a horizontal magnitude and a vertical bound.
+pub fn saturate_accel(mut a: Vector3<f64>, max_xy: f64, max_z: f64) -> Vector3<f64> {
+    let h = a.xy().norm();
+    if h > max_xy {
+        let k = max_xy / h;
+        a.x *= k;
+        a.y *= k;
+    }
+    a.z = a.z.clamp(-max_z, max_z);
+    a
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -62,6 +79,7 @@ pub struct FormationAgent {
     z_now: Vector6<f64>,
     output_error: Vector3<f64>,
     fresh_data: bool,
+    velocity_estimate: Vector3<f64>,
 }
 
 fn v6(a: &[f64; 6]) -> Vector6<f64> {
@@ -103,6 +121,7 @@ impl FormationAgent {
             z_now: Vector6::zeros(),
             output_error: Vector3::zeros(),
             fresh_data: false,
+            velocity_estimate: Vector3::zeros(),
         })
     }
 
@@ -141,6 +160,11 @@ impl FormationAgent {
         self.z_now
     }
 
+    /// The observer's current velocity estimate (for the inner loop's drag feed-forward).
+    pub fn velocity_estimate(&self) -> Vector3<f64> {
+        self.velocity_estimate
+    }
+
     pub fn config(&self) -> &AgentConfig {
         &self.cfg
     }
@@ -174,6 +198,7 @@ impl FormationAgent {
     ) -> AgentOutput {
         let est = self.observer.correct(measured_position_m);
         self.output_error = self.observer.innovation();
+        self.velocity_estimate = est.velocity_mps;
         let dp = est.position_m - leader.position_m - self.cfg.offset_m;
         let dv = est.velocity_mps - leader.velocity_mps;
         self.delta_hat = Vector6::new(dp.x, dp.y, dp.z, dv.x, dv.y, dv.z);
@@ -227,7 +252,14 @@ impl FormationAgent {
                     self.next_trigger_s = (t_s + delay).max(earliest);
                 }
                 self.fresh_data = false;
-                overdue || t_s >= self.next_trigger_s - eps
+                // The predictive rule also checks h1 every step on what the UAV knows
+                // without communicating: its own live estimate and its neighbours'
+                // predicted states. This catches what the model cannot predict
+                // (saturation, disturbances) and costs no message.
+                let local_check = rule == SelfTriggerRule::Predictive
+                    && dwell_ok
+                    && trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor);
+                overdue || t_s >= self.next_trigger_s - eps || local_check
             }
         };
 
@@ -304,6 +336,11 @@ impl FormationAgent {
         if self.cfg.disturbance_compensation {
             accel -= est.disturbance_mps2;
         }
+        let accel = saturate_accel(
+            accel,
+            self.cfg.max_horizontal_accel_mps2,
+            self.cfg.max_vertical_accel_mps2,
+        );
         self.observer.predict(&accel);
         AgentOutput {
             accel_cmd_mps2: accel,

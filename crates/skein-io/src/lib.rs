@@ -5,7 +5,7 @@
 pub mod output;
 pub mod scenario_file;
 
-pub use output::{write_summary_atomic, CsvTrajectoryWriter, TRAJECTORY_COLUMNS};
+pub use output::{write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS, TRAJECTORY_COLUMNS};
 pub use scenario_file::{load_scenario, parse_scenario};
 
 use std::path::PathBuf;

@@ -2,7 +2,7 @@
 //! leaves a valid (shorter) file, and `summary.json`, written atomically.
 
 use crate::IoError;
-use skein_sim::{Recorder, Summary, TrajectoryRow};
+use skein_sim::{EventRow, Recorder, Summary, TrajectoryRow};
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::Write;
@@ -53,39 +53,45 @@ pub const TRAJECTORY_COLUMNS: &[&str] = &[
 /// Bytes buffered before a write; each write ends on a row boundary.
 const CHUNK_BYTES: usize = 64 * 1024;
 
-/// Streams trajectory rows to a CSV file.
+/// A file written in whole-row chunks: each write ends on a row boundary, so a kill
+/// between writes never leaves half a row.
 #[derive(Debug)]
-pub struct CsvTrajectoryWriter {
+struct ChunkedFile {
     path: PathBuf,
     file: File,
     buffer: String,
     rows: u64,
 }
 
-impl CsvTrajectoryWriter {
-    pub fn create(path: &Path) -> Result<Self, IoError> {
+impl ChunkedFile {
+    fn create(path: &Path, header: &str) -> Result<Self, IoError> {
         let file = File::create(path).map_err(|source| IoError::Write {
             path: path.to_path_buf(),
             source,
         })?;
-        let mut w = Self {
+        let mut f = Self {
             path: path.to_path_buf(),
             file,
             buffer: String::with_capacity(CHUNK_BYTES + 1024),
             rows: 0,
         };
-        w.buffer.push_str(&TRAJECTORY_COLUMNS.join(","));
-        w.buffer.push('\n');
-        w.flush_chunk()?;
-        Ok(w)
+        f.buffer.push_str(header);
+        f.buffer.push('\n');
+        f.flush()?;
+        Ok(f)
     }
 
-    pub fn rows(&self) -> u64 {
-        self.rows
+    /// Ends the current row; writes the buffer once it is large enough.
+    fn end_row(&mut self) -> Result<(), IoError> {
+        self.buffer.push('\n');
+        self.rows += 1;
+        if self.buffer.len() >= CHUNK_BYTES {
+            self.flush()?;
+        }
+        Ok(())
     }
 
-    fn flush_chunk(&mut self) -> Result<(), IoError> {
-        // One write of whole rows: a kill between writes never leaves half a row.
+    fn flush(&mut self) -> Result<(), IoError> {
         self.file
             .write_all(self.buffer.as_bytes())
             .map_err(|source| IoError::Write {
@@ -96,14 +102,53 @@ impl CsvTrajectoryWriter {
         Ok(())
     }
 
-    /// Writes what is buffered and syncs the file.
-    pub fn finish(mut self) -> Result<u64, IoError> {
-        self.flush_chunk()?;
+    fn finish(mut self) -> Result<u64, IoError> {
+        self.flush()?;
         self.file.sync_all().map_err(|source| IoError::Write {
             path: self.path.clone(),
             source,
         })?;
         Ok(self.rows)
+    }
+}
+
+/// Columns of events.csv: one row per transmission.
+pub const EVENT_COLUMNS: &[&str] = &["t_s", "sender", "kind", "receivers", "lost"];
+
+/// Streams trajectory rows to trajectory.csv and transmissions to events.csv.
+#[derive(Debug)]
+pub struct CsvTrajectoryWriter {
+    trajectory: ChunkedFile,
+    events: Option<ChunkedFile>,
+}
+
+impl CsvTrajectoryWriter {
+    /// Trajectory only.
+    pub fn create(path: &Path) -> Result<Self, IoError> {
+        Ok(Self {
+            trajectory: ChunkedFile::create(path, &TRAJECTORY_COLUMNS.join(","))?,
+            events: None,
+        })
+    }
+
+    /// Trajectory and events (receivers and lost are `;`-separated UAV ids).
+    pub fn create_with_events(trajectory: &Path, events: &Path) -> Result<Self, IoError> {
+        Ok(Self {
+            trajectory: ChunkedFile::create(trajectory, &TRAJECTORY_COLUMNS.join(","))?,
+            events: Some(ChunkedFile::create(events, &EVENT_COLUMNS.join(","))?),
+        })
+    }
+
+    pub fn rows(&self) -> u64 {
+        self.trajectory.rows
+    }
+
+    /// Writes what is buffered and syncs the files; returns the trajectory rows.
+    pub fn finish(self) -> Result<u64, IoError> {
+        if let Some(events) = self.events {
+            events.finish()?;
+        }
+        self.trajectory.finish()
     }
 }
 
@@ -121,7 +166,7 @@ impl Recorder for CsvTrajectoryWriter {
     type Error = IoError;
 
     fn record(&mut self, r: &TrajectoryRow) -> Result<(), IoError> {
-        let b = &mut self.buffer;
+        let b = &mut self.trajectory.buffer;
         let _ = write!(b, "{}", r.t_s);
         let _ = write!(b, ",{}", r.uav);
         for v in r.position_m.iter().chain(r.velocity_mps.iter()) {
@@ -158,12 +203,29 @@ impl Recorder for CsvTrajectoryWriter {
         for v in r.wind_mps.iter() {
             push(b, *v);
         }
-        b.push('\n');
-        self.rows += 1;
-        if self.buffer.len() >= CHUNK_BYTES {
-            self.flush_chunk()?;
-        }
-        Ok(())
+        self.trajectory.end_row()
+    }
+
+    fn event(&mut self, e: &EventRow) -> Result<(), IoError> {
+        let Some(f) = self.events.as_mut() else {
+            return Ok(());
+        };
+        let join = |ids: &[u32]| {
+            ids.iter()
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(";")
+        };
+        let _ = write!(
+            f.buffer,
+            "{},{},{},{},{}",
+            e.t_s,
+            e.sender,
+            e.kind,
+            join(&e.receivers),
+            join(&e.lost)
+        );
+        f.end_row()
     }
 }
 

@@ -4,8 +4,10 @@
 use crate::IoError;
 use nalgebra::Vector3;
 use serde::Deserialize;
+use skein_formation::{Graph, SelfTriggerRule, TriggerMode};
 use skein_sim::{
-    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, SimConfig, UavSpec,
+    ControllerKind, ControllerSpec, DisturbanceSpec, NetworkSpec, PlantKind, Scenario, SimConfig,
+    UavSpec,
 };
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
@@ -33,6 +35,29 @@ struct RawScenario {
     disturbance: RawDisturbance,
     #[serde(default)]
     controller: RawController,
+    #[serde(default)]
+    network: RawNetwork,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawNetwork {
+    /// `[from, to]` pairs.
+    links: Option<Vec<[u32; 2]>>,
+    /// Generated links instead of (or in addition to) `links`.
+    topology: Option<RawTopology>,
+    /// Mean number of neighbours per UAV for `topology = "random"`.
+    mean_degree: Option<f64>,
+    latency_ms: Option<f64>,
+    loss: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawTopology {
+    Ring,
+    BidirectionalRing,
+    Random,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -102,6 +127,8 @@ struct RawUav {
     offset_m: [f64; 3],
     #[serde(default)]
     start_yaw_deg: f64,
+    #[serde(default)]
+    leader_gain: f64,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -141,12 +168,48 @@ struct RawController {
     max_correction_xy_mps: Option<f64>,
     max_correction_z_mps: Option<f64>,
     max_integral_mps2: Option<f64>,
+    // Formation controller.
+    trigger: Option<RawTrigger>,
+    self_trigger_rule: Option<RawSelfRule>,
+    periodic_rate_hz: Option<f64>,
+    event_use_h2: Option<bool>,
+    eta1: Option<f64>,
+    xi1: Option<f64>,
+    xi2: Option<f64>,
+    clip_ratio: Option<f64>,
+    q_weight: Option<f64>,
+    observer_omega_rad_s: Option<f64>,
+    observer_damping: Option<f64>,
+    leader_feedforward: Option<bool>,
+    disturbance_compensation: Option<bool>,
+    allow_low_gain: Option<bool>,
+    trigger_floor: Option<f64>,
+    min_dwell_s: Option<f64>,
+    max_interval_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 enum RawControllerKind {
     Pid,
+    Formation,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawTrigger {
+    Continuous,
+    Periodic,
+    Event,
+    #[serde(rename = "self")]
+    SelfTriggered,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawSelfRule {
+    Paper,
+    Predictive,
 }
 
 /// Reads and validates a scenario file.
@@ -390,8 +453,10 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             start_m: v3(u.start_m),
             offset_m: v3(u.offset_m),
             start_yaw_rad: u.start_yaw_deg.to_radians(),
+            leader_gain: u.leader_gain,
         })
-        .collect();
+        .collect::<Vec<_>>();
+    let network = build_network(&raw.network, &uavs, raw.seed, path)?;
     let dd = DisturbanceSpec::default();
     let d = raw.disturbance;
     let disturbance = DisturbanceSpec {
@@ -416,6 +481,48 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     let c = raw.controller;
     controller.kind = match c.kind {
         None | Some(RawControllerKind::Pid) => ControllerKind::PositionPid,
+        Some(RawControllerKind::Formation) => ControllerKind::Formation,
+    };
+    let f = &mut controller.formation;
+    for (slot, value) in [
+        (&mut f.gains.eta1, c.eta1),
+        (&mut f.gains.xi1, c.xi1),
+        (&mut f.gains.xi2, c.xi2),
+        (&mut f.gains.q_weight, c.q_weight),
+        (&mut f.gains.observer_omega_radps, c.observer_omega_rad_s),
+        (&mut f.gains.observer_damping, c.observer_damping),
+        (&mut f.trigger.clip_ratio, c.clip_ratio),
+        (&mut f.trigger.floor, c.trigger_floor),
+        (&mut f.trigger.min_dwell_s, c.min_dwell_s),
+        (&mut f.trigger.max_interval_s, c.max_interval_s),
+    ] {
+        if let Some(v) = value {
+            *slot = v;
+        }
+    }
+    for (slot, value) in [
+        (&mut f.leader_feedforward, c.leader_feedforward),
+        (&mut f.disturbance_compensation, c.disturbance_compensation),
+        (&mut f.allow_low_gain, c.allow_low_gain),
+    ] {
+        if let Some(v) = value {
+            *slot = v;
+        }
+    }
+    f.trigger.mode = match c.trigger {
+        None | Some(RawTrigger::SelfTriggered) => {
+            TriggerMode::SelfTriggered(match c.self_trigger_rule {
+                None | Some(RawSelfRule::Predictive) => SelfTriggerRule::Predictive,
+                Some(RawSelfRule::Paper) => SelfTriggerRule::Paper,
+            })
+        }
+        Some(RawTrigger::Continuous) => TriggerMode::Continuous,
+        Some(RawTrigger::Periodic) => TriggerMode::Periodic {
+            rate_hz: c.periodic_rate_hz.unwrap_or(100.0),
+        },
+        Some(RawTrigger::Event) => TriggerMode::Event {
+            use_h2: c.event_use_h2.unwrap_or(false),
+        },
     };
     let g = &mut controller.pid;
     for (slot, value) in [
@@ -448,6 +555,47 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         uavs,
         disturbance,
         controller,
+        network,
+    })
+}
+
+fn build_network(
+    raw: &RawNetwork,
+    uavs: &[UavSpec],
+    seed: u64,
+    path: &Path,
+) -> Result<NetworkSpec, IoError> {
+    let mut links = raw.links.clone().unwrap_or_default();
+    let ids: Vec<u32> = uavs.iter().map(|u| u.id).collect();
+    match raw.topology {
+        None => {}
+        Some(RawTopology::Ring) => links.extend(Graph::ring_links(&ids, false)),
+        Some(RawTopology::BidirectionalRing) => links.extend(Graph::ring_links(&ids, true)),
+        Some(RawTopology::Random) => {
+            let roots: Vec<u32> = uavs
+                .iter()
+                .filter(|u| u.leader_gain > 0.0)
+                .map(|u| u.id)
+                .collect();
+            let degree = raw.mean_degree.unwrap_or(2.0);
+            let generated = Graph::random_links(&ids, &roots, degree, seed)
+                .map_err(|e| invalid(path, "network.topology", e.to_string()))?;
+            links.extend(generated);
+        }
+    }
+    if raw.mean_degree.is_some() && !matches!(raw.topology, Some(RawTopology::Random)) {
+        return Err(invalid(
+            path,
+            "network.mean_degree",
+            "only applies to topology = \"random\"",
+        ));
+    }
+    links.sort_unstable();
+    links.dedup();
+    Ok(NetworkSpec {
+        links,
+        latency_s: raw.latency_ms.unwrap_or(0.0) / 1000.0,
+        loss: raw.loss.unwrap_or(0.0),
     })
 }
 

@@ -136,10 +136,10 @@ mod tests {
     fn matches_the_closed_form_of_the_control_notes() {
         // Q = w CᵀC: P = [[√(2)·w^{3/4}, √w], [√w, √2·w^{1/4}]]; w = 1 gives [[√2, 1], [1, √2]].
         let (a, b, c) = double_integrator();
-        for w in [1.0, 16.0, 0.25] {
+        for w in [1.0f64, 16.0, 0.25] {
             let q = c.transpose() * &c * w;
             let sol = solve_care(&a, &b, &q, &DMatrix::identity(1, 1)).unwrap();
-            let s = (w as f64).sqrt();
+            let s = w.sqrt();
             let p22 = (2.0 * s).sqrt();
             let p11 = s * p22;
             let expected = DMatrix::from_row_slice(2, 2, &[p11, s, s, p22]);

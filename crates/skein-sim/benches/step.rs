@@ -30,6 +30,7 @@ fn scenario() -> Scenario {
             start_m: Vector3::new(10.0, 0.0, 5.0),
             offset_m: Vector3::zeros(),
             start_yaw_rad: 0.0,
+            leader_gain: 0.0,
         }],
         disturbance: DisturbanceSpec {
             wind_mps: Vector3::new(2.0, 0.0, 0.0),
@@ -37,6 +38,7 @@ fn scenario() -> Scenario {
             mass_scale: 1.1,
             ..Default::default()
         },
+        network: Default::default(),
     }
 }
 

@@ -3,12 +3,16 @@
 //! is an [`Agent`]: its plant, its inner loops, its estimator and controller, and the
 //! seeded disturbances that act on it.
 
-use crate::metrics::{AttitudeStepTest, MetricSample, Summary, UavMetrics};
-use crate::record::{Recorder, TrajectoryRow};
-use crate::scenario::{PlantKind, Scenario, ScenarioError};
+use crate::metrics::{AttitudeStepTest, FormationSummary, MetricSample, Summary, UavMetrics};
+use crate::record::{EventRow, Recorder, TrajectoryRow};
+use crate::scenario::{ControllerKind, PlantKind, Scenario, ScenarioError};
 use crate::SCHEMA_VERSION;
+use nalgebra::Vector6;
 use nalgebra::{UnitQuaternion, Vector3};
+use skein_formation::agent::AgentConfig;
+use skein_formation::{FormationAgent, Graph, StateMessage};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+use skein_net::{LinkModel, SimNetwork};
 use skein_traj::ReferenceSample;
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
@@ -119,6 +123,18 @@ impl Airframe {
     }
 }
 
+/// The outer loop of one UAV.
+// One per UAV and never moved in the hot loop (see `Airframe`).
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+enum OuterLoop {
+    Pid {
+        pid: PositionPid,
+        observer: ExtendedStateObserver,
+    },
+    Formation(FormationAgent),
+}
+
 /// One UAV: plant, inner loops, estimator, controller and its disturbances.
 #[derive(Debug, Clone)]
 struct Agent {
@@ -126,8 +142,8 @@ struct Agent {
     offset_m: Vector3<f64>,
     airframe: Airframe,
     inner: InnerLoop,
-    pid: PositionPid,
-    observer: ExtendedStateObserver,
+    outer: OuterLoop,
+    triggered_now: bool,
     position_noise: GaussianNoise,
     turbulence: Option<DrydenTurbulence>,
     accel_disturbance: Option<GaussMarkovAccel>,
@@ -168,6 +184,23 @@ pub struct Simulation {
     inner_div: u64,
     log_div: u64,
     status: Option<RunStatus>,
+    formation: Option<FormationRuntime>,
+    /// How early the leader's acceleration is fed forward (inner-loop lag).
+    feedforward_lead_s: f64,
+    warnings: Vec<String>,
+    pending_events: Vec<EventRow>,
+}
+
+/// What the engine keeps for the formation controller: the graph, the simulated
+/// network and what the h1 check needs.
+#[derive(Debug, Clone)]
+struct FormationRuntime {
+    graph: Graph,
+    network: SimNetwork<StateMessage>,
+    xi1: f64,
+    floor: f64,
+    trigger: &'static str,
+    eta1_min: Option<f64>,
 }
 
 impl Simulation {
@@ -200,6 +233,25 @@ impl Simulation {
                 })
             }
             PlantKind::DoubleIntegrator => None,
+        };
+        let mut warnings = Vec::new();
+        let formation_parts = match scenario.controller.kind {
+            ControllerKind::Formation => {
+                let graph = scenario.graph()?;
+                let design = scenario.formation_design()?;
+                if !design.gain_condition_holds() {
+                    warnings.push(format!(
+                        "η1 = {} is below the sufficient condition {:.3} (allow_low_gain = true)",
+                        design.gains.eta1,
+                        design.eta1_min.unwrap_or(f64::NAN)
+                    ));
+                }
+                if design.eta1_min.is_none() {
+                    warnings.push(format!("eigenvalues of M not computed for {} UAVs: the gain condition was not checked", graph.len()));
+                }
+                Some((graph, design))
+            }
+            ControllerKind::PositionPid => None,
         };
         let mut agents = Vec::with_capacity(scenario.uavs.len());
         for (index, u) in scenario.uavs.iter().enumerate() {
@@ -261,19 +313,53 @@ impl Simulation {
                     seeded_rng(scenario.seed, stream + 2),
                 )
             });
-            let observer = ExtendedStateObserver::new(
-                control_dt,
-                scenario.controller.observer_bandwidth_radps,
-                u.start_m,
-            )
-            .map_err(|e| {
-                ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
-            })?;
-            let pid = PositionPid::new(
-                scenario.controller.pid,
-                inner.max_horizontal_accel_mps2(),
-                0.8 * g,
-            );
+            let outer = match scenario.controller.kind {
+                ControllerKind::PositionPid => {
+                    let observer = ExtendedStateObserver::new(
+                        control_dt,
+                        scenario.controller.observer_bandwidth_radps,
+                        u.start_m,
+                    )
+                    .map_err(|e| {
+                        ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
+                    })?;
+                    let pid = PositionPid::new(
+                        scenario.controller.pid,
+                        inner.max_horizontal_accel_mps2(),
+                        0.8 * g,
+                    );
+                    OuterLoop::Pid { pid, observer }
+                }
+                ControllerKind::Formation => {
+                    let (graph, design) = formation_parts.as_ref().expect("built above");
+                    let f = &scenario.controller.formation;
+                    let cfg = AgentConfig {
+                        id: u.id,
+                        offset_m: u.offset_m,
+                        leader_gain: u.leader_gain,
+                        neighbour_ids: graph
+                            .neighbours(index)
+                            .iter()
+                            .map(|&j| graph.ids()[j])
+                            .collect(),
+                        trigger: f.trigger,
+                        control_dt_s: control_dt,
+                        leader_feedforward: f.leader_feedforward,
+                        disturbance_compensation: f.disturbance_compensation,
+                        max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
+                        max_vertical_accel_mps2: 0.8 * g,
+                    };
+                    let agent =
+                        FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
+                            ScenarioError::new("controller.observer_omega_rad_s", e.to_string())
+                        })?;
+                    OuterLoop::Formation(agent)
+                }
+            };
+            let mut metrics = UavMetrics::new(u.id, s.settle_s, control_dt, step_test);
+            if scenario.controller.kind == ControllerKind::Formation {
+                metrics = metrics.with_communication();
+            }
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
                 Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
@@ -284,8 +370,8 @@ impl Simulation {
                 offset_m: u.offset_m,
                 airframe,
                 inner,
-                pid,
-                observer,
+                outer,
+                triggered_now: false,
                 position_noise: GaussianNoise::new(
                     d.position_noise_m,
                     seeded_rng(scenario.seed, stream),
@@ -298,10 +384,38 @@ impl Simulation {
                 rotor_cmd_radps: rotor0,
                 reference: ReferenceSample::default(),
                 measured_position_m: u.start_m,
-                metrics: UavMetrics::new(u.id, s.settle_s, control_dt, step_test),
+                metrics,
             });
         }
         let total_ticks = (scenario.duration_s * s.plant_rate_hz as f64).round() as u64;
+        let feedforward_lead_s = match s.plant {
+            PlantKind::Quadrotor => inner_loop_lag_s(&scenario.vehicle),
+            PlantKind::DoubleIntegrator => 0.0,
+        };
+        let formation = formation_parts.map(|(graph, design)| {
+            let model = LinkModel {
+                latency_s: scenario.network.latency_s,
+                loss: scenario.network.loss,
+            };
+            let mut links = Vec::with_capacity(graph.link_count());
+            for j in 0..graph.len() {
+                for &i in graph.receivers(j) {
+                    links.push((j, i, model));
+                }
+            }
+            FormationRuntime {
+                network: SimNetwork::new(
+                    graph.len(),
+                    &links,
+                    scenario.seed ^ 0x6e65_7477_6f72_6b00,
+                ),
+                xi1: design.gains.xi1,
+                floor: scenario.controller.formation.trigger.floor,
+                trigger: scenario.controller.formation.trigger.mode.name(),
+                eta1_min: design.eta1_min,
+                graph,
+            }
+        });
         Ok(Self {
             control_div: (s.plant_rate_hz / s.control_rate_hz) as u64,
             inner_div: (s.plant_rate_hz / s.inner_rate_hz) as u64,
@@ -312,6 +426,10 @@ impl Simulation {
             total_ticks,
             dt_s,
             status: None,
+            feedforward_lead_s,
+            formation,
+            warnings,
+            pending_events: Vec::new(),
         })
     }
 
@@ -340,25 +458,100 @@ impl Simulation {
         let t = self.time_s();
         let leader = self.scenario.leader.sample(t);
         let dt = 1.0 / self.scenario.sim.control_rate_hz as f64;
-        for a in &mut self.agents {
+        let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
+        if let Some(f) = self.formation.as_mut() {
+            for (to, msg) in f.network.arrivals(t) {
+                if let OuterLoop::Formation(agent) = &mut self.agents[to].outer {
+                    agent.receive(&msg);
+                }
+            }
+        }
+        for index in 0..self.agents.len() {
+            let a = &mut self.agents[index];
             a.reference = ReferenceSample {
                 position_m: leader.position_m + a.offset_m,
                 ..leader
             };
             a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
-            let est = a.observer.correct(&a.measured_position_m);
-            a.accel_cmd_mps2 = a
-                .pid
-                .update(dt, &est.position_m, &est.velocity_mps, &a.reference);
-            a.observer.predict(&a.accel_cmd_mps2);
-            a.setpoint =
-                a.inner
-                    .setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &est.velocity_mps);
+            a.triggered_now = false;
+            let velocity_est = match &mut a.outer {
+                OuterLoop::Pid { pid, observer } => {
+                    let est = observer.correct(&a.measured_position_m);
+                    a.accel_cmd_mps2 =
+                        pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
+                    observer.predict(&a.accel_cmd_mps2);
+                    est.velocity_mps
+                }
+                OuterLoop::Formation(agent) => {
+                    // The pre-planned leader acceleration is fed forward early by the
+                    // inner loop's lag, so the realised acceleration is on time.
+                    let leader_ff = ReferenceSample {
+                        accel_mps2: leader_ahead.accel_mps2,
+                        ..leader
+                    };
+                    let out = agent.step(t, &a.measured_position_m, &leader_ff);
+                    a.accel_cmd_mps2 = out.accel_cmd_mps2;
+                    a.triggered_now = out.triggered;
+                    if out.triggered {
+                        a.metrics.on_trigger(t);
+                    }
+                    if let (Some(msg), Some(f)) = (out.broadcast, self.formation.as_mut()) {
+                        a.metrics.on_transmission();
+                        let report = f.network.broadcast(t, index, &msg);
+                        let ids = f.graph.ids();
+                        self.pending_events.push(EventRow {
+                            t_s: t,
+                            sender: a.id,
+                            kind: msg.kind.name(),
+                            receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
+                            lost: report.lost.iter().map(|&i| ids[i]).collect(),
+                        });
+                    }
+                    agent.velocity_estimate()
+                }
+            };
+            a.setpoint = a
+                .inner
+                .setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &velocity_est);
             if let Some(turb) = a.turbulence.as_mut() {
                 turb.step();
             }
             if let Some(dist) = a.accel_disturbance.as_mut() {
                 dist.step();
+            }
+        }
+        self.check_h1();
+    }
+
+    /// Counts, for every UAV that did not trigger now, whether the event condition
+    /// h1 holds on the true current information of its neighbours (an oracle only
+    /// the simulator has). Cost: one pass over the links.
+    fn check_h1(&mut self) {
+        let t = self.time_s();
+        let Some(f) = self.formation.as_ref() else {
+            return;
+        };
+        let deltas: Vec<Vector6<f64>> = self
+            .agents
+            .iter()
+            .map(|a| match &a.outer {
+                OuterLoop::Formation(agent) => agent.delta_hat(),
+                OuterLoop::Pid { .. } => Vector6::zeros(),
+            })
+            .collect();
+        for (i, a) in self.agents.iter_mut().enumerate() {
+            let OuterLoop::Formation(agent) = &a.outer else {
+                continue;
+            };
+            if a.triggered_now {
+                continue;
+            }
+            let mut z = deltas[i] * f.graph.leader_gain(i);
+            for &j in f.graph.neighbours(i) {
+                z += deltas[i] - deltas[j];
+            }
+            if skein_formation::trigger::h1_trips(&agent.held_z(), &z, f.xi1, f.floor + 1e-9) {
+                a.metrics.on_h1_violation(t);
             }
         }
     }
@@ -468,6 +661,13 @@ impl Simulation {
         self.tick += 1;
     }
 
+    fn flush_events<R: Recorder>(&mut self, recorder: &mut R) -> Result<(), R::Error> {
+        for e in self.pending_events.drain(..) {
+            recorder.event(&e)?;
+        }
+        Ok(())
+    }
+
     /// Stops the run here; the summary then says `interrupted`.
     pub fn interrupt(&mut self) {
         let t_s = self.time_s();
@@ -483,12 +683,14 @@ impl Simulation {
         if self.tick >= self.total_ticks {
             // Final sample at t = duration.
             self.control();
+            self.flush_events(recorder)?;
             self.metrics_and_log(recorder, true)?;
             self.status = Some(RunStatus::Completed);
             return Ok(false);
         }
         if self.tick.is_multiple_of(self.control_div) {
             self.control();
+            self.flush_events(recorder)?;
             self.metrics_and_log(recorder, self.tick.is_multiple_of(self.log_div))?;
         }
         self.plant_step();
@@ -537,9 +739,40 @@ impl Simulation {
             turbulence: sc.disturbance.turbulence.name(),
             turbulence_airspeed_mps: sc.turbulence_airspeed_mps(),
             plant_steps: self.tick,
+            warnings: self.warnings.clone(),
+            formation: self.formation.as_ref().map(|f| {
+                let (mut sum, mut count, mut max) = (0.0, 0u64, None::<f64>);
+                let mut total = 0;
+                for a in &self.agents {
+                    let (s2, n, m) = a.metrics.steady_state_sums();
+                    sum += s2;
+                    count += n;
+                    if n > 0 {
+                        max = Some(max.map_or(m, |x: f64| x.max(m)));
+                    }
+                    total += a.metrics.transmissions();
+                }
+                let elapsed = self.time_s().max(1e-9);
+                FormationSummary {
+                    trigger: f.trigger,
+                    formation_error_ss_max_m: max,
+                    formation_error_ss_rms_m: (count > 0).then(|| (sum / count as f64).sqrt()),
+                    transmissions_total: total,
+                    transmissions_per_uav_per_s: total as f64
+                        / (self.agents.len() as f64 * elapsed),
+                    links: f.graph.link_count(),
+                    eta1_min: f.eta1_min,
+                }
+            }),
             uavs: self.agents.iter().map(|a| a.metrics.summary()).collect(),
         }
     }
+}
+
+/// Effective delay of the acceleration response: the attitude loop's 2ζ/ω_n plus
+/// the motor spin-up lag.
+pub fn inner_loop_lag_s(v: &skein_vehicle::VehicleParams) -> f64 {
+    2.0 * v.attitude_damping_ratio / v.attitude_natural_freq_radps + v.motor_time_constant_up_s
 }
 
 fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option<RunStatus> {

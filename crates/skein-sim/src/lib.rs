@@ -9,11 +9,11 @@ pub mod record;
 pub mod scenario;
 
 pub use engine::{RunStatus, Simulation};
-pub use metrics::{Summary, UavSummary};
-pub use record::{NullRecorder, Recorder, TrajectoryRow};
+pub use metrics::{FormationSummary, Summary, UavSummary};
+pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{
-    ControllerKind, ControllerSpec, DisturbanceSpec, PlantKind, Scenario, ScenarioError, SimConfig,
-    UavSpec,
+    ControllerKind, ControllerSpec, DisturbanceSpec, FormationSpec, NetworkSpec, PlantKind,
+    Scenario, ScenarioError, SimConfig, UavSpec,
 };
 
 /// Version of the scenario format and of summary.json.

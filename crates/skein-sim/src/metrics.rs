@@ -51,6 +51,20 @@ pub struct UavMetrics {
     max_tilt_rad: f64,
     final_error: f64,
     step_test: Option<AttitudeStepTest>,
+    comm: Option<CommStats>,
+}
+
+/// Communication statistics of one UAV (formation controller).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct CommStats {
+    transmissions: u64,
+    triggers: u64,
+    last_trigger_s: Option<f64>,
+    min_inter_s: f64,
+    sum_inter_s: f64,
+    n_inter: u64,
+    h1_violations: u64,
+    h1_violations_ss: u64,
 }
 
 /// Settling times of the Fig 6 attitude step test on a UAV's true vehicle.
@@ -95,7 +109,57 @@ impl UavMetrics {
             max_tilt_rad: 0.0,
             final_error: f64::NAN,
             step_test,
+            comm: None,
         }
+    }
+
+    /// Enables the communication statistics (formation controller).
+    pub fn with_communication(mut self) -> Self {
+        self.comm = Some(CommStats {
+            min_inter_s: f64::INFINITY,
+            ..Default::default()
+        });
+        self
+    }
+
+    /// A message left this UAV.
+    pub fn on_transmission(&mut self) {
+        if let Some(c) = self.comm.as_mut() {
+            c.transmissions += 1;
+        }
+    }
+
+    /// This UAV updated its held control at `t_s`.
+    pub fn on_trigger(&mut self, t_s: f64) {
+        if let Some(c) = self.comm.as_mut() {
+            c.triggers += 1;
+            if let Some(t0) = c.last_trigger_s {
+                let dt = t_s - t0;
+                c.min_inter_s = c.min_inter_s.min(dt);
+                c.sum_inter_s += dt;
+                c.n_inter += 1;
+            }
+            c.last_trigger_s = Some(t_s);
+        }
+    }
+
+    /// Between triggers, the event condition h1 held on the true information.
+    pub fn on_h1_violation(&mut self, t_s: f64) {
+        if let Some(c) = self.comm.as_mut() {
+            c.h1_violations += 1;
+            if t_s >= self.settle_s - 1e-9 {
+                c.h1_violations_ss += 1;
+            }
+        }
+    }
+
+    /// (Σ e², count, max) over the steady-state window.
+    pub fn steady_state_sums(&self) -> (f64, u64, f64) {
+        (self.ss_sum_sq, self.ss_count, self.ss_max)
+    }
+
+    pub fn transmissions(&self) -> u64 {
+        self.comm.map_or(0, |c| c.transmissions)
     }
 
     pub fn observe(&mut self, s: &MetricSample) {
@@ -137,6 +201,16 @@ impl UavMetrics {
             formation_error_max_m: self.max_error,
             formation_error_final_m: self.final_error,
             max_tilt_deg: self.max_tilt_rad.to_degrees(),
+            transmissions: self.comm.map(|c| c.transmissions),
+            triggers: self.comm.map(|c| c.triggers),
+            min_inter_event_s: self
+                .comm
+                .and_then(|c| (c.n_inter > 0).then_some(c.min_inter_s)),
+            mean_inter_event_s: self
+                .comm
+                .and_then(|c| (c.n_inter > 0).then(|| c.sum_inter_s / c.n_inter as f64)),
+            h1_violations: self.comm.map(|c| c.h1_violations),
+            h1_violations_ss: self.comm.map(|c| c.h1_violations_ss),
         }
     }
 }
@@ -164,6 +238,32 @@ pub struct UavSummary {
     pub formation_error_max_m: f64,
     pub formation_error_final_m: f64,
     pub max_tilt_deg: f64,
+    /// Messages this UAV sent (formation controller; null otherwise).
+    pub transmissions: Option<u64>,
+    /// Times it updated its held control.
+    pub triggers: Option<u64>,
+    /// Shortest and mean time between its triggers.
+    pub min_inter_event_s: Option<f64>,
+    pub mean_inter_event_s: Option<f64>,
+    /// Control steps between triggers at which h1 (Eq 19) held on the true current
+    /// information of its neighbours.
+    pub h1_violations: Option<u64>,
+    /// The same, counted over t ≥ settle_s only.
+    pub h1_violations_ss: Option<u64>,
+}
+
+/// Formation-wide results in summary.json (formation controller).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FormationSummary {
+    pub trigger: &'static str,
+    /// Max over UAVs of their steady-state max error.
+    pub formation_error_ss_max_m: Option<f64>,
+    /// RMS over all UAVs' steady-state samples.
+    pub formation_error_ss_rms_m: Option<f64>,
+    pub transmissions_total: u64,
+    pub transmissions_per_uav_per_s: f64,
+    pub links: usize,
+    pub eta1_min: Option<f64>,
 }
 
 /// The contents of summary.json.
@@ -187,6 +287,9 @@ pub struct Summary {
     pub turbulence: &'static str,
     pub turbulence_airspeed_mps: f64,
     pub plant_steps: u64,
+    /// Things the user should know that did not stop the run.
+    pub warnings: Vec<String>,
+    pub formation: Option<FormationSummary>,
     pub uavs: Vec<UavSummary>,
 }
 

@@ -32,10 +32,28 @@ pub struct TrajectoryRow {
     pub wind_mps: Vector3<f64>,
 }
 
-/// Receives the trajectory as the run goes. Implemented by file writers at the edge.
+/// One transmission on the network.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventRow {
+    pub t_s: f64,
+    pub sender: u32,
+    /// `trigger` (held control updated) or `monitor` (continuous data for the event rule).
+    pub kind: &'static str,
+    /// UAVs whose link delivers it (after its latency).
+    pub receivers: Vec<u32>,
+    /// UAVs whose link lost it.
+    pub lost: Vec<u32>,
+}
+
+/// Receives the trajectory and the transmissions as the run goes. Implemented by
+/// file writers at the edge.
 pub trait Recorder {
     type Error;
     fn record(&mut self, row: &TrajectoryRow) -> Result<(), Self::Error>;
+    /// A transmission; ignored unless the recorder cares.
+    fn event(&mut self, _event: &EventRow) -> Result<(), Self::Error> {
+        Ok(())
+    }
 }
 
 /// Discards everything (benchmarks, validation runs).
@@ -49,16 +67,22 @@ impl Recorder for NullRecorder {
     }
 }
 
-/// Keeps every row in memory (tests, small studies).
+/// Keeps every row and event in memory (tests, small studies).
 #[derive(Debug, Default, Clone)]
 pub struct MemoryRecorder {
     pub rows: Vec<TrajectoryRow>,
+    pub events: Vec<EventRow>,
 }
 
 impl Recorder for MemoryRecorder {
     type Error = std::convert::Infallible;
     fn record(&mut self, row: &TrajectoryRow) -> Result<(), Self::Error> {
         self.rows.push(*row);
+        Ok(())
+    }
+
+    fn event(&mut self, event: &EventRow) -> Result<(), Self::Error> {
+        self.events.push(event.clone());
         Ok(())
     }
 }

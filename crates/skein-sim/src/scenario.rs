@@ -2,6 +2,8 @@
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
 use nalgebra::Vector3;
+use skein_formation::design::FormationDesign;
+use skein_formation::{FormationGains, Graph, TriggerConfig};
 use skein_math::STANDARD_GRAVITY_MPS2;
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
@@ -63,6 +65,8 @@ pub struct UavSpec {
     /// Desired position relative to the leader (q_i's position part; velocity offsets are zero).
     pub offset_m: Vector3<f64>,
     pub start_yaw_rad: f64,
+    /// c_i: > 0 if this UAV receives the virtual leader (formation controller).
+    pub leader_gain: f64,
 }
 
 /// Disturbances and model errors, all seeded from the scenario seed.
@@ -106,20 +110,56 @@ impl Default for DisturbanceSpec {
 pub enum ControllerKind {
     /// Cascaded PID tracking the leader's reference plus the UAV's offset.
     PositionPid,
+    /// The paper's distributed formation controller (§2.2).
+    Formation,
 }
 
 impl ControllerKind {
     pub fn name(self) -> &'static str {
         match self {
             ControllerKind::PositionPid => "pid",
+            ControllerKind::Formation => "formation",
         }
     }
+}
+
+/// Settings of the distributed formation controller.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FormationSpec {
+    pub gains: FormationGains,
+    pub trigger: TriggerConfig,
+    pub leader_feedforward: bool,
+    pub disturbance_compensation: bool,
+    /// Accept η1 below the sufficient condition 1/(2 min Re λ(M)) (with a warning).
+    pub allow_low_gain: bool,
+}
+
+impl Default for FormationSpec {
+    fn default() -> Self {
+        Self {
+            gains: FormationGains::default(),
+            trigger: TriggerConfig::default(),
+            leader_feedforward: true,
+            disturbance_compensation: true,
+            allow_low_gain: false,
+        }
+    }
+}
+
+/// The communication network between the UAVs.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NetworkSpec {
+    /// `[from, to]`: `to` receives what `from` sends.
+    pub links: Vec<[u32; 2]>,
+    pub latency_s: f64,
+    pub loss: f64,
 }
 
 /// Controller choice and tuning.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerSpec {
     pub kind: ControllerKind,
+    pub formation: FormationSpec,
     pub pid: PositionPidGains,
     /// Bandwidth of the extended-state observer that estimates velocity.
     pub observer_bandwidth_radps: f64,
@@ -129,6 +169,7 @@ impl ControllerSpec {
     pub fn default_for(vehicle: &VehicleParams) -> Self {
         Self {
             kind: ControllerKind::PositionPid,
+            formation: FormationSpec::default(),
             pid: PositionPidGains::for_attitude_bandwidth(vehicle.attitude_natural_freq_radps),
             observer_bandwidth_radps: 8.0,
         }
@@ -150,6 +191,7 @@ pub struct Scenario {
     pub uavs: Vec<UavSpec>,
     pub disturbance: DisturbanceSpec,
     pub controller: ControllerSpec,
+    pub network: NetworkSpec,
 }
 
 /// A semantic error in a scenario, naming the offending field.
@@ -207,6 +249,34 @@ impl Scenario {
         self.disturbance
             .turbulence_altitude_m
             .unwrap_or_else(|| self.leader.start_m().z)
+    }
+
+    /// The communication graph (formation controller).
+    pub fn graph(&self) -> Result<Graph, ScenarioError> {
+        let ids: Vec<u32> = self.uavs.iter().map(|u| u.id).collect();
+        let gains: Vec<f64> = self.uavs.iter().map(|u| u.leader_gain).collect();
+        Graph::new(&ids, &self.network.links, &gains).map_err(|e| {
+            let field = match e {
+                skein_formation::GraphError::BadLeaderGain { .. }
+                | skein_formation::GraphError::NoLeaderLink => "uav.leader_gain",
+                _ => "network.links",
+            };
+            ScenarioError::new(field, e.to_string())
+        })
+    }
+
+    /// The formation design for this scenario's graph and gains.
+    pub fn formation_design(&self) -> Result<FormationDesign, ScenarioError> {
+        let graph = self.graph()?;
+        FormationDesign::new(self.controller.formation.gains, &graph).map_err(|e| {
+            let field = match &e {
+                skein_formation::design::DesignError::Invalid { field, .. } => {
+                    format!("controller.{field}")
+                }
+                _ => "controller.q_weight".to_string(),
+            };
+            ScenarioError::new(field, e.to_string())
+        })
     }
 
     /// Checks ranges, rates and consistency; errors name the scenario field.
@@ -362,6 +432,80 @@ impl Scenario {
                 return Err(ScenarioError::new(
                     format!("uav[{i}].start_yaw_deg"),
                     "must be finite",
+                ));
+            }
+        }
+        for (field, value) in [
+            ("network.latency_ms", self.network.latency_s),
+            ("network.loss", self.network.loss),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
+        }
+        if self.network.loss > 1.0 {
+            return Err(ScenarioError::new(
+                "network.loss",
+                "is a probability: at most 1",
+            ));
+        }
+        for (i, u) in self.uavs.iter().enumerate() {
+            if !(u.leader_gain.is_finite() && u.leader_gain >= 0.0) {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].leader_gain"),
+                    format!("must be a non-negative number, got {}", u.leader_gain),
+                ));
+            }
+        }
+        if self.controller.kind == ControllerKind::Formation {
+            let f = &self.controller.formation;
+            let t = &f.trigger;
+            if let skein_formation::TriggerMode::Periodic { rate_hz } = t.mode {
+                if !(rate_hz > 0.0 && rate_hz.is_finite()) {
+                    return Err(ScenarioError::new(
+                        "controller.periodic_rate_hz",
+                        format!("must be positive, got {rate_hz}"),
+                    ));
+                }
+            }
+            for (field, value) in [
+                ("controller.trigger_floor", t.floor),
+                ("controller.min_dwell_s", t.min_dwell_s),
+                ("controller.max_interval_s", t.max_interval_s),
+                ("controller.clip_ratio", t.clip_ratio),
+            ] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(ScenarioError::new(
+                        field,
+                        format!("must be a non-negative number, got {value}"),
+                    ));
+                }
+            }
+            if t.max_interval_s < t.min_dwell_s {
+                return Err(ScenarioError::new(
+                    "controller.max_interval_s",
+                    "must be at least controller.min_dwell_s",
+                ));
+            }
+            let design = self.formation_design()?;
+            if !design.gain_condition_holds() && !f.allow_low_gain {
+                return Err(ScenarioError::new(
+                    "controller.eta1",
+                    format!(
+                        "η1 = {} is below the sufficient condition 1/(2 min Re λ(M)) = {:.3}; raise it or set allow_low_gain = true",
+                        f.gains.eta1,
+                        design.eta1_min.unwrap_or(f64::NAN)
+                    ),
+                ));
+            }
+            let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
+            if f.gains.observer_omega_radps > 0.5 * nyquist {
+                return Err(ScenarioError::new(
+                    "controller.observer_omega_rad_s",
+                    "too fast for sim.control_rate_hz",
                 ));
             }
         }

@@ -153,7 +153,7 @@ const IRIS_SOURCES: &[ParamSource] = &[
     ParamSource { field: "k6_n_m_s_per_rad", unit: "N m s/rad", source: "Zuo 2010: K6 = 0.012" },
     ParamSource { field: "body_radius_m", unit: "m", source: "arm length 0.255 m + 10-inch propeller radius 0.127 m" },
     ParamSource { field: "max_tilt_deg", unit: "deg", source: "design choice below PX4's MPC_TILTMAX_AIR 45° default, keeps vertical authority at T/W 1.9" },
-    ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: ≈ 1/(3 τ_down) for the 0.025 s motor lag, settles in < 0.5 s" },
+    ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: fast enough that the consensus loop (velocity gain ≈ 15 1/s at Q = 16 CᵀC, η1 = 2) keeps its separation; 0.1 % overshoot in the Fig 6 step test with the 12.5/25 ms motor lags" },
     ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: yaw torque authority ≈ 0.8 N m leaves margin at 4 rad/s" },
     ParamSource { field: "attitude_damping_ratio", unit: "-", source: "design: 0.8, small overshoot with the motor lag" },
 ];
@@ -247,7 +247,7 @@ impl Preset {
                 k6_n_m_s_per_rad: 0.012,
                 body_radius_m: 0.38,
                 max_tilt_deg: 35.0,
-                attitude_natural_freq_radps: 12.0,
+                attitude_natural_freq_radps: 22.0,
                 yaw_natural_freq_radps: 4.0,
                 attitude_damping_ratio: 0.8,
             },

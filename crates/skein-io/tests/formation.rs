@@ -1,0 +1,226 @@
+//! The formation controller end to end: scenario files in, the acceptance
+//! numbers out.
+
+use skein_formation::{SelfTriggerRule, TriggerMode};
+use skein_io::{load_scenario, parse_scenario};
+use skein_sim::record::MemoryRecorder;
+use skein_sim::{NullRecorder, Scenario, Simulation, Summary};
+use std::path::{Path, PathBuf};
+
+fn scenarios_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn load(file: &str) -> Scenario {
+    load_scenario(&scenarios_dir().join(file)).unwrap()
+}
+
+fn run(scenario: Scenario) -> Summary {
+    let mut sim = Simulation::new(scenario).unwrap();
+    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
+    s
+}
+
+fn ss_max(s: &Summary) -> f64 {
+    s.formation
+        .as_ref()
+        .unwrap()
+        .formation_error_ss_max_m
+        .unwrap()
+}
+
+fn ss_rms(s: &Summary) -> f64 {
+    s.formation
+        .as_ref()
+        .unwrap()
+        .formation_error_ss_rms_m
+        .unwrap()
+}
+
+#[test]
+fn hover_pair_meets_the_paper_and_saves_messages() {
+    let base = load("pair-hover-self.toml");
+    let predictive = run(base.clone());
+    assert_eq!(predictive.status, "completed");
+    assert!(
+        ss_max(&predictive) < 0.03,
+        "hover error {}",
+        ss_max(&predictive)
+    );
+    let mut periodic = base.clone();
+    periodic.controller.formation.trigger.mode = TriggerMode::Periodic { rate_hz: 100.0 };
+    let periodic = run(periodic);
+    let (fp, fq) = (
+        predictive.formation.as_ref().unwrap(),
+        periodic.formation.as_ref().unwrap(),
+    );
+    assert!(
+        fp.transmissions_total as f64 <= 0.10 * fq.transmissions_total as f64,
+        "{} messages against {} at 100 Hz",
+        fp.transmissions_total,
+        fq.transmissions_total
+    );
+    assert!(
+        ss_max(&predictive) <= 1.10 * ss_max(&periodic),
+        "{} vs {}",
+        ss_max(&predictive),
+        ss_max(&periodic)
+    );
+    for u in &predictive.uavs {
+        assert!(
+            u.min_inter_event_s.unwrap() >= 0.01 - 1e-9,
+            "UAV {}: {:?}",
+            u.id,
+            u.min_inter_event_s
+        );
+    }
+}
+
+#[test]
+fn hover_pair_in_light_turbulence_stays_near_the_physical_limit() {
+    let s = run(load("pair-hover-light.toml"));
+    assert_eq!(s.status, "completed");
+    assert!(ss_max(&s) <= 0.08, "max {}", ss_max(&s));
+    assert!(ss_rms(&s) <= 0.035, "rms {}", ss_rms(&s));
+}
+
+#[test]
+fn tracking_pair_stays_within_5_cm() {
+    let s = run(load("pair-track-self.toml"));
+    assert_eq!(s.status, "completed");
+    assert!(ss_max(&s) < 0.05, "tracking error {}", ss_max(&s));
+}
+
+#[test]
+fn larger_formations_converge() {
+    for file in ["ring5-hover-self.toml", "random20-hover-self.toml"] {
+        let s = run(load(file));
+        assert_eq!(s.status, "completed", "{file}");
+        assert!(ss_max(&s) < 0.05, "{file}: {}", ss_max(&s));
+        assert!(
+            s.formation.as_ref().unwrap().transmissions_per_uav_per_s < 25.0,
+            "{file}"
+        );
+    }
+}
+
+#[test]
+fn self_triggering_respects_h1_on_the_analysis_model() {
+    // Double integrator, no noise, no disturbance, no latency: between the
+    // self-triggered instants the event condition h1 never holds once the
+    // saturated take-off transient is over.
+    let mut s = load("pair-hover-self.toml");
+    s.sim.plant = skein_sim::PlantKind::DoubleIntegrator;
+    s.network.latency_s = 0.0;
+    s.disturbance = Default::default();
+    let summary = run(s);
+    for u in &summary.uavs {
+        assert_eq!(u.h1_violations_ss, Some(0), "UAV {}", u.id);
+        assert!(u.triggers.unwrap() > 10);
+    }
+}
+
+#[test]
+fn every_trigger_rule_runs_and_the_paper_rule_is_honestly_measured() {
+    let base = load("pair-hover-self.toml");
+    for mode in [
+        TriggerMode::Continuous,
+        TriggerMode::Event { use_h2: false },
+        TriggerMode::Event { use_h2: true },
+        TriggerMode::SelfTriggered(SelfTriggerRule::Paper),
+    ] {
+        let mut s = base.clone();
+        s.duration_s = 50.0;
+        s.sim.settle_s = 30.0;
+        s.controller.formation.trigger.mode = mode;
+        let summary = run(s);
+        assert_eq!(summary.status, "completed", "{}", mode.name());
+        assert!(
+            ss_max(&summary) < 0.05,
+            "{}: {}",
+            mode.name(),
+            ss_max(&summary)
+        );
+        let f = summary.formation.unwrap();
+        match mode {
+            // The event rule needs its neighbours' data every step: it costs a message
+            // per UAV per control step, whatever its trigger count.
+            TriggerMode::Event { .. } => {
+                assert!((f.transmissions_per_uav_per_s - 1000.0).abs() < 1.0)
+            }
+            TriggerMode::Continuous => {
+                assert!((f.transmissions_per_uav_per_s - 1000.0).abs() < 1.0)
+            }
+            // The paper's bound collapses to the dwell time: about 100 Hz.
+            _ => assert!(
+                f.transmissions_per_uav_per_s > 50.0,
+                "{}",
+                f.transmissions_per_uav_per_s
+            ),
+        }
+    }
+}
+
+#[test]
+fn transmissions_are_logged_as_events() {
+    let mut s = load("pair-hover-self.toml");
+    s.duration_s = 5.0;
+    s.sim.settle_s = 1.0;
+    s.network.loss = 0.2;
+    let mut sim = Simulation::new(s).unwrap();
+    let mut rec = MemoryRecorder::default();
+    let Ok(summary) = sim.run(&mut rec, |_| true);
+    let total = summary.formation.as_ref().unwrap().transmissions_total as usize;
+    assert_eq!(rec.events.len(), total);
+    assert!(rec.events.iter().all(|e| e.kind == "trigger"));
+    let lost = rec.events.iter().filter(|e| !e.lost.is_empty()).count();
+    assert!(
+        lost > total / 10 && lost < total / 3,
+        "{lost} of {total} lost"
+    );
+    assert!(rec
+        .events
+        .iter()
+        .all(|e| e.receivers.len() + e.lost.len() == 1));
+}
+
+#[test]
+fn graphs_the_leader_cannot_span_are_refused_naming_the_uavs() {
+    let text = std::fs::read_to_string(scenarios_dir().join("ring5-hover-self.toml"))
+        .unwrap()
+        .replace(
+            "topology = \"ring\"",
+            "links = [[1, 2], [2, 3], [4, 5], [5, 4]]",
+        );
+    let err = parse_scenario(&text, Path::new("broken.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("broken.toml") && err.contains("network.links") && err.contains("4, 5"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_low_gain_is_refused_unless_allowed() {
+    let text = std::fs::read_to_string(scenarios_dir().join("pair-hover-self.toml")).unwrap();
+    let low = text.replace("eta1 = 2.0", "eta1 = 1.0");
+    let err = parse_scenario(&low, Path::new("low.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("controller.eta1") && err.contains("1.309"),
+        "{err}"
+    );
+    let allowed = low.replace(
+        "leader_feedforward = true",
+        "leader_feedforward = true\nallow_low_gain = true",
+    );
+    let s = parse_scenario(&allowed, Path::new("low.toml")).unwrap();
+    let sim = Simulation::new(s).unwrap();
+    assert!(sim
+        .summary()
+        .warnings
+        .iter()
+        .any(|w| w.contains("below the sufficient condition")));
+}

@@ -1,0 +1,177 @@
+//! A simulated network: messages sent on directed links arrive after the link's
+//! latency unless the link loses them. Every link has its own seeded generator, so
+//! adding a link never changes what another link does, and delivery order is
+//! deterministic (by arrival time, then by send order).
+//!
+//! Pure: time comes in as an argument; nothing here reads a clock or a socket.
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Latency and loss of one directed link.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkModel {
+    pub latency_s: f64,
+    /// Probability that a message is lost, [0, 1].
+    pub loss: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Link {
+    to: usize,
+    model: LinkModel,
+    rng: ChaCha8Rng,
+}
+
+#[derive(Debug, Clone)]
+struct InFlight<M> {
+    at_s: f64,
+    order: u64,
+    to: usize,
+    msg: M,
+}
+
+impl<M> PartialEq for InFlight<M> {
+    fn eq(&self, other: &Self) -> bool {
+        self.at_s == other.at_s && self.order == other.order
+    }
+}
+impl<M> Eq for InFlight<M> {}
+impl<M> PartialOrd for InFlight<M> {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl<M> Ord for InFlight<M> {
+    // BinaryHeap is a max-heap: reverse so the earliest arrival pops first.
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .at_s
+            .total_cmp(&self.at_s)
+            .then(other.order.cmp(&self.order))
+    }
+}
+
+/// Which receivers a broadcast will reach and which lost it.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct SendReport {
+    pub delivered: Vec<usize>,
+    pub lost: Vec<usize>,
+}
+
+/// Directed links between nodes `0..n` and the messages in flight on them.
+#[derive(Debug, Clone)]
+pub struct SimNetwork<M> {
+    out_links: Vec<Vec<Link>>,
+    in_flight: BinaryHeap<InFlight<M>>,
+    sent: u64,
+}
+
+impl<M: Clone> SimNetwork<M> {
+    /// `links` are `(from, to, model)` over node indices; `seed` seeds every link.
+    pub fn new(nodes: usize, links: &[(usize, usize, LinkModel)], seed: u64) -> Self {
+        let mut out_links: Vec<Vec<Link>> = (0..nodes).map(|_| Vec::new()).collect();
+        for &(from, to, model) in links {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            // One stream per directed link.
+            rng.set_stream(((from as u64) << 32) | to as u64);
+            out_links[from].push(Link { to, model, rng });
+        }
+        Self {
+            out_links,
+            in_flight: BinaryHeap::new(),
+            sent: 0,
+        }
+    }
+
+    /// Broadcasts `msg` from `from` at time `t_s` on all of its outgoing links.
+    pub fn broadcast(&mut self, t_s: f64, from: usize, msg: &M) -> SendReport {
+        let mut report = SendReport::default();
+        for link in &mut self.out_links[from] {
+            let lost = link.model.loss > 0.0 && link.rng.random::<f64>() < link.model.loss;
+            if lost {
+                report.lost.push(link.to);
+                continue;
+            }
+            self.sent += 1;
+            self.in_flight.push(InFlight {
+                at_s: t_s + link.model.latency_s,
+                order: self.sent,
+                to: link.to,
+                msg: msg.clone(),
+            });
+            report.delivered.push(link.to);
+        }
+        report
+    }
+
+    /// Removes and returns every message that has arrived by `t_s`, in arrival order.
+    pub fn arrivals(&mut self, t_s: f64) -> Vec<(usize, M)> {
+        let mut out = Vec::new();
+        while self.in_flight.peek().is_some_and(|m| m.at_s <= t_s + 1e-12) {
+            let m = self.in_flight.pop().expect("peeked");
+            out.push((m.to, m.msg));
+        }
+        out
+    }
+
+    pub fn in_flight(&self) -> usize {
+        self.in_flight.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_arrive_after_the_latency_in_order() {
+        let model = LinkModel {
+            latency_s: 0.002,
+            loss: 0.0,
+        };
+        let mut net = SimNetwork::new(
+            3,
+            &[
+                (0, 1, model),
+                (
+                    0,
+                    2,
+                    LinkModel {
+                        latency_s: 0.001,
+                        loss: 0.0,
+                    },
+                ),
+            ],
+            1,
+        );
+        let r = net.broadcast(0.0, 0, &"a");
+        assert_eq!(r.delivered, vec![1, 2]);
+        net.broadcast(0.0005, 0, &"b");
+        assert!(net.arrivals(0.0009).is_empty());
+        assert_eq!(net.arrivals(0.0015), vec![(2, "a"), (2, "b")]);
+        assert_eq!(net.arrivals(0.01), vec![(1, "a"), (1, "b")]);
+        assert_eq!(net.in_flight(), 0);
+    }
+
+    #[test]
+    fn loss_is_seeded_and_close_to_its_rate() {
+        let model = LinkModel {
+            latency_s: 0.0,
+            loss: 0.3,
+        };
+        let run = |seed| {
+            let mut net = SimNetwork::new(2, &[(0, 1, model)], seed);
+            (0..10_000)
+                .map(|k| net.broadcast(k as f64, 0, &k).lost.len())
+                .collect::<Vec<_>>()
+        };
+        let a = run(4);
+        assert_eq!(a, run(4));
+        assert_ne!(a, run(5));
+        let rate = a.iter().sum::<usize>() as f64 / a.len() as f64;
+        assert!((rate - 0.3).abs() < 0.02, "{rate}");
+    }
+}
