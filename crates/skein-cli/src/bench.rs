@@ -81,3 +81,86 @@ pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
     );
     Ok(ExitCode::SUCCESS)
 }
+
+/// A hover formation of `n` UAVs on a grid, airborne, on a sparse random graph
+/// (mean in-degree 2, UAV 1 hears the leader), predictive self-triggering.
+fn scale_scenario(n: usize, plant: skein_sim::PlantKind) -> Result<Scenario> {
+    let text = format!(
+        "schema = 1\nname = \"scale-{n}\"\nduration_s = 3600.0\nseed = 1\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 20.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\n[network]\ntopology = \"random\"\nmean_degree = 2.0\nlatency_ms = 2.0\n"
+    );
+    let mut uavs = String::new();
+    let side = (n as f64).sqrt().ceil() as usize;
+    for k in 0..n {
+        let (r, c) = (k / side, k % side);
+        let (x, y) = (3.0 * c as f64, 3.0 * r as f64);
+        uavs.push_str(&format!(
+            "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 20.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
+            k + 1,
+            if k == 0 { 1.0 } else { 0.0 }
+        ));
+    }
+    let mut scenario = skein_io::parse_scenario(&(text + &uavs), Path::new("builtin:scale.toml"))?;
+    scenario.sim.plant = plant;
+    Ok(scenario)
+}
+
+/// Peak resident memory of this process (Linux), in MiB.
+fn peak_rss_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+pub fn scale(seconds: f64, sizes: &[usize], plant: &str) -> Result<ExitCode> {
+    let plant = match plant {
+        "quadrotor" => skein_sim::PlantKind::Quadrotor,
+        "double-integrator" => skein_sim::PlantKind::DoubleIntegrator,
+        other => anyhow::bail!("--plant must be quadrotor or double-integrator, got {other}"),
+    };
+    let seconds = seconds.clamp(0.1, 600.0);
+    println!(
+        "{:>7} {:>7} {:>12} {:>16} {:>14} {:>14}",
+        "uavs", "links", "build [s]", "agent-steps/s", "real time ×", "peak RSS [MiB]"
+    );
+    for &n in sizes {
+        if n == 0 {
+            anyhow::bail!("--uavs: sizes must be positive");
+        }
+        let scenario = scale_scenario(n, plant)?;
+        let t0 = Instant::now();
+        let mut sim = Simulation::new(scenario).map_err(|e| anyhow::anyhow!("{e}"))?;
+        let build_s = t0.elapsed().as_secs_f64();
+        let links = sim.summary().formation.map_or(0, |f| f.links);
+        let t1 = Instant::now();
+        let mut ticks = 0u64;
+        while t1.elapsed().as_secs_f64() < seconds {
+            for _ in 0..100 {
+                let Ok(more) = sim.step(&mut NullRecorder);
+                if !more {
+                    break;
+                }
+                ticks += 1;
+            }
+            if sim.is_finished() {
+                break;
+            }
+        }
+        let wall = t1.elapsed().as_secs_f64();
+        let rate = ticks as f64 * n as f64 / wall;
+        let realtime = ticks as f64 / sim.scenario().sim.plant_rate_hz as f64 / wall;
+        println!(
+            "{:>7} {:>7} {:>12.2} {:>16.0} {:>14.2} {:>14}",
+            n,
+            links,
+            build_s,
+            rate,
+            realtime,
+            peak_rss_mib().map_or_else(|| "?".to_string(), |m| format!("{m:.0}"))
+        );
+        if let Some(status) = sim.status() {
+            println!("        (run ended: {})", status.name());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -50,6 +50,13 @@ enum Command {
         /// Scenario for the full-stack measurement [default: the built-in single-waypoints].
         #[arg(long)]
         scenario: Option<PathBuf>,
+        /// Scale test instead: formations of these sizes (comma-separated) on a sparse
+        /// random graph, formation controller, hover.
+        #[arg(long, value_delimiter = ',')]
+        uavs: Option<Vec<usize>>,
+        /// Plant for the scale test: quadrotor or double-integrator.
+        #[arg(long, default_value = "quadrotor")]
+        plant: String,
     },
     /// Print the formation design of a scenario (Riccati solution, gains, checks) as JSON.
     Design {
@@ -70,7 +77,18 @@ fn main() -> ExitCode {
             quiet,
         } => run(&scenario, out, seed, quiet),
         Command::Validate { scenario } => validate(&scenario),
-        Command::Bench { seconds, scenario } => bench::bench(seconds, scenario.as_deref()),
+        Command::Bench {
+            seconds,
+            scenario,
+            uavs: None,
+            ..
+        } => bench::bench(seconds, scenario.as_deref()),
+        Command::Bench {
+            seconds,
+            uavs: Some(sizes),
+            plant,
+            ..
+        } => bench::scale(seconds, &sizes, &plant),
         Command::Design { scenario } => design(&scenario),
         Command::Vehicles => {
             vehicles();

@@ -47,7 +47,9 @@ pub struct Graph {
 impl Graph {
     /// `links` are `[from, to]` pairs of UAV ids: `to` receives what `from` sends.
     pub fn new(ids: &[u32], links: &[[u32; 2]], leader_gains: &[f64]) -> Result<Self, GraphError> {
-        let index = |id: u32| ids.iter().position(|&x| x == id);
+        let lookup: std::collections::HashMap<u32, usize> =
+            ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+        let index = |id: u32| lookup.get(&id).copied();
         let n = ids.len();
         let mut neighbours = vec![Vec::new(); n];
         let mut receivers = vec![Vec::new(); n];
@@ -65,13 +67,12 @@ impl Graph {
                 to,
                 missing: to,
             })?;
-            if !neighbours[i].contains(&j) {
-                neighbours[i].push(j);
-                receivers[j].push(i);
-            }
+            neighbours[i].push(j);
+            receivers[j].push(i);
         }
         for v in neighbours.iter_mut().chain(receivers.iter_mut()) {
             v.sort_unstable();
+            v.dedup();
         }
         for (k, &g) in leader_gains.iter().enumerate() {
             if !(g.is_finite() && g >= 0.0) {
@@ -101,8 +102,9 @@ impl Graph {
     pub fn ring_links(ids: &[u32], bidirectional: bool) -> Vec<[u32; 2]> {
         let n = ids.len();
         let mut links: Vec<[u32; 2]> = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         let mut push = |l: [u32; 2]| {
-            if l[0] != l[1] && !links.contains(&l) {
+            if l[0] != l[1] && seen.insert(l) {
                 links.push(l);
             }
         };
@@ -141,11 +143,13 @@ impl Graph {
             .filter(|id| !roots.contains(id))
             .collect();
         let mut links = Vec::new();
+        let mut seen = std::collections::HashSet::new();
         while !rest.is_empty() {
             let pick = rng.random_range(0..rest.len());
             let child = rest.swap_remove(pick);
             let parent = in_tree[rng.random_range(0..in_tree.len())];
             links.push([parent, child]);
+            seen.insert([parent, child]);
             in_tree.push(child);
         }
         let n = ids.len();
@@ -155,7 +159,7 @@ impl Graph {
             attempts += 1;
             let from = ids[rng.random_range(0..n)];
             let to = ids[rng.random_range(0..n)];
-            if from != to && !links.contains(&[from, to]) {
+            if from != to && seen.insert([from, to]) {
                 links.push([from, to]);
             }
         }

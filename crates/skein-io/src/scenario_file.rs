@@ -70,6 +70,7 @@ struct RawSim {
     log_rate_hz: Option<u32>,
     settle_s: Option<f64>,
     gravity_mps2: Option<f64>,
+    log_uavs: Option<Vec<u32>>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -337,12 +338,6 @@ fn parse_leader(table: &toml::Table, path: &Path) -> Result<RawLeader, IoError> 
         }
         if message.contains("unexpected keys") || message.contains("unknown field") {
             invalid(path, "leader", message)
-        } else if message.contains("unknown variant") {
-            invalid(
-                path,
-                "leader.kind",
-                format!("unknown kind `{kind}`; one of hover, line, circle, waypoints"),
-            )
         } else {
             // Re-map the span onto the key inside the leader table.
             let key = e
@@ -389,6 +384,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         log_rate_hz: raw.sim.log_rate_hz.unwrap_or(defaults.log_rate_hz),
         settle_s: raw.sim.settle_s.unwrap_or(defaults.settle_s),
         gravity_mps2: raw.sim.gravity_mps2.unwrap_or(defaults.gravity_mps2),
+        log_uavs: raw.sim.log_uavs.clone(),
     };
     let traj_err = |e: skein_traj::TrajectoryError| match e {
         skein_traj::TrajectoryError::Invalid { field, reason } => {

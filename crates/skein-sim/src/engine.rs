@@ -139,6 +139,7 @@ enum OuterLoop {
 #[derive(Debug, Clone)]
 struct Agent {
     id: u32,
+    logged: bool,
     offset_m: Vector3<f64>,
     airframe: Airframe,
     inner: InnerLoop,
@@ -367,6 +368,7 @@ impl Simulation {
             };
             agents.push(Agent {
                 id: u.id,
+                logged: s.log_uavs.as_ref().is_none_or(|l| l.contains(&u.id)),
                 offset_m: u.offset_m,
                 airframe,
                 inner,
@@ -585,7 +587,7 @@ impl Simulation {
                 tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
             };
             a.metrics.observe(&sample);
-            if log {
+            if log && a.logged {
                 let (rates, rotors) = match &a.airframe {
                     Airframe::Quadrotor { state, .. } => {
                         (state.body_rates_radps, state.rotor_speeds_radps)

@@ -41,6 +41,8 @@ pub struct SimConfig {
     /// Steady-state metrics use t ≥ settle_s.
     pub settle_s: f64,
     pub gravity_mps2: f64,
+    /// Log only these UAVs to trajectory.csv (None: all). Metrics cover every UAV.
+    pub log_uavs: Option<Vec<u32>>,
 }
 
 impl Default for SimConfig {
@@ -53,6 +55,7 @@ impl Default for SimConfig {
             log_rate_hz: 50,
             settle_s: 0.0,
             gravity_mps2: STANDARD_GRAVITY_MPS2,
+            log_uavs: None,
         }
     }
 }
