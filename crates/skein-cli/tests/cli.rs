@@ -310,3 +310,73 @@ fn vehicles_doc_matches_the_command() {
         "docs/vehicles.md is out of date: regenerate it from `skein vehicles`"
     );
 }
+
+#[test]
+fn design_prints_the_contract_fields() {
+    let out = skein()
+        .arg("design")
+        .arg(scenario("pair-hover-self.toml"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let d: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "P",
+        "K1",
+        "H",
+        "eig_M",
+        "eta1_min",
+        "tau2_s",
+        "closed_loop_max_real_eig",
+        "riccati_residual",
+    ] {
+        assert!(d.get(key).is_some(), "design lacks {key}");
+    }
+    assert_eq!(d["P"].as_array().unwrap().len(), 6);
+    assert_eq!(d["K1"].as_array().unwrap().len(), 3);
+    let eig = d["eig_M"].as_array().unwrap();
+    assert!((eig[0]["re"].as_f64().unwrap() - 0.381966).abs() < 1e-5);
+    assert!(eig[0].get("im").is_some());
+    assert!((d["eta1_min"].as_f64().unwrap() - 1.309017).abs() < 1e-5);
+    assert!(d["riccati_residual"].as_f64().unwrap() < 1e-9);
+    // A PID scenario has no graph to design for: a clear error, not a panic.
+    let bad = skein()
+        .arg("design")
+        .arg(scenario("single-waypoints.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("leader_gain"));
+}
+
+#[test]
+fn formation_runs_write_events() {
+    let dir = temp_dir("events");
+    let file = dir.join("short.toml");
+    let text = std::fs::read_to_string(scenario("pair-hover-self.toml"))
+        .unwrap()
+        .replace("duration_s = 100.0", "duration_s = 5.0")
+        .replace("settle_s = 40.0", "settle_s = 2.0");
+    std::fs::write(&file, text).unwrap();
+    let out = run_to(&dir.join("out"), &file, &["--quiet"]);
+    assert!(out.status.success());
+    let events = std::fs::read_to_string(dir.join("out/events.csv")).unwrap();
+    let mut lines = events.lines();
+    assert_eq!(lines.next(), Some("t_s,sender,kind,receivers,lost"));
+    let rows: Vec<&str> = lines.collect();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(
+        rows.len() as u64,
+        summary["formation"]["transmissions_total"]
+            .as_u64()
+            .unwrap()
+    );
+    assert!(rows.iter().all(|r| r.split(',').count() == 5));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
