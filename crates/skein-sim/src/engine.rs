@@ -207,7 +207,7 @@ struct FormationRuntime {
 impl Simulation {
     /// Builds the engine; fails with the scenario field that makes it impossible.
     pub fn new(scenario: Scenario) -> Result<Self, ScenarioError> {
-        scenario.validate()?;
+        let formation_parts = scenario.validated_formation()?;
         let s = &scenario.sim;
         let g = s.gravity_mps2;
         let dt_s = 1.0 / s.plant_rate_hz as f64;
@@ -236,24 +236,21 @@ impl Simulation {
             PlantKind::DoubleIntegrator => None,
         };
         let mut warnings = Vec::new();
-        let formation_parts = match scenario.controller.kind {
-            ControllerKind::Formation => {
-                let graph = scenario.graph()?;
-                let design = scenario.formation_design()?;
-                if !design.gain_condition_holds() {
-                    warnings.push(format!(
-                        "η1 = {} is below the sufficient condition {:.3} (allow_low_gain = true)",
-                        design.gains.eta1,
-                        design.eta1_min.unwrap_or(f64::NAN)
-                    ));
-                }
-                if design.eta1_min.is_none() {
-                    warnings.push(format!("eigenvalues of M not computed for {} UAVs: the gain condition was not checked", graph.len()));
-                }
-                Some((graph, design))
+        if let Some((graph, design)) = &formation_parts {
+            if !design.gain_condition_holds() {
+                warnings.push(format!(
+                    "η1 = {} is below the sufficient condition {:.3} (allow_low_gain = true)",
+                    design.gains.eta1,
+                    design.eta1_min.unwrap_or(f64::NAN)
+                ));
             }
-            ControllerKind::PositionPid => None,
-        };
+            if design.eta1_min.is_none() {
+                warnings.push(format!(
+                    "eigenvalues of M not computed for {} UAVs: the gain condition was not checked",
+                    graph.len()
+                ));
+            }
+        }
         let mut agents = Vec::with_capacity(scenario.uavs.len());
         for (index, u) in scenario.uavs.iter().enumerate() {
             let inner = InnerLoop::new(&scenario.vehicle, g)

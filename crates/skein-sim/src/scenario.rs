@@ -270,8 +270,11 @@ impl Scenario {
 
     /// The formation design for this scenario's graph and gains.
     pub fn formation_design(&self) -> Result<FormationDesign, ScenarioError> {
-        let graph = self.graph()?;
-        FormationDesign::new(self.controller.formation.gains, &graph).map_err(|e| {
+        self.design_for(&self.graph()?)
+    }
+
+    fn design_for(&self, graph: &Graph) -> Result<FormationDesign, ScenarioError> {
+        FormationDesign::new(self.controller.formation.gains, graph).map_err(|e| {
             let field = match &e {
                 skein_formation::design::DesignError::Invalid { field, .. } => {
                     format!("controller.{field}")
@@ -284,6 +287,12 @@ impl Scenario {
 
     /// Checks ranges, rates and consistency; errors name the scenario field.
     pub fn validate(&self) -> Result<(), ScenarioError> {
+        self.validated_formation().map(|_| ())
+    }
+
+    /// Validates and, for the formation controller, returns the graph and design it
+    /// built on the way (so the engine does not build them twice).
+    pub fn validated_formation(&self) -> Result<Option<(Graph, FormationDesign)>, ScenarioError> {
         if self.name.trim().is_empty() {
             return Err(ScenarioError::new("name", "must not be empty"));
         }
@@ -463,6 +472,7 @@ impl Scenario {
                 ));
             }
         }
+        let mut formation = None;
         if self.controller.kind == ControllerKind::Formation {
             let f = &self.controller.formation;
             let t = &f.trigger;
@@ -493,7 +503,8 @@ impl Scenario {
                     "must be at least controller.min_dwell_s",
                 ));
             }
-            let design = self.formation_design()?;
+            let graph = self.graph()?;
+            let design = self.design_for(&graph)?;
             if !design.gain_condition_holds() && !f.allow_low_gain {
                 return Err(ScenarioError::new(
                     "controller.eta1",
@@ -511,6 +522,7 @@ impl Scenario {
                     "too fast for sim.control_rate_hz",
                 ));
             }
+            formation = Some((graph, design));
         }
         let c = &self.controller;
         if !(c.observer_bandwidth_radps > 0.0 && c.observer_bandwidth_radps.is_finite()) {
@@ -548,7 +560,7 @@ impl Scenario {
                 ));
             }
         }
-        Ok(())
+        Ok(formation)
     }
 }
 
