@@ -10,6 +10,7 @@ use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, Trig
 use nalgebra::{Vector3, Vector6};
 use skein_traj::ReferenceSample;
 use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles};
+use skein_vehicle::position::saturate_accel;
 
 /// Static description of one agent.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,18 +33,6 @@ pub struct AgentConfig {
     /// propagated with the saturated command (not with what cannot happen).
     pub max_horizontal_accel_mps2: f64,
     pub max_vertical_accel_mps2: f64,
-}
-
-/// Saturates an acceleration command to a horizontal magnitude and a vertical bound.
-pub fn saturate_accel(mut a: Vector3<f64>, max_xy: f64, max_z: f64) -> Vector3<f64> {
-    let h = a.xy().norm();
-    if h > max_xy {
-        let k = max_xy / h;
-        a.x *= k;
-        a.y *= k;
-    }
-    a.z = a.z.clamp(-max_z, max_z);
-    a
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -117,16 +117,22 @@ impl PositionPid {
         sat
     }
 
-    fn saturate(&self, mut a: Vector3<f64>) -> Vector3<f64> {
-        let h = a.xy().norm();
-        if h > self.max_accel_xy_mps2 {
-            let s = self.max_accel_xy_mps2 / h;
-            a.x *= s;
-            a.y *= s;
-        }
-        a.z = a.z.clamp(-self.max_accel_z_mps2, self.max_accel_z_mps2);
-        a
+    fn saturate(&self, a: Vector3<f64>) -> Vector3<f64> {
+        saturate_accel(a, self.max_accel_xy_mps2, self.max_accel_z_mps2)
     }
+}
+
+/// Saturates an acceleration command to a horizontal magnitude (direction kept) and
+/// a symmetric vertical bound.
+pub fn saturate_accel(mut a: Vector3<f64>, max_xy_mps2: f64, max_z_mps2: f64) -> Vector3<f64> {
+    let h = a.xy().norm();
+    if h > max_xy_mps2 {
+        let s = max_xy_mps2 / h;
+        a.x *= s;
+        a.y *= s;
+    }
+    a.z = a.z.clamp(-max_z_mps2, max_z_mps2);
+    a
 }
 
 #[cfg(test)]
