@@ -153,7 +153,8 @@ fn a_killed_run_leaves_a_valid_partial_trajectory() {
         }
         rows += 1;
     }
-    assert!(rows > 1000, "only {rows} rows");
+    // At least the 300 kB that were on disk when the signal was sent (rows ≤ 800 B).
+    assert!(rows > 375, "only {rows} rows");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "interrupted");
