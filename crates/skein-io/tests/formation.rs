@@ -224,3 +224,33 @@ fn a_low_gain_is_refused_unless_allowed() {
         .iter()
         .any(|w| w.contains("below the sufficient condition")));
 }
+
+#[test]
+fn parallel_stepping_gives_the_same_run_as_sequential() {
+    let mut text = String::from(
+        "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n",
+    );
+    for k in 0..300 {
+        let (x, y) = ((k % 20) as f64 * 3.0, (k / 20) as f64 * 3.0);
+        text.push_str(&format!(
+            "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 10.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
+            k + 1,
+            if k == 0 { 1.0 } else { 0.0 }
+        ));
+    }
+    let scenario = parse_scenario(&text, Path::new("par.toml")).unwrap();
+    let run_with = |threshold: usize| {
+        let mut sim = Simulation::new(scenario.clone())
+            .unwrap()
+            .with_parallel_threshold(threshold);
+        let mut rec = MemoryRecorder::default();
+        let Ok(summary) = sim.run(&mut rec, |_| true);
+        (summary, rec.rows, rec.events)
+    };
+    let (s_par, rows_par, ev_par) = run_with(1);
+    let (s_seq, rows_seq, ev_seq) = run_with(usize::MAX);
+    assert_eq!(s_par, s_seq);
+    assert_eq!(rows_par, rows_seq);
+    assert_eq!(ev_par, ev_seq);
+    assert!(!rows_par.is_empty() && !ev_par.is_empty());
+}

@@ -9,6 +9,7 @@ use crate::scenario::{ControllerKind, PlantKind, Scenario, ScenarioError};
 use crate::SCHEMA_VERSION;
 use nalgebra::Vector6;
 use nalgebra::{UnitQuaternion, Vector3};
+use rayon::prelude::*;
 use skein_formation::agent::AgentConfig;
 use skein_formation::{FormationAgent, Graph, StateMessage};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
@@ -24,6 +25,9 @@ use skein_vehicle::inner::{
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 use skein_vehicle::position::PositionPid;
+
+/// Quadrotor formations at least this large step their UAVs' plants on all cores.
+const PARALLEL_MIN_UAVS: usize = 256;
 
 /// Position or speed beyond which a run counts as diverged.
 const DIVERGED_POSITION_M: f64 = 1.0e5;
@@ -158,6 +162,40 @@ struct Agent {
 }
 
 impl Agent {
+    /// One plant step (with the attitude loop when it is due) and its validity check.
+    fn step_plant(&mut self, dt: f64, inner_tick: bool, t_next: f64) -> Option<RunStatus> {
+        let wind = self.wind();
+        let dist = self.accel_disturbance();
+        match &mut self.airframe {
+            Airframe::Quadrotor { plant, state } => {
+                if inner_tick {
+                    self.rotor_cmd_radps = self
+                        .inner
+                        .rotor_commands(
+                            &self.setpoint,
+                            &state.world_from_body,
+                            &state.body_rates_radps,
+                        )
+                        .rotor_speed_cmd_radps;
+                }
+                let input = PlantInput {
+                    rotor_speed_cmd_radps: self.rotor_cmd_radps,
+                    wind_world_mps: wind,
+                    accel_disturbance_mps2: dist,
+                };
+                let (next, contact) = plant.step(state, &input, dt);
+                *state = next;
+                check_quadrotor(self.id, t_next, state, contact)
+            }
+            Airframe::PointMass { plant, state } => {
+                let accel = plant.acceleration(state, &self.setpoint.thrust_world_n, &wind, &dist);
+                *state = plant.step(state, &accel, dt);
+                state.world_from_body = self.setpoint.world_from_body;
+                check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
+            }
+        }
+    }
+
     fn wind(&self) -> Vector3<f64> {
         self.mean_wind_mps
             + self
@@ -188,6 +226,7 @@ pub struct Simulation {
     formation: Option<FormationRuntime>,
     /// How early the leader's acceleration is fed forward (inner-loop lag).
     feedforward_lead_s: f64,
+    parallel_min_uavs: usize,
     warnings: Vec<String>,
     pending_events: Vec<EventRow>,
 }
@@ -391,6 +430,11 @@ impl Simulation {
             PlantKind::Quadrotor => inner_loop_lag_s(&scenario.vehicle),
             PlantKind::DoubleIntegrator => 0.0,
         };
+        // The point-mass step is too cheap to be worth a thread hand-off.
+        let parallel_min_uavs = match s.plant {
+            PlantKind::Quadrotor => PARALLEL_MIN_UAVS,
+            PlantKind::DoubleIntegrator => usize::MAX,
+        };
         let formation = formation_parts.map(|(graph, design)| {
             let model = LinkModel {
                 latency_s: scenario.network.latency_s,
@@ -426,6 +470,7 @@ impl Simulation {
             dt_s,
             status: None,
             feedforward_lead_s,
+            parallel_min_uavs,
             formation,
             warnings,
             pending_events: Vec::new(),
@@ -434,6 +479,13 @@ impl Simulation {
 
     pub fn scenario(&self) -> &Scenario {
         &self.scenario
+    }
+
+    /// Formations of at least `n` UAVs step their plants in parallel (default 256);
+    /// `usize::MAX` keeps every run sequential. Results do not depend on it.
+    pub fn with_parallel_threshold(mut self, n: usize) -> Self {
+        self.parallel_min_uavs = n.max(1);
+        self
     }
 
     pub fn time_s(&self) -> f64 {
@@ -622,40 +674,27 @@ impl Simulation {
         let dt = self.dt_s;
         let inner_tick = self.tick.is_multiple_of(self.inner_div);
         let t_next = (self.tick + 1) as f64 * dt;
-        for a in &mut self.agents {
-            let wind = a.wind();
-            let dist = a.accel_disturbance();
-            let failure = match &mut a.airframe {
-                Airframe::Quadrotor { plant, state } => {
-                    if inner_tick {
-                        a.rotor_cmd_radps = a
-                            .inner
-                            .rotor_commands(
-                                &a.setpoint,
-                                &state.world_from_body,
-                                &state.body_rates_radps,
-                            )
-                            .rotor_speed_cmd_radps;
-                    }
-                    let input = PlantInput {
-                        rotor_speed_cmd_radps: a.rotor_cmd_radps,
-                        wind_world_mps: wind,
-                        accel_disturbance_mps2: dist,
-                    };
-                    let (next, contact) = plant.step(state, &input, dt);
-                    *state = next;
-                    check_quadrotor(a.id, t_next, state, contact)
+        // Each UAV's step touches only its own state, so the parallel and the
+        // sequential paths give identical results; failures are taken in UAV order.
+        let first_failure = if self.agents.len() >= self.parallel_min_uavs {
+            self.agents
+                .par_iter_mut()
+                .map(|a| a.step_plant(dt, inner_tick, t_next))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
+                .next()
+        } else {
+            let mut first = None;
+            for a in &mut self.agents {
+                if let Some(f) = a.step_plant(dt, inner_tick, t_next) {
+                    first.get_or_insert(f);
                 }
-                Airframe::PointMass { plant, state } => {
-                    let accel = plant.acceleration(state, &a.setpoint.thrust_world_n, &wind, &dist);
-                    *state = plant.step(state, &accel, dt);
-                    state.world_from_body = a.setpoint.world_from_body;
-                    check_finite(a.id, t_next, &state.position_m, &state.velocity_mps)
-                }
-            };
-            if let Some(status) = failure {
-                self.status.get_or_insert(status);
             }
+            first
+        };
+        if let Some(status) = first_failure {
+            self.status.get_or_insert(status);
         }
         self.tick += 1;
     }
