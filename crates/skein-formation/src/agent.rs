@@ -9,7 +9,7 @@ use crate::message::{MessageKind, StateMessage};
 use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, TriggerMode};
 use nalgebra::{Vector3, Vector6};
 use skein_traj::ReferenceSample;
-use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles};
+use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles, TranslationalEstimate};
 use skein_vehicle::position::saturate_accel;
 
 /// Static description of one agent.
@@ -33,6 +33,36 @@ pub struct AgentConfig {
     /// propagated with the saturated command (not with what cannot happen).
     pub max_horizontal_accel_mps2: f64,
     pub max_vertical_accel_mps2: f64,
+    /// What replaces the missing neighbour data while communication is denied.
+    pub estimator: DenialEstimator,
+    /// How long past a neighbour's promised next message this UAV waits before it
+    /// considers itself cut off (covers latency and jitter).
+    pub detection_margin_s: f64,
+}
+
+/// The estimator of Eqs 22–23 and its alternatives (switched in by Eq 11's τ).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DenialEstimator {
+    /// Propagate only the missing data — neighbours' last δ̂ with e^{As} — keep the
+    /// own estimate live and update the control every step (control notes' repair).
+    Predictive,
+    /// Eqs 22–23 as printed: ẑ' = A ẑ from the last z, U = η2 K2 ẑ (η2 = η1, K2 = K1).
+    Paper,
+    /// Keep the last held control.
+    Hold,
+    /// No feedback while denied (feed-forward and disturbance cancellation only).
+    Zero,
+}
+
+impl DenialEstimator {
+    pub fn name(self) -> &'static str {
+        match self {
+            DenialEstimator::Predictive => "predictive",
+            DenialEstimator::Paper => "paper",
+            DenialEstimator::Hold => "hold",
+            DenialEstimator::Zero => "zero",
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -69,7 +99,16 @@ pub struct FormationAgent {
     output_error: Vector3<f64>,
     fresh_data: bool,
     velocity_estimate: Vector3<f64>,
+    /// Eq 11's τ: true while this UAV believes it is cut off.
+    denied: bool,
+    /// When the denial was detected, and the z of the paper's estimator (Eq 22).
+    denied_since_s: f64,
+    paper_z: Vector6<f64>,
 }
+
+/// While cut off, a UAV still sends a heartbeat this often, to find out when the
+/// network is back.
+const DENIED_HEARTBEAT_S: f64 = 0.05;
 
 fn v6(a: &[f64; 6]) -> Vector6<f64> {
     Vector6::from_column_slice(a)
@@ -111,6 +150,9 @@ impl FormationAgent {
             output_error: Vector3::zeros(),
             fresh_data: false,
             velocity_estimate: Vector3::zeros(),
+            denied: false,
+            denied_since_s: 0.0,
+            paper_z: Vector6::zeros(),
         })
     }
 
@@ -149,6 +191,11 @@ impl FormationAgent {
         self.z_now
     }
 
+    /// Eq 11's τ as this UAV sees it: true while it considers itself cut off.
+    pub fn is_denied(&self) -> bool {
+        self.denied
+    }
+
     /// The observer's current velocity estimate (for the inner loop's drag feed-forward).
     pub fn velocity_estimate(&self) -> Vector3<f64> {
         self.velocity_estimate
@@ -177,6 +224,102 @@ impl FormationAgent {
         g
     }
 
+    /// A control step while cut off: the denial estimator replaces the neighbours'
+    /// data; the UAV keeps sending a heartbeat (jammed until the attack ends; the
+    /// first one through ends the denial for its receivers).
+    fn step_denied(
+        &mut self,
+        t_s: f64,
+        est: &TranslationalEstimate,
+        leader: &ReferenceSample,
+    ) -> AgentOutput {
+        let g = self.design.gains;
+        let (kp, kv) = (self.design.kp, self.design.kv);
+        let law = |z: &Vector6<f64>| -> Vector3<f64> {
+            -(z.fixed_rows::<3>(0) * kp + z.fixed_rows::<3>(3) * kv) * g.eta1
+        };
+        self.held_feedback = match self.cfg.estimator {
+            DenialEstimator::Predictive => {
+                let mut z = self.delta_hat * self.cfg.leader_gain;
+                for n in &self.neighbours {
+                    let dj = n.latest.map_or(self.delta_hat, |m| {
+                        if t_s > m.next_due_s + self.cfg.detection_margin_s {
+                            // Missing: propagate its last δ̂ with e^{As}.
+                            trigger::predict_z(
+                                &v6(&m.delta_hat),
+                                &Vector3::zeros(),
+                                (t_s - m.stamp_s).max(0.0),
+                            )
+                        } else {
+                            Self::neighbour_delta(&m, t_s)
+                        }
+                    });
+                    z += self.delta_hat - dj;
+                }
+                self.z_now = z;
+                law(&z)
+            }
+            DenialEstimator::Paper => law(&trigger::predict_z(
+                &self.paper_z,
+                &Vector3::zeros(),
+                t_s - self.denied_since_s,
+            )),
+            DenialEstimator::Hold => self.held_feedback,
+            DenialEstimator::Zero => Vector3::zeros(),
+        };
+        let heartbeat_s = DENIED_HEARTBEAT_S.max(self.cfg.trigger.min_dwell_s);
+        let due = self
+            .last_trigger_s
+            .is_none_or(|t0| t_s - t0 >= heartbeat_s - 1e-9);
+        let mut broadcast = None;
+        if due {
+            self.last_trigger_s = Some(t_s);
+            self.next_trigger_s = t_s + heartbeat_s;
+            self.seq += 1;
+            broadcast = Some(StateMessage {
+                sender: self.cfg.id,
+                seq: self.seq,
+                stamp_s: t_s,
+                kind: MessageKind::Trigger,
+                delta_hat: self.delta_hat.into(),
+                z: self.z_now.into(),
+                feedback_mps2: self.held_feedback.into(),
+                output_error_m: self.output_error.into(),
+                next_due_s: t_s + heartbeat_s,
+            });
+        }
+        self.output(est, leader, broadcast, due)
+    }
+
+    /// The command from the held feedback, the leader feed-forward and the local
+    /// disturbance cancellation, saturated; the observer is propagated with it.
+    fn output(
+        &mut self,
+        est: &TranslationalEstimate,
+        leader: &ReferenceSample,
+        broadcast: Option<StateMessage>,
+        triggered: bool,
+    ) -> AgentOutput {
+        let mut accel = self.held_feedback;
+        if self.cfg.leader_feedforward {
+            accel += leader.accel_mps2;
+        }
+        if self.cfg.disturbance_compensation {
+            accel -= est.disturbance_mps2;
+        }
+        let accel = saturate_accel(
+            accel,
+            self.cfg.max_horizontal_accel_mps2,
+            self.cfg.max_vertical_accel_mps2,
+        );
+        self.observer.predict(&accel);
+        AgentOutput {
+            accel_cmd_mps2: accel,
+            broadcast,
+            triggered,
+        }
+    }
+
     /// One control step at time `t_s` with the newest measured position and the
     /// leader's pre-planned state.
     pub fn step(
@@ -201,6 +344,24 @@ impl FormationAgent {
         }
         self.z_now = z;
 
+        // Eq 11 without an oracle: cut off when a neighbour's promised message is
+        // overdue by more than the margin; back when fresh data arrives.
+        let overdue_neighbour = self.neighbours.iter().any(|n| {
+            n.latest
+                .is_some_and(|m| t_s > m.next_due_s + self.cfg.detection_margin_s)
+        });
+        let was_denied = self.denied;
+        self.denied = overdue_neighbour;
+        if self.denied && !was_denied {
+            self.denied_since_s = t_s;
+            self.paper_z = self.held_z;
+        }
+        if self.denied {
+            return self.step_denied(t_s, &est, leader);
+        }
+        // All UAVs re-trigger when communication returns.
+        let returning = was_denied;
+
         let tc = &self.cfg.trigger;
         let dt = self.cfg.control_dt_s;
         let eps = 1e-9;
@@ -208,49 +369,51 @@ impl FormationAgent {
         let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - eps);
         let overdue = since.is_none_or(|s| s >= tc.max_interval_s - eps);
         let g = &self.design.gains;
-        let triggered = match tc.mode {
-            TriggerMode::Continuous => true,
-            TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - eps,
-            TriggerMode::Event { use_h2 } => {
-                overdue
-                    || (dwell_ok
-                        && (trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor)
-                            || (use_h2
-                                && trigger::h2_trips(&self.output_error, &z, g.xi2, tc.floor))))
-            }
-            TriggerMode::SelfTriggered(rule) => {
-                if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
-                    // New neighbour data: re-plan from what we know now.
-                    let gin = self.consensus_input(&self.held_feedback);
-                    let elapsed = since.unwrap_or(0.0);
-                    let delay = if trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor) {
-                        0.0
-                    } else {
-                        trigger::predictive_delay_s(
-                            &self.held_z,
-                            &z,
-                            &gin,
-                            g.xi1,
-                            tc.floor,
-                            dt,
-                            elapsed,
-                            tc.max_interval_s,
-                        )
-                    };
-                    let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
-                    self.next_trigger_s = (t_s + delay).max(earliest);
+        let triggered = returning
+            || match tc.mode {
+                TriggerMode::Continuous => true,
+                TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - eps,
+                TriggerMode::Event { use_h2 } => {
+                    overdue
+                        || (dwell_ok
+                            && (trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor)
+                                || (use_h2
+                                    && trigger::h2_trips(&self.output_error, &z, g.xi2, tc.floor))))
                 }
-                self.fresh_data = false;
-                // The predictive rule also checks h1 every step on what the UAV knows
-                // without communicating: its own live estimate and its neighbours'
-                // predicted states. This catches what the model cannot predict
-                // (saturation, disturbances) and costs no message.
-                let local_check = rule == SelfTriggerRule::Predictive
-                    && dwell_ok
-                    && trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor);
-                overdue || t_s >= self.next_trigger_s - eps || local_check
-            }
-        };
+                TriggerMode::SelfTriggered(rule) => {
+                    if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
+                        // New neighbour data: re-plan from what we know now.
+                        let gin = self.consensus_input(&self.held_feedback);
+                        let elapsed = since.unwrap_or(0.0);
+                        let delay = if trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor) {
+                            0.0
+                        } else {
+                            trigger::predictive_delay_s(
+                                &self.held_z,
+                                &z,
+                                &gin,
+                                g.xi1,
+                                tc.floor,
+                                dt,
+                                elapsed,
+                                tc.max_interval_s,
+                            )
+                        };
+                        let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
+                        // Never later than already promised to the neighbours.
+                        self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
+                    }
+                    self.fresh_data = false;
+                    // The predictive rule also checks h1 every step on what the UAV knows
+                    // without communicating: its own live estimate and its neighbours'
+                    // predicted states. This catches what the model cannot predict
+                    // (saturation, disturbances) and costs no message.
+                    let local_check = rule == SelfTriggerRule::Predictive
+                        && dwell_ok
+                        && trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor);
+                    overdue || t_s >= self.next_trigger_s - eps || local_check
+                }
+            };
 
         let mut broadcast = None;
         if triggered {
@@ -315,26 +478,14 @@ impl FormationAgent {
                 z: self.held_z.into(),
                 feedback_mps2: self.held_feedback.into(),
                 output_error_m: self.output_error.into(),
+                // What this UAV promises its receivers: its next scheduled message.
+                next_due_s: match tc.mode {
+                    TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
+                    _ => self.next_trigger_s.min(t_s + tc.max_interval_s),
+                },
             });
         }
 
-        let mut accel = self.held_feedback;
-        if self.cfg.leader_feedforward {
-            accel += leader.accel_mps2;
-        }
-        if self.cfg.disturbance_compensation {
-            accel -= est.disturbance_mps2;
-        }
-        let accel = saturate_accel(
-            accel,
-            self.cfg.max_horizontal_accel_mps2,
-            self.cfg.max_vertical_accel_mps2,
-        );
-        self.observer.predict(&accel);
-        AgentOutput {
-            accel_cmd_mps2: accel,
-            broadcast,
-            triggered,
-        }
+        self.output(&est, leader, broadcast, triggered)
     }
 }

@@ -37,4 +37,7 @@ pub struct StateMessage {
     pub feedback_mps2: [f64; 3],
     /// Ỹ = Y − C X̂, the sender's output error.
     pub output_error_m: [f64; 3],
+    /// The sender promises its next message by this time (its trigger schedule or
+    /// heartbeat); a receiver that has heard nothing well after it is cut off.
+    pub next_due_s: f64,
 }

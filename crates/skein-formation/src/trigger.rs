@@ -62,7 +62,7 @@ impl Default for TriggerConfig {
     fn default() -> Self {
         Self {
             mode: TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
-            floor: 0.01,
+            floor: 0.015,
             min_dwell_s: 0.01,
             max_interval_s: 1.0,
             clip_ratio: 2.0,

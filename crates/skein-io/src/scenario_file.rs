@@ -4,10 +4,12 @@
 use crate::IoError;
 use nalgebra::Vector3;
 use serde::Deserialize;
+use skein_formation::agent::DenialEstimator;
 use skein_formation::{Graph, SelfTriggerRule, TriggerMode};
+use skein_net::AttackModel;
 use skein_sim::{
-    ControllerKind, ControllerSpec, DisturbanceSpec, NetworkSpec, PlantKind, Scenario, SimConfig,
-    UavSpec,
+    AttackSpec, ControllerKind, ControllerSpec, DisturbanceSpec, NetworkSpec, PlantKind, Scenario,
+    SimConfig, UavSpec,
 };
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
@@ -37,6 +39,45 @@ struct RawScenario {
     controller: RawController,
     #[serde(default)]
     network: RawNetwork,
+    #[serde(default)]
+    attack: RawAttack,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAttack {
+    kind: Option<RawAttackKind>,
+    period_s: Option<f64>,
+    duty: Option<f64>,
+    start_s: Option<f64>,
+    end_s: Option<f64>,
+    windows_s: Option<Vec<[f64; 2]>>,
+    /// Random attacks: minimum spacing τ_D between starts and the ratio T
+    /// (attacked fraction at most 1/T), De Persis–Tesi.
+    tau_d_s: Option<f64>,
+    t_ratio: Option<f64>,
+    links: Option<Vec<[u32; 2]>>,
+    estimator: Option<RawEstimator>,
+    detection_margin_s: Option<f64>,
+    recovery_bound_m: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawAttackKind {
+    None,
+    Periodic,
+    Random,
+    Windows,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawEstimator {
+    Paper,
+    Predictive,
+    Hold,
+    Zero,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -453,6 +494,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         })
         .collect::<Vec<_>>();
     let network = build_network(&raw.network, &uavs, raw.seed, path)?;
+    let attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
     let dd = DisturbanceSpec::default();
     let d = raw.disturbance;
     let disturbance = DisturbanceSpec {
@@ -552,6 +594,61 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         disturbance,
         controller,
         network,
+        attack,
+    })
+}
+
+fn build_attack(
+    raw: &RawAttack,
+    duration_s: f64,
+    seed: u64,
+    path: &Path,
+) -> Result<AttackSpec, IoError> {
+    let defaults = AttackSpec::default();
+    let start_s = raw.start_s.unwrap_or(0.0);
+    let end_s = raw.end_s.unwrap_or(duration_s);
+    let need = |field: &str, v: Option<f64>| {
+        v.ok_or_else(|| invalid(path, &format!("attack.{field}"), "required for this kind"))
+    };
+    let model = match raw.kind.unwrap_or(RawAttackKind::None) {
+        RawAttackKind::None => AttackModel::None,
+        RawAttackKind::Periodic => AttackModel::Periodic {
+            period_s: need("period_s", raw.period_s)?,
+            duty: need("duty", raw.duty)?,
+            start_s,
+            end_s,
+        },
+        RawAttackKind::Random => AttackModel::Random {
+            tau_d_s: need("tau_d_s", raw.tau_d_s)?,
+            t_ratio: need("t_ratio", raw.t_ratio)?,
+            start_s,
+            end_s,
+            seed,
+        },
+        RawAttackKind::Windows => AttackModel::Windows(
+            raw.windows_s
+                .as_ref()
+                .ok_or_else(|| {
+                    invalid(path, "attack.windows_s", "required for kind = \"windows\"")
+                })?
+                .iter()
+                .map(|w| (w[0], w[1]))
+                .collect(),
+        ),
+    };
+    Ok(AttackSpec {
+        model,
+        links: raw.links.clone(),
+        estimator: match raw.estimator {
+            None | Some(RawEstimator::Predictive) => DenialEstimator::Predictive,
+            Some(RawEstimator::Paper) => DenialEstimator::Paper,
+            Some(RawEstimator::Hold) => DenialEstimator::Hold,
+            Some(RawEstimator::Zero) => DenialEstimator::Zero,
+        },
+        detection_margin_s: raw
+            .detection_margin_s
+            .unwrap_or(defaults.detection_margin_s),
+        recovery_bound_m: raw.recovery_bound_m.unwrap_or(defaults.recovery_bound_m),
     })
 }
 

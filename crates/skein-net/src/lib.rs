@@ -5,6 +5,9 @@
 //!
 //! Pure: time comes in as an argument; nothing here reads a clock or a socket.
 
+pub mod attack;
+
+pub use attack::{AttackModel, AttackSchedule};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::cmp::Ordering;
@@ -54,11 +57,13 @@ impl<M> Ord for InFlight<M> {
     }
 }
 
-/// Which receivers a broadcast will reach and which lost it.
+/// Which receivers a broadcast will reach, which links lost it and which were jammed.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct SendReport {
     pub delivered: Vec<usize>,
     pub lost: Vec<usize>,
+    /// Links denied by the attack at send time.
+    pub jammed: Vec<usize>,
 }
 
 /// Directed links between nodes `0..n` and the messages in flight on them.
@@ -67,6 +72,9 @@ pub struct SimNetwork<M> {
     out_links: Vec<Vec<Link>>,
     in_flight: BinaryHeap<InFlight<M>>,
     sent: u64,
+    attack: AttackSchedule,
+    /// Links the attack jams, as (from, to); None: every link.
+    attacked_links: Option<std::collections::HashSet<(usize, usize)>>,
 }
 
 impl<M: Clone> SimNetwork<M> {
@@ -83,13 +91,50 @@ impl<M: Clone> SimNetwork<M> {
             out_links,
             in_flight: BinaryHeap::new(),
             sent: 0,
+            attack: AttackSchedule::default(),
+            attacked_links: None,
         }
+    }
+
+    /// Jams the network (or only `links`, as (from, to) node pairs) during the
+    /// schedule's windows.
+    pub fn with_attack(
+        mut self,
+        attack: AttackSchedule,
+        links: Option<Vec<(usize, usize)>>,
+    ) -> Self {
+        self.attack = attack;
+        self.attacked_links = links.map(|l| l.into_iter().collect());
+        self
+    }
+
+    /// Whether the link from → to is jammed at `t_s`.
+    pub fn is_jammed(&self, t_s: f64, from: usize, to: usize) -> bool {
+        self.attack.is_attacked(t_s)
+            && self
+                .attacked_links
+                .as_ref()
+                .is_none_or(|set| set.contains(&(from, to)))
+    }
+
+    pub fn attack(&self) -> &AttackSchedule {
+        &self.attack
     }
 
     /// Broadcasts `msg` from `from` at time `t_s` on all of its outgoing links.
     pub fn broadcast(&mut self, t_s: f64, from: usize, msg: &M) -> SendReport {
         let mut report = SendReport::default();
+        let attacked = self.attack.is_attacked(t_s);
         for link in &mut self.out_links[from] {
+            if attacked
+                && self
+                    .attacked_links
+                    .as_ref()
+                    .is_none_or(|set| set.contains(&(from, link.to)))
+            {
+                report.jammed.push(link.to);
+                continue;
+            }
             let lost = link.model.loss > 0.0 && link.rng.random::<f64>() < link.model.loss;
             if lost {
                 report.lost.push(link.to);

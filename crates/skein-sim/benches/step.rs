@@ -39,6 +39,7 @@ fn scenario() -> Scenario {
             ..Default::default()
         },
         network: Default::default(),
+        attack: Default::default(),
     }
 }
 

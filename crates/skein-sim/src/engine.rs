@@ -149,6 +149,7 @@ struct Agent {
     inner: InnerLoop,
     outer: OuterLoop,
     triggered_now: bool,
+    denied: bool,
     position_noise: GaussianNoise,
     turbulence: Option<DrydenTurbulence>,
     accel_disturbance: Option<GaussMarkovAccel>,
@@ -290,6 +291,9 @@ impl Simulation {
                 ));
             }
         }
+        let attack_schedule =
+            skein_net::AttackSchedule::new(&scenario.attack.model, scenario.duration_s)
+                .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
         let mut agents = Vec::with_capacity(scenario.uavs.len());
         for (index, u) in scenario.uavs.iter().enumerate() {
             let inner = InnerLoop::new(&scenario.vehicle, g)
@@ -385,6 +389,8 @@ impl Simulation {
                         disturbance_compensation: f.disturbance_compensation,
                         max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
                         max_vertical_accel_mps2: 0.8 * g,
+                        estimator: scenario.attack.estimator,
+                        detection_margin_s: scenario.attack.detection_margin_s,
                     };
                     let agent =
                         FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
@@ -396,6 +402,9 @@ impl Simulation {
             let mut metrics = UavMetrics::new(u.id, s.settle_s, control_dt, step_test);
             if scenario.controller.kind == ControllerKind::Formation {
                 metrics = metrics.with_communication();
+                if let Some(end) = attack_schedule.last_end_s() {
+                    metrics = metrics.with_attack(end, scenario.attack.recovery_bound_m);
+                }
             }
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
@@ -410,6 +419,7 @@ impl Simulation {
                 inner,
                 outer,
                 triggered_now: false,
+                denied: false,
                 position_noise: GaussianNoise::new(
                     d.position_noise_m,
                     seeded_rng(scenario.seed, stream),
@@ -446,12 +456,24 @@ impl Simulation {
                     links.push((j, i, model));
                 }
             }
+            let index: std::collections::HashMap<u32, usize> = graph
+                .ids()
+                .iter()
+                .enumerate()
+                .map(|(i, &id)| (id, i))
+                .collect();
+            let jammed = scenario
+                .attack
+                .links
+                .as_ref()
+                .map(|l| l.iter().map(|[a, b]| (index[a], index[b])).collect());
             FormationRuntime {
                 network: SimNetwork::new(
                     graph.len(),
                     &links,
                     scenario.seed ^ 0x6e65_7477_6f72_6b00,
-                ),
+                )
+                .with_attack(attack_schedule.clone(), jammed),
                 xi1: design.gains.xi1,
                 floor: scenario.controller.formation.trigger.floor,
                 trigger: scenario.controller.formation.trigger.mode.name(),
@@ -543,6 +565,15 @@ impl Simulation {
                     let out = agent.step(t, &a.measured_position_m, &leader_ff);
                     a.accel_cmd_mps2 = out.accel_cmd_mps2;
                     a.triggered_now = out.triggered;
+                    if agent.is_denied() && !a.denied {
+                        // Judged against the truth the UAV never sees.
+                        let start = self
+                            .formation
+                            .as_ref()
+                            .and_then(|f| attack_under_way(f.network.attack(), t));
+                        a.metrics.on_detection(t, start);
+                    }
+                    a.denied = agent.is_denied();
                     if out.triggered {
                         a.metrics.on_trigger(t);
                     }
@@ -555,7 +586,12 @@ impl Simulation {
                             sender: a.id,
                             kind: msg.kind.name(),
                             receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
-                            lost: report.lost.iter().map(|&i| ids[i]).collect(),
+                            lost: report
+                                .lost
+                                .iter()
+                                .chain(report.jammed.iter())
+                                .map(|&i| ids[i])
+                                .collect(),
                         });
                     }
                     agent.velocity_estimate()
@@ -614,6 +650,10 @@ impl Simulation {
     ) -> Result<(), R::Error> {
         let t = self.time_s();
         let leader = self.scenario.leader.sample(t);
+        let attacked = self
+            .formation
+            .as_ref()
+            .is_some_and(|f| f.network.attack().is_attacked(t));
         for a in &mut self.agents {
             let p = a.airframe.position();
             let error = (p - leader.position_m - a.offset_m).norm();
@@ -636,6 +676,7 @@ impl Simulation {
                 tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
             };
             a.metrics.observe(&sample);
+            a.metrics.observe_attack(t, error, attacked);
             if log && a.logged {
                 let (rates, rotors) = match &a.airframe {
                     Airframe::Quadrotor { state, .. } => {
@@ -777,6 +818,18 @@ impl Simulation {
             turbulence: sc.disturbance.turbulence.name(),
             turbulence_airspeed_mps: sc.turbulence_airspeed_mps(),
             plant_steps: self.tick,
+            attack_time_s: self.formation.as_ref().and_then(|f| {
+                f.network
+                    .attack()
+                    .last_end_s()
+                    .map(|_| f.network.attack().attacked_time_s(self.time_s()))
+            }),
+            attack_estimator: self.formation.as_ref().and_then(|f| {
+                f.network
+                    .attack()
+                    .last_end_s()
+                    .map(|_| sc.attack.estimator.name())
+            }),
             warnings: self.warnings.clone(),
             formation: self.formation.as_ref().map(|f| {
                 let (mut sum, mut count, mut max) = (0.0, 0u64, None::<f64>);
@@ -805,6 +858,17 @@ impl Simulation {
             uavs: self.agents.iter().map(|a| a.metrics.summary()).collect(),
         }
     }
+}
+
+/// Start of the attack a detection at `t_s` belongs to: the window under way, or one
+/// that ended less than a second before (detection lags the start).
+fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -> Option<f64> {
+    schedule
+        .windows()
+        .iter()
+        .rev()
+        .find(|w| w.0 <= t_s && t_s < w.1 + 1.0)
+        .map(|w| w.0)
 }
 
 /// Effective delay of the acceleration response: the attitude loop's 2ζ/ω_n plus

@@ -12,8 +12,8 @@ pub use engine::{RunStatus, Simulation};
 pub use metrics::{FormationSummary, Summary, UavSummary};
 pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{
-    ControllerKind, ControllerSpec, DisturbanceSpec, FormationSpec, NetworkSpec, PlantKind,
-    Scenario, ScenarioError, SimConfig, UavSpec,
+    AttackSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FormationSpec, NetworkSpec,
+    PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
 };
 
 /// Version of the scenario format and of summary.json.

@@ -52,6 +52,21 @@ pub struct UavMetrics {
     final_error: f64,
     step_test: Option<AttitudeStepTest>,
     comm: Option<CommStats>,
+    attack: Option<AttackStats>,
+}
+
+/// Fault statistics of one UAV under an attack schedule.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct AttackStats {
+    detection_delay_sum_s: f64,
+    detections: u64,
+    false_alarms: u64,
+    error_max_during_attack: f64,
+    last_attack_end_s: f64,
+    recovery_bound_m: f64,
+    last_above_after_end_s: Option<f64>,
+    above_at_last_sample: bool,
+    samples_after_end: u64,
 }
 
 /// Communication statistics of one UAV (formation controller).
@@ -110,6 +125,49 @@ impl UavMetrics {
             final_error: f64::NAN,
             step_test,
             comm: None,
+            attack: None,
+        }
+    }
+
+    /// Enables the attack statistics (an attack schedule whose last window ends at
+    /// `last_attack_end_s`).
+    pub fn with_attack(mut self, last_attack_end_s: f64, recovery_bound_m: f64) -> Self {
+        self.attack = Some(AttackStats {
+            last_attack_end_s,
+            recovery_bound_m,
+            ..Default::default()
+        });
+        self
+    }
+
+    /// The UAV switched to its denial estimator at `t_s`; `attack_start_s` is the
+    /// start of the attack under way (None: no attack, a false alarm).
+    pub fn on_detection(&mut self, t_s: f64, attack_start_s: Option<f64>) {
+        if let Some(a) = self.attack.as_mut() {
+            match attack_start_s {
+                Some(start) => {
+                    a.detection_delay_sum_s += t_s - start;
+                    a.detections += 1;
+                }
+                None => a.false_alarms += 1,
+            }
+        }
+    }
+
+    /// Formation error sample for the attack statistics.
+    pub fn observe_attack(&mut self, t_s: f64, error_m: f64, attacked: bool) {
+        if let Some(a) = self.attack.as_mut() {
+            if attacked {
+                a.error_max_during_attack = a.error_max_during_attack.max(error_m);
+            }
+            if t_s >= a.last_attack_end_s {
+                a.samples_after_end += 1;
+                let above = error_m >= a.recovery_bound_m;
+                a.above_at_last_sample = above;
+                if above {
+                    a.last_above_after_end_s = Some(t_s);
+                }
+            }
         }
     }
 
@@ -211,6 +269,22 @@ impl UavMetrics {
                 .and_then(|c| (c.n_inter > 0).then(|| c.sum_inter_s / c.n_inter as f64)),
             h1_violations: self.comm.map(|c| c.h1_violations),
             h1_violations_ss: self.comm.map(|c| c.h1_violations_ss),
+            detection_delay_s: self.attack.and_then(|a| {
+                (a.detections > 0).then(|| a.detection_delay_sum_s / a.detections as f64)
+            }),
+            detections: self.attack.map(|a| a.detections),
+            false_alarms: self.attack.map(|a| a.false_alarms),
+            formation_error_max_during_attack_m: self.attack.map(|a| a.error_max_during_attack),
+            recovery_time_s: self.attack.and_then(|a| {
+                if a.samples_after_end == 0 || a.above_at_last_sample {
+                    None
+                } else {
+                    Some(
+                        a.last_above_after_end_s
+                            .map_or(0.0, |t| t + self.sample_period_s - a.last_attack_end_s),
+                    )
+                }
+            }),
         }
     }
 }
@@ -250,6 +324,15 @@ pub struct UavSummary {
     pub h1_violations: Option<u64>,
     /// The same, counted over t ≥ settle_s only.
     pub h1_violations_ss: Option<u64>,
+    /// Mean delay from an attack's start to this UAV switching to its estimator
+    /// (from what it observes, no oracle); null without attacks or detections.
+    pub detection_delay_s: Option<f64>,
+    pub detections: Option<u64>,
+    /// Switches while the network was not attacked.
+    pub false_alarms: Option<u64>,
+    pub formation_error_max_during_attack_m: Option<f64>,
+    /// Time after the last attack ends until the error stays under the recovery bound.
+    pub recovery_time_s: Option<f64>,
 }
 
 /// Formation-wide results in summary.json (formation controller).
@@ -287,6 +370,10 @@ pub struct Summary {
     pub turbulence: &'static str,
     pub turbulence_airspeed_mps: f64,
     pub plant_steps: u64,
+    /// Total attacked time within the run (null without an attack).
+    pub attack_time_s: Option<f64>,
+    /// Which denial estimator the UAVs use (null without an attack).
+    pub attack_estimator: Option<&'static str>,
     /// Things the user should know that did not stop the run.
     pub warnings: Vec<String>,
     pub formation: Option<FormationSummary>,

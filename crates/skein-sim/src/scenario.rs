@@ -149,6 +149,31 @@ impl Default for FormationSpec {
     }
 }
 
+/// A denial-of-service attack on the network and how the UAVs cope with it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttackSpec {
+    pub model: skein_net::AttackModel,
+    /// Jammed links `[from, to]`; None: the whole network.
+    pub links: Option<Vec<[u32; 2]>>,
+    pub estimator: skein_formation::agent::DenialEstimator,
+    /// How long past a neighbour's promised message a UAV waits before it switches.
+    pub detection_margin_s: f64,
+    /// Formation error under which a UAV counts as recovered after the last attack.
+    pub recovery_bound_m: f64,
+}
+
+impl Default for AttackSpec {
+    fn default() -> Self {
+        Self {
+            model: skein_net::AttackModel::None,
+            links: None,
+            estimator: skein_formation::agent::DenialEstimator::Predictive,
+            detection_margin_s: 0.02,
+            recovery_bound_m: 0.05,
+        }
+    }
+}
+
 /// The communication network between the UAVs.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct NetworkSpec {
@@ -195,6 +220,7 @@ pub struct Scenario {
     pub disturbance: DisturbanceSpec,
     pub controller: ControllerSpec,
     pub network: NetworkSpec,
+    pub attack: AttackSpec,
 }
 
 /// A semantic error in a scenario, naming the offending field.
@@ -521,6 +547,30 @@ impl Scenario {
                     "controller.observer_omega_rad_s",
                     "too fast for sim.control_rate_hz",
                 ));
+            }
+            let a = &self.attack;
+            skein_net::AttackSchedule::new(&a.model, self.duration_s)
+                .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
+            for (field, value) in [
+                ("attack.detection_margin_s", a.detection_margin_s),
+                ("attack.recovery_bound_m", a.recovery_bound_m),
+            ] {
+                if !(value.is_finite() && value >= 0.0) {
+                    return Err(ScenarioError::new(
+                        field,
+                        format!("must be a non-negative number, got {value}"),
+                    ));
+                }
+            }
+            if let Some(links) = &a.links {
+                for l in links {
+                    if !self.network.links.contains(l) {
+                        return Err(ScenarioError::new(
+                            "attack.links",
+                            format!("[{}, {}] is not a network link", l[0], l[1]),
+                        ));
+                    }
+                }
             }
             formation = Some((graph, design));
         }

@@ -1,0 +1,114 @@
+//! Denial-of-service attacks: scenario files in, the fault-tolerance numbers out.
+
+use skein_formation::agent::DenialEstimator;
+use skein_io::load_scenario;
+use skein_sim::{NullRecorder, Scenario, Simulation, Summary};
+use std::path::Path;
+
+fn load(file: &str) -> Scenario {
+    load_scenario(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(file),
+    )
+    .unwrap()
+}
+
+fn run(scenario: Scenario) -> Summary {
+    let mut sim = Simulation::new(scenario).unwrap();
+    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
+    s
+}
+
+fn worst_during_attack(s: &Summary) -> f64 {
+    s.uavs
+        .iter()
+        .map(|u| u.formation_error_max_during_attack_m.unwrap())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_predictive_estimator_rides_out_80_percent_duty_and_random_attacks() {
+    for file in [
+        "pair-dos-80.toml",
+        "pair-dos-random.toml",
+        "ring5-dos-80.toml",
+        "ring5-dos-random.toml",
+    ] {
+        let s = run(load(file));
+        assert_eq!(s.status, "completed", "{file}");
+        assert!(s.attack_time_s.unwrap() > 5.0, "{file}");
+        assert!(
+            worst_during_attack(&s) < 0.5,
+            "{file}: {}",
+            worst_during_attack(&s)
+        );
+        for u in &s.uavs {
+            let rec = u.recovery_time_s.unwrap_or(f64::INFINITY);
+            assert!(rec < 5.0, "{file} UAV {}: recovery {rec}", u.id);
+            assert_eq!(u.false_alarms, Some(0), "{file} UAV {}", u.id);
+            let delay = u.detection_delay_s.unwrap();
+            assert!(
+                delay > 0.0 && delay < 0.3,
+                "{file} UAV {}: detection delay {delay}",
+                u.id
+            );
+        }
+    }
+}
+
+#[test]
+fn the_papers_estimator_fails_where_the_notes_say() {
+    // Eqs 22–23 as printed extrapolate z open-loop: at 50 % duty the pair diverges.
+    let mut s = load("pair-dos-50.toml");
+    s.attack.estimator = DenialEstimator::Paper;
+    let paper = run(s.clone());
+    assert_ne!(
+        paper.status, "completed",
+        "the paper's estimator survived 50 % duty"
+    );
+    s.attack.estimator = DenialEstimator::Predictive;
+    let predictive = run(s);
+    assert_eq!(predictive.status, "completed");
+    assert!(worst_during_attack(&predictive) < 0.05);
+    // At 20 % duty the paper's estimator holds.
+    let mut mild = load("pair-dos-20.toml");
+    mild.attack.estimator = DenialEstimator::Paper;
+    assert_eq!(run(mild).status, "completed");
+}
+
+#[test]
+fn without_an_attack_nobody_switches() {
+    let s = run(load("pair-hover-self.toml"));
+    assert_eq!(s.attack_time_s, None);
+    assert!(s
+        .uavs
+        .iter()
+        .all(|u| u.false_alarms.is_none() && u.detections.is_none()));
+}
+
+#[test]
+fn bad_attack_sections_are_refused() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-dos-50.toml"),
+    )
+    .unwrap();
+    let e = skein_io::parse_scenario(
+        &text.replace("duty = 0.5", "duty = 1.5"),
+        Path::new("a.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("attack") && e.contains("duty"), "{e}");
+    let e = skein_io::parse_scenario(&text.replace("period_s = 2.0\n", ""), Path::new("a.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("attack.period_s"), "{e}");
+    let e = skein_io::parse_scenario(
+        &text.replace("estimator = \"predictive\"", "estimator = \"magic\""),
+        Path::new("a.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("magic"), "{e}");
+}
