@@ -6,7 +6,7 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 use skein_formation::agent::DenialEstimator;
 use skein_formation::{Graph, SelfTriggerRule, TriggerMode};
-use skein_net::AttackModel;
+use skein_net::{AttackModel, GilbertElliott, LinkModel};
 use skein_sim::{
     AttackSpec, ControllerKind, ControllerSpec, DisturbanceSpec, NetworkSpec, PlantKind, Scenario,
     SimConfig, UavSpec,
@@ -91,6 +91,15 @@ struct RawNetwork {
     mean_degree: Option<f64>,
     latency_ms: Option<f64>,
     loss: Option<f64>,
+    jitter_ms: Option<f64>,
+    /// Gilbert–Elliott bursty loss: per-message probabilities of entering and
+    /// leaving the bad state, and the loss probability in it (default 1).
+    burst_enter_prob: Option<f64>,
+    burst_exit_prob: Option<f64>,
+    burst_loss: Option<f64>,
+    duplicate: Option<f64>,
+    reorder: Option<f64>,
+    reorder_delay_ms: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -685,10 +694,33 @@ fn build_network(
     }
     links.sort_unstable();
     links.dedup();
+    let burst = match (raw.burst_enter_prob, raw.burst_exit_prob) {
+        (None, None) => None,
+        (Some(enter), Some(exit)) => Some(GilbertElliott {
+            p_good_to_bad: enter,
+            p_bad_to_good: exit,
+            loss_bad: raw.burst_loss.unwrap_or(1.0),
+        }),
+        _ => {
+            return Err(invalid(
+                path,
+                "network.burst_exit_prob",
+                "bursty loss needs both burst_enter_prob and burst_exit_prob",
+            ));
+        }
+    };
     Ok(NetworkSpec {
         links,
         latency_s: raw.latency_ms.unwrap_or(0.0) / 1000.0,
         loss: raw.loss.unwrap_or(0.0),
+        impairments: LinkModel {
+            jitter_s: raw.jitter_ms.unwrap_or(0.0) / 1000.0,
+            burst,
+            duplicate: raw.duplicate.unwrap_or(0.0),
+            reorder: raw.reorder.unwrap_or(0.0),
+            reorder_delay_s: raw.reorder_delay_ms.unwrap_or(0.0) / 1000.0,
+            ..Default::default()
+        },
     })
 }
 

@@ -84,7 +84,36 @@ fn without_an_attack_nobody_switches() {
     assert!(s
         .uavs
         .iter()
-        .all(|u| u.false_alarms.is_none() && u.detections.is_none()));
+        .all(|u| u.false_alarms == Some(0) && u.detections == Some(0)));
+    assert!(s
+        .uavs
+        .iter()
+        .all(|u| u.formation_error_max_during_attack_m.is_none() && u.recovery_time_s.is_none()));
+}
+
+#[test]
+fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
+    let pair = run(load("pair-bursty-30.toml"));
+    assert_eq!(pair.status, "completed");
+    let f = pair.formation.as_ref().unwrap();
+    assert!(
+        f.formation_error_ss_max_m.unwrap() < 0.05,
+        "pair {:?}",
+        f.formation_error_ss_max_m
+    );
+    // Bursts look like short denials to the UAVs: they switch, and the simulator
+    // (which knows there was no attack) calls it a false alarm.
+    assert!(pair.uavs.iter().all(|u| u.false_alarms.unwrap() > 0));
+    let ring = run(load("ring5-bursty-30.toml"));
+    assert_eq!(ring.status, "completed");
+    assert!(
+        ring.formation
+            .as_ref()
+            .unwrap()
+            .formation_error_ss_max_m
+            .unwrap()
+            < 0.5
+    );
 }
 
 #[test]

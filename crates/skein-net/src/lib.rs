@@ -7,18 +7,45 @@
 
 pub mod attack;
 
-pub use attack::{AttackModel, AttackSchedule};
+pub use attack::{AttackError, AttackModel, AttackSchedule};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
-/// Latency and loss of one directed link.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Latency and impairments of one directed link.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinkModel {
     pub latency_s: f64,
-    /// Probability that a message is lost, [0, 1].
+    /// Extra delay drawn uniformly in [0, jitter_s] per message (it can reorder).
+    pub jitter_s: f64,
+    /// Probability that a message is lost, independently of the others, [0, 1].
     pub loss: f64,
+    /// Bursty loss (Gilbert–Elliott), on top of the independent loss.
+    pub burst: Option<GilbertElliott>,
+    /// Probability that a message is delivered twice.
+    pub duplicate: f64,
+    /// Probability that a message is held back by `reorder_delay_s` (arrives out of order).
+    pub reorder: f64,
+    pub reorder_delay_s: f64,
+}
+
+/// Two-state bursty loss: a good and a bad state, switching per message.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GilbertElliott {
+    /// Probability per message of entering the bad state from the good one.
+    pub p_good_to_bad: f64,
+    /// Probability per message of leaving the bad state.
+    pub p_bad_to_good: f64,
+    /// Loss probability in the bad state.
+    pub loss_bad: f64,
+}
+
+impl GilbertElliott {
+    /// Long-run fraction of messages lost to bursts.
+    pub fn mean_loss(&self) -> f64 {
+        self.loss_bad * self.p_good_to_bad / (self.p_good_to_bad + self.p_bad_to_good)
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -26,6 +53,8 @@ struct Link {
     to: usize,
     model: LinkModel,
     rng: ChaCha8Rng,
+    /// Gilbert–Elliott state: true while in the bad state.
+    bad: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -85,7 +114,12 @@ impl<M: Clone> SimNetwork<M> {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             // One stream per directed link.
             rng.set_stream(((from as u64) << 32) | to as u64);
-            out_links[from].push(Link { to, model, rng });
+            out_links[from].push(Link {
+                to,
+                model,
+                rng,
+                bad: false,
+            });
         }
         Self {
             out_links,
@@ -135,18 +169,42 @@ impl<M: Clone> SimNetwork<M> {
                 report.jammed.push(link.to);
                 continue;
             }
-            let lost = link.model.loss > 0.0 && link.rng.random::<f64>() < link.model.loss;
+            let m = link.model;
+            let mut lost = m.loss > 0.0 && link.rng.random::<f64>() < m.loss;
+            if let Some(ge) = m.burst {
+                let flip = link.rng.random::<f64>();
+                link.bad = if link.bad {
+                    flip >= ge.p_bad_to_good
+                } else {
+                    flip < ge.p_good_to_bad
+                };
+                lost |= link.bad && link.rng.random::<f64>() < ge.loss_bad;
+            }
             if lost {
                 report.lost.push(link.to);
                 continue;
             }
-            self.sent += 1;
-            self.in_flight.push(InFlight {
-                at_s: t_s + link.model.latency_s,
-                order: self.sent,
-                to: link.to,
-                msg: msg.clone(),
-            });
+            let copies = if m.duplicate > 0.0 && link.rng.random::<f64>() < m.duplicate {
+                2
+            } else {
+                1
+            };
+            for _ in 0..copies {
+                let mut delay = m.latency_s;
+                if m.jitter_s > 0.0 {
+                    delay += m.jitter_s * link.rng.random::<f64>();
+                }
+                if m.reorder > 0.0 && link.rng.random::<f64>() < m.reorder {
+                    delay += m.reorder_delay_s;
+                }
+                self.sent += 1;
+                self.in_flight.push(InFlight {
+                    at_s: t_s + delay,
+                    order: self.sent,
+                    to: link.to,
+                    msg: msg.clone(),
+                });
+            }
             report.delivered.push(link.to);
         }
         report
@@ -176,6 +234,7 @@ mod tests {
         let model = LinkModel {
             latency_s: 0.002,
             loss: 0.0,
+            ..Default::default()
         };
         let mut net = SimNetwork::new(
             3,
@@ -187,6 +246,7 @@ mod tests {
                     LinkModel {
                         latency_s: 0.001,
                         loss: 0.0,
+                        ..Default::default()
                     },
                 ),
             ],
@@ -202,10 +262,55 @@ mod tests {
     }
 
     #[test]
+    fn bursty_loss_has_its_mean_and_comes_in_bursts() {
+        let ge = GilbertElliott {
+            p_good_to_bad: 0.03,
+            p_bad_to_good: 0.07,
+            loss_bad: 1.0,
+        };
+        let model = LinkModel {
+            burst: Some(ge),
+            ..Default::default()
+        };
+        let mut net = SimNetwork::new(2, &[(0, 1, model)], 8);
+        let lost: Vec<bool> = (0..200_000)
+            .map(|k| !net.broadcast(k as f64, 0, &k).lost.is_empty())
+            .collect();
+        let rate = lost.iter().filter(|&&l| l).count() as f64 / lost.len() as f64;
+        assert!(
+            (rate - ge.mean_loss()).abs() < 0.02,
+            "{rate} vs {}",
+            ge.mean_loss()
+        );
+        // Mean burst length 1/p_bad_to_good ≈ 14 messages, far above independent loss.
+        let bursts = lost.windows(2).filter(|w| w[1] && !w[0]).count() as f64;
+        let mean_burst = lost.iter().filter(|&&l| l).count() as f64 / bursts;
+        assert!(mean_burst > 10.0, "{mean_burst}");
+    }
+
+    #[test]
+    fn jitter_reorders_and_duplicates_arrive_twice() {
+        let model = LinkModel {
+            latency_s: 0.001,
+            jitter_s: 0.01,
+            duplicate: 0.2,
+            ..Default::default()
+        };
+        let mut net = SimNetwork::new(2, &[(0, 1, model)], 2);
+        for k in 0..1000u32 {
+            net.broadcast(k as f64 * 0.001, 0, &k);
+        }
+        let got: Vec<u32> = net.arrivals(10.0).into_iter().map(|(_, m)| m).collect();
+        assert!(got.len() > 1100 && got.len() < 1300, "{}", got.len());
+        assert!(got.windows(2).any(|w| w[1] < w[0]), "no reordering");
+    }
+
+    #[test]
     fn loss_is_seeded_and_close_to_its_rate() {
         let model = LinkModel {
             latency_s: 0.0,
             loss: 0.3,
+            ..Default::default()
         };
         let run = |seed| {
             let mut net = SimNetwork::new(2, &[(0, 1, model)], seed);

@@ -402,9 +402,10 @@ impl Simulation {
             let mut metrics = UavMetrics::new(u.id, s.settle_s, control_dt, step_test);
             if scenario.controller.kind == ControllerKind::Formation {
                 metrics = metrics.with_communication();
-                if let Some(end) = attack_schedule.last_end_s() {
-                    metrics = metrics.with_attack(end, scenario.attack.recovery_bound_m);
-                }
+                metrics = metrics.with_faults(
+                    attack_schedule.last_end_s(),
+                    scenario.attack.recovery_bound_m,
+                );
             }
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
@@ -449,6 +450,7 @@ impl Simulation {
             let model = LinkModel {
                 latency_s: scenario.network.latency_s,
                 loss: scenario.network.loss,
+                ..scenario.network.impairments
             };
             let mut links = Vec::with_capacity(graph.link_count());
             for j in 0..graph.len() {

@@ -67,6 +67,8 @@ struct AttackStats {
     last_above_after_end_s: Option<f64>,
     above_at_last_sample: bool,
     samples_after_end: u64,
+    /// Whether an attack schedule exists (else only switches are counted).
+    scheduled: bool,
 }
 
 /// Communication statistics of one UAV (formation controller).
@@ -129,12 +131,15 @@ impl UavMetrics {
         }
     }
 
-    /// Enables the attack statistics (an attack schedule whose last window ends at
-    /// `last_attack_end_s`).
-    pub fn with_attack(mut self, last_attack_end_s: f64, recovery_bound_m: f64) -> Self {
+    /// Enables the fault statistics: switches to the denial estimator are always
+    /// counted (a switch without an attack is a false alarm, e.g. from lossy links);
+    /// with an attack schedule whose last window ends at `last_attack_end_s`, also the
+    /// error during attacks and the recovery.
+    pub fn with_faults(mut self, last_attack_end_s: Option<f64>, recovery_bound_m: f64) -> Self {
         self.attack = Some(AttackStats {
-            last_attack_end_s,
+            last_attack_end_s: last_attack_end_s.unwrap_or(f64::INFINITY),
             recovery_bound_m,
+            scheduled: last_attack_end_s.is_some(),
             ..Default::default()
         });
         self
@@ -273,8 +278,11 @@ impl UavMetrics {
                 (a.detections > 0).then(|| a.detection_delay_sum_s / a.detections as f64)
             }),
             detections: self.attack.map(|a| a.detections),
+            switches: self.attack.map(|a| a.detections + a.false_alarms),
             false_alarms: self.attack.map(|a| a.false_alarms),
-            formation_error_max_during_attack_m: self.attack.map(|a| a.error_max_during_attack),
+            formation_error_max_during_attack_m: self
+                .attack
+                .and_then(|a| a.scheduled.then_some(a.error_max_during_attack)),
             recovery_time_s: self.attack.and_then(|a| {
                 if a.samples_after_end == 0 || a.above_at_last_sample {
                     None
@@ -327,7 +335,10 @@ pub struct UavSummary {
     /// Mean delay from an attack's start to this UAV switching to its estimator
     /// (from what it observes, no oracle); null without attacks or detections.
     pub detection_delay_s: Option<f64>,
+    /// Switches that belong to an attack.
     pub detections: Option<u64>,
+    /// All switches to the denial estimator (detections plus false alarms).
+    pub switches: Option<u64>,
     /// Switches while the network was not attacked.
     pub false_alarms: Option<u64>,
     pub formation_error_max_during_attack_m: Option<f64>,

@@ -181,6 +181,9 @@ pub struct NetworkSpec {
     pub links: Vec<[u32; 2]>,
     pub latency_s: f64,
     pub loss: f64,
+    /// Every link's impairments beyond latency and loss (jitter, bursts, duplicates,
+    /// reordering); `latency_s` and `loss` above are authoritative.
+    pub impairments: skein_net::LinkModel,
 }
 
 /// Controller choice and tuning.
@@ -489,6 +492,43 @@ impl Scenario {
                 "network.loss",
                 "is a probability: at most 1",
             ));
+        }
+        let imp = &self.network.impairments;
+        let mut probabilities = vec![
+            ("network.duplicate", imp.duplicate),
+            ("network.reorder", imp.reorder),
+        ];
+        if let Some(ge) = imp.burst {
+            probabilities.extend([
+                ("network.burst_enter_prob", ge.p_good_to_bad),
+                ("network.burst_exit_prob", ge.p_bad_to_good),
+                ("network.burst_loss", ge.loss_bad),
+            ]);
+            if ge.p_bad_to_good <= 0.0 {
+                return Err(ScenarioError::new(
+                    "network.burst_exit_prob",
+                    "must be positive (bursts must end)",
+                ));
+            }
+        }
+        for (field, value) in probabilities {
+            if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("is a probability in [0, 1], got {value}"),
+                ));
+            }
+        }
+        for (field, value) in [
+            ("network.jitter_ms", imp.jitter_s),
+            ("network.reorder_delay_ms", imp.reorder_delay_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
         }
         for (i, u) in self.uavs.iter().enumerate() {
             if !(u.leader_gain.is_finite() && u.leader_gain >= 0.0) {
