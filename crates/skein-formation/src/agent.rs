@@ -101,6 +101,8 @@ pub struct FormationAgent {
     velocity_estimate: Vector3<f64>,
     /// Eq 11's τ: true while this UAV believes it is cut off.
     denied: bool,
+    /// Communication came back: trigger as soon as the dwell time allows.
+    return_pending: bool,
     /// When the denial was detected, and the z of the paper's estimator (Eq 22).
     denied_since_s: f64,
     paper_z: Vector6<f64>,
@@ -151,6 +153,7 @@ impl FormationAgent {
             fresh_data: false,
             velocity_estimate: Vector3::zeros(),
             denied: false,
+            return_pending: false,
             denied_since_s: 0.0,
             paper_z: Vector6::zeros(),
         })
@@ -359,8 +362,8 @@ impl FormationAgent {
         if self.denied {
             return self.step_denied(t_s, &est, leader);
         }
-        // All UAVs re-trigger when communication returns.
-        let returning = was_denied;
+        // All UAVs re-trigger when communication returns (after the dwell time).
+        self.return_pending |= was_denied;
 
         let tc = &self.cfg.trigger;
         let dt = self.cfg.control_dt_s;
@@ -369,7 +372,7 @@ impl FormationAgent {
         let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - eps);
         let overdue = since.is_none_or(|s| s >= tc.max_interval_s - eps);
         let g = &self.design.gains;
-        let triggered = returning
+        let triggered = (self.return_pending && dwell_ok)
             || match tc.mode {
                 TriggerMode::Continuous => true,
                 TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - eps,
@@ -417,6 +420,7 @@ impl FormationAgent {
 
         let mut broadcast = None;
         if triggered {
+            self.return_pending = false;
             self.held_z = z;
             // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
             let zp = z.fixed_rows::<3>(0);

@@ -205,17 +205,14 @@ mod tests {
     #[test]
     fn random_windows_respect_the_de_persis_tesi_bounds() {
         let (tau_d, t_ratio) = (1.5, 2.5);
-        let s = AttackSchedule::new(
-            &AttackModel::Random {
-                tau_d_s: tau_d,
-                t_ratio,
-                start_s: 0.0,
-                end_s: 500.0,
-                seed: 3,
-            },
-            500.0,
-        )
-        .unwrap();
+        let model = AttackModel::Random {
+            tau_d_s: tau_d,
+            t_ratio,
+            start_s: 0.0,
+            end_s: 500.0,
+            seed: 3,
+        };
+        let s = AttackSchedule::new(&model, 500.0).unwrap();
         let w = s.windows();
         assert!(w.len() > 50);
         let kappa = w.iter().map(|x| x.1 - x.0).fold(0.0, f64::max);
@@ -228,18 +225,7 @@ mod tests {
                 assert!(attacked <= kappa + (hi - lo) / t_ratio + 1e-9);
             }
         }
-        let again = AttackSchedule::new(
-            &AttackModel::Random {
-                tau_d_s: tau_d,
-                t_ratio,
-                start_s: 0.0,
-                end_s: 500.0,
-                seed: 3,
-            },
-            500.0,
-        )
-        .unwrap();
-        assert_eq!(s, again);
+        assert_eq!(s, AttackSchedule::new(&model, 500.0).unwrap());
     }
 
     #[test]
