@@ -38,6 +38,10 @@ pub struct AgentConfig {
     /// How long past a neighbour's promised next message this UAV waits before it
     /// considers itself cut off (covers latency and jitter).
     pub detection_margin_s: f64,
+    /// A neighbour silent this long beyond that is dropped from the consensus until
+    /// it is heard again; a UAV without the leader and without live neighbours has
+    /// lost the leader and holds its position.
+    pub neighbour_timeout_s: f64,
 }
 
 /// The estimator of Eqs 22–23 and its alternatives (switched in by Eq 11's τ).
@@ -103,6 +107,9 @@ pub struct FormationAgent {
     denied: bool,
     /// Communication came back: trigger as soon as the dwell time allows.
     return_pending: bool,
+    /// No live path to the leader as far as this UAV can tell: hold `hold_point_m`.
+    lost_leader: bool,
+    hold_point_m: Vector3<f64>,
     /// When the denial was detected, and the z of the paper's estimator (Eq 22).
     denied_since_s: f64,
     paper_z: Vector6<f64>,
@@ -154,6 +161,8 @@ impl FormationAgent {
             velocity_estimate: Vector3::zeros(),
             denied: false,
             return_pending: false,
+            lost_leader: false,
+            hold_point_m: Vector3::zeros(),
             denied_since_s: 0.0,
             paper_z: Vector6::zeros(),
         })
@@ -199,6 +208,17 @@ impl FormationAgent {
         self.denied
     }
 
+    /// True while this UAV, from what it hears, has no path to the leader and holds
+    /// its position (the documented safe behaviour).
+    pub fn has_lost_leader(&self) -> bool {
+        self.lost_leader
+    }
+
+    /// Whether a neighbour's last message is recent enough to use at `t_s`.
+    fn is_live(&self, m: &StateMessage, t_s: f64) -> bool {
+        t_s <= m.next_due_s + self.cfg.detection_margin_s + self.cfg.neighbour_timeout_s
+    }
+
     /// The observer's current velocity estimate (for the inner loop's drag feed-forward).
     pub fn velocity_estimate(&self) -> Vector3<f64> {
         self.velocity_estimate
@@ -241,34 +261,43 @@ impl FormationAgent {
         let law = |z: &Vector6<f64>| -> Vector3<f64> {
             -(z.fixed_rows::<3>(0) * kp + z.fixed_rows::<3>(3) * kv) * g.eta1
         };
-        self.held_feedback = match self.cfg.estimator {
-            DenialEstimator::Predictive => {
-                let mut z = self.delta_hat * self.cfg.leader_gain;
-                for n in &self.neighbours {
-                    let dj = n.latest.map_or(self.delta_hat, |m| {
-                        if t_s > m.next_due_s + self.cfg.detection_margin_s {
-                            // Missing: propagate its last δ̂ with e^{As}.
-                            trigger::predict_z(
-                                &v6(&m.delta_hat),
-                                &Vector3::zeros(),
-                                (t_s - m.stamp_s).max(0.0),
-                            )
-                        } else {
-                            Self::neighbour_delta(&m, t_s)
+        self.held_feedback = if self.lost_leader {
+            // Safe behaviour: hold the position where the leader was lost.
+            let p = est.position_m - self.hold_point_m;
+            -(p * kp + est.velocity_mps * kv) * g.eta1
+        } else {
+            match self.cfg.estimator {
+                DenialEstimator::Predictive => {
+                    let mut z = self.delta_hat * self.cfg.leader_gain;
+                    for n in &self.neighbours {
+                        if n.latest.is_some_and(|m| !self.is_live(&m, t_s)) {
+                            continue;
                         }
-                    });
-                    z += self.delta_hat - dj;
+                        let dj = n.latest.map_or(self.delta_hat, |m| {
+                            if t_s > m.next_due_s + self.cfg.detection_margin_s {
+                                // Missing: propagate its last δ̂ with e^{As}.
+                                trigger::predict_z(
+                                    &v6(&m.delta_hat),
+                                    &Vector3::zeros(),
+                                    (t_s - m.stamp_s).max(0.0),
+                                )
+                            } else {
+                                Self::neighbour_delta(&m, t_s)
+                            }
+                        });
+                        z += self.delta_hat - dj;
+                    }
+                    self.z_now = z;
+                    law(&z)
                 }
-                self.z_now = z;
-                law(&z)
+                DenialEstimator::Paper => law(&trigger::predict_z(
+                    &self.paper_z,
+                    &Vector3::zeros(),
+                    t_s - self.denied_since_s,
+                )),
+                DenialEstimator::Hold => self.held_feedback,
+                DenialEstimator::Zero => Vector3::zeros(),
             }
-            DenialEstimator::Paper => law(&trigger::predict_z(
-                &self.paper_z,
-                &Vector3::zeros(),
-                t_s - self.denied_since_s,
-            )),
-            DenialEstimator::Hold => self.held_feedback,
-            DenialEstimator::Zero => Vector3::zeros(),
         };
         let heartbeat_s = DENIED_HEARTBEAT_S.max(self.cfg.trigger.min_dwell_s);
         let due = self
@@ -304,7 +333,7 @@ impl FormationAgent {
         triggered: bool,
     ) -> AgentOutput {
         let mut accel = self.held_feedback;
-        if self.cfg.leader_feedforward {
+        if self.cfg.leader_feedforward && !self.lost_leader {
             accel += leader.accel_mps2;
         }
         if self.cfg.disturbance_compensation {
@@ -339,13 +368,21 @@ impl FormationAgent {
         self.delta_hat = Vector6::new(dp.x, dp.y, dp.z, dv.x, dv.y, dv.z);
         // Eq 13 repaired: z_i = Σ_j a_ij (δ̂_i − δ̂_j) + c_i δ̂_i (= (M δ̂)_i).
         let mut z = self.delta_hat * self.cfg.leader_gain;
+        let mut live = 0;
         for n in &self.neighbours {
-            let dj = n
-                .latest
-                .map_or(self.delta_hat, |m| Self::neighbour_delta(&m, t_s));
-            z += self.delta_hat - dj;
+            match n.latest {
+                Some(m) if !self.is_live(&m, t_s) => continue,
+                Some(m) => z += self.delta_hat - Self::neighbour_delta(&m, t_s),
+                None => {}
+            }
+            live += 1;
         }
         self.z_now = z;
+        let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
+        if lost && !self.lost_leader {
+            self.hold_point_m = est.position_m;
+        }
+        self.lost_leader = lost;
 
         // Eq 11 without an oracle: cut off when a neighbour's promised message is
         // overdue by more than the margin; back when fresh data arrives.

@@ -198,9 +198,17 @@ impl Graph {
 
     /// Ids of the UAVs the leader cannot reach through the links (breadth-first).
     pub fn unreachable_from_leader(&self) -> Vec<u32> {
+        self.unreachable_without(&vec![false; self.len()])
+    }
+
+    /// The same with the UAVs marked in `removed` taken out of the graph (their
+    /// radios dead); removed UAVs are listed too.
+    pub fn unreachable_without(&self, removed: &[bool]) -> Vec<u32> {
         let n = self.len();
-        let mut seen = vec![false; n];
-        let mut queue: VecDeque<usize> = (0..n).filter(|&i| self.leader_gains[i] > 0.0).collect();
+        let mut seen = removed.to_vec();
+        let mut queue: VecDeque<usize> = (0..n)
+            .filter(|&i| self.leader_gains[i] > 0.0 && !removed[i])
+            .collect();
         for &i in &queue {
             seen[i] = true;
         }
@@ -212,7 +220,10 @@ impl Graph {
                 }
             }
         }
-        (0..n).filter(|&i| !seen[i]).map(|i| self.ids[i]).collect()
+        (0..n)
+            .filter(|&i| !seen[i] || removed[i])
+            .map(|i| self.ids[i])
+            .collect()
     }
 
     /// `M = L + diag(c)` as a dense matrix.

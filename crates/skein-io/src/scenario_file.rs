@@ -41,6 +41,17 @@ struct RawScenario {
     network: RawNetwork,
     #[serde(default)]
     attack: RawAttack,
+    #[serde(default, rename = "outage")]
+    outages: Vec<RawOutage>,
+}
+
+/// A scripted radio outage: the UAV neither sends nor hears anything.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOutage {
+    uav: u32,
+    start_s: f64,
+    end_s: f64,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -60,6 +71,7 @@ struct RawAttack {
     estimator: Option<RawEstimator>,
     detection_margin_s: Option<f64>,
     recovery_bound_m: Option<f64>,
+    neighbour_timeout_s: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -503,7 +515,12 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         })
         .collect::<Vec<_>>();
     let network = build_network(&raw.network, &uavs, raw.seed, path)?;
-    let attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
+    let mut attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
+    attack.silences = raw
+        .outages
+        .iter()
+        .map(|o| (o.uav, o.start_s, o.end_s))
+        .collect();
     let dd = DisturbanceSpec::default();
     let d = raw.disturbance;
     let disturbance = DisturbanceSpec {
@@ -658,6 +675,10 @@ fn build_attack(
             .detection_margin_s
             .unwrap_or(defaults.detection_margin_s),
         recovery_bound_m: raw.recovery_bound_m.unwrap_or(defaults.recovery_bound_m),
+        neighbour_timeout_s: raw
+            .neighbour_timeout_s
+            .unwrap_or(defaults.neighbour_timeout_s),
+        silences: Vec::new(),
     })
 }
 

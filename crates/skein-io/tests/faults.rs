@@ -144,3 +144,44 @@ fn bad_attack_sections_are_refused() {
     .to_string();
     assert!(e.contains("magic"), "{e}");
 }
+
+#[test]
+fn a_lost_radio_never_brings_the_others_down() {
+    let s = run(load("pair-radio-loss.toml"));
+    assert_eq!(s.status, "completed");
+    assert_eq!(s.unreachable_uavs, vec![2]);
+    let (u1, u2) = (&s.uavs[0], &s.uavs[1]);
+    // UAV 2 hears neither the leader nor a live neighbour: it holds its position
+    // from about a second after its radio dies until it is back.
+    let lost = u2.lost_leader_s.unwrap();
+    assert!(lost > 20.0 && lost < 22.0, "{lost}");
+    assert!((u2.lost_leader_time_s.unwrap() - 13.9).abs() < 0.5);
+    assert_eq!(u1.lost_leader_s, None);
+    // Both are back in formation after the outage.
+    assert!(
+        s.formation
+            .as_ref()
+            .unwrap()
+            .formation_error_ss_max_m
+            .unwrap()
+            < 0.03
+    );
+    let ring = run(load("ring5-radio-loss.toml"));
+    assert_eq!(ring.status, "completed");
+    assert_eq!(ring.unreachable_uavs, vec![3, 4, 5]);
+    let held: Vec<u32> = ring
+        .uavs
+        .iter()
+        .filter(|u| u.lost_leader_s.is_some())
+        .map(|u| u.id)
+        .collect();
+    assert_eq!(held, vec![3, 4]);
+    assert!(
+        ring.formation
+            .as_ref()
+            .unwrap()
+            .formation_error_ss_max_m
+            .unwrap()
+            < 0.03
+    );
+}

@@ -104,6 +104,8 @@ pub struct SimNetwork<M> {
     attack: AttackSchedule,
     /// Links the attack jams, as (from, to); None: every link.
     attacked_links: Option<std::collections::HashSet<(usize, usize)>>,
+    /// Per node: windows during which its radio is dead (sends and hears nothing).
+    silent: Vec<Vec<(f64, f64)>>,
 }
 
 impl<M: Clone> SimNetwork<M> {
@@ -127,7 +129,21 @@ impl<M: Clone> SimNetwork<M> {
             sent: 0,
             attack: AttackSchedule::default(),
             attacked_links: None,
+            silent: vec![Vec::new(); nodes],
         }
+    }
+
+    /// Radio outages: `(node, start_s, end_s)`, the node neither sends nor receives.
+    pub fn with_silences(mut self, windows: &[(usize, f64, f64)]) -> Self {
+        for &(node, a, b) in windows {
+            self.silent[node].push((a, b));
+        }
+        self
+    }
+
+    /// Whether `node`'s radio is dead at `t_s`.
+    pub fn is_silent(&self, node: usize, t_s: f64) -> bool {
+        self.silent[node].iter().any(|&(a, b)| t_s >= a && t_s < b)
     }
 
     /// Jams the network (or only `links`, as (from, to) node pairs) during the
@@ -159,7 +175,16 @@ impl<M: Clone> SimNetwork<M> {
     pub fn broadcast(&mut self, t_s: f64, from: usize, msg: &M) -> SendReport {
         let mut report = SendReport::default();
         let attacked = self.attack.is_attacked(t_s);
+        let sender_silent = self.silent[from].iter().any(|&(a, b)| t_s >= a && t_s < b);
         for link in &mut self.out_links[from] {
+            if sender_silent
+                || self.silent[link.to]
+                    .iter()
+                    .any(|&(a, b)| t_s >= a && t_s < b)
+            {
+                report.jammed.push(link.to);
+                continue;
+            }
             if attacked
                 && self
                     .attacked_links
@@ -215,7 +240,13 @@ impl<M: Clone> SimNetwork<M> {
         let mut out = Vec::new();
         while self.in_flight.peek().is_some_and(|m| m.at_s <= t_s + 1e-12) {
             let m = self.in_flight.pop().expect("peeked");
-            out.push((m.to, m.msg));
+            // A dead radio hears nothing that arrives while it is dead.
+            if !self.silent[m.to]
+                .iter()
+                .any(|&(a, b)| m.at_s >= a && m.at_s < b)
+            {
+                out.push((m.to, m.msg));
+            }
         }
         out
     }

@@ -228,6 +228,8 @@ pub struct Simulation {
     /// How early the leader's acceleration is fed forward (inner-loop lag).
     feedforward_lead_s: f64,
     parallel_min_uavs: usize,
+    /// UAVs the leader could not reach at some time (radio outages), in order seen.
+    unreachable: Vec<u32>,
     warnings: Vec<String>,
     pending_events: Vec<EventRow>,
 }
@@ -391,6 +393,7 @@ impl Simulation {
                         max_vertical_accel_mps2: 0.8 * g,
                         estimator: scenario.attack.estimator,
                         detection_margin_s: scenario.attack.detection_margin_s,
+                        neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
                     };
                     let agent =
                         FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
@@ -475,7 +478,15 @@ impl Simulation {
                     &links,
                     scenario.seed ^ 0x6e65_7477_6f72_6b00,
                 )
-                .with_attack(attack_schedule.clone(), jammed),
+                .with_attack(attack_schedule.clone(), jammed)
+                .with_silences(
+                    &scenario
+                        .attack
+                        .silences
+                        .iter()
+                        .map(|&(id, a, b)| (index[&id], a, b))
+                        .collect::<Vec<_>>(),
+                ),
                 xi1: design.gains.xi1,
                 floor: scenario.controller.formation.trigger.floor,
                 trigger: scenario.controller.formation.trigger.mode.name(),
@@ -495,6 +506,7 @@ impl Simulation {
             status: None,
             feedforward_lead_s,
             parallel_min_uavs,
+            unreachable: Vec::new(),
             formation,
             warnings,
             pending_events: Vec::new(),
@@ -576,6 +588,9 @@ impl Simulation {
                         a.metrics.on_detection(t, start);
                     }
                     a.denied = agent.is_denied();
+                    if agent.has_lost_leader() {
+                        a.metrics.on_lost_leader(t, dt);
+                    }
                     if out.triggered {
                         a.metrics.on_trigger(t);
                     }
@@ -610,6 +625,26 @@ impl Simulation {
             }
         }
         self.check_h1();
+        self.check_reachability(t);
+    }
+
+    /// The truth the UAVs do not see: which UAVs the leader cannot reach while radios
+    /// are dead (recorded for the summary).
+    fn check_reachability(&mut self, t: f64) {
+        let Some(f) = self.formation.as_ref() else {
+            return;
+        };
+        if self.scenario.attack.silences.is_empty() {
+            return;
+        }
+        let removed: Vec<bool> = (0..f.graph.len())
+            .map(|i| f.network.is_silent(i, t))
+            .collect();
+        for id in f.graph.unreachable_without(&removed) {
+            if !self.unreachable.contains(&id) {
+                self.unreachable.push(id);
+            }
+        }
     }
 
     /// Counts, for every UAV that did not trigger now, whether the event condition
@@ -833,6 +868,7 @@ impl Simulation {
                     .map(|_| sc.attack.estimator.name())
             }),
             warnings: self.warnings.clone(),
+            unreachable_uavs: self.unreachable.clone(),
             formation: self.formation.as_ref().map(|f| {
                 let (mut sum, mut count, mut max) = (0.0, 0u64, None::<f64>);
                 let mut total = 0;

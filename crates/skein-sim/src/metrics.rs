@@ -53,6 +53,8 @@ pub struct UavMetrics {
     step_test: Option<AttitudeStepTest>,
     comm: Option<CommStats>,
     attack: Option<AttackStats>,
+    lost_leader_first_s: Option<f64>,
+    lost_leader_time_s: f64,
 }
 
 /// Fault statistics of one UAV under an attack schedule.
@@ -128,7 +130,16 @@ impl UavMetrics {
             step_test,
             comm: None,
             attack: None,
+            lost_leader_first_s: None,
+            lost_leader_time_s: 0.0,
         }
+    }
+
+    /// This UAV held its position for one control step of `dt_s` because it had lost
+    /// the leader.
+    pub fn on_lost_leader(&mut self, t_s: f64, dt_s: f64) {
+        self.lost_leader_first_s.get_or_insert(t_s);
+        self.lost_leader_time_s += dt_s;
     }
 
     /// Enables the fault statistics: switches to the denial estimator are always
@@ -279,6 +290,8 @@ impl UavMetrics {
             }),
             detections: self.attack.map(|a| a.detections),
             switches: self.attack.map(|a| a.detections + a.false_alarms),
+            lost_leader_s: self.lost_leader_first_s,
+            lost_leader_time_s: self.comm.map(|_| self.lost_leader_time_s),
             false_alarms: self.attack.map(|a| a.false_alarms),
             formation_error_max_during_attack_m: self
                 .attack
@@ -339,6 +352,11 @@ pub struct UavSummary {
     pub detections: Option<u64>,
     /// All switches to the denial estimator (detections plus false alarms).
     pub switches: Option<u64>,
+    /// First time this UAV, from what it heard, had lost the leader and held its
+    /// position (null if never).
+    pub lost_leader_s: Option<f64>,
+    /// Total time it held its position for that reason.
+    pub lost_leader_time_s: Option<f64>,
     /// Switches while the network was not attacked.
     pub false_alarms: Option<u64>,
     pub formation_error_max_during_attack_m: Option<f64>,
@@ -387,6 +405,9 @@ pub struct Summary {
     pub attack_estimator: Option<&'static str>,
     /// Things the user should know that did not stop the run.
     pub warnings: Vec<String>,
+    /// UAVs the leader could not reach at some time during radio outages (truth,
+    /// computed from the graph without the silent UAVs; silent UAVs included).
+    pub unreachable_uavs: Vec<u32>,
     pub formation: Option<FormationSummary>,
     pub uavs: Vec<UavSummary>,
 }

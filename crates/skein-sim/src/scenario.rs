@@ -160,6 +160,10 @@ pub struct AttackSpec {
     pub detection_margin_s: f64,
     /// Formation error under which a UAV counts as recovered after the last attack.
     pub recovery_bound_m: f64,
+    /// A neighbour silent this long past its promise is dropped from the consensus.
+    pub neighbour_timeout_s: f64,
+    /// Scripted radio outages: (UAV id, start, end).
+    pub silences: Vec<(u32, f64, f64)>,
 }
 
 impl Default for AttackSpec {
@@ -170,6 +174,8 @@ impl Default for AttackSpec {
             estimator: skein_formation::agent::DenialEstimator::Predictive,
             detection_margin_s: 0.02,
             recovery_bound_m: 0.05,
+            neighbour_timeout_s: 1.0,
+            silences: Vec::new(),
         }
     }
 }
@@ -601,6 +607,26 @@ impl Scenario {
                         format!("must be a non-negative number, got {value}"),
                     ));
                 }
+            }
+            for (i, &(id, start, end)) in a.silences.iter().enumerate() {
+                if !self.uavs.iter().any(|u| u.id == id) {
+                    return Err(ScenarioError::new(
+                        format!("outage[{i}].uav"),
+                        format!("UAV {id} is not defined"),
+                    ));
+                }
+                if !(start.is_finite() && end.is_finite() && start >= 0.0 && end > start) {
+                    return Err(ScenarioError::new(
+                        format!("outage[{i}]"),
+                        format!("needs 0 ≤ start_s < end_s, got [{start}, {end}]"),
+                    ));
+                }
+            }
+            if !(a.neighbour_timeout_s.is_finite() && a.neighbour_timeout_s >= 0.0) {
+                return Err(ScenarioError::new(
+                    "attack.neighbour_timeout_s",
+                    "must be a non-negative number",
+                ));
             }
             if let Some(links) = &a.links {
                 for l in links {
