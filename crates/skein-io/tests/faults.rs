@@ -39,8 +39,7 @@ fn the_predictive_estimator_rides_out_80_percent_duty_and_random_attacks() {
         assert_eq!(s.status, "completed", "{file}");
         assert!(s.attack_time_s.unwrap() > 5.0, "{file}");
         assert!(
-            // Bounded: well under the ring's 2.5 m spacing (0.6 m measured at 80 % duty).
-            worst_during_attack(&s) < 1.0,
+            worst_during_attack(&s) < 0.1,
             "{file}: {}",
             worst_during_attack(&s)
         );
@@ -105,8 +104,8 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     // Bursts look like short denials to the UAVs: they switch, and the simulator
     // (which knows there was no attack) calls it a false alarm.
     assert!(pair.uavs.iter().all(|u| u.false_alarms.unwrap() > 0));
-    // The directed ring, one neighbour per UAV, is marginal under 30 % bursts:
-    // 0.07–1.6 m over seeds 1–4 (docs/faults.md). It must stay bounded and flying.
+    // The directed ring, one neighbour per UAV: bursts long enough to time a
+    // neighbour out make a UAV hold its position until it hears it again.
     let ring = run(load("ring5-bursty-30.toml"));
     assert_eq!(ring.status, "completed");
     assert!(
