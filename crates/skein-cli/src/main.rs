@@ -1,6 +1,7 @@
 //! `skein`: run, validate and benchmark formation-flight scenarios.
 
 mod bench;
+mod sweep;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
@@ -63,6 +64,19 @@ enum Command {
         /// Scenario file (TOML, schema = 1).
         scenario: PathBuf,
     },
+    /// Tolerance map: the largest periodic-attack duty each denial estimator
+    /// tolerates, by simulation of the scenario and exactly (Floquet) on the
+    /// double-integrator model; writes tolerance.csv and prints a table.
+    Sweep {
+        /// A formation scenario; its [attack] section is replaced by periodic attacks.
+        scenario: PathBuf,
+        /// Attack periods in seconds (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+        periods: Vec<f64>,
+        /// Output directory [default: out/<scenario name>-sweep].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles,
 }
@@ -90,6 +104,11 @@ fn main() -> ExitCode {
             ..
         } => bench::scale(seconds, &sizes, &plant),
         Command::Design { scenario } => design(&scenario),
+        Command::Sweep {
+            scenario,
+            periods,
+            out,
+        } => sweep::sweep(&scenario, &periods, out),
         Command::Vehicles => {
             vehicles();
             Ok(ExitCode::SUCCESS)

@@ -381,3 +381,39 @@ fn formation_runs_write_events() {
     assert!(rows.iter().all(|r| r.split(',').count() == 5));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn sweep_writes_the_tolerance_map() {
+    let dir = temp_dir("sweep");
+    let out = skein()
+        .args(["sweep"])
+        .arg(scenario("pair-dos-50.toml"))
+        .args(["--periods", "2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("period_s,estimator,simulated_max_duty,exact_max_duty_double_integrator")
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let get = |name: &str, col: usize| -> f64 {
+        rows.iter().find(|r| r[1] == name).unwrap()[col]
+            .parse()
+            .unwrap()
+    };
+    // The paper's estimator fails near half duty, the predictive one tolerates far more.
+    assert!(get("paper", 2) < 0.6 && get("paper", 3) < 0.6);
+    assert!(get("predictive", 2) > 0.8 && get("predictive", 3) > 0.8);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

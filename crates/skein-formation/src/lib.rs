@@ -13,6 +13,7 @@
 
 pub mod agent;
 pub mod design;
+pub mod floquet;
 pub mod graph;
 pub mod message;
 pub mod trigger;
