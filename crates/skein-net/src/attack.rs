@@ -65,6 +65,17 @@ fn check(
     }
 }
 
+/// `0 ≤ start_s ≤ end_s`.
+fn check_span(start_s: f64, end_s: f64) -> Result<(), AttackError> {
+    check("start_s", start_s, start_s >= 0.0, "must not be negative")?;
+    check(
+        "end_s",
+        end_s,
+        end_s >= start_s,
+        "must not be before start_s",
+    )
+}
+
 impl AttackSchedule {
     /// Expands a model into windows over [0, horizon_s].
     pub fn new(model: &AttackModel, horizon_s: f64) -> Result<Self, AttackError> {
@@ -84,13 +95,7 @@ impl AttackSchedule {
                     (0.0..=1.0).contains(duty),
                     "must lie in [0, 1]",
                 )?;
-                check("start_s", *start_s, *start_s >= 0.0, "must not be negative")?;
-                check(
-                    "end_s",
-                    *end_s,
-                    *end_s >= *start_s,
-                    "must not be before start_s",
-                )?;
+                check_span(*start_s, *end_s)?;
                 let end = end_s.min(horizon_s);
                 let mut t = *start_s;
                 while t < end && *duty > 0.0 {
@@ -112,13 +117,7 @@ impl AttackSchedule {
                     *t_ratio > 1.0,
                     "must exceed 1 (attacked fraction 1/T < 1)",
                 )?;
-                check("start_s", *start_s, *start_s >= 0.0, "must not be negative")?;
-                check(
-                    "end_s",
-                    *end_s,
-                    *end_s >= *start_s,
-                    "must not be before start_s",
-                )?;
+                check_span(*start_s, *end_s)?;
                 let mut rng = ChaCha8Rng::seed_from_u64(*seed ^ 0x000a_77ac_4d05);
                 let end = end_s.min(horizon_s);
                 let mut t = *start_s;
