@@ -109,11 +109,18 @@ pub struct FormationAgent {
     return_pending: bool,
     /// No live path to the leader as far as this UAV can tell: hold `hold_point_m`.
     lost_leader: bool,
+    /// Back from a departure: fly to the own slot on the leader's plan alone, silent,
+    /// until close to it, so as not to drag the neighbours along.
+    rejoining: bool,
     hold_point_m: Vector3<f64>,
     /// When the denial was detected, and the z of the paper's estimator (Eq 22).
     denied_since_s: f64,
     paper_z: Vector6<f64>,
 }
+
+/// A UAV back from a departure rejoins the consensus within this distance (m) and
+/// speed (m/s) of its slot.
+const REJOIN_DISTANCE_M: f64 = 0.3;
 
 /// While cut off, a UAV still sends a heartbeat this often, to find out when the
 /// network is back.
@@ -162,6 +169,7 @@ impl FormationAgent {
             denied: false,
             return_pending: false,
             lost_leader: false,
+            rejoining: false,
             hold_point_m: Vector3::zeros(),
             denied_since_s: 0.0,
             paper_z: Vector6::zeros(),
@@ -352,6 +360,28 @@ impl FormationAgent {
         }
     }
 
+    /// A step while the UAV is out of the formation (landed, or flying a manoeuvre of
+    /// its own): the observer keeps tracking with the acceleration actually commanded,
+    /// nothing is sent, and the held control is cleared so that the UAV re-triggers
+    /// when it resumes.
+    pub fn track_only(
+        &mut self,
+        measured_position_m: &Vector3<f64>,
+        accel_applied_mps2: &Vector3<f64>,
+    ) -> TranslationalEstimate {
+        let est = self.observer.correct(measured_position_m);
+        self.velocity_estimate = est.velocity_mps;
+        self.observer.predict(accel_applied_mps2);
+        self.held_feedback = Vector3::zeros();
+        self.rejoining = true;
+        est
+    }
+
+    /// True while the UAV flies back to its slot after a departure.
+    pub fn is_rejoining(&self) -> bool {
+        self.rejoining
+    }
+
     /// One control step at time `t_s` with the newest measured position and the
     /// leader's pre-planned state.
     pub fn step(
@@ -378,6 +408,22 @@ impl FormationAgent {
             live += 1;
         }
         self.z_now = z;
+        if self.rejoining {
+            // Own slot on the leader's plan (c = 1, no neighbours), nothing sent, until
+            // within REJOIN_DISTANCE_M of it; then back into the consensus.
+            let dp = self.delta_hat.fixed_rows::<3>(0).norm();
+            let dv = self.delta_hat.fixed_rows::<3>(3).norm();
+            if dp < REJOIN_DISTANCE_M && dv < REJOIN_DISTANCE_M {
+                self.rejoining = false;
+                self.return_pending = true;
+            } else {
+                let zd = self.delta_hat;
+                self.held_feedback = -(zd.fixed_rows::<3>(0) * self.design.kp
+                    + zd.fixed_rows::<3>(3) * self.design.kv)
+                    * self.design.gains.eta1;
+                return self.output(&est, leader, None, false);
+            }
+        }
         let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
         if lost && !self.lost_leader {
             self.hold_point_m = est.position_m;

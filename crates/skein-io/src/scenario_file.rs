@@ -50,8 +50,19 @@ struct RawScenario {
 #[serde(deny_unknown_fields)]
 struct RawOutage {
     uav: u32,
+    /// `silent` (radio dead, default) or `leave` (lands, radio off, rejoins at end_s).
+    #[serde(default)]
+    kind: RawOutageKind,
     start_s: f64,
     end_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, Default, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawOutageKind {
+    #[default]
+    Silent,
+    Leave,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -516,9 +527,16 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         .collect::<Vec<_>>();
     let network = build_network(&raw.network, &uavs, raw.seed, path)?;
     let mut attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
+    // A departed UAV's radio is off too.
     attack.silences = raw
         .outages
         .iter()
+        .map(|o| (o.uav, o.start_s, o.end_s))
+        .collect();
+    attack.departures = raw
+        .outages
+        .iter()
+        .filter(|o| o.kind == RawOutageKind::Leave)
         .map(|o| (o.uav, o.start_s, o.end_s))
         .collect();
     let dd = DisturbanceSpec::default();
@@ -679,6 +697,7 @@ fn build_attack(
             .neighbour_timeout_s
             .unwrap_or(defaults.neighbour_timeout_s),
         silences: Vec::new(),
+        departures: Vec::new(),
     })
 }
 

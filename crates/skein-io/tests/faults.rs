@@ -184,3 +184,36 @@ fn a_lost_radio_never_brings_the_others_down() {
             < 0.03
     );
 }
+
+#[test]
+fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
+    let s = run(load("pair-leave-rejoin.toml"));
+    assert_eq!(s.status, "completed");
+    let (u1, u2) = (&s.uavs[0], &s.uavs[1]);
+    assert!(
+        (u2.absent_time_s.unwrap() - 15.0).abs() < 0.05,
+        "{:?}",
+        u2.absent_time_s
+    );
+    assert_eq!(u1.absent_time_s, Some(0.0));
+    assert!(
+        s.formation
+            .as_ref()
+            .unwrap()
+            .formation_error_ss_max_m
+            .unwrap()
+            < 0.03
+    );
+    // UAV 1 hears the leader: it keeps its slot while UAV 2 is away and when it
+    // comes back (the returning UAV flies to its slot before it rejoins).
+    let mut sim = Simulation::new(load("pair-leave-rejoin.toml")).unwrap();
+    let mut rec = skein_sim::record::MemoryRecorder::default();
+    let Ok(_) = sim.run(&mut rec, |_| true);
+    let worst_uav1 = rec
+        .rows
+        .iter()
+        .filter(|r| r.uav == 1 && r.t_s >= 15.0)
+        .map(|r| r.formation_error_m)
+        .fold(0.0, f64::max);
+    assert!(worst_uav1 < 0.05, "UAV 1 dragged to {worst_uav1} m");
+}

@@ -150,6 +150,9 @@ struct Agent {
     outer: OuterLoop,
     triggered_now: bool,
     denied: bool,
+    /// Scripted departure window (lands, radio off) and where it lands.
+    departure: Option<(f64, f64)>,
+    landing_spot_m: Option<Vector3<f64>>,
     position_noise: GaussianNoise,
     turbulence: Option<DrydenTurbulence>,
     accel_disturbance: Option<GaussMarkovAccel>,
@@ -424,6 +427,13 @@ impl Simulation {
                 outer,
                 triggered_now: false,
                 denied: false,
+                departure: scenario
+                    .attack
+                    .departures
+                    .iter()
+                    .find(|d| d.0 == u.id)
+                    .map(|&(_, s0, s1)| (s0, s1)),
+                landing_spot_m: None,
                 position_noise: GaussianNoise::new(
                     d.position_noise_m,
                     seeded_rng(scenario.seed, stream),
@@ -569,7 +579,21 @@ impl Simulation {
                     observer.predict(&a.accel_cmd_mps2);
                     est.velocity_mps
                 }
+                OuterLoop::Formation(agent)
+                    if a.departure.is_some_and(|(s0, s1)| t >= s0 && t < s1) =>
+                {
+                    // Departed: land where it left, then wait on the ground.
+                    let p = a.airframe.position();
+                    let spot = *a.landing_spot_m.get_or_insert(Vector3::new(p.x, p.y, 0.0));
+                    let accel =
+                        landing_command(&a.measured_position_m, &agent.velocity_estimate(), &spot);
+                    let est = agent.track_only(&a.measured_position_m, &accel);
+                    a.accel_cmd_mps2 = accel;
+                    a.metrics.on_absent(dt);
+                    est.velocity_mps
+                }
                 OuterLoop::Formation(agent) => {
+                    a.landing_spot_m = None;
                     // The pre-planned leader acceleration is fed forward early by the
                     // inner loop's lag, so the realised acceleration is on time.
                     let leader_ff = ReferenceSample {
@@ -907,6 +931,19 @@ fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -> Option<f6
         .rev()
         .find(|w| w.0 <= t_s && t_s < w.1 + 1.0)
         .map(|w| w.0)
+}
+
+/// Descent to `spot_m` for a departing UAV: a position hold in x and y, a descent at
+/// no more than 1 m/s.
+fn landing_command(
+    measured_m: &Vector3<f64>,
+    velocity_mps: &Vector3<f64>,
+    spot_m: &Vector3<f64>,
+) -> Vector3<f64> {
+    let (kp, kv) = (1.0, 2.0);
+    let e = spot_m - measured_m;
+    let v_target = Vector3::new(kp * e.x, kp * e.y, (kp * e.z).clamp(-1.0, 1.0));
+    skein_vehicle::position::saturate_accel((v_target - velocity_mps) * kv, 3.0, 3.0)
 }
 
 /// Effective delay of the acceleration response: the attitude loop's 2ζ/ω_n plus

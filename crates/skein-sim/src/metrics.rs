@@ -55,6 +55,7 @@ pub struct UavMetrics {
     attack: Option<AttackStats>,
     lost_leader_first_s: Option<f64>,
     lost_leader_time_s: f64,
+    absent_time_s: f64,
 }
 
 /// Fault statistics of one UAV under an attack schedule.
@@ -132,7 +133,13 @@ impl UavMetrics {
             attack: None,
             lost_leader_first_s: None,
             lost_leader_time_s: 0.0,
+            absent_time_s: 0.0,
         }
+    }
+
+    /// This UAV was out of the formation (departed) for one control step of `dt_s`.
+    pub fn on_absent(&mut self, dt_s: f64) {
+        self.absent_time_s += dt_s;
     }
 
     /// This UAV held its position for one control step of `dt_s` because it had lost
@@ -292,6 +299,7 @@ impl UavMetrics {
             switches: self.attack.map(|a| a.detections + a.false_alarms),
             lost_leader_s: self.lost_leader_first_s,
             lost_leader_time_s: self.comm.map(|_| self.lost_leader_time_s),
+            absent_time_s: self.comm.map(|_| self.absent_time_s),
             false_alarms: self.attack.map(|a| a.false_alarms),
             formation_error_max_during_attack_m: self
                 .attack
@@ -357,6 +365,8 @@ pub struct UavSummary {
     pub lost_leader_s: Option<f64>,
     /// Total time it held its position for that reason.
     pub lost_leader_time_s: Option<f64>,
+    /// Time it spent out of the formation after a scripted departure (landed).
+    pub absent_time_s: Option<f64>,
     /// Switches while the network was not attacked.
     pub false_alarms: Option<u64>,
     pub formation_error_max_during_attack_m: Option<f64>,

@@ -164,6 +164,9 @@ pub struct AttackSpec {
     pub neighbour_timeout_s: f64,
     /// Scripted radio outages: (UAV id, start, end).
     pub silences: Vec<(u32, f64, f64)>,
+    /// Scripted departures: (UAV id, start, end) — the UAV lands where it is, radio
+    /// off, and takes off and rejoins at the end.
+    pub departures: Vec<(u32, f64, f64)>,
 }
 
 impl Default for AttackSpec {
@@ -176,6 +179,7 @@ impl Default for AttackSpec {
             recovery_bound_m: 0.05,
             neighbour_timeout_s: 1.0,
             silences: Vec::new(),
+            departures: Vec::new(),
         }
     }
 }
@@ -608,7 +612,7 @@ impl Scenario {
                     ));
                 }
             }
-            for (i, &(id, start, end)) in a.silences.iter().enumerate() {
+            for (i, &(id, start, end)) in a.silences.iter().chain(a.departures.iter()).enumerate() {
                 if !self.uavs.iter().any(|u| u.id == id) {
                     return Err(ScenarioError::new(
                         format!("outage[{i}].uav"),
