@@ -123,6 +123,26 @@ struct RawNetwork {
     duplicate: Option<f64>,
     reorder: Option<f64>,
     reorder_delay_ms: Option<f64>,
+    /// Links with values of their own: `[[network.link]] from = 1, to = 2, loss = 0.3`.
+    #[serde(default)]
+    link: Vec<RawLinkOverride>,
+}
+
+/// One link's own impairments; unset fields keep the network-wide value.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLinkOverride {
+    from: u32,
+    to: u32,
+    latency_ms: Option<f64>,
+    loss: Option<f64>,
+    jitter_ms: Option<f64>,
+    burst_enter_prob: Option<f64>,
+    burst_exit_prob: Option<f64>,
+    burst_loss: Option<f64>,
+    duplicate: Option<f64>,
+    reorder: Option<f64>,
+    reorder_delay_ms: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -734,22 +754,15 @@ fn build_network(
     }
     links.sort_unstable();
     links.dedup();
-    let burst = match (raw.burst_enter_prob, raw.burst_exit_prob) {
-        (None, None) => None,
-        (Some(enter), Some(exit)) => Some(GilbertElliott {
-            p_good_to_bad: enter,
-            p_bad_to_good: exit,
-            loss_bad: raw.burst_loss.unwrap_or(1.0),
-        }),
-        _ => {
-            return Err(invalid(
-                path,
-                "network.burst_exit_prob",
-                "bursty loss needs both burst_enter_prob and burst_exit_prob",
-            ));
-        }
-    };
-    Ok(NetworkSpec {
+    let burst = burst_model(
+        raw.burst_enter_prob,
+        raw.burst_exit_prob,
+        raw.burst_loss,
+        None,
+        "network",
+        path,
+    )?;
+    let spec = NetworkSpec {
         links,
         latency_s: raw.latency_ms.unwrap_or(0.0) / 1000.0,
         loss: raw.loss.unwrap_or(0.0),
@@ -761,7 +774,70 @@ fn build_network(
             reorder_delay_s: raw.reorder_delay_ms.unwrap_or(0.0) / 1000.0,
             ..Default::default()
         },
-    })
+        overrides: Vec::new(),
+    };
+    with_link_overrides(spec, &raw.link, path)
+}
+
+fn burst_model(
+    enter: Option<f64>,
+    exit: Option<f64>,
+    loss: Option<f64>,
+    inherited: Option<GilbertElliott>,
+    at: &str,
+    path: &Path,
+) -> Result<Option<GilbertElliott>, IoError> {
+    match (enter, exit) {
+        (None, None) => Ok(inherited.map(|ge| GilbertElliott {
+            loss_bad: loss.unwrap_or(ge.loss_bad),
+            ..ge
+        })),
+        (Some(enter), Some(exit)) => Ok(Some(GilbertElliott {
+            p_good_to_bad: enter,
+            p_bad_to_good: exit,
+            loss_bad: loss.unwrap_or(1.0),
+        })),
+        _ => Err(invalid(
+            path,
+            &format!("{at}.burst_exit_prob"),
+            "bursty loss needs both burst_enter_prob and burst_exit_prob",
+        )),
+    }
+}
+
+/// Resolves each `[[network.link]]` against the network-wide model.
+fn with_link_overrides(
+    mut spec: NetworkSpec,
+    raw: &[RawLinkOverride],
+    path: &Path,
+) -> Result<NetworkSpec, IoError> {
+    let base = LinkModel {
+        latency_s: spec.latency_s,
+        loss: spec.loss,
+        ..spec.impairments
+    };
+    for (k, o) in raw.iter().enumerate() {
+        let at = format!("network.link[{k}]");
+        let ms = |v: Option<f64>, d: f64| v.map_or(d, |x| x / 1000.0);
+        let model = LinkModel {
+            latency_s: ms(o.latency_ms, base.latency_s),
+            loss: o.loss.unwrap_or(base.loss),
+            jitter_s: ms(o.jitter_ms, base.jitter_s),
+            burst: burst_model(
+                o.burst_enter_prob,
+                o.burst_exit_prob,
+                o.burst_loss,
+                base.burst,
+                &at,
+                path,
+            )?,
+            duplicate: o.duplicate.unwrap_or(base.duplicate),
+            reorder: o.reorder.unwrap_or(base.reorder),
+            reorder_delay_s: ms(o.reorder_delay_ms, base.reorder_delay_s),
+        };
+        spec.overrides.push(([o.from, o.to], model));
+    }
+    Ok(spec)
 }
 
 fn build_vehicle(

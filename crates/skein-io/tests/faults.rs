@@ -217,3 +217,54 @@ fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
         .fold(0.0, f64::max);
     assert!(worst_uav1 < 0.05, "UAV 1 dragged to {worst_uav1} m");
 }
+
+#[test]
+fn losses_are_attributed_to_their_cause() {
+    let s = run(load("ring5-leave-rejoin.toml"));
+    assert_eq!(s.status, "completed");
+    let cause = |id: u32| s.uavs.iter().find(|u| u.id == id).unwrap().lost_cause;
+    assert_eq!(cause(3), Some("left the formation (landed)"));
+    assert_eq!(cause(4), Some("cut off from the leader"));
+    assert_eq!(cause(1), None);
+    assert!(
+        s.formation
+            .as_ref()
+            .unwrap()
+            .formation_error_ss_max_m
+            .unwrap()
+            < 0.03
+    );
+    let radio = run(load("pair-radio-loss.toml"));
+    assert_eq!(radio.uavs[1].lost_cause, Some("radio silent"));
+}
+
+#[test]
+fn a_link_can_have_impairments_of_its_own() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml"),
+    )
+    .unwrap()
+    .replace("duration_s = 100.0", "duration_s = 20.0")
+    .replace("settle_s = 40.0", "settle_s = 10.0")
+    .replace(
+        "loss = 0.0\n",
+        "loss = 0.0\n\n[[network.link]]\nfrom = 2\nto = 1\nloss = 0.4\nlatency_ms = 10.0\n",
+    );
+    let scenario = skein_io::parse_scenario(&text, Path::new("own-link.toml")).unwrap();
+    let mut sim = Simulation::new(scenario).unwrap();
+    let mut rec = skein_sim::record::MemoryRecorder::default();
+    let Ok(summary) = sim.run(&mut rec, |_| true);
+    assert_eq!(summary.status, "completed");
+    let lost_share = |sender: u32| {
+        let sent: Vec<_> = rec.events.iter().filter(|e| e.sender == sender).collect();
+        sent.iter().filter(|e| !e.lost.is_empty()).count() as f64 / sent.len() as f64
+    };
+    assert!(lost_share(1) < 0.01, "{}", lost_share(1));
+    assert!((lost_share(2) - 0.4).abs() < 0.1, "{}", lost_share(2));
+    // An override for a link that does not exist is refused.
+    let bad = text.replace("from = 2\nto = 1\n", "from = 2\nto = 2\n");
+    let e = skein_io::parse_scenario(&bad, Path::new("own-link.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("network.link[0]"), "{e}");
+}

@@ -466,9 +466,16 @@ impl Simulation {
                 ..scenario.network.impairments
             };
             let mut links = Vec::with_capacity(graph.link_count());
+            let ids = graph.ids();
             for j in 0..graph.len() {
                 for &i in graph.receivers(j) {
-                    links.push((j, i, model));
+                    let own = scenario
+                        .network
+                        .overrides
+                        .iter()
+                        .find(|(l, _)| *l == [ids[j], ids[i]])
+                        .map(|(_, m)| *m);
+                    links.push((j, i, own.unwrap_or(model)));
                 }
             }
             let index: std::collections::HashMap<u32, usize> = graph
@@ -613,7 +620,11 @@ impl Simulation {
                     }
                     a.denied = agent.is_denied();
                     if agent.has_lost_leader() {
-                        a.metrics.on_lost_leader(t, dt);
+                        let own_radio_dead = self
+                            .formation
+                            .as_ref()
+                            .is_some_and(|f| f.network.is_silent(index, t));
+                        a.metrics.on_lost_leader(t, dt, own_radio_dead);
                     }
                     if out.triggered {
                         a.metrics.on_trigger(t);

@@ -56,6 +56,7 @@ pub struct UavMetrics {
     lost_leader_first_s: Option<f64>,
     lost_leader_time_s: f64,
     absent_time_s: f64,
+    lost_cause: Option<&'static str>,
 }
 
 /// Fault statistics of one UAV under an attack schedule.
@@ -134,19 +135,26 @@ impl UavMetrics {
             lost_leader_first_s: None,
             lost_leader_time_s: 0.0,
             absent_time_s: 0.0,
+            lost_cause: None,
         }
     }
 
     /// This UAV was out of the formation (departed) for one control step of `dt_s`.
     pub fn on_absent(&mut self, dt_s: f64) {
         self.absent_time_s += dt_s;
+        self.lost_cause.get_or_insert("left the formation (landed)");
     }
 
     /// This UAV held its position for one control step of `dt_s` because it had lost
     /// the leader.
-    pub fn on_lost_leader(&mut self, t_s: f64, dt_s: f64) {
+    pub fn on_lost_leader(&mut self, t_s: f64, dt_s: f64, own_radio_dead: bool) {
         self.lost_leader_first_s.get_or_insert(t_s);
         self.lost_leader_time_s += dt_s;
+        self.lost_cause.get_or_insert(if own_radio_dead {
+            "radio silent"
+        } else {
+            "cut off from the leader"
+        });
     }
 
     /// Enables the fault statistics: switches to the denial estimator are always
@@ -300,6 +308,7 @@ impl UavMetrics {
             lost_leader_s: self.lost_leader_first_s,
             lost_leader_time_s: self.comm.map(|_| self.lost_leader_time_s),
             absent_time_s: self.comm.map(|_| self.absent_time_s),
+            lost_cause: self.lost_cause,
             false_alarms: self.attack.map(|a| a.false_alarms),
             formation_error_max_during_attack_m: self
                 .attack
@@ -367,6 +376,9 @@ pub struct UavSummary {
     pub lost_leader_time_s: Option<f64>,
     /// Time it spent out of the formation after a scripted departure (landed).
     pub absent_time_s: Option<f64>,
+    /// Why it was first lost: "radio silent", "cut off from the leader" or "left the
+    /// formation (landed)"; null if it never was.
+    pub lost_cause: Option<&'static str>,
     /// Switches while the network was not attacked.
     pub false_alarms: Option<u64>,
     pub formation_error_max_during_attack_m: Option<f64>,

@@ -194,6 +194,8 @@ pub struct NetworkSpec {
     /// Every link's impairments beyond latency and loss (jitter, bursts, duplicates,
     /// reordering); `latency_s` and `loss` above are authoritative.
     pub impairments: skein_net::LinkModel,
+    /// Links with a model of their own (fully resolved, latency and loss included).
+    pub overrides: Vec<([u32; 2], skein_net::LinkModel)>,
 }
 
 /// Controller choice and tuning.
@@ -503,41 +505,23 @@ impl Scenario {
                 "is a probability: at most 1",
             ));
         }
-        let imp = &self.network.impairments;
-        let mut probabilities = vec![
-            ("network.duplicate", imp.duplicate),
-            ("network.reorder", imp.reorder),
-        ];
-        if let Some(ge) = imp.burst {
-            probabilities.extend([
-                ("network.burst_enter_prob", ge.p_good_to_bad),
-                ("network.burst_exit_prob", ge.p_bad_to_good),
-                ("network.burst_loss", ge.loss_bad),
-            ]);
-            if ge.p_bad_to_good <= 0.0 {
+        check_link_model("network", &self.network.impairments)?;
+        for (k, (link, model)) in self.network.overrides.iter().enumerate() {
+            let at = format!("network.link[{k}]");
+            if !self.network.links.contains(link) {
                 return Err(ScenarioError::new(
-                    "network.burst_exit_prob",
-                    "must be positive (bursts must end)",
+                    at,
+                    format!("[{}, {}] is not a network link", link[0], link[1]),
                 ));
             }
-        }
-        for (field, value) in probabilities {
-            if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
-                return Err(ScenarioError::new(
-                    field,
-                    format!("is a probability in [0, 1], got {value}"),
-                ));
-            }
-        }
-        for (field, value) in [
-            ("network.jitter_ms", imp.jitter_s),
-            ("network.reorder_delay_ms", imp.reorder_delay_s),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(ScenarioError::new(
-                    field,
-                    format!("must be a non-negative number, got {value}"),
-                ));
+            check_link_model(&at, model)?;
+            for (field, value) in [("latency_ms", model.latency_s), ("loss", model.loss)] {
+                if !(value.is_finite() && value >= 0.0) || (field == "loss" && value > 1.0) {
+                    return Err(ScenarioError::new(
+                        format!("{at}.{field}"),
+                        format!("invalid value {value}"),
+                    ));
+                }
             }
         }
         for (i, u) in self.uavs.iter().enumerate() {
@@ -682,6 +666,44 @@ impl Scenario {
         }
         Ok(formation)
     }
+}
+
+/// Probabilities in [0, 1], delays non-negative, bursts that end.
+fn check_link_model(at: &str, imp: &skein_net::LinkModel) -> Result<(), ScenarioError> {
+    let mut probabilities = vec![("duplicate", imp.duplicate), ("reorder", imp.reorder)];
+    if let Some(ge) = imp.burst {
+        probabilities.extend([
+            ("burst_enter_prob", ge.p_good_to_bad),
+            ("burst_exit_prob", ge.p_bad_to_good),
+            ("burst_loss", ge.loss_bad),
+        ]);
+        if ge.p_bad_to_good <= 0.0 {
+            return Err(ScenarioError::new(
+                format!("{at}.burst_exit_prob"),
+                "must be positive (bursts must end)",
+            ));
+        }
+    }
+    for (field, value) in probabilities {
+        if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+            return Err(ScenarioError::new(
+                format!("{at}.{field}"),
+                format!("is a probability in [0, 1], got {value}"),
+            ));
+        }
+    }
+    for (field, value) in [
+        ("jitter_ms", imp.jitter_s),
+        ("reorder_delay_ms", imp.reorder_delay_s),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(ScenarioError::new(
+                format!("{at}.{field}"),
+                format!("must be a non-negative number, got {value}"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn vehicle_field(e: &skein_vehicle::VehicleError) -> String {
