@@ -20,6 +20,14 @@ fn run(scenario: Scenario) -> Summary {
     s
 }
 
+fn ss_max(s: &Summary) -> f64 {
+    s.formation
+        .as_ref()
+        .unwrap()
+        .formation_error_ss_max_m
+        .unwrap()
+}
+
 fn worst_during_attack(s: &Summary) -> f64 {
     s.uavs
         .iter()
@@ -108,14 +116,7 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     // neighbour out make a UAV hold its position until it hears it again.
     let ring = run(load("ring5-bursty-30.toml"));
     assert_eq!(ring.status, "completed");
-    assert!(
-        ring.formation
-            .as_ref()
-            .unwrap()
-            .formation_error_ss_max_m
-            .unwrap()
-            < 2.0
-    );
+    assert!(ss_max(&ring) < 2.0);
 }
 
 #[test]
@@ -157,14 +158,7 @@ fn a_lost_radio_never_brings_the_others_down() {
     assert!((u2.lost_leader_time_s.unwrap() - 13.9).abs() < 0.5);
     assert_eq!(u1.lost_leader_s, None);
     // Both are back in formation after the outage.
-    assert!(
-        s.formation
-            .as_ref()
-            .unwrap()
-            .formation_error_ss_max_m
-            .unwrap()
-            < 0.03
-    );
+    assert!(ss_max(&s) < 0.03);
     let ring = run(load("ring5-radio-loss.toml"));
     assert_eq!(ring.status, "completed");
     assert_eq!(ring.unreachable_uavs, vec![3, 4, 5]);
@@ -175,19 +169,14 @@ fn a_lost_radio_never_brings_the_others_down() {
         .map(|u| u.id)
         .collect();
     assert_eq!(held, vec![3, 4]);
-    assert!(
-        ring.formation
-            .as_ref()
-            .unwrap()
-            .formation_error_ss_max_m
-            .unwrap()
-            < 0.03
-    );
+    assert!(ss_max(&ring) < 0.03);
 }
 
 #[test]
 fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
-    let s = run(load("pair-leave-rejoin.toml"));
+    let mut sim = Simulation::new(load("pair-leave-rejoin.toml")).unwrap();
+    let mut rec = skein_sim::record::MemoryRecorder::default();
+    let Ok(s) = sim.run(&mut rec, |_| true);
     assert_eq!(s.status, "completed");
     let (u1, u2) = (&s.uavs[0], &s.uavs[1]);
     assert!(
@@ -196,19 +185,9 @@ fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
         u2.absent_time_s
     );
     assert_eq!(u1.absent_time_s, Some(0.0));
-    assert!(
-        s.formation
-            .as_ref()
-            .unwrap()
-            .formation_error_ss_max_m
-            .unwrap()
-            < 0.03
-    );
+    assert!(ss_max(&s) < 0.03);
     // UAV 1 hears the leader: it keeps its slot while UAV 2 is away and when it
     // comes back (the returning UAV flies to its slot before it rejoins).
-    let mut sim = Simulation::new(load("pair-leave-rejoin.toml")).unwrap();
-    let mut rec = skein_sim::record::MemoryRecorder::default();
-    let Ok(_) = sim.run(&mut rec, |_| true);
     let worst_uav1 = rec
         .rows
         .iter()
@@ -226,14 +205,7 @@ fn losses_are_attributed_to_their_cause() {
     assert_eq!(cause(3), Some("left the formation (landed)"));
     assert_eq!(cause(4), Some("cut off from the leader"));
     assert_eq!(cause(1), None);
-    assert!(
-        s.formation
-            .as_ref()
-            .unwrap()
-            .formation_error_ss_max_m
-            .unwrap()
-            < 0.03
-    );
+    assert!(ss_max(&s) < 0.03);
     let radio = run(load("pair-radio-loss.toml"));
     assert_eq!(radio.uavs[1].lost_cause, Some("radio silent"));
 }
