@@ -263,6 +263,7 @@ impl FormationAgent {
         t_s: f64,
         est: &TranslationalEstimate,
         leader: &ReferenceSample,
+        shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
     ) -> AgentOutput {
         let g = self.design.gains;
         let (kp, kv) = (self.design.kp, self.design.kv);
@@ -328,17 +329,19 @@ impl FormationAgent {
                 next_due_s: t_s + heartbeat_s,
             });
         }
-        self.output(est, leader, broadcast, due)
+        self.output(est, leader, broadcast, due, shape)
     }
 
     /// The command from the held feedback, the leader feed-forward and the local
-    /// disturbance cancellation, saturated; the observer is propagated with it.
+    /// disturbance cancellation, saturated, then shaped (and saturated again); the
+    /// observer is propagated with the result.
     fn output(
         &mut self,
         est: &TranslationalEstimate,
         leader: &ReferenceSample,
         broadcast: Option<StateMessage>,
         triggered: bool,
+        shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
     ) -> AgentOutput {
         let mut accel = self.held_feedback;
         if self.cfg.leader_feedforward && !self.lost_leader {
@@ -352,6 +355,16 @@ impl FormationAgent {
             self.cfg.max_horizontal_accel_mps2,
             self.cfg.max_vertical_accel_mps2,
         );
+        let shaped = shape(&accel, est);
+        let accel = if shaped == accel {
+            accel
+        } else {
+            saturate_accel(
+                shaped,
+                self.cfg.max_horizontal_accel_mps2,
+                self.cfg.max_vertical_accel_mps2,
+            )
+        };
         self.observer.predict(&accel);
         AgentOutput {
             accel_cmd_mps2: accel,
@@ -390,6 +403,21 @@ impl FormationAgent {
         measured_position_m: &Vector3<f64>,
         leader: &ReferenceSample,
     ) -> AgentOutput {
+        self.step_shaped(t_s, measured_position_m, leader, &mut |a, _| *a)
+    }
+
+    /// [`Self::step`] with the command shaped before it is applied (collision
+    /// avoidance): `shape` gets the formation command and the UAV's estimate and
+    /// returns the command to fly, which is saturated to the envelope and is what
+    /// the observer is propagated with (otherwise it would read the shaping as a
+    /// disturbance and cancel it).
+    pub fn step_shaped(
+        &mut self,
+        t_s: f64,
+        measured_position_m: &Vector3<f64>,
+        leader: &ReferenceSample,
+        shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
+    ) -> AgentOutput {
         let est = self.observer.correct(measured_position_m);
         self.output_error = self.observer.innovation();
         self.velocity_estimate = est.velocity_mps;
@@ -421,7 +449,7 @@ impl FormationAgent {
                 self.held_feedback = -(zd.fixed_rows::<3>(0) * self.design.kp
                     + zd.fixed_rows::<3>(3) * self.design.kv)
                     * self.design.gains.eta1;
-                return self.output(&est, leader, None, false);
+                return self.output(&est, leader, None, false, shape);
             }
         }
         let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
@@ -443,7 +471,7 @@ impl FormationAgent {
             self.paper_z = self.held_z;
         }
         if self.denied {
-            return self.step_denied(t_s, &est, leader);
+            return self.step_denied(t_s, &est, leader, shape);
         }
         // All UAVs re-trigger when communication returns (after the dwell time).
         self.return_pending |= was_denied;
@@ -573,6 +601,6 @@ impl FormationAgent {
             });
         }
 
-        self.output(&est, leader, broadcast, triggered)
+        self.output(&est, leader, broadcast, triggered, shape)
     }
 }

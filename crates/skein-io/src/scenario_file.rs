@@ -4,12 +4,13 @@
 use crate::IoError;
 use nalgebra::Vector3;
 use serde::Deserialize;
+use skein_avoid::{AvoidanceMethod, Obstacle};
 use skein_formation::agent::DenialEstimator;
 use skein_formation::{Graph, SelfTriggerRule, TriggerMode};
 use skein_net::{AttackModel, GilbertElliott, LinkModel};
 use skein_sim::{
-    AttackSpec, ControllerKind, ControllerSpec, DisturbanceSpec, NetworkSpec, PlantKind, Scenario,
-    SimConfig, UavSpec,
+    AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
+    NetworkSpec, PlantKind, Scenario, SimConfig, UavSpec,
 };
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
@@ -43,6 +44,70 @@ struct RawScenario {
     attack: RawAttack,
     #[serde(default, rename = "outage")]
     outages: Vec<RawOutage>,
+    avoidance: Option<RawAvoidance>,
+    #[serde(default, rename = "obstacle")]
+    obstacles: Vec<RawObstacle>,
+    field: Option<RawField>,
+}
+
+/// `[avoidance]`: every field but `method` has a default (docs/avoidance.md).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAvoidance {
+    method: String,
+    influence_range_m: Option<f64>,
+    safety_distance_m: Option<f64>,
+    repulsion_gain: Option<f64>,
+    inter_uav_gain: Option<f64>,
+    damping_per_s: Option<f64>,
+    min_clearance_m: Option<f64>,
+    cbf_rate_per_s: Option<f64>,
+    sensing_range_m: Option<f64>,
+    escape: Option<bool>,
+    stall_time_s: Option<f64>,
+    stall_speed_mps: Option<f64>,
+    stall_distance_m: Option<f64>,
+    escape_accel_mps2: Option<f64>,
+    escape_timeout_s: Option<f64>,
+    escape_progress_m: Option<f64>,
+    max_speed_near_mps: Option<f64>,
+    reform_error_m: Option<f64>,
+    goal_tolerance_m: Option<f64>,
+}
+
+/// `[[obstacle]]`: a column (`center_m = [x, y]`, `radius_m`, optional `height_m`),
+/// a sphere (`center_m = [x, y, z]`, `radius_m`) or a box (`min_m`, `max_m`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObstacle {
+    kind: RawObstacleKind,
+    center_m: Option<Vec<f64>>,
+    radius_m: Option<f64>,
+    height_m: Option<f64>,
+    min_m: Option<[f64; 3]>,
+    max_m: Option<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+enum RawObstacleKind {
+    Column,
+    Sphere,
+    Box,
+}
+
+/// `[field]`: a seeded random forest of columns.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawField {
+    count: usize,
+    region_min_m: [f64; 2],
+    region_max_m: [f64; 2],
+    /// `[min, max]`.
+    radius_m: [f64; 2],
+    height_m: Option<f64>,
+    min_gap_m: f64,
+    clear_radius_m: Option<f64>,
 }
 
 /// A scripted radio outage: the UAV neither sends nor hears anything.
@@ -459,6 +524,7 @@ fn default_inner_rate_hz(plant_rate_hz: u32, control_rate_hz: u32) -> u32 {
 }
 
 fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
+    let avoidance = build_avoidance(&raw, path)?;
     let (preset, vehicle) = build_vehicle(&raw.vehicle, path)?;
     let defaults = SimConfig::default();
     let sim = SimConfig {
@@ -659,7 +725,143 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         controller,
         network,
         attack,
+        avoidance,
     })
+}
+
+fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<AvoidanceSpec, IoError> {
+    let mut spec = AvoidanceSpec::default();
+    if let Some(a) = &raw.avoidance {
+        spec.declared = true;
+        let c = &mut spec.config;
+        c.method = AvoidanceMethod::parse(&a.method).ok_or_else(|| {
+            invalid(
+                path,
+                "avoidance.method",
+                format!(
+                    "unknown method {:?}: use none, apf, cbf or apf+cbf",
+                    a.method
+                ),
+            )
+        })?;
+        for (slot, value) in [
+            (&mut c.influence_range_m, a.influence_range_m),
+            (&mut c.safety_distance_m, a.safety_distance_m),
+            (&mut c.repulsion_gain, a.repulsion_gain),
+            (&mut c.inter_uav_gain, a.inter_uav_gain),
+            (&mut c.damping_per_s, a.damping_per_s),
+            (&mut c.min_clearance_m, a.min_clearance_m),
+            (&mut c.cbf_rate_per_s, a.cbf_rate_per_s),
+            (&mut c.sensing_range_m, a.sensing_range_m),
+            (&mut c.stall_time_s, a.stall_time_s),
+            (&mut c.stall_speed_mps, a.stall_speed_mps),
+            (&mut c.stall_distance_m, a.stall_distance_m),
+            (&mut c.escape_accel_mps2, a.escape_accel_mps2),
+            (&mut c.escape_timeout_s, a.escape_timeout_s),
+            (&mut c.escape_progress_m, a.escape_progress_m),
+            (&mut c.max_speed_near_mps, a.max_speed_near_mps),
+            (&mut spec.reform_error_m, a.reform_error_m),
+            (&mut spec.goal_tolerance_m, a.goal_tolerance_m),
+        ] {
+            if let Some(v) = value {
+                *slot = v;
+            }
+        }
+        if let Some(e) = a.escape {
+            c.escape = e;
+        }
+    }
+    for (i, o) in raw.obstacles.iter().enumerate() {
+        let at = |f: &str| format!("obstacle[{i}].{f}");
+        let need = |v: Option<f64>, f: &str| v.ok_or_else(|| invalid(path, &at(f), "is required"));
+        let reject = |present: bool, f: &str, kind: &str| {
+            if present {
+                Err(invalid(path, &at(f), format!("does not apply to a {kind}")))
+            } else {
+                Ok(())
+            }
+        };
+        let center = o.center_m.as_deref();
+        let obstacle = match o.kind {
+            RawObstacleKind::Column => {
+                reject(o.min_m.is_some(), "min_m", "column")?;
+                reject(o.max_m.is_some(), "max_m", "column")?;
+                let c = match center {
+                    Some([x, y]) => nalgebra::Vector2::new(*x, *y),
+                    Some(other) => {
+                        return Err(invalid(
+                            path,
+                            &at("center_m"),
+                            format!("a column's centre is [x, y], got {} values", other.len()),
+                        ))
+                    }
+                    None => return Err(invalid(path, &at("center_m"), "is required")),
+                };
+                Obstacle::Column {
+                    center_m: c,
+                    radius_m: need(o.radius_m, "radius_m")?,
+                    height_m: o.height_m,
+                }
+            }
+            RawObstacleKind::Sphere => {
+                reject(o.min_m.is_some(), "min_m", "sphere")?;
+                reject(o.max_m.is_some(), "max_m", "sphere")?;
+                reject(o.height_m.is_some(), "height_m", "sphere")?;
+                let c = match center {
+                    Some([x, y, z]) => Vector3::new(*x, *y, *z),
+                    Some(other) => {
+                        return Err(invalid(
+                            path,
+                            &at("center_m"),
+                            format!("a sphere's centre is [x, y, z], got {} values", other.len()),
+                        ))
+                    }
+                    None => return Err(invalid(path, &at("center_m"), "is required")),
+                };
+                Obstacle::Sphere {
+                    center_m: c,
+                    radius_m: need(o.radius_m, "radius_m")?,
+                }
+            }
+            RawObstacleKind::Box => {
+                reject(center.is_some(), "center_m", "box")?;
+                reject(o.radius_m.is_some(), "radius_m", "box")?;
+                reject(o.height_m.is_some(), "height_m", "box")?;
+                let min_m = o
+                    .min_m
+                    .ok_or_else(|| invalid(path, &at("min_m"), "is required"))?;
+                let max_m = o
+                    .max_m
+                    .ok_or_else(|| invalid(path, &at("max_m"), "is required"))?;
+                Obstacle::Box {
+                    min_m: v3(min_m),
+                    max_m: v3(max_m),
+                }
+            }
+        };
+        obstacle.validate().map_err(|e| {
+            let field = match &e {
+                skein_avoid::ObstacleError::NotPositive { field, .. }
+                | skein_avoid::ObstacleError::NotFinite { field } => at(field),
+                skein_avoid::ObstacleError::EmptyBox => at("max_m"),
+            };
+            invalid(path, &field, e.to_string())
+        })?;
+        spec.obstacles.push(obstacle);
+    }
+    if let Some(f) = &raw.field {
+        spec.field = Some(FieldSpec {
+            count: f.count,
+            region_min_m: nalgebra::Vector2::from(f.region_min_m),
+            region_max_m: nalgebra::Vector2::from(f.region_max_m),
+            radius_min_m: f.radius_m[0],
+            radius_max_m: f.radius_m[1],
+            height_m: f.height_m,
+            min_gap_m: f.min_gap_m,
+            clear_radius_m: f.clear_radius_m.unwrap_or(1.0),
+        });
+    }
+    Ok(spec)
 }
 
 fn build_attack(

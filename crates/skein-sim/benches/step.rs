@@ -40,6 +40,7 @@ fn scenario() -> Scenario {
         },
         network: Default::default(),
         attack: Default::default(),
+        avoidance: Default::default(),
     }
 }
 

@@ -3,13 +3,19 @@
 //! is an [`Agent`]: its plant, its inner loops, its estimator and controller, and the
 //! seeded disturbances that act on it.
 
-use crate::metrics::{AttitudeStepTest, FormationSummary, MetricSample, Summary, UavMetrics};
+use crate::metrics::{
+    AttitudeStepTest, AvoidanceSummary, CollisionReport, FormationSummary, MetricSample, Summary,
+    UavMetrics,
+};
+use crate::proximity::{neighbour_lists, Broadphase};
 use crate::record::{EventRow, Recorder, TrajectoryRow};
 use crate::scenario::{ControllerKind, PlantKind, Scenario, ScenarioError};
 use crate::SCHEMA_VERSION;
 use nalgebra::Vector6;
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
+use skein_avoid::avoid::AccelLimits;
+use skein_avoid::{AvoidanceMethod, AvoidanceOutput, Avoider, Kinematics, ObstacleMap};
 use skein_formation::agent::AgentConfig;
 use skein_formation::{FormationAgent, Graph, StateMessage};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
@@ -28,6 +34,13 @@ use skein_vehicle::position::PositionPid;
 
 /// Quadrotor formations at least this large step their UAVs' plants on all cores.
 const PARALLEL_MIN_UAVS: usize = 256;
+
+/// Above this many UAVs, the smallest separation is only measured between UAVs
+/// the collision check's broad phase lists (pairs within two radii + 1 m).
+const ALL_PAIRS_MAX_UAVS: usize = 64;
+
+/// Range of the sampled (not exact) obstacle clearance when nothing is near (m).
+const FAR_CLEARANCE_RANGE_M: f64 = 5.0;
 
 /// Position or speed beyond which a run counts as diverged.
 const DIVERGED_POSITION_M: f64 = 1.0e5;
@@ -163,6 +176,55 @@ struct Agent {
     reference: ReferenceSample,
     measured_position_m: Vector3<f64>,
     metrics: UavMetrics,
+    avoider: Option<Avoider>,
+    track: AvoidTrack,
+}
+
+/// What the engine records about avoidance for one UAV.
+#[derive(Debug, Clone)]
+struct AvoidTrack {
+    min_clearance_m: f64,
+    min_centre_distance_m: f64,
+    engaged_s: f64,
+    last_engaged_s: Option<f64>,
+    /// Last sample with the formation error above the re-form bound, and whether
+    /// the newest sample is.
+    last_above_reform_s: Option<f64>,
+    above_reform_now: bool,
+    stall_times_s: Vec<f64>,
+    infeasible_steps: u64,
+    goal_time_s: Option<f64>,
+    goal_error_m: f64,
+}
+
+impl AvoidTrack {
+    fn new() -> Self {
+        Self {
+            min_clearance_m: f64::INFINITY,
+            min_centre_distance_m: f64::INFINITY,
+            engaged_s: 0.0,
+            last_engaged_s: None,
+            last_above_reform_s: None,
+            above_reform_now: false,
+            stall_times_s: Vec::new(),
+            infeasible_steps: 0,
+            goal_time_s: None,
+            goal_error_m: f64::INFINITY,
+        }
+    }
+
+    fn on_step(&mut self, t_s: f64, dt_s: f64, out: &AvoidanceOutput) {
+        if out.engaged {
+            self.engaged_s += dt_s;
+            self.last_engaged_s = Some(t_s);
+        }
+        if out.stall_detected {
+            self.stall_times_s.push(t_s);
+        }
+        if out.infeasible {
+            self.infeasible_steps += 1;
+        }
+    }
 }
 
 impl Agent {
@@ -235,6 +297,13 @@ pub struct Simulation {
     unreachable: Vec<u32>,
     warnings: Vec<String>,
     pending_events: Vec<EventRow>,
+    map: ObstacleMap,
+    body_radius_m: f64,
+    broadphase: Broadphase,
+    /// More than one UAV or any obstacle: check true geometry every plant step.
+    checks_geometry: bool,
+    goal_m: Vector3<f64>,
+    control_dt_s: f64,
 }
 
 /// What the engine keeps for the formation controller: the graph, the simulated
@@ -413,6 +482,17 @@ impl Simulation {
                     scenario.attack.recovery_bound_m,
                 );
             }
+            let avoider = (scenario.avoidance.config.method != AvoidanceMethod::None).then(|| {
+                Avoider::new(
+                    scenario.avoidance.config,
+                    u.id,
+                    scenario.vehicle.body_radius_m,
+                    AccelLimits {
+                        horizontal_mps2: inner.max_horizontal_accel_mps2(),
+                        vertical_mps2: 0.8 * g,
+                    },
+                )
+            });
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
                 Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
@@ -447,6 +527,8 @@ impl Simulation {
                 reference: ReferenceSample::default(),
                 measured_position_m: u.start_m,
                 metrics,
+                avoider,
+                track: AvoidTrack::new(),
             });
         }
         let total_ticks = (scenario.duration_s * s.plant_rate_hz as f64).round() as u64;
@@ -511,7 +593,14 @@ impl Simulation {
                 graph,
             }
         });
+        let map = scenario.obstacle_map()?;
         Ok(Self {
+            checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
+            map,
+            body_radius_m: true_vehicle.body_radius_m,
+            broadphase: Broadphase::default(),
+            goal_m: scenario.goal_m(),
+            control_dt_s: control_dt,
             control_div: (s.plant_rate_hz / s.control_rate_hz) as u64,
             inner_div: (s.plant_rate_hz / s.inner_rate_hz) as u64,
             log_div: (s.plant_rate_hz / s.log_rate_hz) as u64,
@@ -570,19 +659,68 @@ impl Simulation {
                 }
             }
         }
-        for index in 0..self.agents.len() {
+        for a in &mut self.agents {
+            a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
+        }
+        // What each avoider senses of the others: measured positions and velocities
+        // of the UAVs within its range (on-board relative sensing, not the network).
+        let avoid = self.scenario.avoidance.config;
+        let (kin, sensed) = if avoid.method != AvoidanceMethod::None && self.agents.len() > 1 {
+            let kin: Vec<Kinematics> = self
+                .agents
+                .iter()
+                .map(|a| Kinematics {
+                    position_m: a.measured_position_m,
+                    velocity_mps: a.airframe.velocity(),
+                })
+                .collect();
+            let vmax = kin
+                .iter()
+                .map(|k| k.velocity_mps.norm())
+                .fold(0.0, f64::max);
+            let limit = self
+                .agents
+                .first()
+                .map_or(1.0, |a| a.inner.max_horizontal_accel_mps2());
+            let range = avoid.sensing_range_m.max(
+                vmax / avoid.cbf_rate_per_s + vmax * vmax / (2.0 * limit) + avoid.min_clearance_m,
+            );
+            let positions: Vec<Vector3<f64>> = kin.iter().map(|k| k.position_m).collect();
+            let lists = neighbour_lists(&positions, 2.0 * self.body_radius_m + range);
+            (kin, lists)
+        } else {
+            (Vec::new(), vec![Vec::new(); self.agents.len()])
+        };
+        for (index, sensed_here) in sensed.iter().enumerate() {
             let a = &mut self.agents[index];
             a.reference = ReferenceSample {
                 position_m: leader.position_m + a.offset_m,
                 ..leader
             };
-            a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
             a.triggered_now = false;
+            let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+            let map = &self.map;
             let velocity_est = match &mut a.outer {
                 OuterLoop::Pid { pid, observer } => {
                     let est = observer.correct(&a.measured_position_m);
                     a.accel_cmd_mps2 =
                         pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
+                    if let Some(av) = a.avoider.as_mut() {
+                        let own = Kinematics {
+                            position_m: est.position_m,
+                            velocity_mps: est.velocity_mps,
+                        };
+                        let r = av.command(
+                            t,
+                            &own,
+                            &a.reference.position_m,
+                            &a.accel_cmd_mps2,
+                            &others,
+                            map,
+                        );
+                        a.track.on_step(t, dt, &r);
+                        a.accel_cmd_mps2 = r.accel_mps2;
+                    }
                     observer.predict(&a.accel_cmd_mps2);
                     est.velocity_mps
                 }
@@ -607,7 +745,31 @@ impl Simulation {
                         accel_mps2: leader_ahead.accel_mps2,
                         ..leader
                     };
-                    let out = agent.step(t, &a.measured_position_m, &leader_ff);
+                    let out = match a.avoider.as_mut() {
+                        Some(av) => {
+                            let slot = a.reference.position_m;
+                            let mut result = None;
+                            let out = agent.step_shaped(
+                                t,
+                                &a.measured_position_m,
+                                &leader_ff,
+                                &mut |nominal, est| {
+                                    let own = Kinematics {
+                                        position_m: est.position_m,
+                                        velocity_mps: est.velocity_mps,
+                                    };
+                                    let r = av.command(t, &own, &slot, nominal, &others, map);
+                                    result = Some(r);
+                                    r.accel_mps2
+                                },
+                            );
+                            if let Some(r) = result {
+                                a.track.on_step(t, dt, &r);
+                            }
+                            out
+                        }
+                        None => agent.step(t, &a.measured_position_m, &leader_ff),
+                    };
                     a.accel_cmd_mps2 = out.accel_cmd_mps2;
                     a.triggered_now = out.triggered;
                     if agent.is_denied() && !a.denied {
@@ -726,9 +888,22 @@ impl Simulation {
             .formation
             .as_ref()
             .is_some_and(|f| f.network.attack().is_attacked(t));
+        let av = &self.scenario.avoidance;
+        let track_goal = av.reported();
         for a in &mut self.agents {
             let p = a.airframe.position();
             let error = (p - leader.position_m - a.offset_m).norm();
+            if track_goal {
+                let tr = &mut a.track;
+                tr.above_reform_now = error > av.reform_error_m;
+                if tr.above_reform_now {
+                    tr.last_above_reform_s = Some(t);
+                }
+                tr.goal_error_m = (p - self.goal_m - a.offset_m).norm();
+                if tr.goal_error_m < av.goal_tolerance_m && tr.goal_time_s.is_none() {
+                    tr.goal_time_s = Some(t);
+                }
+            }
             let q = a.airframe.attitude();
             let e = EulerZyx::from_quaternion(&q);
             let cmd = EulerZyx::from_quaternion(&a.setpoint.world_from_body);
@@ -809,7 +984,90 @@ impl Simulation {
         if let Some(status) = first_failure {
             self.status.get_or_insert(status);
         }
+        if self.checks_geometry && self.status.is_none() {
+            if let Some(status) = self.geometry_check(t_next) {
+                self.status = Some(status);
+            }
+        }
         self.tick += 1;
+    }
+
+    /// True geometry after a plant step: bodies against obstacles and each other.
+    fn geometry_check(&mut self, t_s: f64) -> Option<RunStatus> {
+        let r = self.body_radius_m;
+        if self.broadphase.stale(t_s) {
+            let positions: Vec<Vector3<f64>> =
+                self.agents.iter().map(|a| a.airframe.position()).collect();
+            let vmax = self
+                .agents
+                .iter()
+                .map(|a| a.airframe.velocity().norm())
+                .fold(0.0, f64::max);
+            self.broadphase.rebuild(t_s, &positions, vmax, &self.map, r);
+            // Sampled values for what is not near enough to be checked exactly.
+            if !self.map.is_empty() {
+                for (i, a) in self.agents.iter_mut().enumerate() {
+                    if self.broadphase.obstacles[i].is_empty() {
+                        if let Some(q) = self.map.nearest(&positions[i], r, FAR_CLEARANCE_RANGE_M) {
+                            a.track.min_clearance_m = a.track.min_clearance_m.min(q.clearance_m);
+                        }
+                    }
+                }
+            }
+            if self.agents.len() <= ALL_PAIRS_MAX_UAVS {
+                for i in 0..positions.len() {
+                    for j in i + 1..positions.len() {
+                        let d = (positions[i] - positions[j]).norm();
+                        let ti = &mut self.agents[i].track;
+                        ti.min_centre_distance_m = ti.min_centre_distance_m.min(d);
+                        let tj = &mut self.agents[j].track;
+                        tj.min_centre_distance_m = tj.min_centre_distance_m.min(d);
+                    }
+                }
+            }
+        }
+        let mut failure = None;
+        let obstacles = self.map.obstacles();
+        for (i, list) in self.broadphase.obstacles.iter().enumerate() {
+            let a = &mut self.agents[i];
+            let p = a.airframe.position();
+            for &k in list {
+                let clearance = obstacles[k].signed_distance(&p).0 - r;
+                a.track.min_clearance_m = a.track.min_clearance_m.min(clearance);
+                if clearance < 0.0 && failure.is_none() {
+                    failure = Some(RunStatus::Collision {
+                        uav: a.id,
+                        t_s,
+                        with: describe_obstacle(k, &obstacles[k]),
+                        speed_mps: a.airframe.velocity().norm(),
+                    });
+                }
+            }
+        }
+        for &(i, j) in &self.broadphase.pairs {
+            let (pi, vi) = (
+                self.agents[i].airframe.position(),
+                self.agents[i].airframe.velocity(),
+            );
+            let (pj, vj) = (
+                self.agents[j].airframe.position(),
+                self.agents[j].airframe.velocity(),
+            );
+            let d = (pi - pj).norm();
+            for k in [i, j] {
+                let tr = &mut self.agents[k].track;
+                tr.min_centre_distance_m = tr.min_centre_distance_m.min(d);
+            }
+            if d < 2.0 * r && failure.is_none() {
+                failure = Some(RunStatus::Collision {
+                    uav: self.agents[i].id,
+                    t_s,
+                    with: format!("UAV {}", self.agents[j].id),
+                    speed_mps: (vi - vj).norm(),
+                });
+            }
+        }
+        failure
     }
 
     fn flush_events<R: Recorder>(&mut self, recorder: &mut R) -> Result<(), R::Error> {
@@ -875,6 +1133,7 @@ impl Simulation {
     pub fn summary(&self) -> Summary {
         let status = self.status.clone().unwrap_or(RunStatus::Completed);
         let sc = &self.scenario;
+        let avoidance = self.avoidance_summary(&status);
         Summary {
             schema: SCHEMA_VERSION,
             scenario: sc.name.clone(),
@@ -926,10 +1185,123 @@ impl Simulation {
                         / (self.agents.len() as f64 * elapsed),
                     links: f.graph.link_count(),
                     eta1_min: f.eta1_min,
+                    reform_time_s: avoidance.as_ref().and_then(|a| a.reform_time_s),
                 }
             }),
-            uavs: self.agents.iter().map(|a| a.metrics.summary()).collect(),
+            collision: match &status {
+                RunStatus::Collision {
+                    uav,
+                    t_s,
+                    with,
+                    speed_mps,
+                } => Some(CollisionReport {
+                    uav: *uav,
+                    with: with.clone(),
+                    t_s: *t_s,
+                    speed_mps: *speed_mps,
+                }),
+                _ => None,
+            },
+            avoidance,
+            uavs: self.agents.iter().map(|a| self.uav_summary(a)).collect(),
         }
+    }
+}
+
+impl Simulation {
+    fn uav_summary(&self, a: &Agent) -> crate::UavSummary {
+        let mut s = a.metrics.summary();
+        let tr = &a.track;
+        let finite = |x: f64| x.is_finite().then_some(x);
+        if !self.map.is_empty() {
+            s.min_obstacle_clearance_m = finite(tr.min_clearance_m);
+        }
+        if self.agents.len() > 1 {
+            s.min_separation_m = finite(tr.min_centre_distance_m);
+            s.min_separation_gap_m =
+                finite(tr.min_centre_distance_m).map(|d| d - 2.0 * self.body_radius_m);
+        }
+        if self.scenario.avoidance.reported() {
+            s.stall_events = Some(tr.stall_times_s.len() as u32);
+            s.stall_times_s = Some(tr.stall_times_s.clone());
+            s.reached_goal = Some(tr.goal_error_m < self.scenario.avoidance.goal_tolerance_m);
+            s.goal_time_s = tr.goal_time_s;
+            s.avoidance_engaged_s = Some(tr.engaged_s);
+            s.cbf_infeasible_steps = Some(tr.infeasible_steps);
+        }
+        s
+    }
+
+    fn avoidance_summary(&self, status: &RunStatus) -> Option<AvoidanceSummary> {
+        let av = &self.scenario.avoidance;
+        if !av.reported() {
+            return None;
+        }
+        let tracks: Vec<&AvoidTrack> = self.agents.iter().map(|a| &a.track).collect();
+        let field_exit_s = tracks
+            .iter()
+            .filter_map(|t| t.last_engaged_s)
+            .fold(None, |m: Option<f64>, t| Some(m.map_or(t, |m| m.max(t))));
+        let reformed = tracks.iter().all(|t| !t.above_reform_now);
+        let reformed_at = tracks
+            .iter()
+            .filter_map(|t| t.last_above_reform_s)
+            .map(|t| t + self.control_dt_s)
+            .fold(0.0, f64::max);
+        let reform_time_s = match (reformed, field_exit_s) {
+            (false, _) => None,
+            (true, Some(exit)) => Some((reformed_at - exit).max(0.0)),
+            (true, None) => Some(0.0),
+        };
+        let min = |f: &dyn Fn(&AvoidTrack) -> f64| {
+            let m = tracks.iter().map(|t| f(t)).fold(f64::INFINITY, f64::min);
+            m.is_finite().then_some(m)
+        };
+        let reached_goal = tracks.iter().all(|t| t.goal_error_m < av.goal_tolerance_m);
+        let collided = matches!(status, RunStatus::Collision { .. });
+        Some(AvoidanceSummary {
+            method: av.config.method.name(),
+            obstacles: self.map.len(),
+            reform_time_s,
+            field_exit_s,
+            reform_error_m: av.reform_error_m,
+            collisions: u32::from(collided),
+            stall_events: tracks.iter().map(|t| t.stall_times_s.len() as u32).sum(),
+            min_obstacle_clearance_m: if self.map.is_empty() {
+                None
+            } else {
+                min(&|t| t.min_clearance_m)
+            },
+            min_separation_m: if self.agents.len() > 1 {
+                min(&|t| t.min_centre_distance_m)
+            } else {
+                None
+            },
+            min_separation_gap_m: if self.agents.len() > 1 {
+                min(&|t| t.min_centre_distance_m).map(|d| d - 2.0 * self.body_radius_m)
+            } else {
+                None
+            },
+            reached_goal,
+            success: matches!(status, RunStatus::Completed) && reached_goal && reformed,
+        })
+    }
+}
+
+fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> String {
+    match o {
+        skein_avoid::Obstacle::Column { center_m, .. } => format!(
+            "obstacle[{index}] (column at ({:.2}, {:.2}))",
+            center_m.x, center_m.y
+        ),
+        skein_avoid::Obstacle::Sphere { center_m, .. } => format!(
+            "obstacle[{index}] (sphere at ({:.2}, {:.2}, {:.2}))",
+            center_m.x, center_m.y, center_m.z
+        ),
+        skein_avoid::Obstacle::Box { min_m, max_m } => format!(
+            "obstacle[{index}] (box from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}))",
+            min_m.x, min_m.y, min_m.z, max_m.x, max_m.y, max_m.z
+        ),
     }
 }
 

@@ -5,15 +5,16 @@
 
 pub mod engine;
 pub mod metrics;
+pub mod proximity;
 pub mod record;
 pub mod scenario;
 
 pub use engine::{RunStatus, Simulation};
-pub use metrics::{FormationSummary, Summary, UavSummary};
+pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, UavSummary};
 pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{
-    AttackSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FormationSpec, NetworkSpec,
-    PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
+    AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
+    FormationSpec, NetworkSpec, PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
 };
 
 /// Version of the scenario format and of summary.json.

@@ -313,6 +313,15 @@ impl UavMetrics {
             formation_error_max_during_attack_m: self
                 .attack
                 .and_then(|a| a.scheduled.then_some(a.error_max_during_attack)),
+            min_obstacle_clearance_m: None,
+            min_separation_m: None,
+            min_separation_gap_m: None,
+            stall_events: None,
+            stall_times_s: None,
+            reached_goal: None,
+            goal_time_s: None,
+            avoidance_engaged_s: None,
+            cbf_infeasible_steps: None,
             recovery_time_s: self.attack.and_then(|a| {
                 if a.samples_after_end == 0 || a.above_at_last_sample {
                     None
@@ -384,6 +393,62 @@ pub struct UavSummary {
     pub formation_error_max_during_attack_m: Option<f64>,
     /// Time after the last attack ends until the error stays under the recovery bound.
     pub recovery_time_s: Option<f64>,
+    /// Smallest true clearance, UAV body to obstacle surface, over the run (null
+    /// without obstacles). Exact below 1 m (checked every plant step), sampled above.
+    pub min_obstacle_clearance_m: Option<f64>,
+    /// Smallest true distance between this UAV's centre and another's (null for a
+    /// single UAV, or, above 64 UAVs, if no other came within two body radii + 1 m).
+    pub min_separation_m: Option<f64>,
+    /// The same, body surface to body surface.
+    pub min_separation_gap_m: Option<f64>,
+    /// Local minima detected by the avoider (null without avoidance metrics).
+    pub stall_events: Option<u32>,
+    pub stall_times_s: Option<Vec<f64>>,
+    /// Ended within avoidance.goal_tolerance_m of its final slot (the leader's last
+    /// position plus its offset).
+    pub reached_goal: Option<bool>,
+    /// First time within that tolerance.
+    pub goal_time_s: Option<f64>,
+    /// Time with an obstacle within the influence range or a UAV within the safety
+    /// distance (or the barrier filter acting).
+    pub avoidance_engaged_s: Option<f64>,
+    /// Control steps at which the barrier constraints could not all be met within
+    /// the acceleration envelope.
+    pub cbf_infeasible_steps: Option<u64>,
+}
+
+/// How a run that ended in a collision ended (summary.json `collision`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CollisionReport {
+    pub uav: u32,
+    /// "obstacle[3] (column at (0.90, 3.10))", "UAV 2" or "the ground".
+    pub with: String,
+    pub t_s: f64,
+    pub speed_mps: f64,
+}
+
+/// Avoidance results for the run (summary.json `avoidance`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AvoidanceSummary {
+    /// none | apf | cbf | apf+cbf
+    pub method: &'static str,
+    pub obstacles: usize,
+    /// Time from the last moment any UAV was engaged with an obstacle or a
+    /// neighbour until every UAV's formation error stays below reform_error_m; 0 if
+    /// they were already; null if the formation had not re-formed at the end.
+    pub reform_time_s: Option<f64>,
+    /// The last moment any UAV was engaged (null if none ever was).
+    pub field_exit_s: Option<f64>,
+    pub reform_error_m: f64,
+    pub collisions: u32,
+    pub stall_events: u32,
+    pub min_obstacle_clearance_m: Option<f64>,
+    pub min_separation_m: Option<f64>,
+    pub min_separation_gap_m: Option<f64>,
+    /// Every UAV reached its goal.
+    pub reached_goal: bool,
+    /// reached_goal, no collision, the formation re-formed.
+    pub success: bool,
 }
 
 /// Formation-wide results in summary.json (formation controller).
@@ -398,6 +463,8 @@ pub struct FormationSummary {
     pub transmissions_per_uav_per_s: f64,
     pub links: usize,
     pub eta1_min: Option<f64>,
+    /// As avoidance.reform_time_s (null without avoidance metrics).
+    pub reform_time_s: Option<f64>,
 }
 
 /// The contents of summary.json.
@@ -431,6 +498,10 @@ pub struct Summary {
     /// computed from the graph without the silent UAVs; silent UAVs included).
     pub unreachable_uavs: Vec<u32>,
     pub formation: Option<FormationSummary>,
+    /// Set when the run ended in a collision.
+    pub collision: Option<CollisionReport>,
+    /// Obstacles and avoidance (null for scenarios without either).
+    pub avoidance: Option<AvoidanceSummary>,
     pub uavs: Vec<UavSummary>,
 }
 

@@ -149,6 +149,60 @@ impl Default for FormationSpec {
     }
 }
 
+/// A seeded random field of columns (scenario `[field]`); keep-clear discs around
+/// every UAV's start and goal slot are added when the field is drawn.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldSpec {
+    pub count: usize,
+    pub region_min_m: nalgebra::Vector2<f64>,
+    pub region_max_m: nalgebra::Vector2<f64>,
+    pub radius_min_m: f64,
+    pub radius_max_m: f64,
+    pub height_m: Option<f64>,
+    pub min_gap_m: f64,
+    /// Free radius around each start and goal slot, beyond the UAV's body (m).
+    pub clear_radius_m: f64,
+}
+
+/// Obstacles and the avoidance that keeps the UAVs clear of them and of each other.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AvoidanceSpec {
+    pub config: skein_avoid::AvoidanceConfig,
+    pub obstacles: Vec<skein_avoid::Obstacle>,
+    pub field: Option<FieldSpec>,
+    /// The formation counts as re-formed once every UAV's formation error stays
+    /// below this (m).
+    pub reform_error_m: f64,
+    /// A UAV reached its goal if it ends within this of its final slot (m).
+    pub goal_tolerance_m: f64,
+    /// Whether the scenario has an `[avoidance]` section (avoidance metrics are
+    /// reported then, and whenever there are obstacles).
+    pub declared: bool,
+}
+
+impl Default for AvoidanceSpec {
+    fn default() -> Self {
+        Self {
+            config: skein_avoid::AvoidanceConfig {
+                method: skein_avoid::AvoidanceMethod::None,
+                ..Default::default()
+            },
+            obstacles: Vec::new(),
+            field: None,
+            reform_error_m: 0.1,
+            goal_tolerance_m: 0.2,
+            declared: false,
+        }
+    }
+}
+
+impl AvoidanceSpec {
+    /// Whether the avoidance metrics belong in the summary.
+    pub fn reported(&self) -> bool {
+        self.declared || !self.obstacles.is_empty() || self.field.is_some()
+    }
+}
+
 /// A denial-of-service attack on the network and how the UAVs cope with it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AttackSpec {
@@ -236,6 +290,7 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     pub network: NetworkSpec,
     pub attack: AttackSpec,
+    pub avoidance: AvoidanceSpec,
 }
 
 /// A semantic error in a scenario, naming the offending field.
@@ -275,6 +330,49 @@ impl Scenario {
         v.iyy_kg_m2 *= self.disturbance.inertia_scale;
         v.izz_kg_m2 *= self.disturbance.inertia_scale;
         v
+    }
+
+    /// Where the formation ends up: the leader's position at the end of the run.
+    pub fn goal_m(&self) -> Vector3<f64> {
+        self.leader.sample(self.duration_s).position_m
+    }
+
+    /// The obstacles of the run: the listed ones, then the random field drawn with
+    /// the scenario's seed (clear of every start and goal slot).
+    pub fn obstacle_map(&self) -> Result<skein_avoid::ObstacleMap, ScenarioError> {
+        let mut obstacles = self.avoidance.obstacles.clone();
+        if let Some(f) = &self.avoidance.field {
+            let goal = self.goal_m();
+            let clear = self.vehicle.body_radius_m + f.clear_radius_m;
+            let keep_clear = self
+                .uavs
+                .iter()
+                .flat_map(|u| [u.start_m.xy(), (goal + u.offset_m).xy()])
+                .map(|c| (c, clear))
+                .collect();
+            let field = skein_avoid::RandomField {
+                count: f.count,
+                region_min_m: f.region_min_m,
+                region_max_m: f.region_max_m,
+                radius_min_m: f.radius_min_m,
+                radius_max_m: f.radius_max_m,
+                height_m: f.height_m,
+                min_gap_m: f.min_gap_m,
+                keep_clear,
+            };
+            let drawn = field.generate(self.seed).map_err(|e| {
+                let at = match &e {
+                    skein_avoid::RandomFieldError::Invalid { field, .. } => {
+                        format!("field.{field}")
+                    }
+                    skein_avoid::RandomFieldError::TooDense { .. } => "field.count".into(),
+                };
+                ScenarioError::new(at, e.to_string())
+            })?;
+            obstacles.extend(drawn);
+        }
+        skein_avoid::ObstacleMap::new(obstacles)
+            .map_err(|(i, e)| ScenarioError::new(format!("obstacle[{i}]"), e.to_string()))
     }
 
     /// Frozen-turbulence speed used by the Dryden filters.
@@ -530,6 +628,57 @@ impl Scenario {
                     format!("uav[{i}].leader_gain"),
                     format!("must be a non-negative number, got {}", u.leader_gain),
                 ));
+            }
+        }
+        let av = &self.avoidance;
+        av.config
+            .check()
+            .map_err(|(field, msg)| ScenarioError::new(format!("avoidance.{field}"), msg))?;
+        for (field, value) in [
+            ("avoidance.reform_error_m", av.reform_error_m),
+            ("avoidance.goal_tolerance_m", av.goal_tolerance_m),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a positive number, got {value}"),
+                ));
+            }
+        }
+        if let Some(f) = &av.field {
+            if !(f.clear_radius_m.is_finite() && f.clear_radius_m >= 0.0) {
+                return Err(ScenarioError::new(
+                    "field.clear_radius_m",
+                    format!("must be a non-negative number, got {}", f.clear_radius_m),
+                ));
+            }
+        }
+        let map = self.obstacle_map()?;
+        // Nobody may start inside an obstacle or another UAV.
+        let r = self.vehicle.body_radius_m;
+        for (i, u) in self.uavs.iter().enumerate() {
+            if let Some(q) = map.nearest(&u.start_m, r, 0.0) {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_m"),
+                    format!(
+                        "UAV {} starts inside obstacle[{}] (clearance {:.3} m)",
+                        u.id, q.index, q.clearance_m
+                    ),
+                ));
+            }
+            for (j, w) in self.uavs.iter().enumerate().take(i) {
+                let d = (u.start_m - w.start_m).norm();
+                if d < 2.0 * r {
+                    return Err(ScenarioError::new(
+                        format!("uav[{i}].start_m"),
+                        format!(
+                            "UAV {} starts {d:.3} m from UAV {} (uav[{j}]): closer than two body radii ({:.3} m)",
+                            u.id,
+                            w.id,
+                            2.0 * r
+                        ),
+                    ));
+                }
             }
         }
         let mut formation = None;

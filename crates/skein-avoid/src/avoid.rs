@@ -1,0 +1,516 @@
+//! The per-UAV avoider: it shapes the formation controller's acceleration command
+//! so the UAV keeps clear of obstacles and of the other UAVs (§3.1).
+//!
+//! - **APF** (the paper's method): the formation command is the attraction to the
+//!   UAV's slot; Khatib's repulsion `k (1/ρ − 1/ρ₀) / ρ²` pushes along the clearance
+//!   gradient from every obstacle whose surface is within the influence range ρ₀,
+//!   a damping term opposes the approach speed there, and UAVs closer than the
+//!   safety distance (body to body) repel each other the same way.
+//! - **CBF** (beyond the paper): a second-order control barrier function per
+//!   obstacle and per nearby UAV, `h = ρ − ρ_min`, `ḧ + 2α ḣ + α² h ≥ 0`, enforced
+//!   by projecting the command onto the half-spaces it defines together with the
+//!   vehicle's acceleration envelope (a small QP, [`crate::qp`]). Inter-UAV
+//!   constraints are shared: each UAV takes half (reciprocal avoidance).
+//! - **Stall detection and escape**: a UAV that has barely moved for `stall_time_s`
+//!   while something is in range and its slot is farther than `stall_distance_m`
+//!   is in a local minimum; it adds a tangential acceleration along the obstacle,
+//!   on the side of its slot (ties: always the same side relative to the push, so
+//!   that UAVs meeting head-on pass each other; the side flips after a timeout),
+//!   until it has closed `escape_progress_m` on its slot.
+
+use crate::qp::{self, HalfSpace};
+use crate::world::ObstacleMap;
+use nalgebra::Vector3;
+
+/// Which shaping runs on the formation command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AvoidanceMethod {
+    None,
+    Apf,
+    Cbf,
+    ApfCbf,
+}
+
+impl AvoidanceMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            AvoidanceMethod::None => "none",
+            AvoidanceMethod::Apf => "apf",
+            AvoidanceMethod::Cbf => "cbf",
+            AvoidanceMethod::ApfCbf => "apf+cbf",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Some(match s {
+            "none" => AvoidanceMethod::None,
+            "apf" => AvoidanceMethod::Apf,
+            "cbf" => AvoidanceMethod::Cbf,
+            "apf+cbf" => AvoidanceMethod::ApfCbf,
+            _ => return None,
+        })
+    }
+
+    fn uses_apf(self) -> bool {
+        matches!(self, AvoidanceMethod::Apf | AvoidanceMethod::ApfCbf)
+    }
+
+    fn uses_cbf(self) -> bool {
+        matches!(self, AvoidanceMethod::Cbf | AvoidanceMethod::ApfCbf)
+    }
+}
+
+/// Parameters of the avoider (scenario `[avoidance]`; defaults in [`Default`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AvoidanceConfig {
+    pub method: AvoidanceMethod,
+    /// ρ₀: obstacle repulsion acts while the clearance (surface to surface) is below.
+    pub influence_range_m: f64,
+    /// UAVs repel each other while the gap between their bodies is below this.
+    pub safety_distance_m: f64,
+    /// Khatib gain k of the obstacle repulsion (m³/s²).
+    pub repulsion_gain: f64,
+    /// The same for the inter-UAV repulsion.
+    pub inter_uav_gain: f64,
+    /// Opposes the approach speed inside the influence range (1/s).
+    pub damping_per_s: f64,
+    /// The barrier: clearance (and inter-UAV gap) the CBF keeps (m).
+    pub min_clearance_m: f64,
+    /// α of the second-order barrier (1/s).
+    pub cbf_rate_per_s: f64,
+    /// Obstacles and UAVs within this clearance enter the barrier filter (m).
+    pub sensing_range_m: f64,
+    /// Detect stalls and escape them (off: a plain APF).
+    pub escape: bool,
+    pub stall_time_s: f64,
+    pub stall_speed_mps: f64,
+    pub stall_distance_m: f64,
+    pub escape_accel_mps2: f64,
+    pub escape_timeout_s: f64,
+    pub escape_progress_m: f64,
+    /// Speed limit while anything is within the sensing range (m/s): the APF's
+    /// short influence range can only stop a slow UAV.
+    pub max_speed_near_mps: f64,
+}
+
+impl Default for AvoidanceConfig {
+    fn default() -> Self {
+        Self {
+            method: AvoidanceMethod::Apf,
+            influence_range_m: 0.5,
+            safety_distance_m: 0.5,
+            repulsion_gain: 0.02,
+            inter_uav_gain: 0.02,
+            damping_per_s: 2.0,
+            min_clearance_m: 0.1,
+            cbf_rate_per_s: 2.0,
+            sensing_range_m: 2.0,
+            escape: true,
+            stall_time_s: 1.0,
+            stall_speed_mps: 0.1,
+            stall_distance_m: 0.3,
+            escape_accel_mps2: 2.0,
+            escape_timeout_s: 6.0,
+            escape_progress_m: 0.5,
+            max_speed_near_mps: 2.0,
+        }
+    }
+}
+
+impl AvoidanceConfig {
+    /// The first field that makes the configuration meaningless, with the reason.
+    pub fn check(&self) -> Result<(), (&'static str, String)> {
+        let positive = [
+            ("influence_range_m", self.influence_range_m),
+            ("safety_distance_m", self.safety_distance_m),
+            ("cbf_rate_per_s", self.cbf_rate_per_s),
+            ("sensing_range_m", self.sensing_range_m),
+            ("stall_time_s", self.stall_time_s),
+            ("stall_speed_mps", self.stall_speed_mps),
+            ("escape_timeout_s", self.escape_timeout_s),
+            ("escape_progress_m", self.escape_progress_m),
+            ("max_speed_near_mps", self.max_speed_near_mps),
+        ];
+        let non_negative = [
+            ("repulsion_gain", self.repulsion_gain),
+            ("inter_uav_gain", self.inter_uav_gain),
+            ("damping_per_s", self.damping_per_s),
+            ("min_clearance_m", self.min_clearance_m),
+            ("stall_distance_m", self.stall_distance_m),
+            ("escape_accel_mps2", self.escape_accel_mps2),
+        ];
+        for (f, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err((f, format!("must be finite and positive, got {v}")));
+            }
+        }
+        for (f, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((f, format!("must be finite and non-negative, got {v}")));
+            }
+        }
+        if self.min_clearance_m >= self.influence_range_m && self.method.uses_apf() {
+            return Err((
+                "min_clearance_m",
+                format!(
+                    "{} is not below influence_range_m = {}: the repulsion would start inside the barrier",
+                    self.min_clearance_m, self.influence_range_m
+                ),
+            ));
+        }
+        if self.sensing_range_m < self.influence_range_m.max(self.safety_distance_m) {
+            return Err((
+                "sensing_range_m",
+                format!(
+                    "{} is shorter than the influence range or the safety distance",
+                    self.sensing_range_m
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Position and velocity of a UAV (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics {
+    pub position_m: Vector3<f64>,
+    pub velocity_mps: Vector3<f64>,
+}
+
+/// What one avoidance step produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AvoidanceOutput {
+    pub accel_mps2: Vector3<f64>,
+    /// Something (obstacle within the influence range, UAV within the safety
+    /// distance) is close enough to shape the command.
+    pub engaged: bool,
+    /// The barrier filter changed the command.
+    pub filtered: bool,
+    /// The barrier constraints could not all be met within the acceleration
+    /// envelope; the command is the envelope's best effort.
+    pub infeasible: bool,
+    /// A stall was detected at this step.
+    pub stall_detected: bool,
+    pub escaping: bool,
+}
+
+/// The vehicle's acceleration envelope (horizontal magnitude, vertical bound).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccelLimits {
+    pub horizontal_mps2: f64,
+    pub vertical_mps2: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Escape {
+    side: f64,
+    since_s: f64,
+    distance_at_stall_m: f64,
+}
+
+/// One UAV's avoider and its stall memory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Avoider {
+    cfg: AvoidanceConfig,
+    id: u32,
+    body_radius_m: f64,
+    limits: AccelLimits,
+    /// Start of the current no-progress window: time and position.
+    window: Option<(f64, Vector3<f64>)>,
+    escape: Option<Escape>,
+    /// Side of the next escape (flips after an escape that timed out).
+    next_side: Option<f64>,
+    stalls: u32,
+}
+
+/// Horizontal acceleration envelope as a regular polygon inscribed in the circle.
+const ENVELOPE_SIDES: usize = 16;
+const QP_TOLERANCE: f64 = 1e-7;
+const QP_MAX_SWEEPS: usize = 400;
+/// How hard the speed limit near obstacles brakes (1/s).
+const SPEED_LIMIT_GAIN_PER_S: f64 = 4.0;
+/// Clearances are floored here inside the repulsion so it stays finite.
+const MIN_RHO_M: f64 = 0.01;
+
+/// Khatib's repulsion magnitude at clearance `rho` with influence `rho0`.
+pub fn khatib(gain: f64, rho: f64, rho0: f64) -> f64 {
+    if rho >= rho0 {
+        return 0.0;
+    }
+    let r = rho.max(MIN_RHO_M);
+    gain * (1.0 / r - 1.0 / rho0) / (r * r)
+}
+
+impl Avoider {
+    pub fn new(cfg: AvoidanceConfig, id: u32, body_radius_m: f64, limits: AccelLimits) -> Self {
+        Self {
+            cfg,
+            id,
+            body_radius_m,
+            limits,
+            window: None,
+            escape: None,
+            next_side: None,
+            stalls: 0,
+        }
+    }
+
+    pub fn id(&self) -> u32 {
+        self.id
+    }
+
+    pub fn config(&self) -> &AvoidanceConfig {
+        &self.cfg
+    }
+
+    pub fn stall_count(&self) -> u32 {
+        self.stalls
+    }
+
+    pub fn is_escaping(&self) -> bool {
+        self.escape.is_some()
+    }
+
+    /// Shapes `nominal_mps2` (the formation command, already within the envelope)
+    /// for a UAV at `own` whose slot is at `goal_m`, with the obstacle map and the
+    /// other UAVs it senses (their bodies have the same radius).
+    pub fn command(
+        &mut self,
+        t_s: f64,
+        own: &Kinematics,
+        goal_m: &Vector3<f64>,
+        nominal_mps2: &Vector3<f64>,
+        others: &[Kinematics],
+        map: &ObstacleMap,
+    ) -> AvoidanceOutput {
+        let cfg = self.cfg;
+        let p = own.position_m;
+        let v = own.velocity_mps;
+        let r = self.body_radius_m;
+        let mut out = AvoidanceOutput {
+            accel_mps2: *nominal_mps2,
+            engaged: false,
+            filtered: false,
+            infeasible: false,
+            stall_detected: false,
+            escaping: false,
+        };
+        if cfg.method == AvoidanceMethod::None {
+            return out;
+        }
+        // The barrier must see an obstacle while it can still brake for it: from
+        // |v|/α (where the barrier's first-order condition ḣ + αh ≥ 0 starts to
+        // bind) plus the braking distance at full deceleration.
+        let speed = v.norm();
+        let range = cfg.sensing_range_m.max(
+            speed / cfg.cbf_rate_per_s
+                + speed * speed / (2.0 * self.limits.horizontal_mps2)
+                + cfg.min_clearance_m,
+        );
+        let near_obstacles = map.within(&p, r, range);
+        // Other UAVs: unit normal towards this one, gap between bodies, closing speed.
+        let near_uavs: Vec<(Vector3<f64>, f64, f64)> = others
+            .iter()
+            .filter_map(|o| {
+                let d = p - o.position_m;
+                let dist = d.norm();
+                let gap = dist - 2.0 * r;
+                (gap < range && dist > 1e-9).then(|| {
+                    let n = d / dist;
+                    (n, gap, n.dot(&(v - o.velocity_mps)))
+                })
+            })
+            .collect();
+
+        let mut push = Vector3::zeros();
+        let mut a = *nominal_mps2;
+        for q in &near_obstacles {
+            if q.clearance_m < cfg.influence_range_m {
+                out.engaged = true;
+                if cfg.method.uses_apf() {
+                    let f = khatib(cfg.repulsion_gain, q.clearance_m, cfg.influence_range_m);
+                    let approach = q.normal.dot(&v).min(0.0);
+                    let w = 1.0 - q.clearance_m.max(0.0) / cfg.influence_range_m;
+                    let term = q.normal * (f - cfg.damping_per_s * approach * w);
+                    a += term;
+                    push += term;
+                } else {
+                    push += q.normal * (cfg.influence_range_m - q.clearance_m);
+                }
+            }
+        }
+        for &(n, gap, closing) in &near_uavs {
+            if gap < cfg.safety_distance_m {
+                out.engaged = true;
+                if cfg.method.uses_apf() {
+                    let f = khatib(cfg.inter_uav_gain, gap, cfg.safety_distance_m);
+                    let w = 1.0 - gap.max(0.0) / cfg.safety_distance_m;
+                    a += n * (f - cfg.damping_per_s * closing.min(0.0) * w);
+                }
+                push += n * (cfg.safety_distance_m - gap) * 0.5;
+            }
+        }
+
+        // Stall detection and the escape.
+        let to_goal = goal_m - p;
+        let distance = to_goal.norm();
+        if cfg.escape {
+            let tangent = escape_tangent(&push, &to_goal);
+            let lateral = tangent.dot(&to_goal);
+            let goal_side = (lateral.abs() > 0.05 * distance).then(|| lateral.signum());
+            self.update_stall(t_s, &p, distance, out.engaged, goal_side, &mut out);
+            if let Some(esc) = self.escape {
+                // Follow the boundary: drop what pushes into it, move along it.
+                if push.norm() > 1e-9 {
+                    let pn = push.normalize();
+                    let into = a.dot(&pn);
+                    if into < 0.0 {
+                        a -= pn * into;
+                    }
+                }
+                a += tangent * (esc.side * cfg.escape_accel_mps2);
+                out.escaping = true;
+            }
+        }
+        // Near anything, slow down to the speed the avoidance can handle.
+        if (!near_obstacles.is_empty() || !near_uavs.is_empty()) && speed > cfg.max_speed_near_mps {
+            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - cfg.max_speed_near_mps) / speed);
+        }
+        a = saturate(a, &self.limits);
+
+        if cfg.method.uses_cbf() {
+            let mut cons = self.envelope();
+            let alpha = cfg.cbf_rate_per_s;
+            for q in &near_obstacles {
+                let h = q.clearance_m - cfg.min_clearance_m;
+                let hdot = q.normal.dot(&v);
+                cons.push(HalfSpace {
+                    normal: -q.normal,
+                    bound: alpha * alpha * h + 2.0 * alpha * hdot,
+                });
+            }
+            for &(n, gap, closing) in &near_uavs {
+                let h = gap - cfg.min_clearance_m;
+                cons.push(HalfSpace {
+                    normal: -n,
+                    bound: 0.5 * (alpha * alpha * h + 2.0 * alpha * closing),
+                });
+            }
+            let sol = qp::project(&a, &cons, QP_TOLERANCE, QP_MAX_SWEEPS);
+            let filtered = if sol.converged {
+                sol.u
+            } else {
+                // No command within the envelope meets every barrier: meet the
+                // barriers alone, then clip to what the vehicle can do.
+                out.infeasible = true;
+                let barriers = &cons[ENVELOPE_SIDES + 2..];
+                saturate(
+                    qp::project(&a, barriers, QP_TOLERANCE, QP_MAX_SWEEPS).u,
+                    &self.limits,
+                )
+            };
+            out.filtered = (filtered - a).norm() > 1e-9;
+            out.engaged |= out.filtered;
+            a = filtered;
+        }
+        out.accel_mps2 = a;
+        out
+    }
+
+    fn update_stall(
+        &mut self,
+        t_s: f64,
+        p: &Vector3<f64>,
+        distance_m: f64,
+        engaged: bool,
+        goal_side: Option<f64>,
+        out: &mut AvoidanceOutput,
+    ) {
+        let cfg = &self.cfg;
+        if let Some(esc) = self.escape {
+            let progressed = distance_m < esc.distance_at_stall_m - cfg.escape_progress_m
+                || distance_m < cfg.stall_distance_m;
+            let timed_out = t_s - esc.since_s >= cfg.escape_timeout_s;
+            if progressed || timed_out {
+                self.escape = None;
+                self.window = None;
+                // A timed-out escape tries the other side next time.
+                self.next_side = timed_out.then_some(-esc.side);
+            }
+            return;
+        }
+        if !engaged || distance_m < cfg.stall_distance_m {
+            self.window = None;
+            return;
+        }
+        let (t0, p0) = *self.window.get_or_insert((t_s, *p));
+        let elapsed = t_s - t0;
+        if elapsed >= cfg.stall_time_s - 1e-9 {
+            if (p - p0).norm() < cfg.stall_speed_mps * elapsed {
+                self.stalls += 1;
+                out.stall_detected = true;
+                // The side of the slot; with the slot straight ahead, every UAV
+                // turns the same way relative to what repels it (a roundabout: two
+                // UAVs head-on then pass each other); after a timed-out escape, the
+                // other side.
+                let side = self.next_side.take().or(goal_side).unwrap_or(1.0);
+                self.escape = Some(Escape {
+                    side,
+                    since_s: t_s,
+                    distance_at_stall_m: distance_m,
+                });
+            } else {
+                self.window = Some((t_s, *p));
+            }
+        }
+    }
+
+    fn envelope(&self) -> Vec<HalfSpace> {
+        let inscribed =
+            self.limits.horizontal_mps2 * (std::f64::consts::PI / ENVELOPE_SIDES as f64).cos();
+        let mut cons: Vec<HalfSpace> = (0..ENVELOPE_SIDES)
+            .map(|k| {
+                let th = 2.0 * std::f64::consts::PI * k as f64 / ENVELOPE_SIDES as f64;
+                HalfSpace {
+                    normal: Vector3::new(th.cos(), th.sin(), 0.0),
+                    bound: inscribed,
+                }
+            })
+            .collect();
+        cons.push(HalfSpace {
+            normal: Vector3::z(),
+            bound: self.limits.vertical_mps2,
+        });
+        cons.push(HalfSpace {
+            normal: -Vector3::z(),
+            bound: self.limits.vertical_mps2,
+        });
+        cons
+    }
+}
+
+/// Unit horizontal direction along the obstacle: the push (the sum of what repels
+/// the UAV) turned by +90° in the horizontal plane; the caller picks the side. Falls
+/// back to the perpendicular of the goal direction.
+fn escape_tangent(push: &Vector3<f64>, to_goal: &Vector3<f64>) -> Vector3<f64> {
+    let base = if push.xy().norm() > 1e-6 {
+        push.xy().normalize()
+    } else if to_goal.xy().norm() > 1e-6 {
+        -to_goal.xy().normalize()
+    } else {
+        nalgebra::Vector2::x()
+    };
+    Vector3::new(-base.y, base.x, 0.0)
+}
+
+fn saturate(mut a: Vector3<f64>, lim: &AccelLimits) -> Vector3<f64> {
+    let h = a.xy().norm();
+    if h > lim.horizontal_mps2 {
+        let s = lim.horizontal_mps2 / h;
+        a.x *= s;
+        a.y *= s;
+    }
+    a.z = a.z.clamp(-lim.vertical_mps2, lim.vertical_mps2);
+    a
+}

@@ -1,0 +1,140 @@
+//! Who is near whom: the truth the simulator checks collisions against, and the
+//! UAVs each avoider senses.
+//!
+//! Collisions are checked on the true geometry after every plant step. Checking
+//! every pair and every obstacle at every step would cost O(N²) per step, so a
+//! broad phase lists the pairs and obstacles within `BROADPHASE_MARGIN_M` of
+//! touching and stays valid for as long as nothing can close that margin: with
+//! speeds at most `v` and accelerations at most `A`, two bodies close at most
+//! `2 (v T + A T² / 2)` in a time `T ≤ 1 s`.
+
+use nalgebra::Vector3;
+use skein_avoid::ObstacleMap;
+use std::collections::HashMap;
+
+/// Candidates are what can touch within this margin (m).
+pub const BROADPHASE_MARGIN_M: f64 = 1.0;
+/// Bound on any UAV's acceleration (m/s²) used to size the broad phase's validity:
+/// about 2.5 g, beyond anything the airframes here can produce.
+const ACCEL_BOUND_MPS2: f64 = 25.0;
+/// Up to this many UAVs, pairs are found by checking all of them.
+const BRUTE_FORCE_MAX: usize = 64;
+
+/// Every pair (i < j) whose centres are closer than `reach_m`, sorted.
+pub fn pairs_within(positions: &[Vector3<f64>], reach_m: f64) -> Vec<(usize, usize)> {
+    let n = positions.len();
+    let mut out = Vec::new();
+    if n <= BRUTE_FORCE_MAX {
+        for i in 0..n {
+            for j in i + 1..n {
+                if (positions[i] - positions[j]).norm() < reach_m {
+                    out.push((i, j));
+                }
+            }
+        }
+        return out;
+    }
+    let cell = reach_m.max(1e-3);
+    let key = |p: &Vector3<f64>| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
+    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
+    for (i, p) in positions.iter().enumerate() {
+        grid.entry(key(p)).or_default().push(i);
+    }
+    for (i, p) in positions.iter().enumerate() {
+        let (cx, cy) = key(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                if let Some(list) = grid.get(&(cx + dx, cy + dy)) {
+                    for &j in list {
+                        if j > i && (p - positions[j]).norm() < reach_m {
+                            out.push((i, j));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+/// For each UAV, the others within `reach_m` (ascending).
+pub fn neighbour_lists(positions: &[Vector3<f64>], reach_m: f64) -> Vec<Vec<usize>> {
+    let mut lists = vec![Vec::new(); positions.len()];
+    for (i, j) in pairs_within(positions, reach_m) {
+        lists[i].push(j);
+        lists[j].push(i);
+    }
+    for l in &mut lists {
+        l.sort_unstable();
+    }
+    lists
+}
+
+/// The broad phase of the collision check.
+#[derive(Debug, Clone, Default)]
+pub struct Broadphase {
+    valid_until_s: f64,
+    built: bool,
+    pub pairs: Vec<(usize, usize)>,
+    pub obstacles: Vec<Vec<usize>>,
+}
+
+impl Broadphase {
+    /// Whether it must be rebuilt before checking the state at `t_s`.
+    pub fn stale(&self, t_s: f64) -> bool {
+        !self.built || t_s >= self.valid_until_s
+    }
+
+    pub fn rebuild(
+        &mut self,
+        t_s: f64,
+        positions: &[Vector3<f64>],
+        max_speed_mps: f64,
+        map: &ObstacleMap,
+        body_radius_m: f64,
+    ) {
+        let m = BROADPHASE_MARGIN_M;
+        self.pairs = pairs_within(positions, 2.0 * body_radius_m + m);
+        self.obstacles = positions
+            .iter()
+            .map(|p| {
+                if map.is_empty() {
+                    Vec::new()
+                } else {
+                    map.within(p, body_radius_m, m)
+                        .into_iter()
+                        .map(|q| q.index)
+                        .collect()
+                }
+            })
+            .collect();
+        // 2 (v T + A T²/2) ≤ m with T ≤ 1 s holds for T = m / (2 (v + A/2)).
+        let valid_s = (m / (2.0 * (max_speed_mps + 0.5 * ACCEL_BOUND_MPS2))).min(1.0);
+        self.valid_until_s = t_s + valid_s;
+        self.built = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn grid_pairs_equal_brute_force(pts in prop::collection::vec(prop::array::uniform3(-20.0..20.0f64), 65..150), reach in 0.5..5.0f64) {
+            let positions: Vec<Vector3<f64>> = pts.into_iter().map(Vector3::from).collect();
+            let got = pairs_within(&positions, reach);
+            let mut want = Vec::new();
+            for i in 0..positions.len() {
+                for j in i + 1..positions.len() {
+                    if (positions[i] - positions[j]).norm() < reach {
+                        want.push((i, j));
+                    }
+                }
+            }
+            prop_assert_eq!(got, want);
+        }
+    }
+}
