@@ -4,8 +4,10 @@
 //! - **APF** (the paper's method): the formation command is the attraction to the
 //!   UAV's slot; Khatib's repulsion `k (1/ρ − 1/ρ₀) / ρ²` pushes along the clearance
 //!   gradient from every obstacle whose surface is within the influence range ρ₀,
-//!   a damping term opposes the approach speed there, and UAVs closer than the
-//!   safety distance (body to body) repel each other the same way.
+//!   an approach faster than what can stop at the barrier (`min_clearance_m`) at
+//!   `braking_accel_mps2` is braked (not in the paper: Khatib's field alone acts on
+//!   position only and lets a fast UAV through), and UAVs closer than the safety
+//!   distance (body to body) repel and brake for each other the same way.
 //! - **CBF** (beyond the paper): a second-order control barrier function per
 //!   obstacle and per nearby UAV, `h = ρ − ρ_min`, `ḧ + 2α ḣ + α² h ≥ 0`, enforced
 //!   by projecting the command onto the half-spaces it defines together with the
@@ -72,8 +74,12 @@ pub struct AvoidanceConfig {
     pub repulsion_gain: f64,
     /// The same for the inter-UAV repulsion.
     pub inter_uav_gain: f64,
-    /// Opposes the approach speed inside the influence range (1/s).
-    pub damping_per_s: f64,
+    /// The approach speed towards anything sensed is limited to what stops at the
+    /// barrier with this deceleration (m/s²)...
+    pub braking_accel_mps2: f64,
+    /// ...the inward acceleration being capped at this gain times the margin to
+    /// that speed (1/s).
+    pub braking_gain_per_s: f64,
     /// The barrier: clearance (and inter-UAV gap) the CBF keeps (m).
     pub min_clearance_m: f64,
     /// α of the second-order barrier (1/s).
@@ -101,7 +107,8 @@ impl Default for AvoidanceConfig {
             safety_distance_m: 0.5,
             repulsion_gain: 0.02,
             inter_uav_gain: 0.02,
-            damping_per_s: 2.0,
+            braking_accel_mps2: 2.0,
+            braking_gain_per_s: 6.0,
             min_clearance_m: 0.1,
             cbf_rate_per_s: 2.0,
             sensing_range_m: 2.0,
@@ -124,6 +131,7 @@ impl AvoidanceConfig {
             ("influence_range_m", self.influence_range_m),
             ("safety_distance_m", self.safety_distance_m),
             ("cbf_rate_per_s", self.cbf_rate_per_s),
+            ("braking_accel_mps2", self.braking_accel_mps2),
             ("sensing_range_m", self.sensing_range_m),
             ("stall_time_s", self.stall_time_s),
             ("stall_speed_mps", self.stall_speed_mps),
@@ -134,7 +142,7 @@ impl AvoidanceConfig {
         let non_negative = [
             ("repulsion_gain", self.repulsion_gain),
             ("inter_uav_gain", self.inter_uav_gain),
-            ("damping_per_s", self.damping_per_s),
+            ("braking_gain_per_s", self.braking_gain_per_s),
             ("min_clearance_m", self.min_clearance_m),
             ("stall_distance_m", self.stall_distance_m),
             ("escape_accel_mps2", self.escape_accel_mps2),
@@ -195,11 +203,13 @@ pub struct AvoidanceOutput {
     pub escaping: bool,
 }
 
-/// The vehicle's acceleration envelope (horizontal magnitude, vertical bound).
+/// What the vehicle can do with an acceleration command: its envelope (horizontal
+/// magnitude, vertical bound) and how long the inner loops take to realise it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AccelLimits {
     pub horizontal_mps2: f64,
     pub vertical_mps2: f64,
+    pub response_lag_s: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -216,18 +226,24 @@ pub struct Avoider {
     id: u32,
     body_radius_m: f64,
     limits: AccelLimits,
-    /// Start of the current no-progress window: time and position.
+    /// Start of the current no-motion window: time and position.
     window: Option<(f64, Vector3<f64>)>,
+    /// Last time something was in range.
+    last_engaged_s: Option<f64>,
     escape: Option<Escape>,
     /// Side of the next escape (flips after an escape that timed out).
     next_side: Option<f64>,
     stalls: u32,
+    /// The command of the previous step (still being realised by the inner loops).
+    previous_mps2: Vector3<f64>,
 }
 
 /// Horizontal acceleration envelope as a regular polygon inscribed in the circle.
 const ENVELOPE_SIDES: usize = 16;
-const QP_TOLERANCE: f64 = 1e-7;
-const QP_MAX_SWEEPS: usize = 400;
+const QP_TOLERANCE: f64 = 1e-6;
+const QP_MAX_SWEEPS: usize = 1000;
+/// Largest barrier violation accepted from an unconverged QP (m/s²).
+const QP_ACCEPT_MPS2: f64 = 0.01;
 /// How hard the speed limit near obstacles brakes (1/s).
 const SPEED_LIMIT_GAIN_PER_S: f64 = 4.0;
 /// Clearances are floored here inside the repulsion so it stays finite.
@@ -250,9 +266,11 @@ impl Avoider {
             body_radius_m,
             limits,
             window: None,
+            last_engaged_s: None,
             escape: None,
             next_side: None,
             stalls: 0,
+            previous_mps2: Vector3::zeros(),
         }
     }
 
@@ -303,11 +321,7 @@ impl Avoider {
         // |v|/α (where the barrier's first-order condition ḣ + αh ≥ 0 starts to
         // bind) plus the braking distance at full deceleration.
         let speed = v.norm();
-        let range = cfg.sensing_range_m.max(
-            speed / cfg.cbf_rate_per_s
-                + speed * speed / (2.0 * self.limits.horizontal_mps2)
-                + cfg.min_clearance_m,
-        );
+        let range = self.reach_m(speed, 1.0);
         let near_obstacles = map.within(&p, r, range);
         // Other UAVs: unit normal towards this one, gap between bodies, closing speed.
         let near_uavs: Vec<(Vector3<f64>, f64, f64)> = others
@@ -316,7 +330,8 @@ impl Avoider {
                 let d = p - o.position_m;
                 let dist = d.norm();
                 let gap = dist - 2.0 * r;
-                (gap < range && dist > 1e-9).then(|| {
+                let reach = self.reach_m(speed + o.velocity_mps.norm(), 2.0);
+                (gap < reach && dist > 1e-9).then(|| {
                     let n = d / dist;
                     (n, gap, n.dot(&(v - o.velocity_mps)))
                 })
@@ -325,30 +340,75 @@ impl Avoider {
 
         let mut push = Vector3::zeros();
         let mut a = *nominal_mps2;
+        // (normal, approach speed beyond what stops at the barrier at the braking
+        // deceleration; negative below that) of everything sensed.
+        let mut brakes: Vec<(Vector3<f64>, f64)> = Vec::new();
+        // Excess approach speed towards something at distance h from its barrier,
+        // along n (pointing away from it): the previous command keeps acting for
+        // the response lag, so the UAV arrives with s' = s + a·lag at h' = h − s·lag
+        // − a·lag²/2 and must stop there at the braking deceleration.
+        let lag = self.limits.response_lag_s;
+        let prev = self.previous_mps2;
+        let excess = |n: &Vector3<f64>, closing_mps: f64, h: f64, decel: f64| {
+            let a_in = (-prev.dot(n)).max(0.0);
+            let s1 = closing_mps + a_in * lag;
+            let h1 = h - closing_mps * lag - 0.5 * a_in * lag * lag;
+            s1 - (2.0 * decel * h1.max(0.0)).sqrt()
+        };
         for q in &near_obstacles {
             if q.clearance_m < cfg.influence_range_m {
                 out.engaged = true;
                 if cfg.method.uses_apf() {
                     let f = khatib(cfg.repulsion_gain, q.clearance_m, cfg.influence_range_m);
-                    let approach = q.normal.dot(&v).min(0.0);
-                    let w = 1.0 - q.clearance_m.max(0.0) / cfg.influence_range_m;
-                    let term = q.normal * (f - cfg.damping_per_s * approach * w);
-                    a += term;
-                    push += term;
+                    a += q.normal * f;
+                    push += q.normal * f;
                 } else {
                     push += q.normal * (cfg.influence_range_m - q.clearance_m);
                 }
             }
         }
-        for &(n, gap, closing) in &near_uavs {
+        for &(n, gap, _) in &near_uavs {
             if gap < cfg.safety_distance_m {
                 out.engaged = true;
                 if cfg.method.uses_apf() {
                     let f = khatib(cfg.inter_uav_gain, gap, cfg.safety_distance_m);
-                    let w = 1.0 - gap.max(0.0) / cfg.safety_distance_m;
-                    a += n * (f - cfg.damping_per_s * closing.min(0.0) * w);
+                    a += n * f;
                 }
                 push += n * (cfg.safety_distance_m - gap) * 0.5;
+            }
+        }
+        if cfg.method.uses_apf() {
+            // Braking, for everything sensed (not only inside the influence range:
+            // a fast UAV must start braking before it).
+            for q in &near_obstacles {
+                let e = excess(
+                    &q.normal,
+                    -q.normal.dot(&v),
+                    q.clearance_m - cfg.min_clearance_m,
+                    cfg.braking_accel_mps2,
+                );
+                brakes.push((q.normal, e));
+            }
+            for &(n, gap, closing) in &near_uavs {
+                // Both UAVs brake: the pair closes at twice the deceleration.
+                let e = excess(
+                    &n,
+                    -closing,
+                    gap - cfg.min_clearance_m,
+                    2.0 * cfg.braking_accel_mps2,
+                );
+                brakes.push((n, e));
+            }
+        }
+        // Braking as a speed limit along each normal: the inward acceleration may
+        // be at most k_b (allowed − predicted approach speed), negative (braking)
+        // above the limit; far below it the cap does not bind.
+        for (n, excess) in &brakes {
+            let cap = -cfg.braking_gain_per_s * excess;
+            let inward = -a.dot(n);
+            if inward > cap {
+                a += n * (inward - cap);
+                out.engaged = true;
             }
         }
 
@@ -398,7 +458,9 @@ impl Avoider {
                 });
             }
             let sol = qp::project(&a, &cons, QP_TOLERANCE, QP_MAX_SWEEPS);
-            let filtered = if sol.converged {
+            // Hildreth converges linearly: slowly where constraints are nearly
+            // parallel. A remaining violation below QP_ACCEPT_MPS2 is accepted.
+            let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
                 sol.u
             } else {
                 // No command within the envelope meets every barrier: meet the
@@ -415,7 +477,22 @@ impl Avoider {
             a = filtered;
         }
         out.accel_mps2 = a;
+        self.previous_mps2 = a;
         out
+    }
+
+    /// How far (clearance or gap) the avoider looks for something approached at
+    /// `closing_mps`, braked for by `brakers` vehicles: the sensing range, or
+    /// farther when the barrier's first-order condition (ḣ + αh ≥ 0 from |v|/α)
+    /// or the braking distance with the response lag needs it.
+    pub fn reach_m(&self, closing_mps: f64, brakers: f64) -> f64 {
+        let cfg = &self.cfg;
+        let decel = (brakers * cfg.braking_accel_mps2).min(brakers * self.limits.horizontal_mps2);
+        cfg.sensing_range_m.max(
+            closing_mps / cfg.cbf_rate_per_s
+                + closing_mps * (self.limits.response_lag_s + closing_mps / (2.0 * decel))
+                + cfg.min_clearance_m,
+        )
     }
 
     fn update_stall(
@@ -440,7 +517,18 @@ impl Avoider {
             }
             return;
         }
-        if !engaged || distance_m < cfg.stall_distance_m {
+        if distance_m < cfg.stall_distance_m {
+            self.window = None;
+            return;
+        }
+        // Engagement that flickers (a UAV bouncing in and out of range) counts as
+        // continuous; the window closes after half a stall time free of it.
+        if engaged {
+            self.last_engaged_s = Some(t_s);
+        } else if self
+            .last_engaged_s
+            .is_none_or(|t0| t_s - t0 >= 0.5 * cfg.stall_time_s)
+        {
             self.window = None;
             return;
         }

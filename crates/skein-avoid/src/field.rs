@@ -39,7 +39,7 @@ pub enum RandomFieldError {
 }
 
 /// Attempts per column before the field counts as too dense.
-const ATTEMPTS_PER_COLUMN: usize = 400;
+const ATTEMPTS_PER_COLUMN: usize = 2000;
 
 impl RandomField {
     /// Draws the field for `seed`; the same seed gives the same field.

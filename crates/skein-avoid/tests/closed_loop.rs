@@ -9,6 +9,7 @@ const DT: f64 = 0.01;
 const LIMITS: AccelLimits = AccelLimits {
     horizontal_mps2: 6.0,
     vertical_mps2: 7.0,
+    response_lag_s: 0.0,
 };
 const RADIUS_M: f64 = 0.38;
 const SLOT_SPEED_MPS: f64 = 1.0;
@@ -74,9 +75,6 @@ fn fly(
                 .map(|(_, o)| *o)
                 .collect();
             let out = avoiders[i].command(t, s, &slot, &nominal, &others, map);
-            if std::env::var("TRACE").is_ok() && k % 50 == 0 {
-                eprintln!("{t:.1} {i} p {:.2} {:.2} v {:.2} {:.2} a {:.2} {:.2} esc {} eng {} filt {} inf {}", s.position_m.x, s.position_m.y, s.velocity_mps.x, s.velocity_mps.y, out.accel_mps2.x, out.accel_mps2.y, out.escaping, out.engaged, out.filtered, out.infeasible);
-            }
             s.position_m += s.velocity_mps * DT + out.accel_mps2 * (0.5 * DT * DT);
             s.velocity_mps += out.accel_mps2 * DT;
             if let Some(q) = map.nearest(&s.position_m, RADIUS_M, f64::INFINITY) {

@@ -1,6 +1,7 @@
 //! `skein`: run, validate and benchmark formation-flight scenarios.
 
 mod bench;
+mod campaign;
 mod sweep;
 
 use anyhow::{Context, Result};
@@ -64,18 +65,30 @@ enum Command {
         /// Scenario file (TOML, schema = 1).
         scenario: PathBuf,
     },
-    /// Tolerance map: the largest periodic-attack duty each denial estimator
-    /// tolerates, by simulation of the scenario and exactly (Floquet) on the
-    /// double-integrator model; writes tolerance.csv and prints a table.
+    /// With --seeds N: a Monte Carlo campaign of the scenario over N seeds on all
+    /// cores (runs.csv, aggregate.csv, aggregate.json). Without it: the tolerance
+    /// map, the largest periodic-attack duty each denial estimator tolerates, by
+    /// simulation and exactly (Floquet) on the double-integrator model
+    /// (tolerance.csv).
     Sweep {
-        /// A formation scenario; its [attack] section is replaced by periodic attacks.
+        /// A scenario file; for the tolerance map, a formation scenario whose
+        /// [attack] section is replaced by periodic attacks.
         scenario: PathBuf,
-        /// Attack periods in seconds (comma-separated).
+        /// Tolerance map: attack periods in seconds (comma-separated).
         #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
         periods: Vec<f64>,
-        /// Output directory [default: out/<scenario name>-sweep].
+        /// Campaign: run this many seeds.
+        #[arg(long)]
+        seeds: Option<u64>,
+        /// Campaign: first seed.
+        #[arg(long, default_value_t = 1)]
+        first_seed: u64,
+        /// Output directory [default: out/<scenario name>-sweep or -campaign].
         #[arg(long)]
         out: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
     },
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles,
@@ -107,7 +120,24 @@ fn main() -> ExitCode {
         Command::Sweep {
             scenario,
             periods,
+            seeds: Some(count),
+            first_seed,
             out,
+            quiet,
+        } => {
+            let _ = periods;
+            load_scenario(&scenario)
+                .map_err(anyhow::Error::from)
+                .and_then(|base| {
+                    campaign::campaign(&scenario, &base, first_seed, count, out, quiet)
+                })
+        }
+        Command::Sweep {
+            scenario,
+            periods,
+            seeds: None,
+            out,
+            ..
         } => sweep::sweep(&scenario, &periods, out),
         Command::Vehicles => {
             vehicles();

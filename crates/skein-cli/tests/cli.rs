@@ -417,3 +417,45 @@ fn sweep_writes_the_tolerance_map() {
     assert!(get("predictive", 2) > 0.8 && get("predictive", 3) > 0.8);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn seed_campaigns_are_identical_whatever_the_thread_count() {
+    let run = |threads: &str, tag: &str| {
+        let dir = temp_dir(tag);
+        let out = skein()
+            .args(["sweep"])
+            .arg(scenario("pair-forest.toml"))
+            .args(["--seeds", "6", "--first-seed", "40", "--quiet", "--out"])
+            .arg(&dir)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let runs = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+        let aggregate = std::fs::read_to_string(dir.join("aggregate.json")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        (stdout, runs, aggregate)
+    };
+    let (stdout, runs1, agg1) = run("1", "campaign1");
+    let (_, runs2, agg2) = run("2", "campaign2");
+    assert_eq!(runs1, runs2);
+    assert_eq!(agg1, agg2);
+    let lines: Vec<&str> = runs1.lines().collect();
+    assert_eq!(lines.len(), 7);
+    assert!(lines[0].starts_with("seed,status,success,"));
+    assert!(lines[1].starts_with("40,completed,true,"), "{}", lines[1]);
+    assert!(lines[6].starts_with("45,"));
+    let agg: serde_json::Value = serde_json::from_str(&agg1).unwrap();
+    assert_eq!(agg["runs"], 6);
+    assert_eq!(agg["collisions"], 0);
+    assert_eq!(agg["success_rate"], 1.0);
+    let clearance = &agg["metrics"]["min_obstacle_clearance_m"];
+    assert_eq!(clearance["count"], 6);
+    assert!(clearance["worst"].as_f64().unwrap() <= clearance["mean"].as_f64().unwrap());
+    assert!(stdout.contains("success 6/6"), "{stdout}");
+}

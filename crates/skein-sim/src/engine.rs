@@ -490,6 +490,10 @@ impl Simulation {
                     AccelLimits {
                         horizontal_mps2: inner.max_horizontal_accel_mps2(),
                         vertical_mps2: 0.8 * g,
+                        response_lag_s: match s.plant {
+                            PlantKind::Quadrotor => inner_loop_lag_s(&scenario.vehicle),
+                            PlantKind::DoubleIntegrator => 0.0,
+                        },
                     },
                 )
             });
@@ -678,13 +682,11 @@ impl Simulation {
                 .iter()
                 .map(|k| k.velocity_mps.norm())
                 .fold(0.0, f64::max);
-            let limit = self
-                .agents
-                .first()
-                .map_or(1.0, |a| a.inner.max_horizontal_accel_mps2());
-            let range = avoid.sensing_range_m.max(
-                vmax / avoid.cbf_rate_per_s + vmax * vmax / (2.0 * limit) + avoid.min_clearance_m,
-            );
+            // As far as any avoider looks for another UAV.
+            let range = self.agents[0]
+                .avoider
+                .as_ref()
+                .map_or(0.0, |av| av.reach_m(2.0 * vmax, 2.0));
             let positions: Vec<Vector3<f64>> = kin.iter().map(|k| k.position_m).collect();
             let lists = neighbour_lists(&positions, 2.0 * self.body_radius_m + range);
             (kin, lists)
@@ -699,6 +701,14 @@ impl Simulation {
             };
             a.triggered_now = false;
             let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+            // The avoider flies on the vehicle's navigation solution (the measured
+            // position; the velocity an autopilot's estimator provides, here the
+            // true one), not on the formation observer, whose model lags the
+            // realised acceleration in hard manoeuvres.
+            let nav = Kinematics {
+                position_m: a.measured_position_m,
+                velocity_mps: a.airframe.velocity(),
+            };
             let map = &self.map;
             let velocity_est = match &mut a.outer {
                 OuterLoop::Pid { pid, observer } => {
@@ -706,10 +716,7 @@ impl Simulation {
                     a.accel_cmd_mps2 =
                         pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
                     if let Some(av) = a.avoider.as_mut() {
-                        let own = Kinematics {
-                            position_m: est.position_m,
-                            velocity_mps: est.velocity_mps,
-                        };
+                        let own = nav;
                         let r = av.command(
                             t,
                             &own,
@@ -748,16 +755,13 @@ impl Simulation {
                     let out = match a.avoider.as_mut() {
                         Some(av) => {
                             let slot = a.reference.position_m;
+                            let own = nav;
                             let mut result = None;
                             let out = agent.step_shaped(
                                 t,
                                 &a.measured_position_m,
                                 &leader_ff,
-                                &mut |nominal, est| {
-                                    let own = Kinematics {
-                                        position_m: est.position_m,
-                                        velocity_mps: est.velocity_mps,
-                                    };
+                                &mut |nominal, _est| {
                                     let r = av.command(t, &own, &slot, nominal, &others, map);
                                     result = Some(r);
                                     r.accel_mps2
