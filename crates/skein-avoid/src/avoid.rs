@@ -242,6 +242,9 @@ pub struct Avoider {
 const ENVELOPE_SIDES: usize = 16;
 const QP_TOLERANCE: f64 = 1e-6;
 const QP_MAX_SWEEPS: usize = 1000;
+/// Cost of a barrier's slack relative to the command's deviation, when the
+/// barriers conflict.
+const SLACK_WEIGHT: f64 = 100.0;
 /// Largest barrier violation accepted from an unconverged QP (m/s²).
 const QP_ACCEPT_MPS2: f64 = 0.01;
 /// How hard the speed limit near obstacles brakes (1/s).
@@ -463,14 +466,20 @@ impl Avoider {
             let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
                 sol.u
             } else {
-                // No command within the envelope meets every barrier: meet the
-                // barriers alone, then clip to what the vehicle can do.
+                // No command within the envelope meets every barrier: stay in the
+                // envelope and let the barriers give, at a heavy cost (a hard
+                // projection onto conflicting barriers would run away).
                 out.infeasible = true;
-                let barriers = &cons[ENVELOPE_SIDES + 2..];
-                saturate(
-                    qp::project(&a, barriers, QP_TOLERANCE, QP_MAX_SWEEPS).u,
-                    &self.limits,
-                )
+                let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
+                let soft = qp::project_soft(
+                    &a,
+                    envelope,
+                    barriers,
+                    SLACK_WEIGHT,
+                    QP_TOLERANCE,
+                    QP_MAX_SWEEPS,
+                );
+                saturate(soft.u, &self.limits)
             };
             out.filtered = (filtered - a).norm() > 1e-9;
             out.engaged |= out.filtered;

@@ -84,6 +84,76 @@ pub fn project(u0: &Vector3<f64>, cons: &[HalfSpace], tol: f64, max_sweeps: usiz
     }
 }
 
+/// The same projection with the `soft` constraints allowed to give, at a cost:
+///
+/// ```text
+/// minimise ½‖u − u₀‖² + ½ w ‖s‖²  subject to  hard: gₖ·u ≤ hₖ,  soft: gⱼ·u ≤ hⱼ + sⱼ
+/// ```
+///
+/// Always feasible when the hard set is (the slacks absorb any conflict), so the
+/// iteration converges and the command stays bounded: the fallback when the hard
+/// problem has no solution. Hildreth on the augmented variable (u, √w s).
+pub fn project_soft(
+    u0: &Vector3<f64>,
+    hard: &[HalfSpace],
+    soft: &[HalfSpace],
+    weight: f64,
+    tol: f64,
+    max_sweeps: usize,
+) -> Projection {
+    let c = 1.0 / weight.sqrt();
+    let mut u = *u0;
+    let mut slack = vec![0.0; soft.len()];
+    let mut lambda_hard = vec![0.0; hard.len()];
+    let mut lambda_soft = vec![0.0; soft.len()];
+    let violation = |u: &Vector3<f64>, slack: &[f64]| {
+        let h = hard.iter().map(|k| k.normal.dot(u) - k.bound);
+        let s = soft
+            .iter()
+            .zip(slack)
+            .map(|(k, s)| k.normal.dot(u) - c * s - k.bound);
+        h.chain(s).fold(f64::NEG_INFINITY, f64::max)
+    };
+    for sweep in 1..=max_sweeps {
+        let mut largest_step = 0.0f64;
+        for (k, con) in hard.iter().enumerate() {
+            let n2 = con.normal.norm_squared();
+            if n2 <= 0.0 {
+                continue;
+            }
+            let next = (lambda_hard[k] + (con.normal.dot(&u) - con.bound) / n2).max(0.0);
+            let step = next - lambda_hard[k];
+            u -= con.normal * step;
+            lambda_hard[k] = next;
+            largest_step = largest_step.max(step.abs() * n2.sqrt());
+        }
+        for (k, con) in soft.iter().enumerate() {
+            let n2 = con.normal.norm_squared() + c * c;
+            let r = con.normal.dot(&u) - c * slack[k] - con.bound;
+            let next = (lambda_soft[k] + r / n2).max(0.0);
+            let step = next - lambda_soft[k];
+            u -= con.normal * step;
+            slack[k] += c * step;
+            lambda_soft[k] = next;
+            largest_step = largest_step.max(step.abs() * n2.sqrt());
+        }
+        if largest_step <= tol && violation(&u, &slack) <= tol {
+            return Projection {
+                u,
+                converged: true,
+                max_violation: max_violation(&u, soft).max(max_violation(&u, hard)),
+                sweeps: sweep,
+            };
+        }
+    }
+    Projection {
+        u,
+        converged: false,
+        max_violation: max_violation(&u, soft).max(max_violation(&u, hard)),
+        sweeps: max_sweeps,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,7 +241,61 @@ mod tests {
         assert!(p.max_violation > 0.5);
     }
 
+    #[test]
+    fn soft_constraints_give_way_inside_the_hard_ones() {
+        // Two barriers that cannot both hold, inside a box |u_i| ≤ 1.
+        let mut hard = Vec::new();
+        for e in [Vector3::x(), Vector3::y(), Vector3::z()] {
+            hard.push(HalfSpace {
+                normal: e,
+                bound: 1.0,
+            });
+            hard.push(HalfSpace {
+                normal: -e,
+                bound: 1.0,
+            });
+        }
+        let soft = [
+            HalfSpace {
+                normal: Vector3::new(1.0, 0.0, 1e-3),
+                bound: -2.0,
+            },
+            HalfSpace {
+                normal: Vector3::new(-1.0, 0.0, 1e-3),
+                bound: -2.0,
+            },
+        ];
+        let hard_only: Vec<HalfSpace> = hard.iter().chain(soft.iter()).copied().collect();
+        assert!(!project(&Vector3::zeros(), &hard_only, 1e-9, 2000).converged);
+        let p = project_soft(&Vector3::zeros(), &hard, &soft, 100.0, 1e-9, 20_000);
+        assert!(p.converged);
+        assert!(p.u.iter().all(|x| x.abs() <= 1.0 + 1e-9), "{:?}", p.u);
+        // Symmetric conflict: the compromise is the middle in x, and along z the
+        // analytic optimum of ½z² + ½w Σ(10⁻³z + 2)² (no runaway): z = −0.4/(1 + 2·10⁻⁴).
+        assert!(p.u.x.abs() < 1e-6 && p.u.y.abs() < 1e-9, "{:?}", p.u);
+        assert!((p.u.z + 0.4 / (1.0 + 2e-4)).abs() < 1e-6, "{:?}", p.u);
+    }
+
     proptest! {
+        /// With a heavy weight on feasible problems the soft projection approaches
+        /// the hard one.
+        #[test]
+        fn heavy_soft_constraints_approach_hard_ones(
+            u0 in prop::array::uniform3(-5.0..5.0f64),
+            feasible in prop::array::uniform3(-1.0..1.0f64),
+            dirs in prop::collection::vec((0.0..std::f64::consts::TAU, -1.5..1.5f64, 0.0..2.0f64), 1..6),
+        ) {
+            let u0 = Vector3::from(u0);
+            let f = Vector3::from(feasible);
+            let cons: Vec<HalfSpace> = dirs.iter().map(|&(a, b, slack)| {
+                let n = unit(a, b);
+                HalfSpace { normal: n, bound: n.dot(&f) + slack }
+            }).collect();
+            let hard = project(&u0, &cons, 1e-10, 20_000);
+            let soft = project_soft(&u0, &[], &cons, 1e8, 1e-10, 200_000);
+            prop_assert!((hard.u - soft.u).norm() < 1e-2, "{:?} {:?}", hard.u, soft.u);
+        }
+
         #[test]
         fn hildreth_matches_exhaustive_active_sets(
             u0 in prop::array::uniform3(-5.0..5.0f64),
