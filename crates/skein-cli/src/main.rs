@@ -2,6 +2,7 @@
 
 mod bench;
 mod campaign;
+mod compare;
 mod sweep;
 
 use anyhow::{Context, Result};
@@ -90,6 +91,25 @@ enum Command {
         #[arg(long)]
         quiet: bool,
     },
+    /// Run one scenario under several controllers (same seed and disturbances) and
+    /// tabulate energy and its parts, formation error and messages (compare.csv,
+    /// compare.md, compare.json, one output directory per controller).
+    Compare {
+        scenario: PathBuf,
+        /// Comma-separated: self, self-paper, event, periodic, continuous,
+        /// leader-follower, pid.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "self,continuous,leader-follower"
+        )]
+        controllers: Vec<String>,
+        /// Output directory [default: out/<scenario name>-compare].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        quiet: bool,
+    },
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles,
 }
@@ -139,6 +159,12 @@ fn main() -> ExitCode {
             out,
             ..
         } => sweep::sweep(&scenario, &periods, out),
+        Command::Compare {
+            scenario,
+            controllers,
+            out,
+            quiet,
+        } => compare::compare(&scenario, &controllers, out, quiet),
         Command::Vehicles => {
             vehicles();
             Ok(ExitCode::SUCCESS)
@@ -217,10 +243,24 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
         .with_context(|| format!("{}: cannot create output directory", out.display()))?;
     std::fs::write(out.join("scenario.toml"), &text)
         .with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
-    let mut sim = Simulation::new(scenario)
+    let sim = Simulation::new(scenario)
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
-    let duration = sim.scenario().duration_s;
+    let (summary, elapsed) = execute(sim, &out, quiet)?;
+    if !quiet {
+        print_summary(&summary, elapsed, &out);
+    }
+    Ok(if summary.status == "completed" {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
 
+/// Runs `sim` to the end with a progress bar, streaming trajectory.csv and events.csv
+/// into `out` and writing summary.json there (also when a write fails or the run is
+/// interrupted by Ctrl-C or SIGTERM). Returns the summary and the wall time.
+pub(crate) fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary, f64)> {
+    let duration = sim.scenario().duration_s;
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden())
     } else {
@@ -233,18 +273,12 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
         bar.set_message(sim.scenario().name.clone());
         bar
     };
-
-    let trajectory_path = out.join("trajectory.csv");
     let summary_path = out.join("summary.json");
-    let mut writer =
-        CsvTrajectoryWriter::create_with_events(&trajectory_path, &out.join("events.csv"))?;
-    // Ctrl-C ends the run cleanly: the trajectory so far and a summary are kept.
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = Arc::clone(&stop);
-        // Failing to install the handler (already installed) only loses the clean stop.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::SeqCst));
-    }
+    let mut writer = CsvTrajectoryWriter::create_with_events(
+        &out.join("trajectory.csv"),
+        &out.join("events.csv"),
+    )?;
+    let stop = stop_flag();
     let wall = Instant::now();
     let result = sim.run(&mut writer, |t| {
         bar.set_position((1000.0 * t / duration) as u64);
@@ -268,14 +302,20 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
         }
     };
     write_summary_atomic(&summary_path, &summary)?;
-    if !quiet {
-        print_summary(&summary, elapsed, &out);
-    }
-    Ok(if summary.status == "completed" {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::from(1)
-    })
+    Ok((summary, elapsed))
+}
+
+/// Set by Ctrl-C or SIGTERM: runs end cleanly, keeping the trajectory so far and
+/// writing a summary. Installed once per process.
+pub(crate) fn stop_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    Arc::clone(FLAG.get_or_init(|| {
+        let stop = Arc::new(AtomicBool::new(false));
+        let handler = Arc::clone(&stop);
+        // Failing to install the handler only loses the clean stop.
+        let _ = ctrlc::set_handler(move || handler.store(true, Ordering::SeqCst));
+        stop
+    }))
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {
@@ -344,6 +384,40 @@ fn vehicles() {
                 src.field, value, src.unit, src.source
             );
         }
+        let e = skein_vehicle::energy::EnergyParams::for_preset(preset);
+        let values = [
+            ("motor_efficiency", e.motor_efficiency),
+            ("esc_efficiency", e.esc_efficiency),
+            ("avionics_power_w", e.avionics_power_w),
+            ("radio_tx_j_per_message", e.radio_tx_j_per_message),
+            ("radio_rx_j_per_message", e.radio_rx_j_per_message),
+            ("battery_capacity_wh", e.battery_capacity_wh),
+            ("published_hover_power_w", e.published_hover_power_w),
+        ];
+        println!("  energy (docs/energy.md):");
+        for src in skein_vehicle::energy::EnergyParams::sources(preset) {
+            let value =
+                values
+                    .iter()
+                    .find(|(n, _)| *n == src.field)
+                    .map_or_else(String::new, |(_, v)| {
+                        format!("{v:.6}")
+                            .trim_end_matches('0')
+                            .trim_end_matches('.')
+                            .to_string()
+                    });
+            println!(
+                "  {:<28} {:>12} {:<13} {}",
+                src.field, value, src.unit, src.source
+            );
+        }
+        let g = skein_math::STANDARD_GRAVITY_MPS2;
+        println!(
+            "  model hover power: {:.0} W electrical ({:.0} W at the rotor shafts); published for the class: {:.0} W",
+            e.hover_power_w(&params, g),
+            4.0 * params.torque_coeff_nm_per_radps2 * params.hover_rotor_speed_radps(g).powi(3),
+            e.published_hover_power_w
+        );
         println!();
     }
 }

@@ -48,6 +48,7 @@ pub const TRAJECTORY_COLUMNS: &[&str] = &[
     "wind_x_mps",
     "wind_y_mps",
     "wind_z_mps",
+    "energy_j",
 ];
 
 /// Bytes buffered before a write; each write ends on a row boundary.
@@ -203,6 +204,7 @@ impl Recorder for CsvTrajectoryWriter {
         for v in r.wind_mps.iter() {
             push(b, *v);
         }
+        push(b, r.energy_j);
         self.trajectory.end_row()
     }
 
@@ -274,6 +276,7 @@ mod tests {
             measured_position_m: Vector3::zeros(),
             formation_error_m: 0.25,
             wind_mps: Vector3::zeros(),
+            energy_j: 12.5,
         }
     }
 

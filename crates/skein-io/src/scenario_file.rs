@@ -353,6 +353,7 @@ struct RawController {
 enum RawControllerKind {
     Pid,
     Formation,
+    LeaderFollower,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -651,6 +652,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     controller.kind = match c.kind {
         None | Some(RawControllerKind::Pid) => ControllerKind::PositionPid,
         Some(RawControllerKind::Formation) => ControllerKind::Formation,
+        Some(RawControllerKind::LeaderFollower) => ControllerKind::LeaderFollower,
     };
     let f = &mut controller.formation;
     for (slot, value) in [

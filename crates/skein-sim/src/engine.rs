@@ -24,6 +24,7 @@ use skein_traj::ReferenceSample;
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
 };
+use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::estimator::ExtendedStateObserver;
 use skein_vehicle::inner::{
     attitude_step_response, AttitudeSetpoint, InnerLoop, ROLL_PITCH_STEP, YAW_STEP,
@@ -150,6 +151,17 @@ enum OuterLoop {
         observer: ExtendedStateObserver,
     },
     Formation(FormationAgent),
+    /// The conventional leader–follower scheme (the "traditional" baseline).
+    LeaderFollower {
+        pid: PositionPid,
+        observer: ExtendedStateObserver,
+        /// The UAV followed (None: the leader's pre-planned state).
+        parent_id: Option<u32>,
+        latest: Option<StateMessage>,
+        seq: u64,
+        /// Someone follows this UAV: it sends its state every control step.
+        sends: bool,
+    },
 }
 
 /// One UAV: plant, inner loops, estimator, controller and its disturbances.
@@ -178,6 +190,10 @@ struct Agent {
     metrics: UavMetrics,
     avoider: Option<Avoider>,
     track: AvoidTrack,
+    energy: EnergyMeter,
+    energy_params: EnergyParams,
+    torque_coeff_nm_per_radps2: f64,
+    thrust_coeff: f64,
 }
 
 /// What the engine records about avoidance for one UAV.
@@ -251,11 +267,25 @@ impl Agent {
                 };
                 let (next, contact) = plant.step(state, &input, dt);
                 *state = next;
+                self.energy.add_flight(
+                    &self.energy_params,
+                    self.torque_coeff_nm_per_radps2,
+                    &state.rotor_speeds_radps,
+                    dt,
+                );
                 check_quadrotor(self.id, t_next, state, contact)
             }
             Airframe::PointMass { plant, state } => {
                 let accel = plant.acceleration(state, &self.setpoint.thrust_world_n, &wind, &dist);
                 *state = plant.step(state, &accel, dt);
+                // No rotors: the speeds that would give the commanded thrust.
+                let w = (self.setpoint.thrust_world_n.norm() / (4.0 * self.thrust_coeff)).sqrt();
+                self.energy.add_flight(
+                    &self.energy_params,
+                    self.torque_coeff_nm_per_radps2,
+                    &[w; 4],
+                    dt,
+                );
                 state.world_from_body = self.setpoint.world_from_body;
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
             }
@@ -445,6 +475,38 @@ impl Simulation {
                     );
                     OuterLoop::Pid { pid, observer }
                 }
+                ControllerKind::LeaderFollower => {
+                    let (graph, _) = formation_parts.as_ref().expect("built above");
+                    let observer = ExtendedStateObserver::new(
+                        control_dt,
+                        scenario.controller.observer_bandwidth_radps,
+                        u.start_m,
+                    )
+                    .map_err(|e| {
+                        ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
+                    })?;
+                    let pid = PositionPid::new(
+                        scenario.controller.pid,
+                        inner.max_horizontal_accel_mps2(),
+                        0.8 * g,
+                    );
+                    // The leader if it hears it, else its first in-neighbour.
+                    let parent_id = (u.leader_gain == 0.0)
+                        .then(|| graph.neighbours(index).first().map(|&j| graph.ids()[j]))
+                        .flatten();
+                    OuterLoop::LeaderFollower {
+                        pid,
+                        observer,
+                        parent_id,
+                        latest: None,
+                        seq: 0,
+                        // Only to UAVs that follow it.
+                        sends: graph.receivers(index).iter().any(|&r| {
+                            scenario.uavs[r].leader_gain == 0.0
+                                && graph.neighbours(r).first() == Some(&index)
+                        }),
+                    }
+                }
                 ControllerKind::Formation => {
                     let (graph, design) = formation_parts.as_ref().expect("built above");
                     let f = &scenario.controller.formation;
@@ -475,7 +537,7 @@ impl Simulation {
                 }
             };
             let mut metrics = UavMetrics::new(u.id, s.settle_s, control_dt, step_test);
-            if scenario.controller.kind == ControllerKind::Formation {
+            if scenario.controller.kind.uses_network() {
                 metrics = metrics.with_communication();
                 metrics = metrics.with_faults(
                     attack_schedule.last_end_s(),
@@ -533,6 +595,10 @@ impl Simulation {
                 metrics,
                 avoider,
                 track: AvoidTrack::new(),
+                energy: EnergyMeter::default(),
+                energy_params: EnergyParams::for_preset(scenario.vehicle_preset),
+                torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
+                thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
             });
         }
         let total_ticks = (scenario.duration_s * s.plant_rate_hz as f64).round() as u64;
@@ -592,7 +658,10 @@ impl Simulation {
                 ),
                 xi1: design.gains.xi1,
                 floor: scenario.controller.formation.trigger.floor,
-                trigger: scenario.controller.formation.trigger.mode.name(),
+                trigger: match scenario.controller.kind {
+                    ControllerKind::LeaderFollower => "leader-follower",
+                    _ => scenario.controller.formation.trigger.mode.name(),
+                },
                 eta1_min: design.eta1_min,
                 graph,
             }
@@ -658,8 +727,21 @@ impl Simulation {
         let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
         if let Some(f) = self.formation.as_mut() {
             for (to, msg) in f.network.arrivals(t) {
-                if let OuterLoop::Formation(agent) = &mut self.agents[to].outer {
-                    agent.receive(&msg);
+                let a = &mut self.agents[to];
+                a.energy.add_messages(&a.energy_params, 0, 1);
+                match &mut a.outer {
+                    OuterLoop::Formation(agent) => {
+                        agent.receive(&msg);
+                    }
+                    OuterLoop::LeaderFollower {
+                        parent_id, latest, ..
+                    } => {
+                        if *parent_id == Some(msg.sender) && latest.is_none_or(|l| msg.seq > l.seq)
+                        {
+                            *latest = Some(msg);
+                        }
+                    }
+                    OuterLoop::Pid { .. } => {}
                 }
             }
         }
@@ -797,22 +879,71 @@ impl Simulation {
                     }
                     if let (Some(msg), Some(f)) = (out.broadcast, self.formation.as_mut()) {
                         a.metrics.on_transmission();
-                        let report = f.network.broadcast(t, index, &msg);
-                        let ids = f.graph.ids();
-                        self.pending_events.push(EventRow {
-                            t_s: t,
-                            sender: a.id,
-                            kind: msg.kind.name(),
-                            receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
-                            lost: report
-                                .lost
-                                .iter()
-                                .chain(report.jammed.iter())
-                                .map(|&i| ids[i])
-                                .collect(),
-                        });
+                        a.energy.add_messages(&a.energy_params, 1, 0);
+                        send(f, &mut self.pending_events, t, index, &msg);
                     }
                     agent.velocity_estimate()
+                }
+                OuterLoop::LeaderFollower {
+                    pid,
+                    observer,
+                    parent_id,
+                    latest,
+                    seq,
+                    sends,
+                } => {
+                    let est = observer.correct(&a.measured_position_m);
+                    // The own slot, moved by the parent's deviation from its slot
+                    // (extrapolated over the message's age).
+                    let reference = match (parent_id.is_some(), latest.as_ref()) {
+                        (true, Some(m)) => {
+                            let age = (t - m.stamp_s).max(0.0);
+                            let dp = Vector3::new(m.delta_hat[0], m.delta_hat[1], m.delta_hat[2]);
+                            let dv = Vector3::new(m.delta_hat[3], m.delta_hat[4], m.delta_hat[5]);
+                            ReferenceSample {
+                                position_m: a.reference.position_m + dp + dv * age,
+                                velocity_mps: a.reference.velocity_mps + dv,
+                                ..a.reference
+                            }
+                        }
+                        _ => a.reference,
+                    };
+                    a.accel_cmd_mps2 =
+                        pid.update(dt, &est.position_m, &est.velocity_mps, &reference);
+                    if let Some(av) = a.avoider.as_mut() {
+                        let r = av.command(
+                            t,
+                            &nav,
+                            &reference.position_m,
+                            &a.accel_cmd_mps2,
+                            &others,
+                            map,
+                        );
+                        a.track.on_step(t, dt, &r);
+                        a.accel_cmd_mps2 = r.accel_mps2;
+                    }
+                    observer.predict(&a.accel_cmd_mps2);
+                    if let (true, Some(f)) = (*sends, self.formation.as_mut()) {
+                        *seq += 1;
+                        let dp = est.position_m - a.reference.position_m;
+                        let dv = est.velocity_mps - leader.velocity_mps;
+                        let msg = StateMessage {
+                            sender: a.id,
+                            seq: *seq,
+                            stamp_s: t,
+                            kind: skein_formation::message::MessageKind::Trigger,
+                            delta_hat: [dp.x, dp.y, dp.z, dv.x, dv.y, dv.z],
+                            z: [0.0; 6],
+                            feedback_mps2: [0.0; 3],
+                            output_error_m: [0.0; 3],
+                            next_due_s: t + dt,
+                        };
+                        a.metrics.on_trigger(t);
+                        a.metrics.on_transmission();
+                        a.energy.add_messages(&a.energy_params, 1, 0);
+                        send(f, &mut self.pending_events, t, index, &msg);
+                    }
+                    est.velocity_mps
                 }
             };
             a.setpoint = a
@@ -861,7 +992,7 @@ impl Simulation {
             .iter()
             .map(|a| match &a.outer {
                 OuterLoop::Formation(agent) => agent.delta_hat(),
-                OuterLoop::Pid { .. } => Vector6::zeros(),
+                OuterLoop::Pid { .. } | OuterLoop::LeaderFollower { .. } => Vector6::zeros(),
             })
             .collect();
         for (i, a) in self.agents.iter_mut().enumerate() {
@@ -955,6 +1086,7 @@ impl Simulation {
                     measured_position_m: a.measured_position_m,
                     formation_error_m: error,
                     wind_mps: a.wind(),
+                    energy_j: a.energy.total_j(),
                 })?;
             }
         }
@@ -1215,6 +1347,15 @@ impl Simulation {
 impl Simulation {
     fn uav_summary(&self, a: &Agent) -> crate::UavSummary {
         let mut s = a.metrics.summary();
+        let e = &a.energy;
+        s.energy_j = e.total_j();
+        s.energy_rotor_shaft_j = e.rotor_shaft_j;
+        s.energy_drive_loss_j = e.drive_loss_j;
+        s.energy_avionics_j = e.avionics_j;
+        s.energy_radio_tx_j = e.radio_tx_j;
+        s.energy_radio_rx_j = e.radio_rx_j;
+        s.mean_power_w = e.total_j() / self.time_s().max(1e-9);
+        s.battery_remaining = e.state_of_charge(&a.energy_params);
         let tr = &a.track;
         let finite = |x: f64| x.is_finite().then_some(x);
         if !self.map.is_empty() {
@@ -1307,6 +1448,30 @@ fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> String {
             min_m.x, min_m.y, min_m.z, max_m.x, max_m.y, max_m.z
         ),
     }
+}
+
+/// Broadcasts `msg` from UAV `index` on the simulated network and records the event.
+fn send(
+    f: &mut FormationRuntime,
+    pending: &mut Vec<EventRow>,
+    t_s: f64,
+    index: usize,
+    msg: &StateMessage,
+) {
+    let report = f.network.broadcast(t_s, index, msg);
+    let ids = f.graph.ids();
+    pending.push(EventRow {
+        t_s,
+        sender: msg.sender,
+        kind: msg.kind.name(),
+        receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
+        lost: report
+            .lost
+            .iter()
+            .chain(report.jammed.iter())
+            .map(|&i| ids[i])
+            .collect(),
+    });
 }
 
 /// Start of the attack a detection at `t_s` belongs to: the window under way, or one

@@ -313,6 +313,14 @@ impl UavMetrics {
             formation_error_max_during_attack_m: self
                 .attack
                 .and_then(|a| a.scheduled.then_some(a.error_max_during_attack)),
+            energy_j: 0.0,
+            energy_rotor_shaft_j: 0.0,
+            energy_drive_loss_j: 0.0,
+            energy_avionics_j: 0.0,
+            energy_radio_tx_j: 0.0,
+            energy_radio_rx_j: 0.0,
+            mean_power_w: 0.0,
+            battery_remaining: 1.0,
             min_obstacle_clearance_m: None,
             min_separation_m: None,
             min_separation_gap_m: None,
@@ -393,6 +401,20 @@ pub struct UavSummary {
     pub formation_error_max_during_attack_m: Option<f64>,
     /// Time after the last attack ends until the error stays under the recovery bound.
     pub recovery_time_s: Option<f64>,
+    /// Energy used over the run, all parts (J; docs/energy.md).
+    pub energy_j: f64,
+    /// What the propellers took: Σ C ω³ dt.
+    pub energy_rotor_shaft_j: f64,
+    /// Motor and ESC losses.
+    pub energy_drive_loss_j: f64,
+    pub energy_avionics_j: f64,
+    /// Radio energy for the messages sent and received.
+    pub energy_radio_tx_j: f64,
+    pub energy_radio_rx_j: f64,
+    /// energy_j over the simulated time.
+    pub mean_power_w: f64,
+    /// Battery state of charge at the end (usable capacity of the preset's class).
+    pub battery_remaining: f64,
     /// Smallest true clearance, UAV body to obstacle surface, over the run (null
     /// without obstacles). Exact below 1 m (checked every plant step), sampled above.
     pub min_obstacle_clearance_m: Option<f64>,

@@ -30,6 +30,8 @@ pub struct TrajectoryRow {
     pub formation_error_m: f64,
     /// Total wind (mean plus gust) acting on the UAV.
     pub wind_mps: Vector3<f64>,
+    /// Energy used so far, all parts (J).
+    pub energy_j: f64,
 }
 
 /// One transmission on the network.

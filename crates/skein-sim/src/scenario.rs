@@ -115,6 +115,10 @@ pub enum ControllerKind {
     PositionPid,
     /// The paper's distributed formation controller (§2.2).
     Formation,
+    /// The conventional leader–follower scheme: each UAV's PID follows its parent
+    /// (the leader if it hears it, else its first in-neighbour) at its offset, with
+    /// the parent's state sent every control step over the network.
+    LeaderFollower,
 }
 
 impl ControllerKind {
@@ -122,7 +126,16 @@ impl ControllerKind {
         match self {
             ControllerKind::PositionPid => "pid",
             ControllerKind::Formation => "formation",
+            ControllerKind::LeaderFollower => "leader-follower",
         }
+    }
+
+    /// Whether the UAVs talk over the scenario's network.
+    pub fn uses_network(self) -> bool {
+        matches!(
+            self,
+            ControllerKind::Formation | ControllerKind::LeaderFollower
+        )
     }
 }
 
@@ -682,7 +695,7 @@ impl Scenario {
             }
         }
         let mut formation = None;
-        if self.controller.kind == ControllerKind::Formation {
+        if self.controller.kind.uses_network() {
             let f = &self.controller.formation;
             let t = &f.trigger;
             if let skein_formation::TriggerMode::Periodic { rate_hz } = t.mode {

@@ -8,8 +8,10 @@
 //! - [`position`]: the conventional cascaded PID position controller (the baseline).
 //! - [`estimator`]: a per-axis extended-state observer for position and velocity.
 //! - [`atmosphere`]: mean wind, Dryden turbulence and random acceleration disturbances.
+//! - [`energy`]: rotor shaft power, drive losses, avionics and radio energy.
 
 pub mod atmosphere;
+pub mod energy;
 pub mod estimator;
 pub mod inner;
 pub mod params;
