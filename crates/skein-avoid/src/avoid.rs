@@ -243,8 +243,10 @@ const ENVELOPE_SIDES: usize = 16;
 const QP_TOLERANCE: f64 = 1e-6;
 const QP_MAX_SWEEPS: usize = 1000;
 /// Cost of a barrier's slack relative to the command's deviation, when the
-/// barriers conflict.
-const SLACK_WEIGHT: f64 = 100.0;
+/// barriers conflict: other UAVs', and (if even the obstacles cannot all be kept)
+/// obstacles'.
+const UAV_SLACK_WEIGHT: f64 = 100.0;
+const OBSTACLE_SLACK_WEIGHT: f64 = 1.0e4;
 /// Largest barrier violation accepted from an unconverged QP (m/s²).
 const QP_ACCEPT_MPS2: f64 = 0.01;
 /// How hard the speed limit near obstacles brakes (1/s).
@@ -466,20 +468,37 @@ impl Avoider {
             let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
                 sol.u
             } else {
-                // No command within the envelope meets every barrier: stay in the
-                // envelope and let the barriers give, at a heavy cost (a hard
-                // projection onto conflicting barriers would run away).
+                // No command within the envelope meets every barrier. Obstacles do
+                // not move out of the way and the other UAVs also avoid, so: keep
+                // the envelope and the obstacle barriers, let the inter-UAV ones
+                // give; if even that fails, let everything but the envelope give,
+                // obstacles at a far higher cost. (A hard projection onto
+                // conflicting barriers would run away.)
                 out.infeasible = true;
-                let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
-                let soft = qp::project_soft(
-                    &a,
-                    envelope,
-                    barriers,
-                    SLACK_WEIGHT,
-                    QP_TOLERANCE,
-                    QP_MAX_SWEEPS,
-                );
-                saturate(soft.u, &self.limits)
+                let n_obstacles = near_obstacles.len();
+                let (hard, uavs) = cons.split_at(ENVELOPE_SIDES + 2 + n_obstacles);
+                let uav_soft: Vec<(HalfSpace, f64)> =
+                    uavs.iter().map(|c| (*c, UAV_SLACK_WEIGHT)).collect();
+                let first = qp::project_soft(&a, hard, &uav_soft, QP_TOLERANCE, QP_MAX_SWEEPS);
+                if first.converged {
+                    first.u
+                } else {
+                    let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
+                    let soft: Vec<(HalfSpace, f64)> = barriers
+                        .iter()
+                        .enumerate()
+                        .map(|(k, c)| {
+                            let w = if k < n_obstacles {
+                                OBSTACLE_SLACK_WEIGHT
+                            } else {
+                                UAV_SLACK_WEIGHT
+                            };
+                            (*c, w)
+                        })
+                        .collect();
+                    let soft = qp::project_soft(&a, envelope, &soft, QP_TOLERANCE, QP_MAX_SWEEPS);
+                    saturate(soft.u, &self.limits)
+                }
             };
             out.filtered = (filtered - a).norm() > 1e-9;
             out.engaged |= out.filtered;

@@ -87,21 +87,23 @@ pub fn project(u0: &Vector3<f64>, cons: &[HalfSpace], tol: f64, max_sweeps: usiz
 /// The same projection with the `soft` constraints allowed to give, at a cost:
 ///
 /// ```text
-/// minimise ½‖u − u₀‖² + ½ w ‖s‖²  subject to  hard: gₖ·u ≤ hₖ,  soft: gⱼ·u ≤ hⱼ + sⱼ
+/// minimise ½‖u − u₀‖² + ½ Σ wⱼ sⱼ²  subject to  hard: gₖ·u ≤ hₖ,  soft: gⱼ·u ≤ hⱼ + sⱼ
 /// ```
 ///
 /// Always feasible when the hard set is (the slacks absorb any conflict), so the
 /// iteration converges and the command stays bounded: the fallback when the hard
-/// problem has no solution. Hildreth on the augmented variable (u, √w s).
+/// problem has no solution. Hildreth on the augmented variable (u, √w s); each
+/// soft constraint comes with its weight wⱼ.
 pub fn project_soft(
     u0: &Vector3<f64>,
     hard: &[HalfSpace],
-    soft: &[HalfSpace],
-    weight: f64,
+    soft_weighted: &[(HalfSpace, f64)],
     tol: f64,
     max_sweeps: usize,
 ) -> Projection {
-    let c = 1.0 / weight.sqrt();
+    let soft: Vec<HalfSpace> = soft_weighted.iter().map(|(c, _)| *c).collect();
+    let scale: Vec<f64> = soft_weighted.iter().map(|(_, w)| 1.0 / w.sqrt()).collect();
+    let soft = soft.as_slice();
     let mut u = *u0;
     let mut slack = vec![0.0; soft.len()];
     let mut lambda_hard = vec![0.0; hard.len()];
@@ -111,7 +113,8 @@ pub fn project_soft(
         let s = soft
             .iter()
             .zip(slack)
-            .map(|(k, s)| k.normal.dot(u) - c * s - k.bound);
+            .zip(&scale)
+            .map(|((k, s), c)| k.normal.dot(u) - c * s - k.bound);
         h.chain(s).fold(f64::NEG_INFINITY, f64::max)
     };
     for sweep in 1..=max_sweeps {
@@ -128,6 +131,7 @@ pub fn project_soft(
             largest_step = largest_step.max(step.abs() * n2.sqrt());
         }
         for (k, con) in soft.iter().enumerate() {
+            let c = scale[k];
             let n2 = con.normal.norm_squared() + c * c;
             let r = con.normal.dot(&u) - c * slack[k] - con.bound;
             let next = (lambda_soft[k] + r / n2).max(0.0);
@@ -267,7 +271,8 @@ mod tests {
         ];
         let hard_only: Vec<HalfSpace> = hard.iter().chain(soft.iter()).copied().collect();
         assert!(!project(&Vector3::zeros(), &hard_only, 1e-9, 2000).converged);
-        let p = project_soft(&Vector3::zeros(), &hard, &soft, 100.0, 1e-9, 20_000);
+        let soft: Vec<(HalfSpace, f64)> = soft.iter().map(|c| (*c, 100.0)).collect();
+        let p = project_soft(&Vector3::zeros(), &hard, &soft, 1e-9, 20_000);
         assert!(p.converged);
         assert!(p.u.iter().all(|x| x.abs() <= 1.0 + 1e-9), "{:?}", p.u);
         // Symmetric conflict: the compromise is the middle in x, and along z the
@@ -292,7 +297,8 @@ mod tests {
                 HalfSpace { normal: n, bound: n.dot(&f) + slack }
             }).collect();
             let hard = project(&u0, &cons, 1e-10, 20_000);
-            let soft = project_soft(&u0, &[], &cons, 1e8, 1e-10, 200_000);
+            let weighted: Vec<(HalfSpace, f64)> = cons.iter().map(|c| (*c, 1e8)).collect();
+            let soft = project_soft(&u0, &[], &weighted, 1e-10, 200_000);
             prop_assert!((hard.u - soft.u).norm() < 1e-2, "{:?} {:?}", hard.u, soft.u);
         }
 

@@ -279,11 +279,13 @@ pub fn compare(
         serde_json::to_string_pretty(&doc)? + "\n",
     )
     .context("cannot write compare.json")?;
-    println!("{md}");
-    println!(
-        "wrote {}/compare.csv, compare.md, compare.json and one directory per controller",
-        out.display()
-    );
+    if !quiet {
+        println!("{md}");
+        println!(
+            "wrote {}/compare.csv, compare.md, compare.json and one directory per controller",
+            out.display()
+        );
+    }
     Ok(if all_completed {
         ExitCode::SUCCESS
     } else {

@@ -3,6 +3,7 @@
 mod bench;
 mod campaign;
 mod compare;
+mod plots;
 mod sweep;
 
 use anyhow::{Context, Result};
@@ -37,6 +38,27 @@ enum Command {
         #[arg(long)]
         seed: Option<u64>,
         /// No progress bar and no printed summary.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Draw the figures (DIR/figures) and write DIR/report.html at the end.
+        #[arg(long)]
+        plots: bool,
+    },
+    /// Draw the figures of a finished run (or of a `skein compare` directory) as
+    /// SVG and PNG into DIR/figures.
+    Plot { dir: PathBuf },
+    /// Write DIR/report.html: one self-contained page with the figures, the
+    /// summary tables and the scenario.
+    Report { dir: PathBuf },
+    /// Run every paper scenario and write the figure for each of the paper's Figs
+    /// 2–9 (DIR/figures) and one report (DIR/report.html).
+    Paper {
+        /// Output directory.
+        #[arg(long, default_value = "out/paper")]
+        out: PathBuf,
+        /// Where the shipped scenarios are.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
         #[arg(long, short)]
         quiet: bool,
     },
@@ -84,12 +106,32 @@ enum Command {
         /// Campaign: first seed.
         #[arg(long, default_value_t = 1)]
         first_seed: u64,
+        /// Campaign: vary a parameter, NAME=LO:HI:COUNT (evenly spaced, ends
+        /// included) or NAME=VALUE; repeat for a grid. Names: eta1, xi1, q_weight,
+        /// observer_omega_rad_s, latency_ms, loss, wind_x_mps, mass_scale,
+        /// influence_range_m, safety_distance_m, repulsion_gain, cbf_rate_per_s.
+        #[arg(long)]
+        vary: Vec<campaign::Vary>,
+        /// Campaign: run only shard K of N (0-based, runs whose index is K mod N);
+        /// combine the shards with `skein merge`.
+        #[arg(long)]
+        shard: Option<campaign::Shard>,
         /// Output directory [default: out/<scenario name>-sweep or -campaign].
         #[arg(long)]
         out: Option<PathBuf>,
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Combine the shards of one campaign (`skein sweep … --shard K/N`) into the
+    /// outputs of the unsharded campaign.
+    Merge {
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// The shards' output directories.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
     },
     /// Run one scenario under several controllers (same seed and disturbances) and
     /// tabulate energy and its parts, formation error and messages (compare.csv,
@@ -122,7 +164,15 @@ fn main() -> ExitCode {
             out,
             seed,
             quiet,
-        } => run(&scenario, out, seed, quiet),
+            plots,
+        } => run(&scenario, out, seed, quiet, plots),
+        Command::Plot { dir } => plots::plot(&dir),
+        Command::Report { dir } => plots::report(&dir),
+        Command::Paper {
+            out,
+            scenarios,
+            quiet,
+        } => plots::paper(&scenarios, &out, quiet),
         Command::Validate { scenario } => validate(&scenario),
         Command::Bench {
             seconds,
@@ -142,6 +192,8 @@ fn main() -> ExitCode {
             periods,
             seeds: Some(count),
             first_seed,
+            vary,
+            shard,
             out,
             quiet,
         } => {
@@ -149,9 +201,10 @@ fn main() -> ExitCode {
             load_scenario(&scenario)
                 .map_err(anyhow::Error::from)
                 .and_then(|base| {
-                    campaign::campaign(&scenario, &base, first_seed, count, out, quiet)
+                    campaign::campaign(&scenario, &base, first_seed, count, vary, shard, out, quiet)
                 })
         }
+        Command::Merge { out, shards } => campaign::merge(&out, &shards),
         Command::Sweep {
             scenario,
             periods,
@@ -231,7 +284,13 @@ fn validate(path: &Path) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Result<ExitCode> {
+fn run(
+    path: &Path,
+    out: Option<PathBuf>,
+    seed: Option<u64>,
+    quiet: bool,
+    plots: bool,
+) -> Result<ExitCode> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut scenario = skein_io::parse_scenario(&text, path)?;
@@ -248,6 +307,9 @@ fn run(path: &Path, out: Option<PathBuf>, seed: Option<u64>, quiet: bool) -> Res
     let (summary, elapsed) = execute(sim, &out, quiet)?;
     if !quiet {
         print_summary(&summary, elapsed, &out);
+    }
+    if plots {
+        plots::report(&out)?;
     }
     Ok(if summary.status == "completed" {
         ExitCode::SUCCESS

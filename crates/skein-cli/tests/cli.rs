@@ -447,9 +447,9 @@ fn seed_campaigns_are_identical_whatever_the_thread_count() {
     assert_eq!(agg1, agg2);
     let lines: Vec<&str> = runs1.lines().collect();
     assert_eq!(lines.len(), 7);
-    assert!(lines[0].starts_with("seed,status,success,"));
-    assert!(lines[1].starts_with("40,completed,true,"), "{}", lines[1]);
-    assert!(lines[6].starts_with("45,"));
+    assert!(lines[0].starts_with("run,seed,status,success,"));
+    assert!(lines[1].starts_with("0,40,completed,true,"), "{}", lines[1]);
+    assert!(lines[6].starts_with("5,45,"));
     let agg: serde_json::Value = serde_json::from_str(&agg1).unwrap();
     assert_eq!(agg["runs"], 6);
     assert_eq!(agg["collisions"], 0);
@@ -458,4 +458,247 @@ fn seed_campaigns_are_identical_whatever_the_thread_count() {
     assert_eq!(clearance["count"], 6);
     assert!(clearance["worst"].as_f64().unwrap() <= clearance["mean"].as_f64().unwrap());
     assert!(stdout.contains("success 6/6"), "{stdout}");
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_campaign() {
+    let dir = temp_dir("shards");
+    let sweep = |extra: &[&str], out: &str| {
+        let o = skein()
+            .args(["sweep"])
+            .arg(scenario("pair-hover-light.toml"))
+            .args([
+                "--seeds",
+                "5",
+                "--vary",
+                "eta1=1.5:2.5:2",
+                "--quiet",
+                "--out",
+            ])
+            .arg(dir.join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    sweep(&[], "full");
+    for k in 0..3 {
+        sweep(&["--shard", &format!("{k}/3")], &format!("shard{k}"));
+    }
+    // Shards in any order.
+    let merge = |shards: &[&str]| {
+        skein()
+            .args(["merge", "--out"])
+            .arg(dir.join("merged"))
+            .args(shards.iter().map(|s| dir.join(s)))
+            .output()
+            .unwrap()
+    };
+    let o = merge(&["shard2", "shard0", "shard1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "runs.csv",
+        "aggregate.json",
+        "aggregate.csv",
+        "campaign.json",
+    ] {
+        let a = std::fs::read(dir.join("full").join(f)).unwrap();
+        let b = std::fs::read(dir.join("merged").join(f)).unwrap();
+        assert!(
+            a == b,
+            "{f} differs between the merged shards and the full campaign"
+        );
+    }
+    let runs = std::fs::read_to_string(dir.join("full/runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 11, "2 values × 5 seeds + header");
+    assert!(runs.lines().next().unwrap().starts_with("run,seed,eta1,"));
+    let agg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("full/aggregate.json")).unwrap())
+            .unwrap();
+    assert_eq!(agg["groups"].as_array().unwrap().len(), 2);
+    assert_eq!(agg["groups"][1]["params"]["eta1"], 2.5);
+    // A missing shard is an error, not a smaller result.
+    let o = merge(&["shard0", "shard1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_tabulates_energy_and_messages_per_controller() {
+    let dir = temp_dir("compare");
+    let o = skein()
+        .args(["compare"])
+        .arg(scenario("pair-hover-light.toml"))
+        .args([
+            "--controllers",
+            "self,continuous,leader-follower",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap()).unwrap();
+    let rows = doc["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 9, "3 controllers × (2 UAVs + all)");
+    for r in rows {
+        let parts: f64 = [
+            "energy_rotor_shaft_j",
+            "energy_drive_loss_j",
+            "energy_avionics_j",
+            "energy_radio_tx_j",
+            "energy_radio_rx_j",
+        ]
+        .iter()
+        .map(|k| r[*k].as_f64().unwrap())
+        .sum();
+        let total = r["energy_j"].as_f64().unwrap();
+        assert!((parts - total).abs() < 1e-6 * total, "{r}");
+        assert!(total > 1000.0);
+    }
+    let all = |c: &str| {
+        rows.iter()
+            .find(|r| r["controller"] == c && r["uav"] == "all")
+            .unwrap()
+    };
+    // Continuous communication sends at the control rate; the self-trigger far less.
+    let msgs = |c: &str| all(c)["messages_per_s"].as_f64().unwrap();
+    assert!(
+        msgs("continuous") > 10.0 * msgs("self"),
+        "{} vs {}",
+        msgs("continuous"),
+        msgs("self")
+    );
+    assert!(msgs("leader-follower") > 0.0);
+    for c in ["self", "continuous", "leader-follower"] {
+        assert!(dir.join(c).join("trajectory.csv").exists());
+        assert_eq!(all(c)["status"], "completed");
+    }
+    let md = std::fs::read_to_string(dir.join("compare.md")).unwrap();
+    assert!(md.contains("| leader-follower | all |"));
+    let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    assert!(csv.starts_with("controller,uav,status,energy_j,"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Finds Debian's chromium (installed by .ci/run where missing).
+fn chromium() -> Option<PathBuf> {
+    ["chromium", "chromium-browser", "google-chrome"]
+        .iter()
+        .map(|n| Path::new("/usr/bin").join(n))
+        .find(|p| p.exists())
+}
+
+#[test]
+fn run_plots_and_the_report_renders_in_headless_chromium() {
+    let dir = temp_dir("report");
+    let o = run_to(
+        &dir,
+        &scenario("pair-field-paper.toml"),
+        &["--quiet", "--plots"],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in [
+        "paths",
+        "position",
+        "attitude",
+        "trajectory_3d",
+        "formation_error",
+        "transmissions",
+    ] {
+        let svg = std::fs::read_to_string(dir.join("figures").join(format!("{name}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.len() > 5000, "{name}.svg");
+        let png = std::fs::read(dir.join("figures").join(format!("{name}.png"))).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{name}.png");
+        assert!(png.len() > 10_000, "{name}.png is nearly empty");
+    }
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    // Self-contained: nothing fetched from anywhere.
+    for needle in ["src=\"http", "href=\"http", "<link", "@import", "url(http"] {
+        assert!(!html.contains(needle), "report.html references {needle}");
+    }
+    assert_eq!(html.matches("<figure class=\"skein-figure\"").count(), 6);
+    let Some(browser) = chromium() else {
+        assert!(
+            std::env::var_os("SKEIN_NO_BROWSER").is_some(),
+            "chromium not found: install Debian's chromium (.ci/run does) or set SKEIN_NO_BROWSER=1"
+        );
+        return;
+    };
+    let profile = dir.join("chromium-profile");
+    let out = Command::new(browser)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--enable-logging=stderr",
+            "--v=0",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}", dir.join("report.html").display()))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dom = String::from_utf8_lossy(&out.stdout);
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        dom.contains("data-figures=\"6\" data-rendered=\"6\""),
+        "not every figure rendered"
+    );
+    // The page's own log line arrives: console output is captured...
+    assert!(
+        log.contains("skein-report: 6 of 6 figures rendered"),
+        "{log}"
+    );
+    // ...and nothing else reached the console (no errors or warnings).
+    let console: Vec<&str> = log.lines().filter(|l| l.contains(":CONSOLE")).collect();
+    assert_eq!(console.len(), 1, "{console:#?}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn paper_writes_every_figure_and_the_report() {
+    let dir = temp_dir("paper");
+    let o = skein()
+        .args(["paper", "--quiet", "--scenarios"])
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios"))
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for name in [
+        "fig2-4_obstacle_paths",
+        "fig5_position",
+        "fig6_attitude",
+        "fig7_trajectory_3d",
+        "fig8_formation_error",
+        "fig9_energy",
+    ] {
+        for ext in ["svg", "png"] {
+            let f = dir.join("figures").join(format!("{name}.{ext}"));
+            assert!(
+                std::fs::metadata(&f)
+                    .map(|m| m.len() > 5000)
+                    .unwrap_or(false),
+                "{}",
+                f.display()
+            );
+        }
+    }
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("§3.2.3 Energy (Fig 9)"));
+    std::fs::remove_dir_all(&dir).unwrap();
 }
