@@ -34,7 +34,7 @@ pub struct EnergySource {
 
 /// Bytes of one state message on the air (docs/wire.md layout; the radio figures
 /// are per message of this size).
-pub const MESSAGE_BYTES: f64 = 128.0;
+pub const MESSAGE_BYTES: f64 = 214.0;
 
 /// Feeney & Nilsson (IEEE INFOCOM 2001), 802.11 broadcast: E = m · bytes + b, with
 /// m = 1.9 µJ/byte, b = 266 µJ to send; m = 0.50 µJ/byte, b = 56 µJ to receive.
@@ -45,8 +45,8 @@ const IRIS_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "motor_efficiency", unit: "-", source: "estimate: small outrunner (T-Motor/3DR 880 kV class) near hover load, 0.80" },
     EnergySource { field: "esc_efficiency", unit: "-", source: "estimate: 20 A-class ESC, 0.95" },
     EnergySource { field: "avionics_power_w", unit: "W", source: "Pixhawk 1 ≈ 2.5 W + GPS 0.5 W + 915 MHz telemetry 1 W + RC receiver 0.5 W + margin: 5 W" },
-    EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, 802.11 broadcast send: 1.9 µJ/byte × 128 B + 266 µJ" },
-    EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, broadcast receive: 0.50 µJ/byte × 128 B + 56 µJ" },
+    EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, 802.11 broadcast send: 1.9 µJ/byte × 214 B + 266 µJ" },
+    EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, broadcast receive: 0.50 µJ/byte × 214 B + 56 µJ" },
     EnergySource { field: "battery_capacity_wh", unit: "Wh", source: "3DR Iris+ 3S 5100 mAh × 11.1 V = 56.6 Wh, 80 % usable" },
     EnergySource { field: "published_hover_power_w", unit: "W", source: "3DR Iris+ flight time 16–22 min on 56.6 Wh: 154–212 W; midpoint 183 W" },
 ];
