@@ -64,6 +64,22 @@ macro_rules! render {
     }};
 }
 
+/// The series legend, the same on every figure.
+fn legend<'a, DB: DrawingBackend + 'a, CT: plotters::coord::CoordTranslate>(
+    chart: &mut ChartContext<'a, DB, CT>,
+    font_size: u32,
+    position: SeriesLabelPosition,
+) -> Result<(), PlotError> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font((FONT, font_size))
+        .position(position)
+        .draw()
+        .map_err(pe)
+}
+
 fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (lo, hi) = values
         .filter(|v| v.is_finite())
@@ -227,13 +243,7 @@ fn draw_paths<DB: DrawingBackend>(
             }
         }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 14))
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -318,14 +328,7 @@ fn draw_panels<DB: DrawingBackend>(
                     .map_err(pe)?;
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font((FONT, 12))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(pe)?;
+        legend(&mut chart, 12, SeriesLabelPosition::UpperRight)?;
     }
     Ok(())
 }
@@ -376,13 +379,7 @@ fn draw_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Resu
             .label(format!("UAV {id} (x east, z up, y north)"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, 13, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -449,13 +446,7 @@ fn draw_error<DB: DrawingBackend>(
             .label(format!("UAV {id}"))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, 13, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -567,12 +558,7 @@ fn draw_triggers<DB: DrawingBackend>(
         .label(format!("UAV {id}"))
         .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
     }
-    hist.configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 12))
-        .draw()
-        .map_err(pe)?;
+    legend(&mut hist, 12, SeriesLabelPosition::MiddleRight)?;
     Ok(())
 }
 
@@ -632,14 +618,7 @@ fn draw_energy<DB: DrawingBackend>(
             .label(label.to_string())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font((FONT, 13))
-        .position(SeriesLabelPosition::UpperLeft)
-        .draw()
-        .map_err(pe)?;
+    legend(&mut chart, 13, SeriesLabelPosition::UpperLeft)?;
     let diff: Vec<f64> = (0..n).map(|i| eb[i] - ea[i]).collect();
     let d = bounds(diff.iter().copied().chain([0.0]));
     let mut dchart = ChartBuilder::on(&bottom)

@@ -458,38 +458,32 @@ impl Simulation {
                     seeded_rng(scenario.seed, stream + 2),
                 )
             });
+            // The conventional position controller with its observer (the PID and
+            // the leader-follower baseline).
+            let pid_stack = || -> Result<(PositionPid, ExtendedStateObserver), ScenarioError> {
+                let observer = ExtendedStateObserver::new(
+                    control_dt,
+                    scenario.controller.observer_bandwidth_radps,
+                    u.start_m,
+                )
+                .map_err(|e| {
+                    ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
+                })?;
+                let pid = PositionPid::new(
+                    scenario.controller.pid,
+                    inner.max_horizontal_accel_mps2(),
+                    0.8 * g,
+                );
+                Ok((pid, observer))
+            };
             let outer = match scenario.controller.kind {
                 ControllerKind::PositionPid => {
-                    let observer = ExtendedStateObserver::new(
-                        control_dt,
-                        scenario.controller.observer_bandwidth_radps,
-                        u.start_m,
-                    )
-                    .map_err(|e| {
-                        ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
-                    })?;
-                    let pid = PositionPid::new(
-                        scenario.controller.pid,
-                        inner.max_horizontal_accel_mps2(),
-                        0.8 * g,
-                    );
+                    let (pid, observer) = pid_stack()?;
                     OuterLoop::Pid { pid, observer }
                 }
                 ControllerKind::LeaderFollower => {
                     let (graph, _) = formation_parts.as_ref().expect("built above");
-                    let observer = ExtendedStateObserver::new(
-                        control_dt,
-                        scenario.controller.observer_bandwidth_radps,
-                        u.start_m,
-                    )
-                    .map_err(|e| {
-                        ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
-                    })?;
-                    let pid = PositionPid::new(
-                        scenario.controller.pid,
-                        inner.max_horizontal_accel_mps2(),
-                        0.8 * g,
-                    );
+                    let (pid, observer) = pid_stack()?;
                     // The leader if it hears it, else its first in-neighbour.
                     let parent_id = (u.leader_gain == 0.0)
                         .then(|| graph.neighbours(index).first().map(|&j| graph.ids()[j]))
