@@ -189,10 +189,14 @@ pub fn compare(
     let base = skein_io::parse_scenario(&text, path)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-compare", base.name)));
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    // Every controller name is checked before anything runs.
+    let scenarios: Vec<Scenario> = controllers
+        .iter()
+        .map(|label| with_controller(&base, label))
+        .collect::<Result<_>>()?;
     let mut table: Vec<serde_json::Value> = Vec::new();
     let mut all_completed = true;
-    for label in controllers {
-        let scenario = with_controller(&base, label)?;
+    for (label, scenario) in controllers.iter().zip(scenarios) {
         let dir = out.join(label);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
