@@ -23,6 +23,7 @@
 use crate::qp::{self, HalfSpace};
 use crate::world::ObstacleMap;
 use nalgebra::Vector3;
+use skein_vehicle::position::saturate_accel;
 
 /// Which shaping runs on the formation command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -620,13 +621,6 @@ fn escape_tangent(push: &Vector3<f64>, to_goal: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(-base.y, base.x, 0.0)
 }
 
-fn saturate(mut a: Vector3<f64>, lim: &AccelLimits) -> Vector3<f64> {
-    let h = a.xy().norm();
-    if h > lim.horizontal_mps2 {
-        let s = lim.horizontal_mps2 / h;
-        a.x *= s;
-        a.y *= s;
-    }
-    a.z = a.z.clamp(-lim.vertical_mps2, lim.vertical_mps2);
-    a
+fn saturate(a: Vector3<f64>, lim: &AccelLimits) -> Vector3<f64> {
+    saturate_accel(a, lim.horizontal_mps2, lim.vertical_mps2)
 }

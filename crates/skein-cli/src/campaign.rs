@@ -671,6 +671,7 @@ pub fn campaign(
 /// outputs the unsharded campaign writes.
 pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<ExitCode> {
     let mut plan: Option<Plan> = None;
+    let mut shard_count: Option<u64> = None;
     let mut seen: Vec<u64> = Vec::new();
     let mut rows: Vec<Row> = Vec::new();
     for dir in shards {
@@ -713,19 +714,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<ExitCode> {
                 rpath.display()
             );
         }
-        if let Some(count) = v["shard"]["count"].as_u64() {
-            if count != s.count {
-                anyhow::bail!("{}: inconsistent shard count", cpath.display());
-            }
+        if *shard_count.get_or_insert(s.count) != s.count {
+            anyhow::bail!("{}: a different number of shards", cpath.display());
         }
     }
     let plan = plan.ok_or_else(|| anyhow::anyhow!("no shard directories given"))?;
-    let n = shards
-        .first()
-        .and_then(|d| std::fs::read_to_string(d.join("campaign.json")).ok())
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["shard"]["count"].as_u64())
-        .unwrap_or(0);
+    let n = shard_count.unwrap_or(0);
     if seen.len() as u64 != n {
         let mut missing: Vec<u64> = (0..n).filter(|k| !seen.contains(k)).collect();
         missing.sort_unstable();

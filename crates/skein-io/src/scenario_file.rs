@@ -786,23 +786,23 @@ fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<AvoidanceSpec, IoEr
             }
         };
         let center = o.center_m.as_deref();
+        // The centre of a column or a sphere: present, with `n` coordinates.
+        let center_of = |n: usize, kind: &str, form: &str| match center {
+            Some(c) if c.len() == n => Ok(c),
+            Some(c) => Err(invalid(
+                path,
+                &at("center_m"),
+                format!("a {kind}'s centre is {form}, got {} values", c.len()),
+            )),
+            None => Err(invalid(path, &at("center_m"), "is required")),
+        };
         let obstacle = match o.kind {
             RawObstacleKind::Column => {
                 reject(o.min_m.is_some(), "min_m", "column")?;
                 reject(o.max_m.is_some(), "max_m", "column")?;
-                let c = match center {
-                    Some([x, y]) => nalgebra::Vector2::new(*x, *y),
-                    Some(other) => {
-                        return Err(invalid(
-                            path,
-                            &at("center_m"),
-                            format!("a column's centre is [x, y], got {} values", other.len()),
-                        ))
-                    }
-                    None => return Err(invalid(path, &at("center_m"), "is required")),
-                };
+                let c = center_of(2, "column", "[x, y]")?;
                 Obstacle::Column {
-                    center_m: c,
+                    center_m: nalgebra::Vector2::new(c[0], c[1]),
                     radius_m: need(o.radius_m, "radius_m")?,
                     height_m: o.height_m,
                 }
@@ -811,19 +811,9 @@ fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<AvoidanceSpec, IoEr
                 reject(o.min_m.is_some(), "min_m", "sphere")?;
                 reject(o.max_m.is_some(), "max_m", "sphere")?;
                 reject(o.height_m.is_some(), "height_m", "sphere")?;
-                let c = match center {
-                    Some([x, y, z]) => Vector3::new(*x, *y, *z),
-                    Some(other) => {
-                        return Err(invalid(
-                            path,
-                            &at("center_m"),
-                            format!("a sphere's centre is [x, y, z], got {} values", other.len()),
-                        ))
-                    }
-                    None => return Err(invalid(path, &at("center_m"), "is required")),
-                };
+                let c = center_of(3, "sphere", "[x, y, z]")?;
                 Obstacle::Sphere {
-                    center_m: c,
+                    center_m: Vector3::new(c[0], c[1], c[2]),
                     radius_m: need(o.radius_m, "radius_m")?,
                 }
             }

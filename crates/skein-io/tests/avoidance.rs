@@ -1,24 +1,12 @@
 //! Obstacle and collision avoidance end to end (§3.1): scenario files in, the
 //! issue's acceptance numbers out.
 
+mod common;
+use common::{load, run, scenarios_dir};
+
 use skein_avoid::AvoidanceMethod;
-use skein_io::{load_scenario, parse_scenario};
-use skein_sim::{NullRecorder, Scenario, Simulation, Summary};
-use std::path::{Path, PathBuf};
-
-fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
-}
-
-fn load(file: &str) -> Scenario {
-    load_scenario(&scenarios_dir().join(file)).unwrap()
-}
-
-fn run(scenario: Scenario) -> Summary {
-    let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
-    s
-}
+use skein_io::parse_scenario;
+use std::path::Path;
 
 #[test]
 fn the_papers_field_is_crossed_without_collision_or_stall_and_reformed() {

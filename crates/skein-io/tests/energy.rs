@@ -1,16 +1,13 @@
 //! The energy model in a run, and the traditional leader–follower baseline.
 
-use skein_io::{load_scenario, parse_scenario};
-use skein_sim::{ControllerKind, NullRecorder, Scenario, Simulation, Summary};
+mod common;
+use common::{load, run};
+
+use skein_io::parse_scenario;
+use skein_sim::{ControllerKind, Scenario};
 use skein_vehicle::energy::EnergyParams;
 use skein_vehicle::Preset;
 use std::path::Path;
-
-fn run(scenario: Scenario) -> Summary {
-    let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
-    s
-}
 
 fn hover(preset: &str) -> Scenario {
     let text = format!(
@@ -57,10 +54,7 @@ fn a_calm_hover_draws_the_model_hover_power() {
 /// Every message costs its radio energy, sent and received.
 #[test]
 fn radio_energy_counts_the_messages() {
-    let sc = load_scenario(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml"),
-    )
-    .unwrap();
+    let sc = load("pair-hover-self.toml");
     let e = EnergyParams::for_preset(sc.vehicle_preset);
     let s = run(sc);
     for u in &s.uavs {
@@ -83,10 +77,7 @@ fn radio_energy_counts_the_messages() {
 /// keeps its offset from the parent.
 #[test]
 fn the_leader_follower_baseline_follows_its_parent() {
-    let mut sc = load_scenario(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml"),
-    )
-    .unwrap();
+    let mut sc = load("pair-hover-self.toml");
     sc.controller.kind = ControllerKind::LeaderFollower;
     let rate = sc.sim.control_rate_hz as f64;
     let s = run(sc);

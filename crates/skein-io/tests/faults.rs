@@ -1,24 +1,11 @@
 //! Denial-of-service attacks: scenario files in, the fault-tolerance numbers out.
 
+mod common;
+use common::{load, run};
+
 use skein_formation::agent::DenialEstimator;
-use skein_io::load_scenario;
-use skein_sim::{NullRecorder, Scenario, Simulation, Summary};
+use skein_sim::{Simulation, Summary};
 use std::path::Path;
-
-fn load(file: &str) -> Scenario {
-    load_scenario(
-        &Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../scenarios")
-            .join(file),
-    )
-    .unwrap()
-}
-
-fn run(scenario: Scenario) -> Summary {
-    let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
-    s
-}
 
 fn ss_max(s: &Summary) -> f64 {
     s.formation

@@ -1,25 +1,14 @@
 //! The formation controller end to end: scenario files in, the acceptance
 //! numbers out.
 
+mod common;
+use common::{load, run, scenarios_dir};
+
 use skein_formation::{SelfTriggerRule, TriggerMode};
-use skein_io::{load_scenario, parse_scenario};
+use skein_io::parse_scenario;
 use skein_sim::record::MemoryRecorder;
-use skein_sim::{NullRecorder, Scenario, Simulation, Summary};
-use std::path::{Path, PathBuf};
-
-fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
-}
-
-fn load(file: &str) -> Scenario {
-    load_scenario(&scenarios_dir().join(file)).unwrap()
-}
-
-fn run(scenario: Scenario) -> Summary {
-    let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
-    s
-}
+use skein_sim::{Simulation, Summary};
+use std::path::Path;
 
 fn ss_max(s: &Summary) -> f64 {
     s.formation

@@ -1,18 +1,14 @@
 //! Data-driven scenario tests: a file from scenarios/ in, metrics out.
 
+mod common;
+use common::scenarios_dir;
+
 use skein_io::load_scenario;
 use skein_sim::{NullRecorder, Simulation, Summary};
-use std::path::{Path, PathBuf};
-
-fn scenarios_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
-}
+use std::path::Path;
 
 fn run(file: &str) -> Summary {
-    let scenario = load_scenario(&scenarios_dir().join(file)).unwrap();
-    let mut sim = Simulation::new(scenario).unwrap();
-    let Ok(summary) = sim.run(&mut NullRecorder, |_| true);
-    summary
+    common::run(common::load(file))
 }
 
 #[test]

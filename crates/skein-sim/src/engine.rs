@@ -351,7 +351,7 @@ struct FormationRuntime {
 impl Simulation {
     /// Builds the engine; fails with the scenario field that makes it impossible.
     pub fn new(scenario: Scenario) -> Result<Self, ScenarioError> {
-        let formation_parts = scenario.validated_formation()?;
+        let (formation_parts, map) = scenario.validated_parts()?;
         let s = &scenario.sim;
         let g = s.gravity_mps2;
         let dt_s = 1.0 / s.plant_rate_hz as f64;
@@ -660,7 +660,6 @@ impl Simulation {
                 graph,
             }
         });
-        let map = scenario.obstacle_map()?;
         Ok(Self {
             checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
             map,

@@ -445,6 +445,14 @@ impl Scenario {
     /// Validates and, for the formation controller, returns the graph and design it
     /// built on the way (so the engine does not build them twice).
     pub fn validated_formation(&self) -> Result<Option<(Graph, FormationDesign)>, ScenarioError> {
+        self.validated_parts().map(|(formation, _)| formation)
+    }
+
+    /// Validates and returns what it built on the way: the formation's graph and
+    /// design, and the obstacle map (with the random field drawn once).
+    pub fn validated_parts(
+        &self,
+    ) -> Result<(Option<(Graph, FormationDesign)>, skein_avoid::ObstacleMap), ScenarioError> {
         if self.name.trim().is_empty() {
             return Err(ScenarioError::new("name", "must not be empty"));
         }
@@ -826,7 +834,7 @@ impl Scenario {
                 ));
             }
         }
-        Ok(formation)
+        Ok((formation, map))
     }
 }
 
