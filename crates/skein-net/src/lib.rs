@@ -95,6 +95,17 @@ pub struct SendReport {
     pub jammed: Vec<usize>,
 }
 
+/// What became of one message on one link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkOutcome {
+    /// Queued for delivery after the link's latency.
+    Delivered,
+    /// Lost to the link's loss model.
+    Lost,
+    /// Denied by the attack or by a dead radio at either end.
+    Jammed,
+}
+
 /// Directed links between nodes `0..n` and the messages in flight on them.
 #[derive(Debug, Clone)]
 pub struct SimNetwork<M> {
@@ -174,65 +185,71 @@ impl<M: Clone> SimNetwork<M> {
     /// Broadcasts `msg` from `from` at time `t_s` on all of its outgoing links.
     pub fn broadcast(&mut self, t_s: f64, from: usize, msg: &M) -> SendReport {
         let mut report = SendReport::default();
-        let attacked = self.attack.is_attacked(t_s);
-        let sender_silent = self.silent[from].iter().any(|&(a, b)| t_s >= a && t_s < b);
-        for link in &mut self.out_links[from] {
-            if sender_silent
-                || self.silent[link.to]
-                    .iter()
-                    .any(|&(a, b)| t_s >= a && t_s < b)
-            {
-                report.jammed.push(link.to);
-                continue;
+        for k in 0..self.out_links[from].len() {
+            let to = self.out_links[from][k].to;
+            match self.transmit(t_s, from, k, msg) {
+                LinkOutcome::Delivered => report.delivered.push(to),
+                LinkOutcome::Lost => report.lost.push(to),
+                LinkOutcome::Jammed => report.jammed.push(to),
             }
-            if attacked
-                && self
-                    .attacked_links
-                    .as_ref()
-                    .is_none_or(|set| set.contains(&(from, link.to)))
-            {
-                report.jammed.push(link.to);
-                continue;
-            }
-            let m = link.model;
-            let mut lost = m.loss > 0.0 && link.rng.random::<f64>() < m.loss;
-            if let Some(ge) = m.burst {
-                let flip = link.rng.random::<f64>();
-                link.bad = if link.bad {
-                    flip >= ge.p_bad_to_good
-                } else {
-                    flip < ge.p_good_to_bad
-                };
-                lost |= link.bad && link.rng.random::<f64>() < ge.loss_bad;
-            }
-            if lost {
-                report.lost.push(link.to);
-                continue;
-            }
-            let copies = if m.duplicate > 0.0 && link.rng.random::<f64>() < m.duplicate {
-                2
-            } else {
-                1
-            };
-            for _ in 0..copies {
-                let mut delay = m.latency_s;
-                if m.jitter_s > 0.0 {
-                    delay += m.jitter_s * link.rng.random::<f64>();
-                }
-                if m.reorder > 0.0 && link.rng.random::<f64>() < m.reorder {
-                    delay += m.reorder_delay_s;
-                }
-                self.sent += 1;
-                self.in_flight.push(InFlight {
-                    at_s: t_s + delay,
-                    order: self.sent,
-                    to: link.to,
-                    msg: msg.clone(),
-                });
-            }
-            report.delivered.push(link.to);
         }
         report
+    }
+
+    /// Sends `msg` on the one link `from → to` at `t_s`, through the same attack,
+    /// outage and impairment models as [`broadcast`](Self::broadcast). The
+    /// distributed runtime calls it on the receiving side, with the time a message
+    /// came off the real network, to inject the scenario's attacks there. `None`:
+    /// there is no such link.
+    pub fn relay(&mut self, t_s: f64, from: usize, to: usize, msg: &M) -> Option<LinkOutcome> {
+        let k = self.out_links.get(from)?.iter().position(|l| l.to == to)?;
+        Some(self.transmit(t_s, from, k, msg))
+    }
+
+    /// One message on the `k`-th outgoing link of `from`.
+    fn transmit(&mut self, t_s: f64, from: usize, k: usize, msg: &M) -> LinkOutcome {
+        let silent = |windows: &[(f64, f64)]| windows.iter().any(|&(a, b)| t_s >= a && t_s < b);
+        let to = self.out_links[from][k].to;
+        if silent(&self.silent[from]) || silent(&self.silent[to]) || self.is_jammed(t_s, from, to) {
+            return LinkOutcome::Jammed;
+        }
+        let link = &mut self.out_links[from][k];
+        let m = link.model;
+        let mut lost = m.loss > 0.0 && link.rng.random::<f64>() < m.loss;
+        if let Some(ge) = m.burst {
+            let flip = link.rng.random::<f64>();
+            link.bad = if link.bad {
+                flip >= ge.p_bad_to_good
+            } else {
+                flip < ge.p_good_to_bad
+            };
+            lost |= link.bad && link.rng.random::<f64>() < ge.loss_bad;
+        }
+        if lost {
+            return LinkOutcome::Lost;
+        }
+        let copies = if m.duplicate > 0.0 && link.rng.random::<f64>() < m.duplicate {
+            2
+        } else {
+            1
+        };
+        for _ in 0..copies {
+            let mut delay = m.latency_s;
+            if m.jitter_s > 0.0 {
+                delay += m.jitter_s * link.rng.random::<f64>();
+            }
+            if m.reorder > 0.0 && link.rng.random::<f64>() < m.reorder {
+                delay += m.reorder_delay_s;
+            }
+            self.sent += 1;
+            self.in_flight.push(InFlight {
+                at_s: t_s + delay,
+                order: self.sent,
+                to,
+                msg: msg.clone(),
+            });
+        }
+        LinkOutcome::Delivered
     }
 
     /// Removes and returns every message that has arrived by `t_s`, in arrival order.

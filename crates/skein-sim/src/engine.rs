@@ -334,6 +334,11 @@ pub struct Simulation {
     checks_geometry: bool,
     goal_m: Vector3<f64>,
     control_dt_s: f64,
+    /// Member mode (one UAV of a distributed formation): the UAV's node index in
+    /// the graph. `agents` then holds that UAV alone.
+    local: Option<usize>,
+    /// Member mode: messages the UAV broadcast, for the caller to put on the wire.
+    outbox: Vec<StateMessage>,
 }
 
 /// What the engine keeps for the formation controller: the graph, the simulated
@@ -682,7 +687,84 @@ impl Simulation {
             formation,
             warnings,
             pending_events: Vec::new(),
+            local: None,
+            outbox: Vec::new(),
         })
+    }
+
+    /// One UAV of the scenario's formation, for a process of the distributed runtime:
+    /// the same plant, inner loops, controller and triggering rule as
+    /// [`new`](Self::new), but only for `uav_id`. Its broadcasts go to an outbox
+    /// ([`take_outbox`](Self::take_outbox)) instead of the simulated network, and the
+    /// messages of its in-neighbours come in through [`deliver`](Self::deliver),
+    /// which passes them through the scenario's attack and link models on the
+    /// receiving side. What needs the other UAVs' true state (inter-UAV collision
+    /// checks and the avoider's sensing of other UAVs, the h1 oracle, the leader's
+    /// reachability) is not available here.
+    pub fn member(scenario: Scenario, uav_id: u32) -> Result<Self, ScenarioError> {
+        let Some(index) = scenario.uavs.iter().position(|u| u.id == uav_id) else {
+            let ids: Vec<String> = scenario.uavs.iter().map(|u| u.id.to_string()).collect();
+            return Err(ScenarioError::new(
+                "uav",
+                format!("no UAV {uav_id} in the scenario (UAVs: {})", ids.join(", ")),
+            ));
+        };
+        let mut sim = Self::new(scenario)?;
+        let own = sim.agents.swap_remove(index);
+        sim.agents = vec![own];
+        sim.local = Some(index);
+        sim.checks_geometry = !sim.map.is_empty();
+        Ok(sim)
+    }
+
+    /// Member mode: the UAV this simulation flies.
+    pub fn member_uav(&self) -> Option<u32> {
+        self.local.map(|_| self.agents[0].id)
+    }
+
+    /// Member mode: the UAVs whose messages this UAV listens to (its in-neighbours
+    /// in the communication graph), or, for the leader-follower scheme, the one it
+    /// follows. Empty outside member mode.
+    pub fn member_sources(&self) -> Vec<u32> {
+        let (Some(k), Some(f)) = (self.local, self.formation.as_ref()) else {
+            return Vec::new();
+        };
+        f.graph
+            .neighbours(k)
+            .iter()
+            .map(|&j| f.graph.ids()[j])
+            .collect()
+    }
+
+    /// Member mode: the UAVs that listen to this one.
+    pub fn member_receivers(&self) -> Vec<u32> {
+        let (Some(k), Some(f)) = (self.local, self.formation.as_ref()) else {
+            return Vec::new();
+        };
+        f.graph
+            .receivers(k)
+            .iter()
+            .map(|&j| f.graph.ids()[j])
+            .collect()
+    }
+
+    /// Member mode: hands a message from the real network to this UAV, at the
+    /// current simulated time. It goes through the scenario's attack, outage and
+    /// link models for the link sender → this UAV (receiving-side injection) and
+    /// reaches the controller at the first control step after its arrival. `None`
+    /// when there is no such link (not member mode, or the sender is not an
+    /// in-neighbour).
+    pub fn deliver(&mut self, msg: &StateMessage) -> Option<skein_net::LinkOutcome> {
+        let k = self.local?;
+        let t = self.time_s();
+        let f = self.formation.as_mut()?;
+        let from = f.graph.ids().iter().position(|&id| id == msg.sender)?;
+        f.network.relay(t, from, k, msg)
+    }
+
+    /// Member mode: the messages broadcast since the last call, oldest first.
+    pub fn take_outbox(&mut self) -> Vec<StateMessage> {
+        std::mem::take(&mut self.outbox)
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -720,7 +802,11 @@ impl Simulation {
         let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
         if let Some(f) = self.formation.as_mut() {
             for (to, msg) in f.network.arrivals(t) {
-                let a = &mut self.agents[to];
+                let a = match self.local {
+                    None => &mut self.agents[to],
+                    Some(k) if k == to => &mut self.agents[0],
+                    Some(_) => continue,
+                };
                 a.energy.add_messages(&a.energy_params, 0, 1);
                 match &mut a.outer {
                     OuterLoop::Formation(agent) => {
@@ -768,8 +854,11 @@ impl Simulation {
         } else {
             (Vec::new(), vec![Vec::new(); self.agents.len()])
         };
-        for (index, sensed_here) in sensed.iter().enumerate() {
-            let a = &mut self.agents[index];
+        let member = self.local.is_some();
+        for (position, sensed_here) in sensed.iter().enumerate() {
+            // The UAV's node in the graph and on the network.
+            let index = self.local.unwrap_or(position);
+            let a = &mut self.agents[position];
             a.reference = ReferenceSample {
                 position_m: leader.position_m + a.offset_m,
                 ..leader
@@ -873,7 +962,8 @@ impl Simulation {
                     if let (Some(msg), Some(f)) = (out.broadcast, self.formation.as_mut()) {
                         a.metrics.on_transmission();
                         a.energy.add_messages(&a.energy_params, 1, 0);
-                        send(f, &mut self.pending_events, t, index, &msg);
+                        let outbox = member.then_some(&mut self.outbox);
+                        send(f, &mut self.pending_events, outbox, t, index, &msg);
                     }
                     agent.velocity_estimate()
                 }
@@ -934,7 +1024,8 @@ impl Simulation {
                         a.metrics.on_trigger(t);
                         a.metrics.on_transmission();
                         a.energy.add_messages(&a.energy_params, 1, 0);
-                        send(f, &mut self.pending_events, t, index, &msg);
+                        let outbox = member.then_some(&mut self.outbox);
+                        send(f, &mut self.pending_events, outbox, t, index, &msg);
                     }
                     est.velocity_mps
                 }
@@ -959,6 +1050,9 @@ impl Simulation {
         let Some(f) = self.formation.as_ref() else {
             return;
         };
+        if self.local.is_some() {
+            return;
+        }
         if self.scenario.attack.silences.is_empty() {
             return;
         }
@@ -980,6 +1074,9 @@ impl Simulation {
         let Some(f) = self.formation.as_ref() else {
             return;
         };
+        if self.local.is_some() {
+            return;
+        }
         let deltas: Vec<Vector6<f64>> = self
             .agents
             .iter()
@@ -1443,16 +1540,38 @@ fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> String {
     }
 }
 
-/// Broadcasts `msg` from UAV `index` on the simulated network and records the event.
+/// Broadcasts `msg` from UAV `index` on the simulated network (or, in member mode,
+/// into the outbox for the real one) and records the event.
 fn send(
     f: &mut FormationRuntime,
     pending: &mut Vec<EventRow>,
+    outbox: Option<&mut Vec<StateMessage>>,
     t_s: f64,
     index: usize,
     msg: &StateMessage,
 ) {
-    let report = f.network.broadcast(t_s, index, msg);
     let ids = f.graph.ids();
+    if let Some(outbox) = outbox {
+        // The real network decides who hears it; a dead radio sends nothing.
+        let receivers: Vec<u32> = f.graph.receivers(index).iter().map(|&i| ids[i]).collect();
+        let silent = f.network.is_silent(index, t_s);
+        if !silent {
+            outbox.push(*msg);
+        }
+        pending.push(EventRow {
+            t_s,
+            sender: msg.sender,
+            kind: msg.kind.name(),
+            receivers: if silent {
+                Vec::new()
+            } else {
+                receivers.clone()
+            },
+            lost: if silent { receivers } else { Vec::new() },
+        });
+        return;
+    }
+    let report = f.network.broadcast(t_s, index, msg);
     pending.push(EventRow {
         t_s,
         sender: msg.sender,
