@@ -1,0 +1,339 @@
+//! One UAV as its own process (`skein agent`): its member simulation (plant, inner
+//! loops, formation controller, triggering rule) stepped in real time against a
+//! shared clock, its broadcasts published on Zenoh at its trigger instants, its
+//! in-neighbours' frames taken in, authenticated and passed through the scenario's
+//! receiving-side attack and link models.
+
+use crate::network::{state_key, ZenohOptions};
+use crate::stats::{LogHistogram, LoopTiming};
+use anyhow::{anyhow, bail, Context, Result};
+use serde::{Deserialize, Serialize};
+use skein_formation::message::StateMessage;
+use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
+use skein_net::LinkOutcome;
+use skein_sim::{Scenario, Simulation};
+use skein_wire::{formation_id, Codec, Receiver};
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use zenoh::Wait;
+
+/// When the formation's time zero is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EpochSource {
+    /// Nanoseconds since the Unix epoch on this host's clock.
+    UnixNs(u64),
+    /// Print `ready` on stdout once on the network, then read the epoch (Unix ns)
+    /// as a line from stdin: how `skein launch` starts every agent together.
+    Handshake,
+}
+
+/// What `skein agent` was asked to do.
+#[derive(Debug, Clone)]
+pub struct AgentOptions {
+    pub scenario: Scenario,
+    pub uav: u32,
+    pub out: PathBuf,
+    pub key: Vec<u8>,
+    pub zenoh: ZenohOptions,
+    pub epoch: EpochSource,
+}
+
+/// A frame as it came off the network, stamped on arrival.
+struct Inbound {
+    /// The UAV whose key expression it came on.
+    key_sender: u32,
+    frame: Vec<u8>,
+    arrived: SystemTime,
+}
+
+/// What the scenario's receiving-side models did to accepted messages.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Injection {
+    /// Passed to the controller (after the link's scripted latency).
+    pub delivered: u64,
+    /// Dropped by the link's loss model.
+    pub lost: u64,
+    /// Dropped by the attack (or a scripted radio outage).
+    pub jammed: u64,
+}
+
+/// An agent's wall-clock and network record (its `runtime.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentReport {
+    pub uav: u32,
+    /// As summary.json's status (`completed`, `collision`, `interrupted`, ...).
+    pub status: String,
+    pub epoch_unix_ns: u64,
+    pub period_s: f64,
+    pub simulated_s: f64,
+    pub timing: LoopTiming,
+    /// Frames this agent put on the wire.
+    pub published: u64,
+    /// Frames published per wire sequence number range: first and last.
+    pub first_seq: Option<u64>,
+    pub last_seq: Option<u64>,
+    /// Frames that came in on its subscriptions.
+    pub received: u64,
+    pub accepted: u64,
+    /// Rejected frames by reason (docs/wire.md), plus `wrong_key` for an authentic
+    /// frame published under another UAV's key expression.
+    pub rejected: BTreeMap<String, u64>,
+    pub injection: Injection,
+    /// Arrival time (on the shared clock) minus the sender's timestamp.
+    pub latency: LogHistogram,
+}
+
+/// Wall-clock time as nanoseconds since the Unix epoch.
+pub fn unix_now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// The `Instant` at which the host clock reads `epoch_ns`.
+fn instant_of(epoch_ns: u64) -> Instant {
+    let (now_i, now_ns) = (Instant::now(), unix_now_ns());
+    if epoch_ns >= now_ns {
+        now_i + Duration::from_nanos(epoch_ns - now_ns)
+    } else {
+        now_i
+            .checked_sub(Duration::from_nanos(now_ns - epoch_ns))
+            .unwrap_or(now_i)
+    }
+}
+
+/// Runs one UAV to the end of the scenario (or until `stop`), writing
+/// trajectory.csv, events.csv, received.csv, summary.json and runtime.json into
+/// `opts.out`.
+pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentReport> {
+    let name = opts.scenario.name.clone();
+    let codec =
+        Codec::new(formation_id(&name), &opts.key).map_err(|e| anyhow!("formation key: {e}"))?;
+    let mut sim = Simulation::member(opts.scenario, opts.uav)
+        .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?;
+    let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
+    let period_ns = (1e9 * period_s).round() as u64;
+    std::fs::create_dir_all(&opts.out)
+        .with_context(|| format!("{}: cannot create", opts.out.display()))?;
+
+    let session = zenoh::open(opts.zenoh.config()?)
+        .wait()
+        .map_err(|e| anyhow!("zenoh: cannot open a session: {e}"))?;
+    let publisher = session
+        .declare_publisher(state_key(&name, opts.uav))
+        .wait()
+        .map_err(|e| anyhow!("zenoh: cannot declare the publisher: {e}"))?;
+    let (tx, rx) = mpsc::channel::<Inbound>();
+    let mut subscribers = Vec::new();
+    for source in sim.member_sources() {
+        let tx = tx.clone();
+        let sub = session
+            .declare_subscriber(state_key(&name, source))
+            .callback(move |sample| {
+                // Stamped here, on Zenoh's thread, as close to arrival as we get.
+                let _ = tx.send(Inbound {
+                    key_sender: source,
+                    frame: sample.payload().to_bytes().into_owned(),
+                    arrived: SystemTime::now(),
+                });
+            })
+            .wait()
+            .map_err(|e| anyhow!("zenoh: cannot subscribe to UAV {source}: {e}"))?;
+        subscribers.push(sub);
+    }
+    drop(tx);
+
+    let epoch_ns = match opts.epoch {
+        EpochSource::UnixNs(ns) => ns,
+        EpochSource::Handshake => {
+            println!("ready");
+            std::io::stdout().flush()?;
+            let mut line = String::new();
+            std::io::stdin()
+                .read_line(&mut line)
+                .context("reading the epoch from stdin")?;
+            line.trim()
+                .parse::<u64>()
+                .with_context(|| format!("epoch from stdin: {:?} is not Unix ns", line.trim()))?
+        }
+    };
+    let epoch = instant_of(epoch_ns);
+    // Wire sequence numbers start at the process's start time in microseconds, so
+    // frames of a restarted agent are newer than anything it sent before.
+    let seq_base = unix_now_ns() / 1000;
+
+    let out = &opts.out;
+    let mut writer = CsvTrajectoryWriter::create_with_events(
+        &out.join("trajectory.csv"),
+        &out.join("events.csv"),
+    )?;
+    let received_path = out.join("received.csv");
+    let mut received_log = std::io::BufWriter::new(
+        std::fs::File::create(&received_path)
+            .with_context(|| format!("{}: cannot create", received_path.display()))?,
+    );
+    writeln!(received_log, "t_s,receiver,sender,seq,latency_s,outcome")?;
+
+    let mut receiver = Receiver::new(codec.clone());
+    let mut report = AgentReport {
+        uav: opts.uav,
+        status: String::new(),
+        epoch_unix_ns: epoch_ns,
+        period_s,
+        simulated_s: 0.0,
+        timing: LoopTiming::default(),
+        published: 0,
+        first_seq: None,
+        last_seq: None,
+        received: 0,
+        accepted: 0,
+        rejected: BTreeMap::new(),
+        injection: Injection::default(),
+        latency: LogHistogram::default(),
+    };
+    let mut tick: u64 = 0;
+    let result: Result<()> = (|| {
+        loop {
+            if stop.load(Ordering::SeqCst) {
+                sim.interrupt();
+                break;
+            }
+            let due = epoch + Duration::from_nanos(tick * period_ns);
+            let now = Instant::now();
+            if now < due {
+                std::thread::sleep(due - now);
+            }
+            let start = Instant::now();
+            let late_s = start.saturating_duration_since(due).as_secs_f64();
+            let t_now = sim.time_s();
+            while let Ok(inb) = rx.try_recv() {
+                report.received += 1;
+                let arrived_s = inb
+                    .arrived
+                    .duration_since(UNIX_EPOCH)
+                    .map_or(0.0, |d| d.as_nanos() as f64 * 1e-9)
+                    - epoch_ns as f64 * 1e-9;
+                let outcome = match receiver.accept(&inb.frame) {
+                    Err(reject) => reject.name(),
+                    Ok(msg) if msg.sender != inb.key_sender => "wrong_key",
+                    Ok(msg) => {
+                        report.accepted += 1;
+                        let latency_s = arrived_s - msg.stamp_s;
+                        report.latency.record(latency_s);
+                        let o = match sim.deliver(&msg) {
+                            Some(LinkOutcome::Delivered) => {
+                                report.injection.delivered += 1;
+                                "delivered"
+                            }
+                            Some(LinkOutcome::Lost) => {
+                                report.injection.lost += 1;
+                                "lost"
+                            }
+                            Some(LinkOutcome::Jammed) => {
+                                report.injection.jammed += 1;
+                                "jammed"
+                            }
+                            None => "not_a_neighbour",
+                        };
+                        writeln!(
+                            received_log,
+                            "{t_now},{},{},{},{latency_s},{o}",
+                            opts.uav, msg.sender, msg.seq
+                        )?;
+                        continue;
+                    }
+                };
+                *report.rejected.entry(outcome.to_string()).or_insert(0) += 1;
+                writeln!(
+                    received_log,
+                    "{t_now},{},{},,,{outcome}",
+                    opts.uav, inb.key_sender
+                )?;
+            }
+            let going = sim.step(&mut writer)?;
+            for msg in sim.take_outbox() {
+                publish(&publisher, &codec, seq_base, &msg, &mut report)?;
+            }
+            let compute_s = start.elapsed().as_secs_f64();
+            report.timing.record(period_s, late_s, compute_s);
+            tick += 1;
+            if !going {
+                break;
+            }
+        }
+        Ok(())
+    })();
+    let summary = sim.summary();
+    report.status = summary.status.to_string();
+    report.simulated_s = summary.simulated_s;
+    let finished = writer.finish();
+    received_log.flush()?;
+    write_summary_atomic(&out.join("summary.json"), &summary)?;
+    write_report(&out.join("runtime.json"), &report)?;
+    drop(subscribers);
+    let _ = session.close().wait();
+    result?;
+    finished?;
+    Ok(report)
+}
+
+fn publish(
+    publisher: &zenoh::pubsub::Publisher<'_>,
+    codec: &Codec,
+    seq_base: u64,
+    msg: &StateMessage,
+    report: &mut AgentReport,
+) -> Result<()> {
+    let wire = StateMessage {
+        seq: seq_base + msg.seq,
+        ..*msg
+    };
+    publisher
+        .put(codec.encode(&wire))
+        .wait()
+        .map_err(|e| anyhow!("zenoh: publishing: {e}"))?;
+    report.published += 1;
+    report.first_seq.get_or_insert(wire.seq);
+    report.last_seq = Some(wire.seq);
+    Ok(())
+}
+
+/// Writes an agent's runtime.json through a temporary file.
+pub fn write_report(path: &std::path::Path, report: &AgentReport) -> Result<()> {
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::to_string_pretty(report)? + "\n";
+    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
+}
+
+/// Reads a scenario for an agent, with the command line's overrides.
+pub fn load_for_runtime(
+    path: &std::path::Path,
+    duration_s: Option<f64>,
+    settle_s: Option<f64>,
+) -> Result<Scenario> {
+    let mut s = skein_io::load_scenario(path)?;
+    if let Some(d) = duration_s {
+        if !(d.is_finite() && d > 0.0) {
+            bail!("--duration must be a positive number of seconds, got {d}");
+        }
+        s.duration_s = d;
+    }
+    if let Some(x) = settle_s {
+        s.sim.settle_s = x;
+    }
+    if s.sim.settle_s >= s.duration_s {
+        bail!(
+            "{}: sim.settle_s = {} s is not before the end of the run ({} s); pass --settle",
+            path.display(),
+            s.sim.settle_s,
+            s.duration_s
+        );
+    }
+    Ok(s)
+}

@@ -1,0 +1,283 @@
+//! `skein-runtime`: the distributed runtime's commands, also reachable as
+//! `skein agent` and `skein launch`. See docs/runtime.md.
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use skein_runtime::agent::{load_for_runtime, run_agent, AgentOptions, EpochSource};
+use skein_runtime::launch::{launch, LaunchOptions};
+use skein_runtime::network::ZenohOptions;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Parser)]
+#[command(
+    name = "skein-runtime",
+    version,
+    about = "Skein's distributed runtime over Zenoh"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// One UAV as its own real-time process (software in the loop).
+    Agent {
+        scenario: PathBuf,
+        /// The UAV to fly (its `id` in the scenario).
+        #[arg(long)]
+        uav: u32,
+        /// The formation key file (hexadecimal, at least 16 bytes).
+        #[arg(long)]
+        key: PathBuf,
+        /// Output directory (default out/<scenario>/agents/uav-<id>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Zenoh endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
+        #[arg(long)]
+        listen: Vec<String>,
+        /// Zenoh endpoint to connect to (repeatable), e.g. tcp/10.0.0.2:7447.
+        #[arg(long)]
+        connect: Vec<String>,
+        /// Discover peers by UDP multicast scouting.
+        #[arg(long)]
+        multicast_scouting: bool,
+        /// The formation's time zero, nanoseconds since the Unix epoch on the host
+        /// clock (every agent of the formation gets the same value).
+        #[arg(long, conflicts_with = "epoch_from_stdin")]
+        epoch_unix_ns: Option<u64>,
+        /// Print `ready` when on the network and read the epoch from stdin (what
+        /// `skein launch` does).
+        #[arg(long)]
+        epoch_from_stdin: bool,
+        /// Run for this long instead of the scenario's duration_s.
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Steady-state metrics from this time instead of sim.settle_s.
+        #[arg(long)]
+        settle: Option<f64>,
+    },
+    /// Every UAV of the scenario as its own agent process on this machine.
+    Launch {
+        scenario: PathBuf,
+        /// Output directory (default out/<scenario>-launch).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// The formation key file; a fresh key is drawn into <out>/formation.key if absent.
+        #[arg(long)]
+        key: Option<PathBuf>,
+        /// The launcher's endpoint, which the agents connect to (default a free
+        /// loopback port).
+        #[arg(long)]
+        listen: Option<String>,
+        /// Let the agents discover each other by UDP multicast scouting too.
+        #[arg(long)]
+        multicast_scouting: bool,
+        /// Fault injection: kill UAV ID's process at scenario time T seconds
+        /// (`ID@T`, repeatable).
+        #[arg(long, value_parser = parse_kill)]
+        kill: Vec<(u32, f64)>,
+        #[arg(long)]
+        duration: Option<f64>,
+        #[arg(long)]
+        settle: Option<f64>,
+        /// Seconds between the last agent ready and the formation's epoch.
+        #[arg(long, default_value_t = 1.5)]
+        start_margin: f64,
+        /// Print nothing but errors.
+        #[arg(long)]
+        quiet: bool,
+    },
+}
+
+fn parse_kill(s: &str) -> Result<(u32, f64), String> {
+    let (id, t) = s
+        .split_once('@')
+        .ok_or_else(|| format!("`{s}`: expected ID@T, e.g. 3@20"))?;
+    let id = id.parse().map_err(|_| format!("`{id}`: not a UAV id"))?;
+    let t: f64 = t
+        .parse()
+        .map_err(|_| format!("`{t}`: not a time in seconds"))?;
+    if !(t.is_finite() && t >= 0.0) {
+        return Err(format!("`{t}`: the kill time must be ≥ 0 s"));
+    }
+    Ok((id, t))
+}
+
+fn stop_flag() -> Arc<AtomicBool> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let handler = Arc::clone(&stop);
+    // Failing to install the handler only loses the clean stop.
+    let _ = ctrlc::set_handler(move || handler.store(true, Ordering::SeqCst));
+    stop
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn real_main() -> Result<ExitCode> {
+    match Cli::parse().command {
+        Cmd::Agent {
+            scenario,
+            uav,
+            key,
+            out,
+            listen,
+            connect,
+            multicast_scouting,
+            epoch_unix_ns,
+            epoch_from_stdin,
+            duration,
+            settle,
+        } => {
+            let sc = load_for_runtime(&scenario, duration, settle)?;
+            let epoch = match (epoch_unix_ns, epoch_from_stdin) {
+                (Some(ns), _) => EpochSource::UnixNs(ns),
+                (None, true) => EpochSource::Handshake,
+                (None, false) => anyhow::bail!(
+                    "give the formation's epoch: --epoch-unix-ns N (the same for every agent) \
+                     or --epoch-from-stdin"
+                ),
+            };
+            let out = out.unwrap_or_else(|| {
+                PathBuf::from("out")
+                    .join(&sc.name)
+                    .join("agents")
+                    .join(format!("uav-{uav}"))
+            });
+            let key = skein_runtime::keys::read_key_file(&key)?;
+            let report = run_agent(
+                AgentOptions {
+                    scenario: sc,
+                    uav,
+                    out: out.clone(),
+                    key,
+                    zenoh: ZenohOptions {
+                        listen,
+                        connect,
+                        multicast_scouting,
+                    },
+                    epoch,
+                },
+                stop_flag(),
+            )
+            .with_context(|| format!("UAV {uav}"))?;
+            eprintln!(
+                "UAV {uav}: {} at t = {:.3} s; {} ticks, {} deadline misses; published {}, \
+                 accepted {}, rejected {}; outputs in {}",
+                report.status,
+                report.simulated_s,
+                report.timing.ticks,
+                report.timing.deadline_misses,
+                report.published,
+                report.accepted,
+                report.rejected.values().sum::<u64>(),
+                out.display()
+            );
+            Ok(if report.status == "completed" {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+        Cmd::Launch {
+            scenario,
+            out,
+            key,
+            listen,
+            multicast_scouting,
+            kill,
+            duration,
+            settle,
+            start_margin,
+            quiet,
+        } => {
+            let sc = load_for_runtime(&scenario, duration, settle)?;
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-launch", sc.name)));
+            let opts = LaunchOptions {
+                scenario_path: scenario,
+                scenario: sc,
+                out: out.clone(),
+                agent_exe: std::env::current_exe().context("locating this executable")?,
+                key_file: key,
+                listen,
+                multicast_scouting,
+                kills: kill,
+                duration_s: duration,
+                settle_s: settle,
+                start_margin_s: start_margin,
+            };
+            let (summary, report) = launch(&opts, stop_flag())?;
+            if !quiet {
+                print_launch(&summary, &report, &out);
+            }
+            Ok(if summary["status"] == "completed" {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
+        }
+    }
+}
+
+fn print_launch(
+    summary: &serde_json::Value,
+    r: &skein_runtime::launch::LaunchReport,
+    out: &std::path::Path,
+) {
+    let ms = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3} ms", 1e3 * v));
+    println!(
+        "{}: {} ({} agents, {} s simulated)",
+        r.scenario, summary["status"], r.agents, summary["simulated_s"]
+    );
+    if let Some(d) = summary["status_detail"].as_str() {
+        println!("  {d}");
+    }
+    for e in &r.exits {
+        if e.outcome != "completed" {
+            println!(
+                "  UAV {}: {} {}",
+                e.uav,
+                e.outcome,
+                e.detail.clone().unwrap_or_default()
+            );
+        }
+    }
+    let f = &summary["formation"];
+    if f.is_object() {
+        println!(
+            "  formation error (steady state): max {} m, rms {} m; {} transmissions",
+            f["formation_error_ss_max_m"], f["formation_error_ss_rms_m"], f["transmissions_total"]
+        );
+    }
+    println!(
+        "  control loops: {} ticks, {} deadline misses ({:.4} %); start lateness p99 {}, max {}",
+        r.timing.ticks,
+        r.timing.deadline_misses,
+        100.0 * r.deadline_miss_ratio,
+        ms(r.start_lateness.p99_s),
+        ms(r.start_lateness.max_s)
+    );
+    println!(
+        "  message latency: {} messages, p50 {}, p99 {}, max {}",
+        r.latency.count,
+        ms(r.latency.p50_s),
+        ms(r.latency.p99_s),
+        ms(r.latency.max_s)
+    );
+    let wire: u64 = r.wire.values().map(|w| w.accepted).sum();
+    let published: u64 = r.published.values().sum();
+    println!("  frames published {published}, seen on the wire by the monitor {wire}");
+    println!("  outputs in {}", out.display());
+}
