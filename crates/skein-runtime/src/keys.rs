@@ -71,13 +71,8 @@ mod tests {
         assert_eq!(hex.len(), 64);
         let key = parse_hex_key(&hex).unwrap();
         assert_eq!(key.len(), 32);
-        assert_eq!(
-            parse_hex_key("00ff10")
-                .unwrap_err()
-                .to_string()
-                .contains("needs at least"),
-            true
-        );
+        let e = parse_hex_key("00ff10").unwrap_err().to_string();
+        assert!(e.contains("needs at least"), "{e}");
         assert!(parse_hex_key("abc")
             .unwrap_err()
             .to_string()
