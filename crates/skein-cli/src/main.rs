@@ -154,6 +154,20 @@ enum Command {
     },
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles,
+    /// One UAV as its own real-time process over Zenoh (`skein agent SCENARIO --uav
+    /// ID --key FILE ...`; provided by the skein-runtime executable, docs/runtime.md).
+    #[command(disable_help_flag = true)]
+    Agent {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
+    /// Every UAV of a scenario as its own agent process on this machine (`skein
+    /// launch SCENARIO ...`; provided by the skein-runtime executable).
+    #[command(disable_help_flag = true)]
+    Launch {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -222,6 +236,8 @@ fn main() -> ExitCode {
             vehicles();
             Ok(ExitCode::SUCCESS)
         }
+        Command::Agent { args } => runtime("agent", &args),
+        Command::Launch { args } => runtime("launch", &args),
     };
     match result {
         Ok(code) => code,
@@ -230,6 +246,33 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// `skein agent` and `skein launch` run the skein-runtime executable, which holds
+/// the Zenoh dependency so that this one builds without it (ARCHITECTURE.md). It is
+/// looked for next to this executable, then on the PATH.
+fn runtime(command: &str, args: &[String]) -> Result<ExitCode> {
+    let name = format!("skein-runtime{}", std::env::consts::EXE_SUFFIX);
+    let beside = std::env::current_exe()
+        .ok()
+        .and_then(|p| p.parent().map(|d| d.join(&name)))
+        .filter(|p| p.is_file());
+    let exe = beside.unwrap_or_else(|| PathBuf::from(&name));
+    let status = std::process::Command::new(&exe)
+        .arg(command)
+        .args(args)
+        .status()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "`skein {command}` needs the skein-runtime executable ({e}); build it with \
+                 `cargo build --release -p skein-runtime` (it lands next to `skein`) or install \
+                 it with `cargo install --path crates/skein-runtime`"
+            )
+        })?;
+    Ok(match status.code() {
+        Some(c) => ExitCode::from(u8::try_from(c).unwrap_or(2)),
+        None => ExitCode::from(2),
+    })
 }
 
 fn design(path: &Path) -> Result<ExitCode> {

@@ -41,6 +41,8 @@ pub struct AgentOptions {
     pub key: Vec<u8>,
     pub zenoh: ZenohOptions,
     pub epoch: EpochSource,
+    /// Run the control loop under SCHED_FIFO at this priority (Linux).
+    pub realtime_priority: Option<i32>,
 }
 
 /// A frame as it came off the network, stamped on arrival.
@@ -71,6 +73,11 @@ pub struct AgentReport {
     pub epoch_unix_ns: u64,
     pub period_s: f64,
     pub simulated_s: f64,
+    /// The control thread's timer slack was cut to 1 ns (Linux).
+    pub timer_slack_tightened: bool,
+    /// `SCHED_FIFO <priority>` when granted, `refused: <why>` when asked and refused,
+    /// null when not asked.
+    pub realtime: Option<String>,
     pub timing: LoopTiming,
     /// Frames this agent put on the wire.
     pub published: u64,
@@ -157,9 +164,26 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
             std::io::stdin()
                 .read_line(&mut line)
                 .context("reading the epoch from stdin")?;
-            line.trim()
+            let epoch = line
+                .trim()
                 .parse::<u64>()
-                .with_context(|| format!("epoch from stdin: {:?} is not Unix ns", line.trim()))?
+                .with_context(|| format!("epoch from stdin: {:?} is not Unix ns", line.trim()))?;
+            // From now on stdin is the launcher's line to us: `stop`, or its end
+            // (the launcher is gone), ends the run cleanly; no orphaned agents.
+            let stop = Arc::clone(&stop);
+            std::thread::spawn(move || {
+                let mut line = String::new();
+                loop {
+                    line.clear();
+                    match std::io::stdin().read_line(&mut line) {
+                        Ok(0) | Err(_) => break,
+                        Ok(_) if line.trim() == "stop" => break,
+                        Ok(_) => {}
+                    }
+                }
+                stop.store(true, Ordering::SeqCst);
+            });
+            epoch
         }
     };
     let epoch = instant_of(epoch_ns);
@@ -186,6 +210,16 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         epoch_unix_ns: epoch_ns,
         period_s,
         simulated_s: 0.0,
+        timer_slack_tightened: crate::realtime::tighten_timer_slack(),
+        realtime: opts
+            .realtime_priority
+            .map(|p| match crate::realtime::fifo_priority(p) {
+                Ok(()) => format!("SCHED_FIFO {p}"),
+                Err(e) => {
+                    eprintln!("UAV {}: real-time priority refused: {e}", opts.uav);
+                    format!("refused: {e}")
+                }
+            }),
         timing: LoopTiming::default(),
         published: 0,
         first_seq: None,
@@ -260,7 +294,7 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                 publish(&publisher, &codec, seq_base, &msg, &mut report)?;
             }
             let compute_s = start.elapsed().as_secs_f64();
-            report.timing.record(period_s, late_s, compute_s);
+            report.timing.record(t_now, period_s, late_s, compute_s);
             tick += 1;
             if !going {
                 break;

@@ -41,6 +41,8 @@ pub struct LaunchOptions {
     pub settle_s: Option<f64>,
     /// Time between the last agent reporting ready and the epoch.
     pub start_margin_s: f64,
+    /// Passed on to every agent.
+    pub realtime_priority: Option<i32>,
 }
 
 /// How an agent process ended.
@@ -182,6 +184,9 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         if let Some(s) = opts.settle_s {
             cmd.args(["--settle", &s.to_string()]);
         }
+        if let Some(p) = opts.realtime_priority {
+            cmd.args(["--realtime-priority", &p.to_string()]);
+        }
         let mut child = cmd
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -270,7 +275,13 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
             break;
         }
         if stop.load(Ordering::SeqCst) {
-            // Ctrl-C reaches the agents too (same process group); wait for them.
+            // Ctrl-C reaches the agents by itself (same process group), SIGTERM to
+            // the launcher does not: ask each agent to stop cleanly, once.
+            for r in running.iter_mut().filter(|r| r.exit.is_none()) {
+                if let Some(mut stdin) = r.child.stdin.take() {
+                    let _ = writeln!(stdin, "stop");
+                }
+            }
         }
         std::thread::sleep(Duration::from_millis(20));
     }

@@ -8,4 +8,5 @@ pub mod agent;
 pub mod keys;
 pub mod launch;
 pub mod network;
+pub mod realtime;
 pub mod stats;

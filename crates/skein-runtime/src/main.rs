@@ -59,6 +59,10 @@ enum Cmd {
         /// Steady-state metrics from this time instead of sim.settle_s.
         #[arg(long)]
         settle: Option<f64>,
+        /// Run the control loop under SCHED_FIFO at this priority (1–99; Linux,
+        /// needs CAP_SYS_NICE or an rtprio limit). Refusal is reported, not fatal.
+        #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+        realtime_priority: Option<i32>,
     },
     /// Every UAV of the scenario as its own agent process on this machine.
     Launch {
@@ -87,6 +91,9 @@ enum Cmd {
         /// Seconds between the last agent ready and the formation's epoch.
         #[arg(long, default_value_t = 1.5)]
         start_margin: f64,
+        /// Every agent's control loop under SCHED_FIFO at this priority (see `agent`).
+        #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+        realtime_priority: Option<i32>,
         /// Print nothing but errors.
         #[arg(long)]
         quiet: bool,
@@ -139,6 +146,7 @@ fn real_main() -> Result<ExitCode> {
             epoch_from_stdin,
             duration,
             settle,
+            realtime_priority,
         } => {
             let sc = load_for_runtime(&scenario, duration, settle)?;
             let epoch = match (epoch_unix_ns, epoch_from_stdin) {
@@ -168,6 +176,7 @@ fn real_main() -> Result<ExitCode> {
                         multicast_scouting,
                     },
                     epoch,
+                    realtime_priority,
                 },
                 stop_flag(),
             )
@@ -200,6 +209,7 @@ fn real_main() -> Result<ExitCode> {
             duration,
             settle,
             start_margin,
+            realtime_priority,
             quiet,
         } => {
             let sc = load_for_runtime(&scenario, duration, settle)?;
@@ -217,6 +227,7 @@ fn real_main() -> Result<ExitCode> {
                 duration_s: duration,
                 settle_s: settle,
                 start_margin_s: start_margin,
+                realtime_priority,
             };
             let (summary, report) = launch(&opts, stop_flag())?;
             if !quiet {

@@ -129,14 +129,23 @@ pub struct LoopTiming {
     pub start_lateness: LogHistogram,
     /// How long each tick's work took.
     pub compute: LogHistogram,
+    /// Deadline misses in each second of the run (index: whole seconds since the
+    /// epoch), to tell a start-up transient from misses spread over the flight.
+    pub misses_per_second: Vec<u64>,
 }
 
 impl LoopTiming {
-    /// Records a tick that started `late_s` after it was due and took `compute_s`.
-    pub fn record(&mut self, period_s: f64, late_s: f64, compute_s: f64) {
+    /// Records the tick due at `t_s` that started `late_s` after it was due and took
+    /// `compute_s`.
+    pub fn record(&mut self, t_s: f64, period_s: f64, late_s: f64, compute_s: f64) {
         self.ticks += 1;
         if late_s + compute_s > period_s {
             self.deadline_misses += 1;
+            let second = t_s.max(0.0) as usize;
+            if self.misses_per_second.len() <= second {
+                self.misses_per_second.resize(second + 1, 0);
+            }
+            self.misses_per_second[second] += 1;
         }
         self.start_lateness.record(late_s);
         self.compute.record(compute_s);
@@ -147,6 +156,17 @@ impl LoopTiming {
         self.deadline_misses += other.deadline_misses;
         self.start_lateness.merge(&other.start_lateness);
         self.compute.merge(&other.compute);
+        if self.misses_per_second.len() < other.misses_per_second.len() {
+            self.misses_per_second
+                .resize(other.misses_per_second.len(), 0);
+        }
+        for (a, b) in self
+            .misses_per_second
+            .iter_mut()
+            .zip(&other.misses_per_second)
+        {
+            *a += b;
+        }
     }
 
     /// Missed deadlines as a fraction of ticks.
@@ -188,11 +208,17 @@ mod tests {
     #[test]
     fn deadline_misses_count_work_past_the_next_tick() {
         let mut t = LoopTiming::default();
-        t.record(1e-3, 0.0, 0.2e-3);
-        t.record(1e-3, 0.5e-3, 0.4e-3);
-        t.record(1e-3, 0.7e-3, 0.4e-3); // ends 0.1 ms after the next tick is due
+        t.record(0.0, 1e-3, 0.0, 0.2e-3);
+        t.record(0.001, 1e-3, 0.5e-3, 0.4e-3);
+        t.record(2.5, 1e-3, 0.7e-3, 0.4e-3); // ends 0.1 ms after the next tick is due
         assert_eq!((t.ticks, t.deadline_misses), (3, 1));
         assert!((t.miss_ratio() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(t.misses_per_second, vec![0, 0, 1]);
+        let mut u = LoopTiming::default();
+        u.record(0.5, 1e-3, 2e-3, 0.0);
+        u.merge(&t);
+        assert_eq!(u.misses_per_second, vec![1, 0, 1]);
+        assert_eq!((u.ticks, u.deadline_misses), (4, 2));
     }
 
     proptest! {
