@@ -702,3 +702,27 @@ fn paper_writes_every_figure_and_the_report() {
     assert!(html.contains("§3.2.3 Energy (Fig 9)"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn agent_and_launch_say_how_to_get_the_runtime_when_it_is_missing() {
+    // A copy of `skein` alone in a directory: no skein-runtime beside it, and a
+    // PATH without one.
+    let dir = temp_dir("no-runtime");
+    let lonely = dir.join("skein");
+    std::fs::copy(env!("CARGO_BIN_EXE_skein"), &lonely).unwrap();
+    for command in ["agent", "launch"] {
+        let out = Command::new(&lonely)
+            .args([command, "scenarios/pair-hover-self.toml"])
+            .env("PATH", &dir)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(&format!(
+                "`skein {command}` needs the skein-runtime executable"
+            )) && err.contains("cargo build --release -p skein-runtime"),
+            "{err}"
+        );
+    }
+}

@@ -552,3 +552,104 @@ pub fn merge_summaries(
     merged["runtime"] = Value::from("distributed (skein launch); see runtime.json");
     Ok(merged)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde_json::json;
+
+    fn scenario() -> Scenario {
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml");
+        skein_io::load_scenario(&path).unwrap()
+    }
+
+    fn member(id: u32, status: &str, rms: f64, tx: u64) -> Value {
+        json!({
+            "status": status, "status_detail": null, "simulated_s": 10.0, "plant_steps": 10000,
+            "formation": {"formation_error_ss_max_m": 0.0, "formation_error_ss_rms_m": 0.0,
+                          "transmissions_total": 0, "transmissions_per_uav_per_s": 0.0},
+            "uavs": [{"id": id, "formation_error_ss_max_m": 2.0 * rms,
+                      "formation_error_ss_rms_m": rms, "transmissions": tx}],
+        })
+    }
+
+    fn exit(uav: u32, outcome: &'static str) -> AgentExit {
+        AgentExit {
+            uav,
+            outcome,
+            exit_code: None,
+            detail: Some("why".into()),
+        }
+    }
+
+    #[test]
+    fn formation_numbers_are_recomputed_from_the_uavs() {
+        let s = merge_summaries(
+            &scenario(),
+            &[
+                (1, Some(member(1, "completed", 0.03, 40))),
+                (2, Some(member(2, "completed", 0.04, 60))),
+            ],
+            &[exit(1, "completed"), exit(2, "completed")],
+        )
+        .unwrap();
+        assert_eq!(s["status"], "completed");
+        let f = &s["formation"];
+        assert_eq!(f["transmissions_total"], 100);
+        assert!((f["formation_error_ss_rms_m"].as_f64().unwrap() - 0.035355339).abs() < 1e-8);
+        assert_eq!(f["formation_error_ss_max_m"], 0.08);
+        assert!((f["transmissions_per_uav_per_s"].as_f64().unwrap() - 5.0).abs() < 1e-12);
+        assert_eq!(s["uavs"].as_array().unwrap().len(), 2);
+    }
+
+    #[test]
+    fn a_failed_agent_is_the_formations_status_a_killed_one_is_not() {
+        let sc = scenario();
+        let ok = Some(member(1, "completed", 0.03, 40));
+        let failed = merge_summaries(
+            &sc,
+            &[(1, ok.clone()), (2, None)],
+            &[exit(1, "completed"), exit(2, "failed")],
+        )
+        .unwrap();
+        assert_eq!(failed["status"], "agent_failed");
+        assert!(failed["status_detail"]
+            .as_str()
+            .unwrap()
+            .starts_with("UAV 2: agent failed"));
+        let killed = merge_summaries(
+            &sc,
+            &[(1, ok.clone()), (2, None)],
+            &[exit(1, "completed"), exit(2, "killed")],
+        )
+        .unwrap();
+        assert_eq!(killed["status"], "completed");
+        let crashed = merge_summaries(
+            &sc,
+            &[(1, ok), (2, Some(member(2, "collision", 0.1, 3)))],
+            &[exit(1, "completed"), exit(2, "failed")],
+        )
+        .unwrap();
+        assert_eq!(crashed["status"], "collision");
+        assert!(merge_summaries(&sc, &[(1, None)], &[exit(1, "lost")]).is_err());
+    }
+
+    #[test]
+    fn csv_merge_orders_by_time_then_uav_and_drops_half_lines() {
+        let dir = std::env::temp_dir().join(format!("skein-merge-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let a = dir.join("a.csv");
+        let b = dir.join("b.csv");
+        std::fs::write(&a, "t_s,uav,x\n0,2,a0\n0.5,2,a1\n1,2,half").unwrap();
+        std::fs::write(&b, "t_s,uav,x\n0,1,b0\n1,1,b1\n").unwrap();
+        let out = dir.join("out.csv");
+        merge_csv(&[a.clone(), b.clone(), dir.join("missing.csv")], &out, true).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&out).unwrap(),
+            "t_s,uav,x\n0,1,b0\n0,2,a0\n0.5,2,a1\n1,1,b1\n"
+        );
+        std::fs::write(&b, "time,uav,x\n").unwrap();
+        assert!(merge_csv(&[a, b], &out, true).is_err());
+    }
+}

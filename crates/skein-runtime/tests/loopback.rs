@@ -119,13 +119,13 @@ fn check_against_simulator(l: &Launched, file: &str, duration: f64, settle: f64)
 #[test]
 fn two_agents_fly_the_pair_like_the_simulator() {
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
-    // Long enough a steady-state window (20 s) that the RMS is a stable statistic:
-    // over seeds the simulator's varies by ±3 % on it.
-    let l = launch("pair-hover-self.toml", &out_dir("pair"), 30.0, 10.0, &[]);
-    check_against_simulator(&l, "pair-hover-self.toml", 30.0, 10.0);
+    // A steady-state window long enough (35 s) that the RMS is a stable statistic:
+    // over 20 seeds the simulator's varies by ±9 % (one σ) on a 20 s window.
+    let l = launch("pair-hover-self.toml", &out_dir("pair"), 45.0, 10.0, &[]);
+    check_against_simulator(&l, "pair-hover-self.toml", 45.0, 10.0);
     check_wire(&l);
     assert!(l.runtime["latency"]["count"].as_u64().unwrap() > 100);
-    assert!(l.runtime["timing"]["ticks"].as_u64().unwrap() >= 2 * 30_000);
+    assert!(l.runtime["timing"]["ticks"].as_u64().unwrap() >= 2 * 45_000);
 }
 
 #[test]
