@@ -10,6 +10,11 @@ use crate::metrics::{
 use crate::proximity::{neighbour_lists, Broadphase};
 use crate::record::{EventRow, Recorder, TrajectoryRow};
 use crate::scenario::{ControllerKind, PlantKind, Scenario, ScenarioError};
+use crate::vehicle_link::{
+    ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,
+    OFFBOARD_TIMEOUT_S, SETPOINT_VELOCITY_GAIN_PER_S, SETPOINT_VELOCITY_INTEGRAL_PER_S2,
+    VELOCITY_INTEGRAL_MAX_M,
+};
 use crate::SCHEMA_VERSION;
 use nalgebra::Vector6;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -116,27 +121,31 @@ enum Airframe {
         plant: PointMassPlant,
         state: PointMassState,
     },
+    /// A real vehicle flown through a link: its state is what it last reported.
+    External { state: PointMassState },
 }
 
 impl Airframe {
     fn position(&self) -> Vector3<f64> {
         match self {
             Airframe::Quadrotor { state, .. } => state.position_m,
-            Airframe::PointMass { state, .. } => state.position_m,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => state.position_m,
         }
     }
 
     fn velocity(&self) -> Vector3<f64> {
         match self {
             Airframe::Quadrotor { state, .. } => state.velocity_mps,
-            Airframe::PointMass { state, .. } => state.velocity_mps,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => state.velocity_mps,
         }
     }
 
     fn attitude(&self) -> UnitQuaternion<f64> {
         match self {
             Airframe::Quadrotor { state, .. } => state.world_from_body,
-            Airframe::PointMass { state, .. } => state.world_from_body,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => {
+                state.world_from_body
+            }
         }
     }
 }
@@ -194,6 +203,15 @@ struct Agent {
     energy_params: EnergyParams,
     torque_coeff_nm_per_radps2: f64,
     thrust_coeff: f64,
+    /// Who flies it (a vehicle link may take over from the scenario's controller).
+    mode: VehicleMode,
+    offboard: Option<(f64, OffboardSetpoint)>,
+    hold_at_m: Vector3<f64>,
+    hold_yaw_rad: f64,
+    hold_pid: PositionPid,
+    /// Integral of the offboard velocity error (the autopilot's velocity PI).
+    velocity_integral_mps: Vector3<f64>,
+    yaw_cmd_rad: f64,
 }
 
 /// What the engine records about avoidance for one UAV.
@@ -289,6 +307,10 @@ impl Agent {
                 state.world_from_body = self.setpoint.world_from_body;
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
             }
+            // The vehicle flies itself; its reports only need to make sense.
+            Airframe::External { state } => {
+                check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
+            }
         }
     }
 
@@ -339,6 +361,8 @@ pub struct Simulation {
     local: Option<usize>,
     /// Member mode: messages the UAV broadcast, for the caller to put on the wire.
     outbox: Vec<StateMessage>,
+    /// Flight-mode changes not yet taken by the caller.
+    mode_changes: Vec<ModeChange>,
 }
 
 /// What the engine keeps for the formation controller: the graph, the simulated
@@ -558,10 +582,15 @@ impl Simulation {
                     },
                 )
             });
+            let hold_pid = PositionPid::new(
+                scenario.controller.pid,
+                inner.max_horizontal_accel_mps2(),
+                0.8 * g,
+            );
             let hover_sp = inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros());
             let rotor0 = match &airframe {
                 Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
-                Airframe::PointMass { .. } => [f64::NAN; 4],
+                Airframe::PointMass { .. } | Airframe::External { .. } => [f64::NAN; 4],
             };
             agents.push(Agent {
                 id: u.id,
@@ -598,6 +627,13 @@ impl Simulation {
                 energy_params: EnergyParams::for_preset(scenario.vehicle_preset),
                 torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
                 thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
+                mode: VehicleMode::Auto,
+                offboard: None,
+                hold_at_m: u.start_m,
+                hold_yaw_rad: u.start_yaw_rad,
+                hold_pid,
+                velocity_integral_mps: Vector3::zeros(),
+                yaw_cmd_rad: u.start_yaw_rad,
             });
         }
         let total_ticks = (scenario.duration_s * s.plant_rate_hz as f64).round() as u64;
@@ -689,6 +725,7 @@ impl Simulation {
             pending_events: Vec::new(),
             local: None,
             outbox: Vec::new(),
+            mode_changes: Vec::new(),
         })
     }
 
@@ -765,6 +802,132 @@ impl Simulation {
     /// Member mode: the messages broadcast since the last call, oldest first.
     pub fn take_outbox(&mut self) -> Vec<StateMessage> {
         std::mem::take(&mut self.outbox)
+    }
+
+    /// Member mode for a real vehicle: as [`member`](Self::member), but the UAV is
+    /// not simulated — its state is what the vehicle last reported
+    /// ([`set_external_state`](Self::set_external_state)), and the controller's
+    /// output ([`vehicle_command`](Self::vehicle_command)) is for the caller to send
+    /// to its autopilot. No measurement noise is added to the reports.
+    pub fn member_external(scenario: Scenario, uav_id: u32) -> Result<Self, ScenarioError> {
+        let mut sim = Self::member(scenario, uav_id)?;
+        let a = &mut sim.agents[0];
+        a.airframe = Airframe::External {
+            state: PointMassState {
+                position_m: a.airframe.position(),
+                velocity_mps: a.airframe.velocity(),
+                world_from_body: a.airframe.attitude(),
+            },
+        };
+        a.position_noise = GaussianNoise::new(0.0, seeded_rng(0, 0));
+        Ok(sim)
+    }
+
+    /// The real vehicle's latest report (member mode for a real vehicle). Returns
+    /// whether this is such a simulation.
+    pub fn set_external_state(&mut self, s: &ExternalState) -> bool {
+        if self.local.is_none() {
+            return false;
+        }
+        match self.agents.first_mut().map(|a| &mut a.airframe) {
+            Some(Airframe::External { state }) => {
+                state.position_m = s.position_m;
+                state.velocity_mps = s.velocity_mps;
+                state.world_from_body = s.world_from_body;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Member mode: the controller's latest output for its vehicle.
+    pub fn vehicle_command(&self) -> Option<VehicleCommand> {
+        self.local?;
+        let a = &self.agents[0];
+        Some(VehicleCommand {
+            t_s: self.time_s(),
+            accel_mps2: a.accel_cmd_mps2,
+            yaw_rad: a.yaw_cmd_rad,
+            velocity_estimate_mps: match &a.outer {
+                OuterLoop::Formation(agent) => agent.velocity_estimate(),
+                _ => a.airframe.velocity(),
+            },
+        })
+    }
+
+    /// Member mode: whether the formation controller has lost its way to the
+    /// leader (its in-neighbours overdue beyond its estimator's horizon): a vehicle
+    /// link's cue to stop commanding.
+    pub fn member_lost_leader(&self) -> bool {
+        self.local.is_some()
+            && matches!(&self.agents[0].outer, OuterLoop::Formation(agent) if agent.has_lost_leader())
+    }
+
+    /// The UAVs of this simulation, in scenario order.
+    pub fn uav_ids(&self) -> Vec<u32> {
+        self.agents.iter().map(|a| a.id).collect()
+    }
+
+    /// Hands UAV `uav` to a vehicle link (`Hold`, `Offboard`, `Land`) or back to
+    /// the scenario's controller (`Auto`). `false` if there is no such UAV.
+    pub fn set_mode(&mut self, uav: u32, mode: VehicleMode, reason: &str) -> bool {
+        let t = self.time_s();
+        let Some(a) = self.agents.iter_mut().find(|a| a.id == uav) else {
+            return false;
+        };
+        change_mode(a, t, mode, reason.into(), &mut self.mode_changes);
+        true
+    }
+
+    /// Every UAV in `mode` from the start, e.g. a fleet of simulated vehicles
+    /// holding where they are until their links take over (`Hold`).
+    pub fn with_mode(mut self, mode: VehicleMode) -> Self {
+        for a in &mut self.agents {
+            a.mode = mode;
+        }
+        self
+    }
+
+    /// An offboard setpoint for UAV `uav`, received now. `false` if no such UAV.
+    pub fn set_offboard_setpoint(&mut self, uav: u32, sp: OffboardSetpoint) -> bool {
+        let t = self.time_s();
+        match self.agents.iter_mut().find(|a| a.id == uav) {
+            Some(a) => {
+                a.offboard = Some((t, sp));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The mode changes since the last call.
+    pub fn take_mode_changes(&mut self) -> Vec<ModeChange> {
+        std::mem::take(&mut self.mode_changes)
+    }
+
+    /// What an autopilot would report about UAV `uav` now.
+    pub fn telemetry(&self, uav: u32) -> Option<VehicleTelemetry> {
+        let a = self.agents.iter().find(|a| a.id == uav)?;
+        let (rates, airborne) = match &a.airframe {
+            Airframe::Quadrotor { state, .. } => {
+                (state.body_rates_radps, state.position_m.z > 0.02)
+            }
+            Airframe::PointMass { state, .. } | Airframe::External { state } => {
+                (Vector3::zeros(), state.position_m.z > 0.02)
+            }
+        };
+        Some(VehicleTelemetry {
+            uav,
+            t_s: self.time_s(),
+            position_m: a.airframe.position(),
+            velocity_mps: a.airframe.velocity(),
+            world_from_body: a.airframe.attitude(),
+            body_rates_radps: rates,
+            mode: a.mode,
+            battery_remaining: a.energy.state_of_charge(&a.energy_params),
+            energy_j: a.energy.total_j(),
+            airborne,
+        })
     }
 
     pub fn scenario(&self) -> &Scenario {
@@ -855,6 +1018,7 @@ impl Simulation {
             (Vec::new(), vec![Vec::new(); self.agents.len()])
         };
         let member = self.local.is_some();
+        let vertical_limit_mps2 = 0.8 * self.scenario.sim.gravity_mps2;
         for (position, sensed_here) in sensed.iter().enumerate() {
             // The UAV's node in the graph and on the network.
             let index = self.local.unwrap_or(position);
@@ -874,165 +1038,181 @@ impl Simulation {
                 velocity_mps: a.airframe.velocity(),
             };
             let map = &self.map;
-            let velocity_est = match &mut a.outer {
-                OuterLoop::Pid { pid, observer } => {
-                    let est = observer.correct(&a.measured_position_m);
-                    a.accel_cmd_mps2 =
-                        pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
-                    if let Some(av) = a.avoider.as_mut() {
-                        let own = nav;
-                        let r = av.command(
-                            t,
-                            &own,
-                            &a.reference.position_m,
-                            &a.accel_cmd_mps2,
-                            &others,
-                            map,
-                        );
-                        a.track.on_step(t, dt, &r);
-                        a.accel_cmd_mps2 = r.accel_mps2;
-                    }
-                    observer.predict(&a.accel_cmd_mps2);
-                    est.velocity_mps
-                }
-                OuterLoop::Formation(agent)
-                    if a.departure.is_some_and(|(s0, s1)| t >= s0 && t < s1) =>
-                {
-                    // Departed: land where it left, then wait on the ground.
-                    let p = a.airframe.position();
-                    let spot = *a.landing_spot_m.get_or_insert(Vector3::new(p.x, p.y, 0.0));
-                    let accel =
-                        landing_command(&a.measured_position_m, &agent.velocity_estimate(), &spot);
-                    let est = agent.track_only(&a.measured_position_m, &accel);
-                    a.accel_cmd_mps2 = accel;
-                    a.metrics.on_absent(dt);
-                    est.velocity_mps
-                }
-                OuterLoop::Formation(agent) => {
-                    a.landing_spot_m = None;
-                    // The pre-planned leader acceleration is fed forward early by the
-                    // inner loop's lag, so the realised acceleration is on time.
-                    let leader_ff = ReferenceSample {
-                        accel_mps2: leader_ahead.accel_mps2,
-                        ..leader
-                    };
-                    let out = match a.avoider.as_mut() {
-                        Some(av) => {
-                            let slot = a.reference.position_m;
+            a.yaw_cmd_rad = a.reference.yaw_rad;
+            let velocity_est = if a.mode != VehicleMode::Auto {
+                // A vehicle link flies it: offboard setpoints, hold or land, on the
+                // autopilot's navigation solution.
+                let (accel, yaw) =
+                    linked_command(a, t, dt, vertical_limit_mps2, &mut self.mode_changes);
+                a.accel_cmd_mps2 = accel;
+                a.yaw_cmd_rad = yaw;
+                nav.velocity_mps
+            } else {
+                match &mut a.outer {
+                    OuterLoop::Pid { pid, observer } => {
+                        let est = observer.correct(&a.measured_position_m);
+                        a.accel_cmd_mps2 =
+                            pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
+                        if let Some(av) = a.avoider.as_mut() {
                             let own = nav;
-                            let mut result = None;
-                            let out = agent.step_shaped(
+                            let r = av.command(
                                 t,
-                                &a.measured_position_m,
-                                &leader_ff,
-                                &mut |nominal, _est| {
-                                    let r = av.command(t, &own, &slot, nominal, &others, map);
-                                    result = Some(r);
-                                    r.accel_mps2
-                                },
+                                &own,
+                                &a.reference.position_m,
+                                &a.accel_cmd_mps2,
+                                &others,
+                                map,
                             );
-                            if let Some(r) = result {
-                                a.track.on_step(t, dt, &r);
-                            }
-                            out
+                            a.track.on_step(t, dt, &r);
+                            a.accel_cmd_mps2 = r.accel_mps2;
                         }
-                        None => agent.step(t, &a.measured_position_m, &leader_ff),
-                    };
-                    a.accel_cmd_mps2 = out.accel_cmd_mps2;
-                    a.triggered_now = out.triggered;
-                    if agent.is_denied() && !a.denied {
-                        // Judged against the truth the UAV never sees.
-                        let start = self
-                            .formation
-                            .as_ref()
-                            .and_then(|f| attack_under_way(f.network.attack(), t));
-                        a.metrics.on_detection(t, start);
+                        observer.predict(&a.accel_cmd_mps2);
+                        est.velocity_mps
                     }
-                    a.denied = agent.is_denied();
-                    if agent.has_lost_leader() {
-                        let own_radio_dead = self
-                            .formation
-                            .as_ref()
-                            .is_some_and(|f| f.network.is_silent(index, t));
-                        a.metrics.on_lost_leader(t, dt, own_radio_dead);
-                    }
-                    if out.triggered {
-                        a.metrics.on_trigger(t);
-                    }
-                    if let (Some(msg), Some(f)) = (out.broadcast, self.formation.as_mut()) {
-                        a.metrics.on_transmission();
-                        a.energy.add_messages(&a.energy_params, 1, 0);
-                        let outbox = member.then_some(&mut self.outbox);
-                        send(f, &mut self.pending_events, outbox, t, index, &msg);
-                    }
-                    agent.velocity_estimate()
-                }
-                OuterLoop::LeaderFollower {
-                    pid,
-                    observer,
-                    parent_id,
-                    latest,
-                    seq,
-                    sends,
-                } => {
-                    let est = observer.correct(&a.measured_position_m);
-                    // The own slot, moved by the parent's deviation from its slot
-                    // (extrapolated over the message's age).
-                    let reference = match (parent_id.is_some(), latest.as_ref()) {
-                        (true, Some(m)) => {
-                            let age = (t - m.stamp_s).max(0.0);
-                            let dp = Vector3::new(m.delta_hat[0], m.delta_hat[1], m.delta_hat[2]);
-                            let dv = Vector3::new(m.delta_hat[3], m.delta_hat[4], m.delta_hat[5]);
-                            ReferenceSample {
-                                position_m: a.reference.position_m + dp + dv * age,
-                                velocity_mps: a.reference.velocity_mps + dv,
-                                ..a.reference
-                            }
-                        }
-                        _ => a.reference,
-                    };
-                    a.accel_cmd_mps2 =
-                        pid.update(dt, &est.position_m, &est.velocity_mps, &reference);
-                    if let Some(av) = a.avoider.as_mut() {
-                        let r = av.command(
-                            t,
-                            &nav,
-                            &reference.position_m,
-                            &a.accel_cmd_mps2,
-                            &others,
-                            map,
+                    OuterLoop::Formation(agent)
+                        if a.departure.is_some_and(|(s0, s1)| t >= s0 && t < s1) =>
+                    {
+                        // Departed: land where it left, then wait on the ground.
+                        let p = a.airframe.position();
+                        let spot = *a.landing_spot_m.get_or_insert(Vector3::new(p.x, p.y, 0.0));
+                        let accel = landing_command(
+                            &a.measured_position_m,
+                            &agent.velocity_estimate(),
+                            &spot,
                         );
-                        a.track.on_step(t, dt, &r);
-                        a.accel_cmd_mps2 = r.accel_mps2;
+                        let est = agent.track_only(&a.measured_position_m, &accel);
+                        a.accel_cmd_mps2 = accel;
+                        a.metrics.on_absent(dt);
+                        est.velocity_mps
                     }
-                    observer.predict(&a.accel_cmd_mps2);
-                    if let (true, Some(f)) = (*sends, self.formation.as_mut()) {
-                        *seq += 1;
-                        let dp = est.position_m - a.reference.position_m;
-                        let dv = est.velocity_mps - leader.velocity_mps;
-                        let msg = StateMessage {
-                            sender: a.id,
-                            seq: *seq,
-                            stamp_s: t,
-                            kind: skein_formation::message::MessageKind::Trigger,
-                            delta_hat: [dp.x, dp.y, dp.z, dv.x, dv.y, dv.z],
-                            z: [0.0; 6],
-                            feedback_mps2: [0.0; 3],
-                            output_error_m: [0.0; 3],
-                            next_due_s: t + dt,
+                    OuterLoop::Formation(agent) => {
+                        a.landing_spot_m = None;
+                        // The pre-planned leader acceleration is fed forward early by the
+                        // inner loop's lag, so the realised acceleration is on time.
+                        let leader_ff = ReferenceSample {
+                            accel_mps2: leader_ahead.accel_mps2,
+                            ..leader
                         };
-                        a.metrics.on_trigger(t);
-                        a.metrics.on_transmission();
-                        a.energy.add_messages(&a.energy_params, 1, 0);
-                        let outbox = member.then_some(&mut self.outbox);
-                        send(f, &mut self.pending_events, outbox, t, index, &msg);
+                        let out = match a.avoider.as_mut() {
+                            Some(av) => {
+                                let slot = a.reference.position_m;
+                                let own = nav;
+                                let mut result = None;
+                                let out = agent.step_shaped(
+                                    t,
+                                    &a.measured_position_m,
+                                    &leader_ff,
+                                    &mut |nominal, _est| {
+                                        let r = av.command(t, &own, &slot, nominal, &others, map);
+                                        result = Some(r);
+                                        r.accel_mps2
+                                    },
+                                );
+                                if let Some(r) = result {
+                                    a.track.on_step(t, dt, &r);
+                                }
+                                out
+                            }
+                            None => agent.step(t, &a.measured_position_m, &leader_ff),
+                        };
+                        a.accel_cmd_mps2 = out.accel_cmd_mps2;
+                        a.triggered_now = out.triggered;
+                        if agent.is_denied() && !a.denied {
+                            // Judged against the truth the UAV never sees.
+                            let start = self
+                                .formation
+                                .as_ref()
+                                .and_then(|f| attack_under_way(f.network.attack(), t));
+                            a.metrics.on_detection(t, start);
+                        }
+                        a.denied = agent.is_denied();
+                        if agent.has_lost_leader() {
+                            let own_radio_dead = self
+                                .formation
+                                .as_ref()
+                                .is_some_and(|f| f.network.is_silent(index, t));
+                            a.metrics.on_lost_leader(t, dt, own_radio_dead);
+                        }
+                        if out.triggered {
+                            a.metrics.on_trigger(t);
+                        }
+                        if let (Some(msg), Some(f)) = (out.broadcast, self.formation.as_mut()) {
+                            a.metrics.on_transmission();
+                            a.energy.add_messages(&a.energy_params, 1, 0);
+                            let outbox = member.then_some(&mut self.outbox);
+                            send(f, &mut self.pending_events, outbox, t, index, &msg);
+                        }
+                        agent.velocity_estimate()
                     }
-                    est.velocity_mps
+                    OuterLoop::LeaderFollower {
+                        pid,
+                        observer,
+                        parent_id,
+                        latest,
+                        seq,
+                        sends,
+                    } => {
+                        let est = observer.correct(&a.measured_position_m);
+                        // The own slot, moved by the parent's deviation from its slot
+                        // (extrapolated over the message's age).
+                        let reference = match (parent_id.is_some(), latest.as_ref()) {
+                            (true, Some(m)) => {
+                                let age = (t - m.stamp_s).max(0.0);
+                                let dp =
+                                    Vector3::new(m.delta_hat[0], m.delta_hat[1], m.delta_hat[2]);
+                                let dv =
+                                    Vector3::new(m.delta_hat[3], m.delta_hat[4], m.delta_hat[5]);
+                                ReferenceSample {
+                                    position_m: a.reference.position_m + dp + dv * age,
+                                    velocity_mps: a.reference.velocity_mps + dv,
+                                    ..a.reference
+                                }
+                            }
+                            _ => a.reference,
+                        };
+                        a.accel_cmd_mps2 =
+                            pid.update(dt, &est.position_m, &est.velocity_mps, &reference);
+                        if let Some(av) = a.avoider.as_mut() {
+                            let r = av.command(
+                                t,
+                                &nav,
+                                &reference.position_m,
+                                &a.accel_cmd_mps2,
+                                &others,
+                                map,
+                            );
+                            a.track.on_step(t, dt, &r);
+                            a.accel_cmd_mps2 = r.accel_mps2;
+                        }
+                        observer.predict(&a.accel_cmd_mps2);
+                        if let (true, Some(f)) = (*sends, self.formation.as_mut()) {
+                            *seq += 1;
+                            let dp = est.position_m - a.reference.position_m;
+                            let dv = est.velocity_mps - leader.velocity_mps;
+                            let msg = StateMessage {
+                                sender: a.id,
+                                seq: *seq,
+                                stamp_s: t,
+                                kind: skein_formation::message::MessageKind::Trigger,
+                                delta_hat: [dp.x, dp.y, dp.z, dv.x, dv.y, dv.z],
+                                z: [0.0; 6],
+                                feedback_mps2: [0.0; 3],
+                                output_error_m: [0.0; 3],
+                                next_due_s: t + dt,
+                            };
+                            a.metrics.on_trigger(t);
+                            a.metrics.on_transmission();
+                            a.energy.add_messages(&a.energy_params, 1, 0);
+                            let outbox = member.then_some(&mut self.outbox);
+                            send(f, &mut self.pending_events, outbox, t, index, &msg);
+                        }
+                        est.velocity_mps
+                    }
                 }
             };
             a.setpoint = a
                 .inner
-                .setpoint(&a.accel_cmd_mps2, a.reference.yaw_rad, &velocity_est);
+                .setpoint(&a.accel_cmd_mps2, a.yaw_cmd_rad, &velocity_est);
             if let Some(turb) = a.turbulence.as_mut() {
                 turb.step();
             }
@@ -1142,7 +1322,7 @@ impl Simulation {
                             .abs()
                             .max(wrap_angle_rad(e.pitch_rad - cmd.pitch_rad).abs()),
                     ),
-                    Airframe::PointMass { .. } => None,
+                    Airframe::PointMass { .. } | Airframe::External { .. } => None,
                 },
                 yaw_error_rad: wrap_angle_rad(e.yaw_rad - a.reference.yaw_rad),
                 tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
@@ -1154,7 +1334,9 @@ impl Simulation {
                     Airframe::Quadrotor { state, .. } => {
                         (state.body_rates_radps, state.rotor_speeds_radps)
                     }
-                    Airframe::PointMass { .. } => (Vector3::repeat(f64::NAN), [f64::NAN; 4]),
+                    Airframe::PointMass { .. } | Airframe::External { .. } => {
+                        (Vector3::repeat(f64::NAN), [f64::NAN; 4])
+                    }
                 };
                 recorder.record(&TrajectoryRow {
                     t_s: t,
@@ -1595,6 +1777,98 @@ fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -> Option<f6
         .rev()
         .find(|w| w.0 <= t_s && t_s < w.1 + 1.0)
         .map(|w| w.0)
+}
+
+/// The acceleration and heading of a UAV a vehicle link flies (mode not `Auto`).
+fn linked_command(
+    a: &mut Agent,
+    t_s: f64,
+    dt_s: f64,
+    vertical_limit_mps2: f64,
+    changes: &mut Vec<ModeChange>,
+) -> (Vector3<f64>, f64) {
+    let p = a.measured_position_m;
+    let v = a.airframe.velocity();
+    if a.mode == VehicleMode::Offboard {
+        match a.offboard {
+            Some((at, sp)) if t_s - at <= OFFBOARD_TIMEOUT_S => {
+                let mut accel = sp.accel_mps2.unwrap_or_else(Vector3::zeros);
+                if let Some(vs) = sp.velocity_mps {
+                    let e = vs - v;
+                    let i = (a.velocity_integral_mps + e * dt_s)
+                        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+                    a.velocity_integral_mps = i;
+                    accel +=
+                        e * SETPOINT_VELOCITY_GAIN_PER_S + i * SETPOINT_VELOCITY_INTEGRAL_PER_S2;
+                }
+                if let Some(yaw) = sp.yaw_rad {
+                    a.hold_yaw_rad = yaw;
+                }
+                let accel = skein_vehicle::position::saturate_accel(
+                    accel,
+                    a.inner.max_horizontal_accel_mps2(),
+                    vertical_limit_mps2,
+                );
+                return (accel, a.hold_yaw_rad);
+            }
+            _ => {
+                let reason = match a.offboard {
+                    None => "offboard without a setpoint".to_string(),
+                    Some((at, _)) => {
+                        format!(
+                            "offboard setpoints stopped ({:.2} s since the last)",
+                            t_s - at
+                        )
+                    }
+                };
+                change_mode(a, t_s, VehicleMode::Hold, reason, changes);
+            }
+        }
+    }
+    let accel = match a.mode {
+        VehicleMode::Land => {
+            landing_command(&p, &v, &Vector3::new(a.hold_at_m.x, a.hold_at_m.y, 0.0))
+        }
+        _ => {
+            let hold = ReferenceSample {
+                position_m: a.hold_at_m,
+                yaw_rad: a.hold_yaw_rad,
+                ..ReferenceSample::default()
+            };
+            a.hold_pid.update(dt_s, &p, &v, &hold)
+        }
+    };
+    (accel, a.hold_yaw_rad)
+}
+
+/// Switches `a` to `to`; entering hold or land fixes where.
+fn change_mode(
+    a: &mut Agent,
+    t_s: f64,
+    to: VehicleMode,
+    reason: String,
+    changes: &mut Vec<ModeChange>,
+) {
+    if a.mode == to {
+        return;
+    }
+    // Bumpless transfer: the velocity loop's integral starts where the acceleration
+    // command was (it carries what the previous controller had learned, e.g. the
+    // weight of a heavier vehicle).
+    a.velocity_integral_mps = (a.accel_cmd_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
+        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+    if matches!(to, VehicleMode::Hold | VehicleMode::Land) {
+        a.hold_at_m = a.airframe.position();
+        a.hold_yaw_rad = EulerZyx::from_quaternion(&a.airframe.attitude()).yaw_rad;
+    }
+    changes.push(ModeChange {
+        t_s,
+        uav: a.id,
+        from: a.mode,
+        to,
+        reason,
+    });
+    a.mode = to;
 }
 
 /// Descent to `spot_m` for a departing UAV: a position hold in x and y, a descent at

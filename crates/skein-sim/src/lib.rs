@@ -8,6 +8,7 @@ pub mod metrics;
 pub mod proximity;
 pub mod record;
 pub mod scenario;
+pub mod vehicle_link;
 
 pub use engine::{RunStatus, Simulation};
 pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, UavSummary};
@@ -15,6 +16,9 @@ pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow
 pub use scenario::{
     AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
     FormationSpec, NetworkSpec, PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
+};
+pub use vehicle_link::{
+    ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,
 };
 
 /// Version of the scenario format and of summary.json.
