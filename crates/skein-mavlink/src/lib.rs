@@ -4,5 +4,8 @@
 //! through which `skein agent --vehicle mavlink:…` flies a real vehicle
 //! ([`bridge`]). The only crate that depends on mavlink. See docs/mavlink.md.
 
+pub mod bridge;
 pub mod frames;
+pub mod link;
 pub mod messages;
+pub mod server;

@@ -10,6 +10,7 @@ use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
 use skein_formation::message::StateMessage;
 use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
+use skein_mavlink::messages::VehicleRequest;
 use skein_net::LinkOutcome;
 use skein_sim::{Scenario, Simulation};
 use skein_wire::{formation_id, Codec, Receiver};
@@ -43,6 +44,44 @@ pub struct AgentOptions {
     pub epoch: EpochSource,
     /// Run the control loop under SCHED_FIFO at this priority (Linux).
     pub realtime_priority: Option<i32>,
+    /// Fly a vehicle over MAVLink instead of simulating the plant.
+    pub vehicle: Option<VehicleLinkOptions>,
+}
+
+/// `--vehicle mavlink:ADDRESS` and what goes with it.
+#[derive(Debug, Clone)]
+pub struct VehicleLinkOptions {
+    /// A MAVLink connection string (`udpin:0.0.0.0:14540`, `udpout:127.0.0.1:14541`).
+    pub address: String,
+    pub signing: Option<skein_mavlink::link::Signing>,
+    /// Ask the autopilot to arm at the start.
+    pub arm: bool,
+    /// Ask the autopilot to switch to offboard at the start (after the first
+    /// setpoints, as PX4 requires).
+    pub offboard: bool,
+    pub failsafe: skein_mavlink::bridge::FailsafeConfig,
+    pub setpoint_rate_hz: f64,
+    pub local_origin: skein_mavlink::server::LocalOrigin,
+}
+
+/// A failsafe as it happened.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FailsafeEvent {
+    pub t_s: f64,
+    pub cause: String,
+    /// The mode asked of the autopilot (`hold` or `land`).
+    pub action: String,
+}
+
+/// The MAVLink side of an agent's report.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct VehicleLinkReport {
+    pub address: String,
+    pub messages_received: u64,
+    pub setpoints_sent: u64,
+    pub failsafes: Vec<FailsafeEvent>,
+    /// The autopilot's mode at the end, as its heartbeat said.
+    pub final_mode: Option<String>,
 }
 
 /// A frame as it came off the network, stamped on arrival.
@@ -93,6 +132,8 @@ pub struct AgentReport {
     pub injection: Injection,
     /// Arrival time (on the shared clock) minus the sender's timestamp.
     pub latency: LogHistogram,
+    /// With `--vehicle`: the link to the autopilot.
+    pub vehicle: Option<VehicleLinkReport>,
 }
 
 /// Wall-clock time as nanoseconds since the Unix epoch.
@@ -121,8 +162,34 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
     let name = opts.scenario.name.clone();
     let codec =
         Codec::new(formation_id(&name), &opts.key).map_err(|e| anyhow!("formation key: {e}"))?;
-    let mut sim = Simulation::member(opts.scenario, opts.uav)
-        .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?;
+    let slot_offset_m = opts
+        .scenario
+        .uavs
+        .iter()
+        .find(|u| u.id == opts.uav)
+        .map(|u| (u.offset_m, u.start_m));
+    let mut sim = match &opts.vehicle {
+        None => Simulation::member(opts.scenario, opts.uav),
+        Some(_) => Simulation::member_external(opts.scenario, opts.uav),
+    }
+    .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?;
+    let (offset_m, start_m) = slot_offset_m.expect("member() checked the UAV");
+    let mut vehicle = match &opts.vehicle {
+        None => None,
+        Some(v) => {
+            let origin = match v.local_origin {
+                skein_mavlink::server::LocalOrigin::Start => start_m,
+                skein_mavlink::server::LocalOrigin::World => nalgebra::Vector3::zeros(),
+            };
+            let link = skein_mavlink::bridge::AutopilotLink::open(&v.address, v.signing, origin)
+                .with_context(|| format!("MAVLink vehicle {}", v.address))?;
+            Some((
+                v.clone(),
+                link,
+                skein_mavlink::bridge::Failsafe::new(v.failsafe),
+            ))
+        }
+    };
     let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
     let period_ns = (1e9 * period_s).round() as u64;
     std::fs::create_dir_all(&opts.out)
@@ -229,7 +296,12 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         rejected: BTreeMap::new(),
         injection: Injection::default(),
         latency: LogHistogram::default(),
+        vehicle: opts.vehicle.as_ref().map(|v| VehicleLinkReport {
+            address: v.address.clone(),
+            ..Default::default()
+        }),
     };
+    let plant_hz = sim.scenario().sim.plant_rate_hz as u64;
     let mut tick: u64 = 0;
     let result: Result<()> = (|| {
         loop {
@@ -289,9 +361,71 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                     opts.uav, inb.key_sender
                 )?;
             }
+            let vehicle_state = vehicle.as_mut().and_then(|(_, link, _)| {
+                link.poll();
+                let s = link.state(Instant::now());
+                if let Some((state, _)) = &s {
+                    sim.set_external_state(state);
+                }
+                s
+            });
             let going = sim.step(&mut writer)?;
             for msg in sim.take_outbox() {
                 publish(&publisher, &codec, seq_base, &msg, &mut report)?;
+            }
+            if let Some((v, link, failsafe)) = vehicle.as_mut() {
+                let setpoint_div = (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64;
+                let t = sim.time_s();
+                if tick.is_multiple_of(plant_hz) {
+                    link.send_heartbeat();
+                    if let Some((_, _)) = failsafe.tripped() {
+                        if link.vehicle_mode() != Some(v.failsafe.action.mode()) {
+                            link.request(VehicleRequest::Mode(v.failsafe.action.mode()));
+                        }
+                    }
+                }
+                // Start-up: arm, then offboard once setpoints are flowing; asked
+                // again each second until the autopilot reports it.
+                let start_tick = plant_hz / 5;
+                if tick >= start_tick
+                    && (tick - start_tick).is_multiple_of(plant_hz)
+                    && tick < start_tick + 10 * plant_hz
+                    && failsafe.tripped().is_none()
+                {
+                    if v.arm && !link.vehicle_armed() {
+                        link.request(VehicleRequest::Arm(true));
+                    }
+                    if v.offboard && link.vehicle_mode() != Some(skein_sim::VehicleMode::Offboard) {
+                        link.request(VehicleRequest::Mode(skein_sim::VehicleMode::Offboard));
+                    }
+                }
+                if tick.is_multiple_of(setpoint_div) {
+                    let cmd = sim.vehicle_command().expect("member mode");
+                    let slot = sim.scenario().leader.sample(t).position_m + offset_m;
+                    let age = vehicle_state.as_ref().map(|s| s.1);
+                    let state = vehicle_state.as_ref().map(|s| &s.0);
+                    if let Some(cause) =
+                        failsafe.check(t, age, sim.member_lost_leader(), state, &cmd, &slot)
+                    {
+                        let action = v.failsafe.action.mode();
+                        eprintln!(
+                            "UAV {}: FAILSAFE at t = {t:.3} s: {cause}; stopped commanding, asked the autopilot to {}",
+                            opts.uav,
+                            action.name()
+                        );
+                        link.request(VehicleRequest::Mode(action));
+                        if let Some(r) = report.vehicle.as_mut() {
+                            r.failsafes.push(FailsafeEvent {
+                                t_s: t,
+                                cause: cause.to_string(),
+                                action: action.name().into(),
+                            });
+                        }
+                    }
+                    if failsafe.tripped().is_none() && vehicle_state.is_some() {
+                        link.send_setpoint(&cmd);
+                    }
+                }
             }
             let compute_s = start.elapsed().as_secs_f64();
             report.timing.record(t_now, period_s, late_s, compute_s);
@@ -302,6 +436,11 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         }
         Ok(())
     })();
+    if let (Some((_, link, _)), Some(r)) = (vehicle.as_ref(), report.vehicle.as_mut()) {
+        r.messages_received = link.received;
+        r.setpoints_sent = link.setpoints_sent;
+        r.final_mode = link.vehicle_mode().map(|m| m.name().to_string());
+    }
     let summary = sim.summary();
     report.status = summary.status.to_string();
     report.simulated_s = summary.simulated_s;

@@ -43,6 +43,9 @@ pub struct LaunchOptions {
     pub start_margin_s: f64,
     /// Passed on to every agent.
     pub realtime_priority: Option<i32>,
+    /// Serve the UAVs as simulated MAVLink vehicles and have each agent fly its
+    /// vehicle through the bridge.
+    pub mavlink: bool,
 }
 
 /// How an agent process ended.
@@ -84,6 +87,9 @@ pub struct LaunchReport {
     /// Frames on the wire that no sender accounts for (forged, replayed, ...).
     pub wire_unattributed: WireCount,
     pub per_agent: Vec<AgentReport>,
+    /// With --mavlink: the simulated vehicles' timing and links (their outputs,
+    /// the formation as actually flown, are in vehicles/).
+    pub vehicles: Option<Value>,
 }
 
 struct Running {
@@ -157,6 +163,19 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         .wait()
         .map_err(|e| anyhow!("zenoh: cannot subscribe the monitor: {e}"))?;
 
+    // With --mavlink: one free UDP port per simulated vehicle.
+    let vehicle_ports: Vec<u16> = if opts.mavlink {
+        sc.uavs
+            .iter()
+            .map(|_| {
+                std::net::UdpSocket::bind("127.0.0.1:0")
+                    .and_then(|s| s.local_addr())
+                    .map(|a| a.port())
+            })
+            .collect::<std::io::Result<_>>()?
+    } else {
+        Vec::new()
+    };
     // Start every agent; each says `ready` once it is on the network.
     let mut running = Vec::new();
     let (ready_tx, ready_rx) = mpsc::channel::<(u32, Result<()>)>();
@@ -186,6 +205,10 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         }
         if let Some(p) = opts.realtime_priority {
             cmd.args(["--realtime-priority", &p.to_string()]);
+        }
+        if let Some(port) = vehicle_ports.get(running.len()) {
+            cmd.args(["--vehicle", &format!("mavlink:udpout:127.0.0.1:{port}")])
+                .args(["--arm", "--offboard"]);
         }
         let mut child = cmd
             .stdin(Stdio::piped())
@@ -239,6 +262,27 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         writeln!(stdin, "{epoch_ns}").context("sending the epoch")?;
     }
     let epoch = Instant::now() + Duration::from_nanos(epoch_ns.saturating_sub(unix_now_ns()));
+    let vehicles = if opts.mavlink {
+        let sc = sc.clone();
+        let out = out.join("vehicles");
+        let stop = Arc::clone(&stop);
+        let options = skein_mavlink::server::ServerOptions {
+            endpoints: vehicle_ports
+                .iter()
+                .map(|p| format!("udpin:127.0.0.1:{p}"))
+                .collect(),
+            geo: skein_mavlink::frames::GeoOrigin::default(),
+            local_origin: skein_mavlink::server::LocalOrigin::Start,
+            telemetry_rate_hz: 50.0,
+            signing: None,
+            battery_cells: 3,
+        };
+        Some(std::thread::spawn(move || {
+            crate::vehicles::serve(sc, skein_sim::VehicleMode::Hold, options, epoch, &out, stop)
+        }))
+    } else {
+        None
+    };
     let duration = opts.duration_s.unwrap_or(sc.duration_s);
     let give_up = epoch + Duration::from_secs_f64(duration + 30.0 + 0.01 * duration);
 
@@ -287,6 +331,14 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
     }
     // Frames still in flight to the monitor.
     std::thread::sleep(Duration::from_millis(300));
+    let vehicles_report = match vehicles {
+        Some(h) => Some(
+            h.join()
+                .map_err(|_| anyhow!("the vehicle server panicked"))?
+                .context("the simulated MAVLink vehicles")?,
+        ),
+        None => None,
+    };
     drop(subscriber);
     let _ = session.close().wait();
     let (_, wire, stray) = Arc::try_unwrap(monitor)
@@ -361,6 +413,7 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         wire,
         wire_unattributed: stray,
         per_agent,
+        vehicles: vehicles_report,
     };
     let text = serde_json::to_string_pretty(&report)? + "\n";
     std::fs::write(out.join("runtime.json"), text)?;

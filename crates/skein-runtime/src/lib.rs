@@ -10,3 +10,4 @@ pub mod launch;
 pub mod network;
 pub mod realtime;
 pub mod stats;
+pub mod vehicles;

@@ -63,6 +63,33 @@ enum Cmd {
         /// needs CAP_SYS_NICE or an rtprio limit). Refusal is reported, not fatal.
         #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
         realtime_priority: Option<i32>,
+        #[command(flatten)]
+        vehicle: VehicleArgs,
+    },
+    /// The scenario's UAVs as simulated MAVLink vehicles in real time, UAV i on
+    /// udpin:HOST:BASE_PORT+i with system id = its UAV id (for ground stations,
+    /// pymavlink and the bridge).
+    Serve {
+        scenario: PathBuf,
+        #[arg(long, default_value = "127.0.0.1")]
+        host: String,
+        #[arg(long, default_value_t = 14540)]
+        base_port: u16,
+        /// `auto`: the UAVs fly their scenario controllers until a link takes one
+        /// over; `hold`: they hold where they start until a link commands them.
+        #[arg(long, value_enum, default_value_t = ServeMode::Auto)]
+        mode: ServeMode,
+        #[arg(long, default_value_t = 50.0)]
+        telemetry_rate: f64,
+        /// MAVLink 2 signing key file (64 hexadecimal digits).
+        #[arg(long)]
+        mavlink_signing_key: Option<PathBuf>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long)]
+        duration: Option<f64>,
+        #[arg(long)]
+        settle: Option<f64>,
     },
     /// Every UAV of the scenario as its own agent process on this machine.
     Launch {
@@ -94,10 +121,114 @@ enum Cmd {
         /// Every agent's control loop under SCHED_FIFO at this priority (see `agent`).
         #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
         realtime_priority: Option<i32>,
+        /// Each agent flies a simulated vehicle over MAVLink on loopback (the
+        /// launcher serves them, in hold until the agents arm them and switch them
+        /// to offboard) instead of simulating its own plant.
+        #[arg(long)]
+        mavlink: bool,
         /// Print nothing but errors.
         #[arg(long)]
         quiet: bool,
     },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum ServeMode {
+    Auto,
+    Hold,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum FailsafeArg {
+    Hold,
+    Land,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum OriginArg {
+    Start,
+    World,
+}
+
+#[derive(clap::Args)]
+struct VehicleArgs {
+    /// Fly a vehicle over MAVLink instead of simulating the plant:
+    /// `mavlink:udpin:0.0.0.0:14540`, `mavlink:udpout:127.0.0.1:14541`.
+    #[arg(long)]
+    vehicle: Option<String>,
+    /// Ask the autopilot to arm at the start.
+    #[arg(long, requires = "vehicle")]
+    arm: bool,
+    /// Ask the autopilot to switch to offboard at the start.
+    #[arg(long, requires = "vehicle")]
+    offboard: bool,
+    /// What to ask of the autopilot when the bridge stops commanding.
+    #[arg(long, value_enum, default_value_t = FailsafeArg::Hold)]
+    failsafe: FailsafeArg,
+    /// Autopilot telemetry older than this triggers the failsafe [s].
+    #[arg(long, default_value_t = 0.5)]
+    telemetry_timeout: f64,
+    /// Faster than this triggers the failsafe [m/s].
+    #[arg(long, default_value_t = 15.0)]
+    max_speed: f64,
+    /// Farther than this from its slot triggers the failsafe [m].
+    #[arg(long, default_value_t = 50.0)]
+    max_slot_distance: f64,
+    #[arg(long, default_value_t = 50.0)]
+    setpoint_rate: f64,
+    /// Where the autopilot's local NED origin is: the UAV's scenario start
+    /// position (it booted there) or Skein's world origin.
+    #[arg(long, value_enum, default_value_t = OriginArg::Start)]
+    local_origin: OriginArg,
+    /// MAVLink 2 signing key file (64 hexadecimal digits); unsigned frames are then refused.
+    #[arg(long)]
+    mavlink_signing_key: Option<PathBuf>,
+}
+
+fn signing(path: &Option<PathBuf>) -> Result<Option<skein_mavlink::link::Signing>> {
+    path.as_ref()
+        .map(|p| {
+            skein_mavlink::link::read_signing_key(p)
+                .map(|secret_key| skein_mavlink::link::Signing {
+                    secret_key,
+                    link_id: 1,
+                })
+                .map_err(|e| anyhow::anyhow!(e))
+        })
+        .transpose()
+}
+
+impl VehicleArgs {
+    fn options(&self) -> Result<Option<skein_runtime::agent::VehicleLinkOptions>> {
+        let Some(v) = &self.vehicle else {
+            return Ok(None);
+        };
+        let address = v.strip_prefix("mavlink:").ok_or_else(|| {
+            anyhow::anyhow!(
+                "--vehicle {v}: expected mavlink:<connection>, e.g. mavlink:udpin:0.0.0.0:14540"
+            )
+        })?;
+        Ok(Some(skein_runtime::agent::VehicleLinkOptions {
+            address: address.to_string(),
+            signing: signing(&self.mavlink_signing_key)?,
+            arm: self.arm,
+            offboard: self.offboard,
+            failsafe: skein_mavlink::bridge::FailsafeConfig {
+                action: match self.failsafe {
+                    FailsafeArg::Hold => skein_mavlink::bridge::FailsafeAction::Hold,
+                    FailsafeArg::Land => skein_mavlink::bridge::FailsafeAction::Land,
+                },
+                telemetry_timeout_s: self.telemetry_timeout,
+                max_speed_mps: self.max_speed,
+                max_slot_distance_m: self.max_slot_distance,
+            },
+            setpoint_rate_hz: self.setpoint_rate,
+            local_origin: match self.local_origin {
+                OriginArg::Start => skein_mavlink::server::LocalOrigin::Start,
+                OriginArg::World => skein_mavlink::server::LocalOrigin::World,
+            },
+        }))
+    }
 }
 
 fn parse_kill(s: &str) -> Result<(u32, f64), String> {
@@ -147,8 +278,10 @@ fn real_main() -> Result<ExitCode> {
             duration,
             settle,
             realtime_priority,
+            vehicle,
         } => {
             let sc = load_for_runtime(&scenario, duration, settle)?;
+            let vehicle = vehicle.options()?;
             let epoch = match (epoch_unix_ns, epoch_from_stdin) {
                 (Some(ns), _) => EpochSource::UnixNs(ns),
                 (None, true) => EpochSource::Handshake,
@@ -177,6 +310,7 @@ fn real_main() -> Result<ExitCode> {
                     },
                     epoch,
                     realtime_priority,
+                    vehicle,
                 },
                 stop_flag(),
             )
@@ -199,6 +333,58 @@ fn real_main() -> Result<ExitCode> {
                 ExitCode::from(1)
             })
         }
+        Cmd::Serve {
+            scenario,
+            host,
+            base_port,
+            mode,
+            telemetry_rate,
+            mavlink_signing_key,
+            out,
+            duration,
+            settle,
+        } => {
+            let sc = load_for_runtime(&scenario, duration, settle)?;
+            let out =
+                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-serve", sc.name)));
+            let endpoints = skein_runtime::vehicles::endpoints(&sc, &host, base_port);
+            for (u, e) in sc.uavs.iter().zip(&endpoints) {
+                eprintln!("UAV {} (MAVLink system {}): {e}", u.id, u.id);
+            }
+            let options = skein_mavlink::server::ServerOptions {
+                endpoints,
+                geo: skein_mavlink::frames::GeoOrigin::default(),
+                local_origin: skein_mavlink::server::LocalOrigin::Start,
+                telemetry_rate_hz: telemetry_rate,
+                signing: signing(&mavlink_signing_key)?,
+                battery_cells: 3,
+            };
+            let mode = match mode {
+                ServeMode::Auto => skein_sim::VehicleMode::Auto,
+                ServeMode::Hold => skein_sim::VehicleMode::Hold,
+            };
+            let report = skein_runtime::vehicles::serve(
+                sc,
+                mode,
+                options,
+                std::time::Instant::now(),
+                &out,
+                stop_flag(),
+            )?;
+            eprintln!(
+                "{}: {}; outputs in {}",
+                scenario.display(),
+                report["status"],
+                out.display()
+            );
+            Ok(
+                if report["status"] == "completed" || report["status"] == "interrupted" {
+                    ExitCode::SUCCESS
+                } else {
+                    ExitCode::from(1)
+                },
+            )
+        }
         Cmd::Launch {
             scenario,
             out,
@@ -210,6 +396,7 @@ fn real_main() -> Result<ExitCode> {
             settle,
             start_margin,
             realtime_priority,
+            mavlink,
             quiet,
         } => {
             let sc = load_for_runtime(&scenario, duration, settle)?;
@@ -228,6 +415,7 @@ fn real_main() -> Result<ExitCode> {
                 settle_s: settle,
                 start_margin_s: start_margin,
                 realtime_priority,
+                mavlink,
             };
             let (summary, report) = launch(&opts, stop_flag())?;
             if !quiet {

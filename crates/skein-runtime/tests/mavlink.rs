@@ -1,0 +1,336 @@
+//! The MAVLink side on loopback: agents flying simulated vehicles through the
+//! bridge, the failsafes on a real link, and pymavlink against the simulated
+//! vehicles. Real time; one test at a time.
+
+use serde_json::Value;
+use skein_runtime::agent::load_for_runtime;
+use skein_sim::{NullRecorder, Simulation};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn exe() -> &'static str {
+    env!("CARGO_BIN_EXE_skein-runtime")
+}
+
+fn scenario(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios")
+        .join(file)
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn read_json(path: &Path) -> Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+fn free_udp_ports(n: usize) -> u16 {
+    // n consecutive free ports, as `serve` numbers them.
+    'search: for _ in 0..50 {
+        let first = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let base = first.local_addr().unwrap().port();
+        if base as usize + n > 65535 {
+            continue;
+        }
+        drop(first);
+        for k in 0..n as u16 {
+            if std::net::UdpSocket::bind(("127.0.0.1", base + k)).is_err() {
+                continue 'search;
+            }
+        }
+        return base;
+    }
+    panic!("no {n} consecutive free UDP ports");
+}
+
+fn serve(file: &str, base: u16, mode: &str, out: &Path, duration: f64) -> Child {
+    Command::new(exe())
+        .arg("serve")
+        .arg(scenario(file))
+        .args(["--base-port", &base.to_string(), "--mode", mode])
+        .arg("--out")
+        .arg(out)
+        .args([
+            "--duration",
+            &duration.to_string(),
+            "--settle",
+            &(duration / 2.0).to_string(),
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// One agent flying vehicle `port` over MAVLink, on its own (no Zenoh peers).
+fn agent(file: &str, uav: u32, port: u16, out: &Path, duration: f64) -> Child {
+    let key = out.join("formation.key");
+    std::fs::write(&key, "42".repeat(32)).unwrap();
+    let epoch = skein_runtime::agent::unix_now_ns() + 500_000_000;
+    Command::new(exe())
+        .arg("agent")
+        .arg(scenario(file))
+        .args(["--uav", &uav.to_string()])
+        .arg("--key")
+        .arg(&key)
+        .arg("--out")
+        .arg(out.join(format!("uav-{uav}")))
+        .args([
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--epoch-unix-ns",
+            &epoch.to_string(),
+        ])
+        .args([
+            "--duration",
+            &duration.to_string(),
+            "--settle",
+            &(duration / 2.0).to_string(),
+        ])
+        .args([
+            "--vehicle",
+            &format!("mavlink:udpout:127.0.0.1:{port}"),
+            "--arm",
+            "--offboard",
+        ])
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn two_agents_fly_simulated_vehicles_over_mavlink_to_formation() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("mavlink-pair");
+    let (duration, settle) = (40.0, 10.0);
+    let status = Command::new(exe())
+        .arg("launch")
+        .arg(scenario("pair-hover-self.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args(["--mavlink", "--quiet", "--duration", &duration.to_string()])
+        .args(["--settle", &settle.to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    // The formation as flown: the simulated vehicles' true states.
+    let flown = read_json(&out.join("vehicles/summary.json"));
+    assert_eq!(flown["status"], "completed", "{}", flown["status_detail"]);
+    let rms = flown["formation"]["formation_error_ss_rms_m"]
+        .as_f64()
+        .unwrap();
+    let sc = load_for_runtime(
+        &scenario("pair-hover-self.toml"),
+        Some(duration),
+        Some(settle),
+    )
+    .unwrap();
+    let mut sim = Simulation::new(sc).unwrap();
+    let Ok(s) = sim.run(&mut NullRecorder, |_| true);
+    let reference = s.formation.unwrap().formation_error_ss_rms_m.unwrap();
+    eprintln!("over MAVLink: rms {rms:.5} m, skein run {reference:.5} m");
+    assert!(
+        (0.8..=1.2).contains(&(rms / reference)),
+        "{rms} vs {reference}"
+    );
+    let rt = read_json(&out.join("runtime.json"));
+    for a in rt["per_agent"].as_array().unwrap() {
+        let v = &a["vehicle"];
+        assert_eq!(v["failsafes"], serde_json::json!([]), "{v}");
+        assert_eq!(v["final_mode"], "offboard");
+        assert!(v["setpoints_sent"].as_u64().unwrap() > 40 * 45);
+    }
+    for l in rt["vehicles"]["links"].as_array().unwrap() {
+        assert_eq!(l["setpoints_refused"], serde_json::json!({}));
+        assert!(l["setpoints"].as_u64().unwrap() > 40 * 45, "{l}");
+    }
+    let modes = std::fs::read_to_string(out.join("vehicles/modes.csv")).unwrap();
+    assert_eq!(
+        modes
+            .lines()
+            .filter(|l| l.contains("hold,offboard"))
+            .count(),
+        2,
+        "{modes}"
+    );
+}
+
+#[test]
+fn lost_telemetry_trips_the_failsafe() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("mavlink-lost-telemetry");
+    let base = free_udp_ports(2);
+    let mut vehicles = serve(
+        "pair-hover-self.toml",
+        base,
+        "hold",
+        &out.join("vehicles"),
+        30.0,
+    );
+    // UAV 1 hears the leader itself: without its neighbour it still flies.
+    let mut a = agent("pair-hover-self.toml", 1, base, &out, 8.0);
+    std::thread::sleep(Duration::from_secs(4));
+    vehicles.kill().unwrap();
+    let _ = vehicles.wait();
+    let t_killed = Instant::now();
+    assert!(a.wait().unwrap().success());
+    assert!(t_killed.elapsed() < Duration::from_secs(10));
+    let r = read_json(&out.join("uav-1/runtime.json"));
+    let f = r["vehicle"]["failsafes"].as_array().unwrap();
+    assert_eq!(f.len(), 1, "{f:?}");
+    assert!(
+        f[0]["cause"].as_str().unwrap().contains("telemetry lost"),
+        "{f:?}"
+    );
+    assert_eq!(f[0]["action"], "hold");
+    let t = f[0]["t_s"].as_f64().unwrap();
+    assert!((3.0..6.0).contains(&t), "tripped at {t}");
+}
+
+#[test]
+fn stale_neighbours_trip_the_failsafe_and_the_vehicle_holds() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("mavlink-stale");
+    // UAV 2 reaches the leader only through UAV 1; UAV 1's agent is killed at 8 s.
+    let status = Command::new(exe())
+        .arg("launch")
+        .arg(scenario("pair-hover-self.toml"))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--mavlink",
+            "--quiet",
+            "--duration",
+            "16",
+            "--settle",
+            "8",
+            "--kill",
+            "1@8",
+        ])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let r = read_json(&out.join("agents/uav-2/runtime.json"));
+    let f = r["vehicle"]["failsafes"].as_array().unwrap();
+    assert_eq!(f.len(), 1, "{f:?}");
+    assert!(
+        f[0]["cause"]
+            .as_str()
+            .unwrap()
+            .contains("neighbour data stale"),
+        "{f:?}"
+    );
+    let t = f[0]["t_s"].as_f64().unwrap();
+    assert!((8.0..12.0).contains(&t), "tripped at {t}");
+    assert_eq!(r["vehicle"]["final_mode"], "hold", "{}", r["vehicle"]);
+    // Vehicle 2 was asked to hold; vehicle 1, whose setpoints stopped with its
+    // agent, fell back to hold by itself.
+    let modes = std::fs::read_to_string(out.join("vehicles/modes.csv")).unwrap();
+    let of = |uav: &str| -> Vec<&str> {
+        modes
+            .lines()
+            .filter(|l| l.split(',').nth(1) == Some(uav))
+            .collect()
+    };
+    assert!(
+        of("2")
+            .iter()
+            .any(|l| l.contains("offboard,hold") && l.contains("MAVLink command")),
+        "{modes}"
+    );
+    assert!(
+        of("1")
+            .iter()
+            .any(|l| l.contains("offboard,hold") && l.contains("setpoints stopped")),
+        "{modes}"
+    );
+    // Both vehicles still in the air and not far from where they were.
+    let flown = read_json(&out.join("vehicles/summary.json"));
+    assert_eq!(flown["status"], "completed");
+    for u in flown["uavs"].as_array().unwrap() {
+        assert!(u["formation_error_final_m"].as_f64().unwrap() < 1.0, "{u}");
+    }
+}
+
+/// The Python interpreter with pymavlink (see loopback.rs for the policy).
+fn python_with_pymavlink() -> Option<PathBuf> {
+    let candidate = std::env::var_os("SKEIN_PYTHON")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/ci-venv/bin/python")
+        });
+    let works = Command::new(&candidate)
+        .args(["-c", "import pymavlink"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if works {
+        return Some(candidate);
+    }
+    assert!(
+        std::env::var_os("SKEIN_REQUIRE_PYTHON").is_none(),
+        "{}: no Python with pymavlink (SKEIN_REQUIRE_PYTHON is set)",
+        candidate.display()
+    );
+    eprintln!(
+        "SKIPPED: no Python with pymavlink at {}",
+        candidate.display()
+    );
+    None
+}
+
+#[test]
+fn pymavlink_sees_every_vehicle_and_moves_one() {
+    let Some(python) = python_with_pymavlink() else {
+        return;
+    };
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("mavlink-pymavlink");
+    let base = free_udp_ports(2);
+    let mut vehicles = serve(
+        "pair-hover-self.toml",
+        base,
+        "auto",
+        &out.join("vehicles"),
+        40.0,
+    );
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/pymavlink_check.py");
+    let output = Command::new(&python)
+        .arg(&script)
+        .args([&base.to_string(), "2"])
+        .env("MAVLINK20", "1")
+        .output()
+        .unwrap();
+    let _ = vehicles.kill();
+    let _ = vehicles.wait();
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let r: Value = serde_json::from_str(stdout.lines().last().unwrap()).unwrap();
+    assert_eq!(r["systems"], serde_json::json!([1, 2]), "{r}");
+    for v in r["vehicles"].as_array().unwrap() {
+        assert!(v["battery_remaining"].as_i64().unwrap() > 50, "{v}");
+        assert!(v["relative_alt_m"].as_f64().unwrap() > 3.0, "{v}");
+        assert_eq!(v["autopilot"], "PX4");
+    }
+    let moved = r["moved_north_m"].as_f64().unwrap();
+    assert!(moved > 2.0, "{r}");
+    assert_eq!(r["ack"], 0, "MAV_RESULT_ACCEPTED: {r}");
+    assert_eq!(
+        r["modes_while_streaming"],
+        serde_json::json!(["OFFBOARD"]),
+        "{r}"
+    );
+    assert_eq!(r["mode_after_stop"], "LOITER", "{r}");
+}
