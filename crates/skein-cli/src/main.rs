@@ -43,6 +43,12 @@ enum Command {
         /// Draw the figures (DIR/figures) and write DIR/report.html at the end.
         #[arg(long)]
         plots: bool,
+        /// Run in real time with every UAV a MAVLink system on
+        /// udpin:127.0.0.1:PORT+i (default PORT 14540), for ground stations and
+        /// scripts to watch and take over (`skein serve`; docs/mavlink.md).
+        #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "14540",
+              conflicts_with_all = ["seed", "plots"])]
+        mavlink: Option<u16>,
     },
     /// Draw the figures of a finished run (or of a `skein compare` directory) as
     /// SVG and PNG into DIR/figures.
@@ -168,6 +174,13 @@ enum Command {
         #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
         args: Vec<String>,
     },
+    /// A scenario's UAVs as simulated MAVLink vehicles in real time (`skein serve
+    /// SCENARIO --base-port P --mode auto|hold`; provided by skein-runtime).
+    #[command(disable_help_flag = true)]
+    Serve {
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+        args: Vec<String>,
+    },
 }
 
 fn main() -> ExitCode {
@@ -179,7 +192,26 @@ fn main() -> ExitCode {
             seed,
             quiet,
             plots,
+            mavlink: None,
         } => run(&scenario, out, seed, quiet, plots),
+        Command::Run {
+            scenario,
+            out,
+            mavlink: Some(port),
+            ..
+        } => {
+            let mut args = vec![
+                scenario.display().to_string(),
+                "--base-port".into(),
+                port.to_string(),
+                "--mode".into(),
+                "auto".into(),
+            ];
+            if let Some(out) = out {
+                args.extend(["--out".into(), out.display().to_string()]);
+            }
+            runtime("serve", &args)
+        }
         Command::Plot { dir } => plots::plot(&dir),
         Command::Report { dir } => plots::report(&dir),
         Command::Paper {
@@ -238,6 +270,7 @@ fn main() -> ExitCode {
         }
         Command::Agent { args } => runtime("agent", &args),
         Command::Launch { args } => runtime("launch", &args),
+        Command::Serve { args } => runtime("serve", &args),
     };
     match result {
         Ok(code) => code,
