@@ -414,6 +414,41 @@ mod tests {
         assert_eq!(parse_setpoint(&e), Err(SetpointError::Empty));
     }
 
+    proptest::proptest! {
+        /// Whatever a sender puts in a setpoint or a command, parsing gives a value
+        /// or a reason, never a panic, and a taken setpoint is finite.
+        #[test]
+        fn arbitrary_setpoints_and_commands_never_panic(
+            v in proptest::array::uniform12(proptest::num::f32::ANY),
+            mask in 0u16..4096,
+            frame in 0u32..25,
+            cmd in 0u32..600,
+            params in proptest::array::uniform3(proptest::num::f32::ANY),
+        ) {
+            let m = SET_POSITION_TARGET_LOCAL_NED_DATA {
+                x: v[0], y: v[1], z: v[2], vx: v[3], vy: v[4], vz: v[5],
+                afx: v[6], afy: v[7], afz: v[8], yaw: v[9], yaw_rate: v[10],
+                time_boot_ms: v[11].to_bits(),
+                type_mask: PositionTargetTypemask::from_bits_truncate(mask),
+                coordinate_frame: num_traits::FromPrimitive::from_u32(frame)
+                    .unwrap_or(MavFrame::MAV_FRAME_LOCAL_NED),
+                ..Default::default()
+            };
+            if let Ok(sp) = parse_setpoint(&m) {
+                for x in sp.accel_mps2.iter().chain(sp.velocity_mps.iter()).flat_map(|v| v.iter()) {
+                    proptest::prop_assert!(x.is_finite());
+                }
+                proptest::prop_assert!(sp.yaw_rad.is_none_or(f64::is_finite));
+            }
+            let c = COMMAND_LONG_DATA {
+                command: num_traits::FromPrimitive::from_u32(cmd).unwrap_or(MavCmd::MAV_CMD_NAV_LAND),
+                param1: params[0], param2: params[1], param3: params[2],
+                ..Default::default()
+            };
+            let _ = parse_command(&c);
+        }
+    }
+
     #[test]
     fn commands_and_modes_round_trip() {
         for mode in [
