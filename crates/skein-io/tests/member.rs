@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::load;
+use common::{hand_over, load};
 use skein_sim::{MemoryRecorder, Scenario, Simulation};
 
 /// Runs every UAV of `scenario` as its own member simulation, delivering each
@@ -21,16 +21,7 @@ fn lockstep(scenario: &Scenario) -> MemoryRecorder {
         for m in &mut members {
             going |= m.step(&mut rec).unwrap();
         }
-        let sent: Vec<_> = members.iter_mut().flat_map(|m| m.take_outbox()).collect();
-        for msg in &sent {
-            for m in &mut members {
-                if m.member_sources().contains(&msg.sender) {
-                    assert!(m.deliver(msg).is_some());
-                } else {
-                    assert!(m.deliver(msg).is_none());
-                }
-            }
-        }
+        hand_over(&mut members);
         if !going {
             break;
         }

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::load;
+use common::{hand_over, load};
 use nalgebra::Vector3;
 use skein_sim::{
     ExternalState, MemoryRecorder, NullRecorder, OffboardSetpoint, Simulation, VehicleMode,
@@ -121,12 +121,7 @@ fn members_fly_external_vehicles_to_formation() {
                 },
             );
         }
-        let sent: Vec<_> = members.iter_mut().flat_map(|m| m.take_outbox()).collect();
-        for msg in &sent {
-            for m in &mut members {
-                m.deliver(msg);
-            }
-        }
+        hand_over(&mut members);
         let Ok(going) = vehicles.step(&mut rec);
         if !going {
             break;

@@ -191,7 +191,6 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         }
     };
     let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
-    let period_ns = (1e9 * period_s).round() as u64;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("{}: cannot create", opts.out.display()))?;
 
@@ -253,7 +252,7 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
             epoch
         }
     };
-    let epoch = instant_of(epoch_ns);
+    let pacer = crate::realtime::Pacer::new(instant_of(epoch_ns), period_s);
     // Wire sequence numbers start at the process's start time in microseconds, so
     // frames of a restarted agent are newer than anything it sent before.
     let seq_base = unix_now_ns() / 1000;
@@ -309,13 +308,7 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                 sim.interrupt();
                 break;
             }
-            let due = epoch + Duration::from_nanos(tick * period_ns);
-            let now = Instant::now();
-            if now < due {
-                std::thread::sleep(due - now);
-            }
-            let start = Instant::now();
-            let late_s = start.saturating_duration_since(due).as_secs_f64();
+            let (start, late_s) = pacer.wait(tick);
             let t_now = sim.time_s();
             while let Ok(inb) = rx.try_recv() {
                 report.received += 1;

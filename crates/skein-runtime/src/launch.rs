@@ -364,30 +364,16 @@ pub fn launch(opts: &LaunchOptions, stop: Arc<AtomicBool>) -> Result<(Value, Lau
         }
         summaries.push((r.uav, summary));
     }
-    merge_csv(
-        &running
-            .iter()
-            .map(|r| r.dir.join("trajectory.csv"))
-            .collect::<Vec<_>>(),
-        &out.join("trajectory.csv"),
-        true,
-    )?;
-    merge_csv(
-        &running
-            .iter()
-            .map(|r| r.dir.join("events.csv"))
-            .collect::<Vec<_>>(),
-        &out.join("events.csv"),
-        false,
-    )?;
-    merge_csv(
-        &running
-            .iter()
-            .map(|r| r.dir.join("received.csv"))
-            .collect::<Vec<_>>(),
-        &out.join("received.csv"),
-        true,
-    )?;
+    // Time order, then UAV order where the second column is a UAV (events.csv's is
+    // the sender, so it stays in the order written).
+    for (file, by_uav) in [
+        ("trajectory.csv", true),
+        ("events.csv", false),
+        ("received.csv", true),
+    ] {
+        let inputs: Vec<PathBuf> = running.iter().map(|r| r.dir.join(file)).collect();
+        merge_csv(&inputs, &out.join(file), by_uav)?;
+    }
     let summary = merge_summaries(sc, &summaries, &exits)?;
     let text = serde_json::to_string_pretty(&summary)? + "\n";
     std::fs::write(out.join("summary.json"), text)?;

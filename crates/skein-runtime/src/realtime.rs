@@ -1,5 +1,36 @@
 //! Scheduling of the control-loop thread: what a flight computer would do to hold
-//! a 1 kHz loop on a busy CPU. Linux only; elsewhere these report "not available".
+//! a 1 kHz loop on a busy CPU (Linux only; elsewhere these report "not
+//! available"), and the pacing of a loop against its deadlines.
+
+use std::time::{Duration, Instant};
+
+/// Tick `k` of a real-time loop is due at `epoch + k · period`.
+#[derive(Debug, Clone, Copy)]
+pub struct Pacer {
+    epoch: Instant,
+    period_ns: u64,
+}
+
+impl Pacer {
+    pub fn new(epoch: Instant, period_s: f64) -> Self {
+        Self {
+            epoch,
+            period_ns: (1e9 * period_s).round() as u64,
+        }
+    }
+
+    /// Sleeps until tick `tick` is due (not at all when it is late: late ticks
+    /// run at once, none is skipped). Returns when it started and how late [s].
+    pub fn wait(&self, tick: u64) -> (Instant, f64) {
+        let due = self.epoch + Duration::from_nanos(tick * self.period_ns);
+        let now = Instant::now();
+        if now < due {
+            std::thread::sleep(due - now);
+        }
+        let start = Instant::now();
+        (start, start.saturating_duration_since(due).as_secs_f64())
+    }
+}
 
 /// Asks for the timer slack of the calling thread to be 1 ns instead of the default
 /// 50 µs, so that sleeping until a deadline wakes close to it. Returns whether the

@@ -11,7 +11,7 @@ use std::io::Write as _;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// The endpoint of each UAV when they are numbered from `base_port` on `host`.
 pub fn endpoints(scenario: &Scenario, host: &str, base_port: u16) -> Vec<String> {
@@ -33,7 +33,7 @@ pub fn serve(
 ) -> Result<serde_json::Value> {
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let period_s = 1.0 / scenario.sim.plant_rate_hz as f64;
-    let period_ns = (1e9 * period_s).round() as u64;
+    let pacer = crate::realtime::Pacer::new(epoch, period_s);
     let mut sim = Simulation::new(scenario)
         .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?
         .with_mode(mode);
@@ -53,12 +53,7 @@ pub fn serve(
                 sim.interrupt();
                 break;
             }
-            let due = epoch + Duration::from_nanos(tick * period_ns);
-            let now = Instant::now();
-            if now < due {
-                std::thread::sleep(due - now);
-            }
-            let start = Instant::now();
+            let (start, late_s) = pacer.wait(tick);
             let t = sim.time_s();
             server.tick(&mut sim);
             let going = sim.step(&mut writer)?;
@@ -73,12 +68,7 @@ pub fn serve(
                     c.reason.replace('"', "'")
                 )?;
             }
-            timing.record(
-                t,
-                period_s,
-                start.saturating_duration_since(due).as_secs_f64(),
-                start.elapsed().as_secs_f64(),
-            );
+            timing.record(t, period_s, late_s, start.elapsed().as_secs_f64());
             tick += 1;
             if !going {
                 break;

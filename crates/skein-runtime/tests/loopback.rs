@@ -12,18 +12,11 @@ use std::sync::Mutex;
 use std::time::Duration;
 use zenoh::Wait;
 
+mod common;
+
+use common::{python_with, read_json, scenario};
+
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
-
-fn scenario(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios")
-        .join(file)
-}
-
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
-}
 
 struct Launched {
     summary: Value,
@@ -240,34 +233,6 @@ fn forged_tampered_and_replayed_frames_are_rejected() {
     check_wire(&l);
 }
 
-/// The Python interpreter with `eclipse-zenoh`: `SKEIN_PYTHON`, else the venv
-/// `.ci/run` makes. `None` (the test says it skipped) unless `SKEIN_REQUIRE_PYTHON`
-/// is set, as CI sets it.
-fn python_with_zenoh() -> Option<PathBuf> {
-    let candidate = std::env::var_os("SKEIN_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/ci-venv/bin/python")
-        });
-    let works = Command::new(&candidate)
-        .args(["-c", "import zenoh"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if works {
-        return Some(candidate);
-    }
-    assert!(
-        std::env::var_os("SKEIN_REQUIRE_PYTHON").is_none(),
-        "{}: no Python with eclipse-zenoh (SKEIN_REQUIRE_PYTHON is set)",
-        candidate.display()
-    );
-    eprintln!(
-        "SKIPPED: no Python with eclipse-zenoh at {} (set SKEIN_PYTHON, or run .ci/run)",
-        candidate.display()
-    );
-    None
-}
-
 #[test]
 fn the_documented_decoder_is_the_listeners() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
@@ -283,7 +248,7 @@ fn the_documented_decoder_is_the_listeners() {
 
 #[test]
 fn a_python_zenoh_subscriber_decodes_every_message() {
-    let Some(python) = python_with_zenoh() else {
+    let Some(python) = python_with("zenoh") else {
         return;
     };
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());

@@ -10,16 +10,14 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+mod common;
+
+use common::{python_with, read_json, scenario};
+
 static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 fn exe() -> &'static str {
     env!("CARGO_BIN_EXE_skein-runtime")
-}
-
-fn scenario(file: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios")
-        .join(file)
 }
 
 fn out_dir(name: &str) -> PathBuf {
@@ -27,11 +25,6 @@ fn out_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn read_json(path: &Path) -> Value {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    serde_json::from_str(&text).unwrap()
 }
 
 fn free_udp_ports(n: usize) -> u16 {
@@ -261,35 +254,9 @@ fn stale_neighbours_trip_the_failsafe_and_the_vehicle_holds() {
     }
 }
 
-/// The Python interpreter with pymavlink (see loopback.rs for the policy).
-fn python_with_pymavlink() -> Option<PathBuf> {
-    let candidate = std::env::var_os("SKEIN_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../target/ci-venv/bin/python")
-        });
-    let works = Command::new(&candidate)
-        .args(["-c", "import pymavlink"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if works {
-        return Some(candidate);
-    }
-    assert!(
-        std::env::var_os("SKEIN_REQUIRE_PYTHON").is_none(),
-        "{}: no Python with pymavlink (SKEIN_REQUIRE_PYTHON is set)",
-        candidate.display()
-    );
-    eprintln!(
-        "SKIPPED: no Python with pymavlink at {}",
-        candidate.display()
-    );
-    None
-}
-
 #[test]
 fn pymavlink_sees_every_vehicle_and_moves_one() {
-    let Some(python) = python_with_pymavlink() else {
+    let Some(python) = python_with("pymavlink") else {
         return;
     };
     let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());

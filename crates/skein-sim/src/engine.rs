@@ -760,26 +760,22 @@ impl Simulation {
     }
 
     /// Member mode: the UAVs whose messages this UAV listens to (its in-neighbours
-    /// in the communication graph), or, for the leader-follower scheme, the one it
-    /// follows. Empty outside member mode.
+    /// in the communication graph; for the leader-follower scheme the one it
+    /// follows is among them). Empty outside member mode.
     pub fn member_sources(&self) -> Vec<u32> {
-        let (Some(k), Some(f)) = (self.local, self.formation.as_ref()) else {
-            return Vec::new();
-        };
-        f.graph
-            .neighbours(k)
-            .iter()
-            .map(|&j| f.graph.ids()[j])
-            .collect()
+        self.member_links(Graph::neighbours)
     }
 
     /// Member mode: the UAVs that listen to this one.
     pub fn member_receivers(&self) -> Vec<u32> {
+        self.member_links(Graph::receivers)
+    }
+
+    fn member_links(&self, side: fn(&Graph, usize) -> &[usize]) -> Vec<u32> {
         let (Some(k), Some(f)) = (self.local, self.formation.as_ref()) else {
             return Vec::new();
         };
-        f.graph
-            .receivers(k)
+        side(&f.graph, k)
             .iter()
             .map(|&j| f.graph.ids()[j])
             .collect()

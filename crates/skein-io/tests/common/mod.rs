@@ -20,3 +20,22 @@ pub fn run(scenario: Scenario) -> Summary {
     let Ok(s) = sim.run(&mut NullRecorder, |_| true);
     s
 }
+
+/// Hands every message the members broadcast this tick to every member: those
+/// that listen to its sender take it (through their receiving-side link models),
+/// the others refuse it. What a network does between member simulations.
+pub fn hand_over(members: &mut [Simulation]) {
+    let sent: Vec<_> = members.iter_mut().flat_map(|m| m.take_outbox()).collect();
+    for msg in &sent {
+        for m in members.iter_mut() {
+            let listens = m.member_sources().contains(&msg.sender);
+            assert_eq!(
+                m.deliver(msg).is_some(),
+                listens,
+                "UAV {:?} and {}",
+                m.member_uav(),
+                msg.sender
+            );
+        }
+    }
+}
