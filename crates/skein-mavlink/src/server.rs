@@ -132,6 +132,11 @@ impl VehicleServer {
         let telemetry = self.tick.is_multiple_of(self.telemetry_every);
         let global = self.tick.is_multiple_of(5 * self.telemetry_every);
         let heartbeat = self.tick.is_multiple_of(self.heartbeat_every);
+        self.tick += 1;
+        if !(telemetry || heartbeat) {
+            // Nothing due this tick (most of them at 1 kHz).
+            return;
+        }
         for link in &mut self.links {
             let Some(t) = sim.telemetry(link.uav) else {
                 continue;
@@ -165,7 +170,6 @@ impl VehicleServer {
                 }
             }
         }
-        self.tick += 1;
     }
 
     /// Mode changes so far (commands, offboard timeouts), oldest first.

@@ -301,6 +301,12 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         }),
     };
     let plant_hz = sim.scenario().sim.plant_rate_hz as u64;
+    // With a vehicle: setpoints every `setpoint_div` ticks; the start-up requests
+    // (arm, offboard) from 0.2 s, each second for 10 s.
+    let setpoint_div = opts.vehicle.as_ref().map_or(1, |v| {
+        (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64
+    });
+    let start_tick = plant_hz / 5;
     let mut tick: u64 = 0;
     let result: Result<()> = (|| {
         loop {
@@ -367,7 +373,6 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                 publish(&publisher, &codec, seq_base, &msg, &mut report)?;
             }
             if let Some((v, link, failsafe)) = vehicle.as_mut() {
-                let setpoint_div = (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64;
                 let t = sim.time_s();
                 if tick.is_multiple_of(plant_hz) {
                     link.send_heartbeat();
@@ -379,7 +384,6 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                 }
                 // Start-up: arm, then offboard once setpoints are flowing; asked
                 // again each second until the autopilot reports it.
-                let start_tick = plant_hz / 5;
                 if tick >= start_tick
                     && (tick - start_tick).is_multiple_of(plant_hz)
                     && tick < start_tick + 10 * plant_hz

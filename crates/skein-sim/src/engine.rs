@@ -1049,19 +1049,16 @@ impl Simulation {
                         let est = observer.correct(&a.measured_position_m);
                         a.accel_cmd_mps2 =
                             pid.update(dt, &est.position_m, &est.velocity_mps, &a.reference);
-                        if let Some(av) = a.avoider.as_mut() {
-                            let own = nav;
-                            let r = av.command(
-                                t,
-                                &own,
-                                &a.reference.position_m,
-                                &a.accel_cmd_mps2,
-                                &others,
-                                map,
-                            );
-                            a.track.on_step(t, dt, &r);
-                            a.accel_cmd_mps2 = r.accel_mps2;
-                        }
+                        a.accel_cmd_mps2 = shape_by_avoider(
+                            &mut a.avoider,
+                            &mut a.track,
+                            (t, dt),
+                            &nav,
+                            &a.reference.position_m,
+                            a.accel_cmd_mps2,
+                            &others,
+                            map,
+                        );
                         observer.predict(&a.accel_cmd_mps2);
                         est.velocity_mps
                     }
@@ -1168,18 +1165,16 @@ impl Simulation {
                         };
                         a.accel_cmd_mps2 =
                             pid.update(dt, &est.position_m, &est.velocity_mps, &reference);
-                        if let Some(av) = a.avoider.as_mut() {
-                            let r = av.command(
-                                t,
-                                &nav,
-                                &reference.position_m,
-                                &a.accel_cmd_mps2,
-                                &others,
-                                map,
-                            );
-                            a.track.on_step(t, dt, &r);
-                            a.accel_cmd_mps2 = r.accel_mps2;
-                        }
+                        a.accel_cmd_mps2 = shape_by_avoider(
+                            &mut a.avoider,
+                            &mut a.track,
+                            (t, dt),
+                            &nav,
+                            &reference.position_m,
+                            a.accel_cmd_mps2,
+                            &others,
+                            map,
+                        );
                         observer.predict(&a.accel_cmd_mps2);
                         if let (true, Some(f)) = (*sends, self.formation.as_mut()) {
                             *seq += 1;
@@ -1773,6 +1768,28 @@ fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -> Option<f6
         .rev()
         .find(|w| w.0 <= t_s && t_s < w.1 + 1.0)
         .map(|w| w.0)
+}
+
+/// A position controller's command through the UAV's avoider, if it has one, with
+/// what the avoider did recorded (the PID and leader–follower outer loops; the
+/// formation agent shapes inside its own step).
+#[allow(clippy::too_many_arguments)]
+fn shape_by_avoider(
+    avoider: &mut Option<Avoider>,
+    track: &mut AvoidTrack,
+    (t_s, dt_s): (f64, f64),
+    nav: &Kinematics,
+    target_m: &Vector3<f64>,
+    nominal_mps2: Vector3<f64>,
+    others: &[Kinematics],
+    map: &ObstacleMap,
+) -> Vector3<f64> {
+    let Some(av) = avoider.as_mut() else {
+        return nominal_mps2;
+    };
+    let r = av.command(t_s, nav, target_m, &nominal_mps2, others, map);
+    track.on_step(t_s, dt_s, &r);
+    r.accel_mps2
 }
 
 /// The acceleration and heading of a UAV a vehicle link flies (mode not `Auto`).
