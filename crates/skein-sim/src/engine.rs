@@ -275,6 +275,7 @@ impl Agent {
                             &self.setpoint,
                             &state.world_from_body,
                             &state.body_rates_radps,
+                            &state.rotor_speeds_radps,
                         )
                         .rotor_speed_cmd_radps;
                 }
@@ -311,6 +312,41 @@ impl Agent {
             Airframe::External { state } => {
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
             }
+        }
+    }
+
+    /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
+    /// its rotors deliver (ESC speeds through the nominal Eq 7) and the
+    /// accelerometer's body-z specific force. None on the ground (the accelerometer
+    /// reads the ground's reaction there) and for vehicles flown through a link.
+    fn thrust_and_specific_force(&self) -> Option<(f64, f64)> {
+        let input = PlantInput {
+            rotor_speed_cmd_radps: self.rotor_cmd_radps,
+            wind_world_mps: self.wind(),
+            accel_disturbance_mps2: self.accel_disturbance(),
+        };
+        let g = Vector3::new(0.0, 0.0, self.inner.gravity_mps2());
+        match &self.airframe {
+            Airframe::Quadrotor { plant, state } if state.position_m.z > 0.0 => {
+                let accel = plant.derivative(state, &input).accel_mps2;
+                let body_z = state.world_from_body * Vector3::z();
+                Some((
+                    self.inner.delivered_thrust_n(&state.rotor_speeds_radps),
+                    (accel + g).dot(&body_z),
+                ))
+            }
+            Airframe::PointMass { plant, state } if state.position_m.z > 0.0 => {
+                let f = &self.setpoint.thrust_world_n;
+                let accel = plant.acceleration(
+                    state,
+                    f,
+                    &input.wind_world_mps,
+                    &input.accel_disturbance_mps2,
+                );
+                let along = f.try_normalize(1e-9)?;
+                Some((f.norm(), (accel + g).dot(&along)))
+            }
+            _ => None,
         }
     }
 
@@ -1201,6 +1237,11 @@ impl Simulation {
                     }
                 }
             };
+            if let Some((thrust_n, specific_z)) = a.thrust_and_specific_force() {
+                if std::env::var("NOADAPT").is_err() {
+                    a.inner.update_mass_estimate(dt, thrust_n, specific_z);
+                }
+            }
             a.setpoint = a
                 .inner
                 .setpoint(&a.accel_cmd_mps2, a.yaw_cmd_rad, &velocity_est);

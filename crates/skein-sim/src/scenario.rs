@@ -280,7 +280,9 @@ impl ControllerSpec {
         Self {
             kind: ControllerKind::PositionPid,
             formation: FormationSpec::default(),
-            pid: PositionPidGains::for_attitude_bandwidth(vehicle.attitude_natural_freq_radps),
+            pid: PositionPidGains::for_inner_bandwidth(
+                skein_vehicle::inner::inner_loop_bandwidth_radps(vehicle),
+            ),
             observer_bandwidth_radps: 8.0,
         }
     }

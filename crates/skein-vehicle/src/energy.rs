@@ -61,6 +61,16 @@ const M300_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "published_hover_power_w", unit: "W", source: "DJI M300 RTK specifications: 55 min maximum flight time (no payload) on 548 Wh: 598 W" },
 ];
 
+const CRAZYFLIE_ENERGY_SOURCES: &[EnergySource] = &[
+    EnergySource { field: "motor_efficiency", unit: "-", source: "estimate: 7×16 mm brushed coreless motors near hover load, 0.50" },
+    EnergySource { field: "esc_efficiency", unit: "-", source: "estimate: MOSFET PWM driver, 0.95" },
+    EnergySource { field: "avionics_power_w", unit: "W", source: "estimate: STM32F405 + nRF51822 + IMU and barometer ≈ 0.3 W (Bitcraze: ≈ 100 mA at 3.7 V with motors off is the upper end)" },
+    EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "estimate: nRF51 at 2 Mbit/s, 214 B in 7 packets ≈ 1.8 ms with ramp-ups at 8 mA × 3 V = 43 µJ" },
+    EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "estimate: nRF51 receive 9.7 mA × 3 V over the same 1.8 ms = 52 µJ" },
+    EnergySource { field: "battery_capacity_wh", unit: "Wh", source: "Crazyflie 2.1 stock LiPo 250 mAh × 3.7 V = 0.925 Wh, 90 % usable" },
+    EnergySource { field: "published_hover_power_w", unit: "W", source: "Bitcraze Crazyflie 2.1: flight time 7 min on 0.925 Wh: 7.9 W" },
+];
+
 impl EnergyParams {
     pub fn for_preset(preset: Preset) -> Self {
         match preset {
@@ -82,6 +92,15 @@ impl EnergyParams {
                 battery_capacity_wh: 548.0 * 0.9,
                 published_hover_power_w: 598.0,
             },
+            Preset::Crazyflie => Self {
+                motor_efficiency: 0.50,
+                esc_efficiency: 0.95,
+                avionics_power_w: 0.3,
+                radio_tx_j_per_message: 43e-6,
+                radio_rx_j_per_message: 52e-6,
+                battery_capacity_wh: 0.925 * 0.9,
+                published_hover_power_w: 7.9,
+            },
         }
     }
 
@@ -89,6 +108,7 @@ impl EnergyParams {
         match preset {
             Preset::Iris => IRIS_ENERGY_SOURCES,
             Preset::M300 => M300_ENERGY_SOURCES,
+            Preset::Crazyflie => CRAZYFLIE_ENERGY_SOURCES,
         }
     }
 

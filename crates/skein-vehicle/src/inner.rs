@@ -4,8 +4,25 @@
 //! (inverse of Eq 7) turns the wrench into rotor speed commands.
 //!
 //! The attitude controller is a proportional–derivative law on SO(3) (Lee, Leok,
-//! McClamroch 2010) with the gyroscopic feed-forward `ω × Iω`; its gains follow from
-//! the vehicle's natural frequency and damping: `K_R = I ω_n²`, `K_ω = 2 ζ ω_n I`.
+//! McClamroch 2010) with the gyroscopic feed-forward `ω × Iω`, designed against the
+//! motor lag: the rotors' first-order lag τ makes each axis third order, `I θ̈ = M`,
+//! `τ Ṁ = M_c − M`, and a PD law alone cannot place three poles (on the M300 class,
+//! τ ≈ 60 ms against ω_n = 9 rad/s, the plain `K_R = I ω_n²`, `K_ω = 2ζω_n I` design
+//! leaves a pair at damping 0.2–0.3 instead of 0.8: docs/robustness.md). The law
+//! therefore also feeds back the torque the rotors deliver now (from the rotor
+//! speeds an ESC reports, through Eq 7):
+//!
+//! `M_c = −I ω_n² e_R − I (2ζω_n + τ ω_n²) ω − 2ζω_n τ M̂ + ω × Iω`,
+//!
+//! which gives exactly `(s² + 2ζω_n s + ω_n²)(s + 1/τ)`: the designed pair, and the
+//! motor pole left where it is (no overdrive of the motors). τ is the mean of the
+//! spin-up and spin-down constants.
+//!
+//! The collective thrust uses an online estimate of the vehicle's effective mass
+//! (the thrust the rotors deliver over the specific force the accelerometer
+//! measures along body z; [`MassEstimator`]) instead of trusting the nominal mass,
+//! so a lighter or heavier vehicle keeps the loop gain its outer controller was
+//! designed for.
 
 use crate::params::VehicleParams;
 use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
@@ -28,7 +45,8 @@ pub struct AttitudeSetpoint {
 /// vehicle constants (the controller does not know the true mass or inertia).
 #[derive(Debug, Clone)]
 pub struct InnerLoop {
-    mass_kg: f64,
+    /// The mass the thrust is computed with: the online estimate.
+    mass: MassEstimator,
     drag: Vector3<f64>,
     inertia: Vector3<f64>,
     gravity_mps2: f64,
@@ -36,7 +54,10 @@ pub struct InnerLoop {
     max_thrust_n: f64,
     kr: Vector3<f64>,
     kw: Vector3<f64>,
+    /// Feedback of the delivered torque, per axis (dimensionless).
+    km: Vector3<f64>,
     mixer: Mixer,
+    bandwidth_radps: f64,
 }
 
 impl InnerLoop {
@@ -48,8 +69,13 @@ impl InnerLoop {
             nominal.yaw_natural_freq_radps,
             nominal.attitude_damping_ratio,
         );
+        let tau = motor_lag_s(nominal);
+        let w = Vector3::new(wn, wn, wy);
+        // Yaw is slow against the motors (ω_ψ τ ≈ 0.2) and limited by its torque
+        // authority, not by the lag: it keeps the plain PD.
+        let lag_aware = Vector3::new(tau, tau, 0.0);
         Ok(Self {
-            mass_kg: nominal.mass_kg,
+            mass: MassEstimator::new(nominal.mass_kg),
             drag: Vector3::from(nominal.drag_diag_n_s_per_m()),
             inertia,
             gravity_mps2,
@@ -57,10 +83,48 @@ impl InnerLoop {
             max_thrust_n: 4.0
                 * nominal.thrust_coeff_n_per_radps2
                 * nominal.rotor_speed_max_radps.powi(2),
-            kr: inertia.component_mul(&Vector3::new(wn * wn, wn * wn, wy * wy)),
-            kw: inertia.component_mul(&Vector3::new(2.0 * z * wn, 2.0 * z * wn, 2.0 * z * wy)),
+            kr: inertia.component_mul(&w.component_mul(&w)),
+            kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| 2.0 * z * wi + t * wi * wi)),
+            km: w.zip_map(&lag_aware, |wi, t| 2.0 * z * wi * t),
             mixer: Mixer::new(nominal)?,
+            bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
         })
+    }
+
+    /// −3 dB bandwidth of the closed roll/pitch loop with the motor lag (the
+    /// bandwidth of the acceleration the vehicle realises): what outer loops must
+    /// stay below (docs/robustness.md).
+    pub fn bandwidth_radps(&self) -> f64 {
+        self.bandwidth_radps
+    }
+
+    pub fn gravity_mps2(&self) -> f64 {
+        self.gravity_mps2
+    }
+
+    /// The mass the thrust is computed with now.
+    pub fn mass_estimate_kg(&self) -> f64 {
+        self.mass.mass_kg()
+    }
+
+    /// The collective thrust that rotor speeds deliver, on the nominal Eq 7.
+    pub fn delivered_thrust_n(&self, rotor_speeds_radps: &[f64; 4]) -> f64 {
+        self.mixer.allocation().wrench(rotor_speeds_radps).thrust_n
+    }
+
+    /// One update of the mass estimate at `dt_s` (see [`MassEstimator::update`]).
+    pub fn update_mass_estimate(
+        &mut self,
+        dt_s: f64,
+        thrust_n: f64,
+        specific_force_body_z_mps2: f64,
+    ) {
+        self.mass.update(
+            dt_s,
+            thrust_n,
+            specific_force_body_z_mps2,
+            self.gravity_mps2,
+        );
     }
 
     pub fn mixer(&self) -> &Mixer {
@@ -80,9 +144,10 @@ impl InnerLoop {
         accel_cmd_mps2: &Vector3<f64>,
         velocity_est_mps: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.gravity_mps2)) * self.mass_kg
+        let mass_kg = self.mass.mass_kg();
+        let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.gravity_mps2)) * mass_kg
             + self.drag.component_mul(velocity_est_mps);
-        let fz_min = 0.1 * self.mass_kg * self.gravity_mps2;
+        let fz_min = 0.1 * mass_kg * self.gravity_mps2;
         let fz_max = 0.95 * self.max_thrust_n;
         f.z = f.z.clamp(fz_min, fz_max);
         let horizontal_max =
@@ -111,35 +176,143 @@ impl InnerLoop {
         }
     }
 
-    /// Body torques of the SO(3) PD law for the current attitude and rates.
+    /// Body torques of the SO(3) law for the current attitude, rates and the rotor
+    /// speeds the motors report (the torque they deliver now is fed back).
     pub fn torque(
         &self,
         sp: &AttitudeSetpoint,
         world_from_body: &UnitQuaternion<f64>,
         body_rates_radps: &Vector3<f64>,
+        rotor_speeds_radps: &[f64; 4],
     ) -> Vector3<f64> {
         let r = world_from_body.to_rotation_matrix();
         let rd = sp.world_from_body.to_rotation_matrix();
         let e_r = attitude_error(rd.matrix(), r.matrix());
         let iw = self.inertia.component_mul(body_rates_radps);
-        -self.kr.component_mul(&e_r) - self.kw.component_mul(body_rates_radps)
+        let delivered = Vector3::from(
+            self.mixer
+                .allocation()
+                .wrench(rotor_speeds_radps)
+                .torque_body_nm,
+        );
+        -self.kr.component_mul(&e_r)
+            - self.kw.component_mul(body_rates_radps)
+            - self.km.component_mul(&delivered)
             + body_rates_radps.cross(&iw)
     }
 
-    /// Rotor speed commands for the current attitude and rates.
+    /// Rotor speed commands for the current attitude, rates and rotor speeds.
     pub fn rotor_commands(
         &self,
         sp: &AttitudeSetpoint,
         world_from_body: &UnitQuaternion<f64>,
         body_rates_radps: &Vector3<f64>,
+        rotor_speeds_radps: &[f64; 4],
     ) -> MixerOutput {
         let body_z = world_from_body * Vector3::z();
         let thrust_n = sp.thrust_world_n.dot(&body_z).max(0.0);
-        let torque = self.torque(sp, world_from_body, body_rates_radps);
+        let torque = self.torque(sp, world_from_body, body_rates_radps, rotor_speeds_radps);
         self.mixer.mix(&Wrench {
             thrust_n,
             torque_body_nm: [torque.x, torque.y, torque.z],
         })
+    }
+}
+
+/// The motor lag the attitude design works against: the mean of the spin-up and
+/// spin-down constants (a differential torque speeds one rotor pair up and slows
+/// the other down).
+pub fn motor_lag_s(v: &VehicleParams) -> f64 {
+    0.5 * (v.motor_time_constant_up_s + v.motor_time_constant_down_s)
+}
+
+/// The closed roll/pitch loop of the design, `ω_n²/τ / ((s² + 2ζω_n s + ω_n²)(s + 1/τ))`.
+fn attitude_closed_loop_gain(wn: f64, zeta: f64, tau_s: f64, w: f64) -> f64 {
+    let p = 1.0 / tau_s;
+    let second = ((wn * wn - w * w).powi(2) + (2.0 * zeta * wn * w).powi(2)).sqrt();
+    let first = (p * p + w * w).sqrt();
+    wn * wn * p / (second * first)
+}
+
+/// −3 dB bandwidth of the designed roll/pitch loop with motor lag `tau_s` (bisection
+/// on the magnitude; the designed loop has no resonant peak above 1 for ζ ≥ 0.7).
+pub fn attitude_bandwidth_radps(wn: f64, zeta: f64, tau_s: f64) -> f64 {
+    let target = std::f64::consts::FRAC_1_SQRT_2;
+    let (mut lo, mut hi) = (1e-6 * wn, 100.0 * wn + 100.0 / tau_s);
+    for _ in 0..200 {
+        let mid = (lo * hi).sqrt();
+        if attitude_closed_loop_gain(wn, zeta, tau_s, mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    lo
+}
+
+/// The inner loop's −3 dB bandwidth for a vehicle's constants (see
+/// [`InnerLoop::bandwidth_radps`]).
+pub fn inner_loop_bandwidth_radps(v: &VehicleParams) -> f64 {
+    attitude_bandwidth_radps(
+        v.attitude_natural_freq_radps,
+        v.attitude_damping_ratio,
+        motor_lag_s(v),
+    )
+}
+
+/// Online estimate of the vehicle's effective mass: the thrust the rotors deliver
+/// (rotor speeds through the nominal Eq 7) over the specific force the
+/// accelerometer measures along body z, low-pass filtered over
+/// [`MassEstimator::TIME_CONSTANT_S`] and held within
+/// [`MassEstimator::RANGE`] × nominal. It updates only in flight with a usable
+/// thrust (a vehicle on the ground reads gravity, not thrust). What it estimates is
+/// the mass *as the nominal thrust coefficient sees it*, which is what the thrust
+/// command needs: a weaker propeller looks like a heavier vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassEstimator {
+    nominal_kg: f64,
+    estimate_kg: f64,
+}
+
+impl MassEstimator {
+    /// Filter time constant: slow against the outer loops (a velocity loop at
+    /// ≤ 2.5 rad/s), fast against battery and payload changes.
+    pub const TIME_CONSTANT_S: f64 = 1.5;
+    /// The estimate stays within this range of the nominal mass.
+    pub const RANGE: (f64, f64) = (0.5, 2.0);
+
+    pub fn new(nominal_kg: f64) -> Self {
+        Self {
+            nominal_kg,
+            estimate_kg: nominal_kg,
+        }
+    }
+
+    pub fn mass_kg(&self) -> f64 {
+        self.estimate_kg
+    }
+
+    /// One filter step: `thrust_n` delivered now, `specific_force_body_z_mps2` the
+    /// accelerometer's body-z reading. Skipped when the reading is below 0.3 g (free
+    /// fall, on the ground, or not a number).
+    pub fn update(
+        &mut self,
+        dt_s: f64,
+        thrust_n: f64,
+        specific_force_body_z_mps2: f64,
+        gravity_mps2: f64,
+    ) {
+        if !(specific_force_body_z_mps2 > 0.3 * gravity_mps2)
+            || !thrust_n.is_finite()
+            || !(dt_s > 0.0)
+        {
+            return;
+        }
+        let (lo, hi) = Self::RANGE;
+        let measured = (thrust_n / specific_force_body_z_mps2)
+            .clamp(lo * self.nominal_kg, hi * self.nominal_kg);
+        let k = 1.0 - (-dt_s / Self::TIME_CONSTANT_S).exp();
+        self.estimate_kg += k * (measured - self.estimate_kg);
     }
 }
 
@@ -211,7 +384,12 @@ pub fn attitude_step_response(
     for k in 0..steps {
         if k % div == 0 {
             cmd.rotor_speed_cmd_radps = inner
-                .rotor_commands(&sp, &s.world_from_body, &s.body_rates_radps)
+                .rotor_commands(
+                    &sp,
+                    &s.world_from_body,
+                    &s.body_rates_radps,
+                    &s.rotor_speeds_radps,
+                )
                 .rotor_speed_cmd_radps;
         }
         s = plant.step(&s, &cmd, dt).0;

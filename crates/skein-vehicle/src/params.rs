@@ -98,6 +98,8 @@ pub enum Preset {
     Iris,
     /// DJI Matrice 300 RTK class, ≈ 6.3 kg, 895 mm wheelbase.
     M300,
+    /// Bitcraze Crazyflie 2.1, ≈ 30 g with battery, 92 mm motor to motor.
+    Crazyflie,
 }
 
 /// Names of the numeric fields of [`VehicleParams`], as used in scenario overrides.
@@ -140,7 +142,7 @@ const IRIS_SOURCES: &[ParamSource] = &[
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "atan2(0.22, 0.13) from the iris.sdf rotor poses" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "iris.sdf motorConstant 5.84e-06" },
     ParamSource { field: "torque_coeff_nm_per_radps2", unit: "N m/(rad/s)²", source: "shaft power of a 10-inch rotor at the hover thrust 3.73 N: momentum theory with figure of merit 0.6, P = T^1.5/(FM √(2ρA)) = 34 W at 799 rad/s, C = P/ω³ (iris.sdf's momentConstant 0.06 × motorConstant would give 4× that power: 715 W to hover 1.5 kg; docs/vehicles.md)" },
-    ParamSource { field: "rotor_inertia_kg_m2", unit: "kg m²", source: "iris.sdf rotor link izz 0.000274004" },
+    ParamSource { field: "rotor_inertia_kg_m2", unit: "kg m²", source: "iris.sdf rotor link: its 0.005 kg as a rod across the 0.256 m propeller, m d²/12 = 2.73e-5 (the link's izz 0.000274004 is ten times that, a 51 g rod, and makes the spin-up reaction 200× the drag torque in yaw; docs/robustness.md)" },
     ParamSource { field: "motor_time_constant_up_s", unit: "s", source: "iris.sdf timeConstantUp 0.0125" },
     ParamSource { field: "motor_time_constant_down_s", unit: "s", source: "iris.sdf timeConstantDown 0.025" },
     ParamSource { field: "rotor_speed_min_radps", unit: "rad/s", source: "iris.sdf mavlink interface zero_position_armed 100 (armed idle)" },
@@ -154,7 +156,7 @@ const IRIS_SOURCES: &[ParamSource] = &[
     ParamSource { field: "body_radius_m", unit: "m", source: "arm length 0.255 m + 10-inch propeller radius 0.127 m" },
     ParamSource { field: "max_tilt_deg", unit: "deg", source: "design choice below PX4's MPC_TILTMAX_AIR 45° default, keeps vertical authority at T/W 1.9" },
     ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: fast enough that the consensus loop (velocity gain ≈ 15 1/s at Q = 16 CᵀC, η1 = 2) keeps its separation; 0.1 % overshoot in the Fig 6 step test with the 12.5/25 ms motor lags" },
-    ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: yaw torque authority ≈ 0.8 N m leaves margin at 4 rad/s" },
+    ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: the slowest that settles the Fig 6 60° yaw step within 2 s at 1.25× inertia (1.76 s; 4 rad/s took 2.1 s)" },
     ParamSource { field: "attitude_damping_ratio", unit: "-", source: "design: 0.8, small overshoot with the motor lag" },
 ];
 
@@ -182,17 +184,46 @@ const M300_SOURCES: &[ParamSource] = &[
     ParamSource { field: "body_radius_m", unit: "m", source: "arm length 0.4475 m + 21-inch propeller radius 0.267 m" },
     ParamSource { field: "max_tilt_deg", unit: "deg", source: "design: 30°, below the airframe's sport-mode tilt" },
     ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: fastest 2 % settling of the Fig 6 step test with the 0.08 s motor lag in a sweep over 4.5–16 rad/s (0.78 s, 6 % overshoot at 9 rad/s)" },
-    ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: within the yaw torque authority of the larger rotors" },
+    ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: the slowest that settles the Fig 6 60° yaw step within 2 s at 1.25× inertia (1.7 s; 3 rad/s took 2.7 s), torque-authority limited beyond" },
+    ParamSource { field: "attitude_damping_ratio", unit: "-", source: "design: 0.8" },
+];
+
+const CRAZYFLIE_SOURCES: &[ParamSource] = &[
+    ParamSource { field: "mass_kg", unit: "kg", source: "Bitcraze Crazyflie 2.1 datasheet: 27 g take-off weight; 30 g with a marker deck as in RotorPy's crazyflie parameters (UPenn MEAM 620 flightsim crazyflie_params.py)" },
+    ParamSource { field: "ixx_kg_m2", unit: "kg m²", source: "RotorPy / MEAM 620 crazyflie_params.py Ixx 1.43e-5 (Förster 2015, ETH system identification of the Crazyflie 2.0: 1.395e-5)" },
+    ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Iyy 1.43e-5 (Förster 2015: 1.436e-5)" },
+    ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Izz 2.89e-5 (Förster 2015: 2.173e-5)" },
+    ParamSource { field: "frame", unit: "-", source: "Crazyflie 2.1: X quadrotor, motors on the diagonals" },
+    ParamSource { field: "arm_length_m", unit: "m", source: "Bitcraze: 92 mm motor to motor diagonal / 2 = 0.046 m (RotorPy arm_length 0.046)" },
+    ParamSource { field: "arm_angle_deg", unit: "deg", source: "symmetric X frame" },
+    ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "RotorPy / MEAM 620 k_thrust 2.3e-8, from 14.5 g thrust per rotor at 2500 rad/s (Bitcraze thrust investigations)" },
+    ParamSource { field: "torque_coeff_nm_per_radps2", unit: "N m/(rad/s)²", source: "Förster 2015 torque-to-thrust ratio 0.005964 m × k_thrust 2.3e-8; gives 3.1 W shaft power in hover, 6.9 W electrical with the energy model, against 7.9 W from the published 7 min on 0.925 Wh" },
+    ParamSource { field: "rotor_inertia_kg_m2", unit: "kg m²", source: "estimate: 0.3 g 46 mm propeller as a rod (m d²/12 = 5.3e-8) + 7 mm coreless motor rotor ≈ 1e-8" },
+    ParamSource { field: "motor_time_constant_up_s", unit: "s", source: "estimate: 7×16 mm coreless motors with 46 mm propellers, first-order thrust response ≈ 20 ms (order of the step responses in Förster 2015 and Bitcraze's thrust stand measurements)" },
+    ParamSource { field: "motor_time_constant_down_s", unit: "s", source: "estimate: twice the spin-up constant: the brushed-motor MOSFET driver does not brake" },
+    ParamSource { field: "rotor_speed_min_radps", unit: "rad/s", source: "Crazyflie firmware idle thrust 0 (motors stop at zero PWM); RotorPy rotor_speed_min 0" },
+    ParamSource { field: "rotor_speed_max_radps", unit: "rad/s", source: "RotorPy / MEAM 620 rotor_speed_max 2500 rad/s (T/W 1.95 at 30 g)" },
+    ParamSource { field: "k1_n_s_per_m", unit: "N s/m", source: "Förster 2015 rotor drag K_aero,xy 9.1785e-7 N s/(m rad) × 4 × hover speed 1788 rad/s" },
+    ParamSource { field: "k2_n_s_per_m", unit: "N s/m", source: "as k1" },
+    ParamSource { field: "k3_n_s_per_m", unit: "N s/m", source: "Förster 2015 K_aero,z 10.311e-7 N s/(m rad) × 4 × 1788 rad/s" },
+    ParamSource { field: "k4_n_s_per_rad", unit: "N s/rad", source: "Zuo 2010 K4 = 0.012 scaled by mass 0.03/2" },
+    ParamSource { field: "k5_n_s_per_rad", unit: "N s/rad", source: "as k4" },
+    ParamSource { field: "k6_n_m_s_per_rad", unit: "N m s/rad", source: "as k4" },
+    ParamSource { field: "body_radius_m", unit: "m", source: "arm length 0.046 m + 46 mm propeller radius 0.023 m + guard margin 0.006 m" },
+    ParamSource { field: "max_tilt_deg", unit: "deg", source: "design: 30°, within the Crazyflie firmware's default attitude limits for position mode" },
+    ParamSource { field: "attitude_natural_freq_radps", unit: "rad/s", source: "design: as the iris class (22 rad/s) against a 30 ms mean motor lag; inner bandwidth 16 rad/s" },
+    ParamSource { field: "yaw_natural_freq_radps", unit: "rad/s", source: "design: the Fig 6 60° yaw step within 2 s over 0.8–1.25× inertia (1.3–1.4 s; 5 rad/s took 2.2 s: the spin-up reaction of the rotors is 6× their drag torque)" },
     ParamSource { field: "attitude_damping_ratio", unit: "-", source: "design: 0.8" },
 ];
 
 impl Preset {
-    pub const ALL: [Preset; 2] = [Preset::Iris, Preset::M300];
+    pub const ALL: [Preset; 3] = [Preset::Iris, Preset::M300, Preset::Crazyflie];
 
     pub fn name(self) -> &'static str {
         match self {
             Preset::Iris => "iris",
             Preset::M300 => "m300",
+            Preset::Crazyflie => "crazyflie",
         }
     }
 
@@ -204,6 +235,9 @@ impl Preset {
         match self {
             Preset::Iris => "Gazebo iris (PX4 SITL) class quadrotor, 1.52 kg, X frame",
             Preset::M300 => "DJI Matrice 300 RTK class quadrotor, 6.3 kg, 895 mm wheelbase",
+            Preset::Crazyflie => {
+                "Bitcraze Crazyflie 2.1 nano quadrotor, 30 g, 92 mm motor to motor"
+            }
         }
     }
 
@@ -211,6 +245,7 @@ impl Preset {
         match self {
             Preset::Iris => IRIS_SOURCES,
             Preset::M300 => M300_SOURCES,
+            Preset::Crazyflie => CRAZYFLIE_SOURCES,
         }
     }
 
@@ -219,6 +254,7 @@ impl Preset {
         match self {
             Preset::Iris => PX4_IRIS,
             Preset::M300 => "DJI M300 RTK specifications and propeller-theory estimates",
+            Preset::Crazyflie => "RotorPy / UPenn MEAM 620 Crazyflie parameters and Förster 2015 (ETH) system identification",
         }
     }
 
@@ -234,7 +270,7 @@ impl Preset {
                 arm_angle_deg: 59.42,
                 thrust_coeff_n_per_radps2: 5.84e-6,
                 torque_coeff_nm_per_radps2: 6.7e-8,
-                rotor_inertia_kg_m2: 2.74004e-4,
+                rotor_inertia_kg_m2: 2.73e-5,
                 motor_time_constant_up_s: 0.0125,
                 motor_time_constant_down_s: 0.025,
                 rotor_speed_min_radps: 100.0,
@@ -248,7 +284,7 @@ impl Preset {
                 body_radius_m: 0.38,
                 max_tilt_deg: 35.0,
                 attitude_natural_freq_radps: 22.0,
-                yaw_natural_freq_radps: 4.0,
+                yaw_natural_freq_radps: 5.0,
                 attitude_damping_ratio: 0.8,
             },
             Preset::M300 => VehicleParams {
@@ -275,7 +311,34 @@ impl Preset {
                 body_radius_m: 0.715,
                 max_tilt_deg: 30.0,
                 attitude_natural_freq_radps: 9.0,
-                yaw_natural_freq_radps: 3.0,
+                yaw_natural_freq_radps: 5.0,
+                attitude_damping_ratio: 0.8,
+            },
+            Preset::Crazyflie => VehicleParams {
+                mass_kg: 0.03,
+                ixx_kg_m2: 1.43e-5,
+                iyy_kg_m2: 1.43e-5,
+                izz_kg_m2: 2.89e-5,
+                frame: FrameLayout::X,
+                arm_length_m: 0.046,
+                arm_angle_deg: 45.0,
+                thrust_coeff_n_per_radps2: 2.3e-8,
+                torque_coeff_nm_per_radps2: 1.372e-10,
+                rotor_inertia_kg_m2: 6.3e-8,
+                motor_time_constant_up_s: 0.02,
+                motor_time_constant_down_s: 0.04,
+                rotor_speed_min_radps: 0.0,
+                rotor_speed_max_radps: 2500.0,
+                k1_n_s_per_m: 6.56e-3,
+                k2_n_s_per_m: 6.56e-3,
+                k3_n_s_per_m: 7.37e-3,
+                k4_n_s_per_rad: 1.8e-4,
+                k5_n_s_per_rad: 1.8e-4,
+                k6_n_m_s_per_rad: 1.8e-4,
+                body_radius_m: 0.075,
+                max_tilt_deg: 30.0,
+                attitude_natural_freq_radps: 22.0,
+                yaw_natural_freq_radps: 7.0,
                 attitude_damping_ratio: 0.8,
             },
         }
@@ -468,6 +531,9 @@ mod tests {
         let m300 = Preset::M300.params();
         let hover = m300.hover_rotor_speed_radps(G);
         assert!((230.0..245.0).contains(&hover), "m300 hover {hover}");
+        let cf = Preset::Crazyflie.params();
+        let hover = cf.hover_rotor_speed_radps(G);
+        assert!((1750.0..1820.0).contains(&hover), "crazyflie hover {hover}");
     }
 
     #[test]

@@ -23,12 +23,19 @@ pub struct PositionPidGains {
 }
 
 impl PositionPidGains {
-    /// Gains scaled to the attitude loop's natural frequency so the cascade keeps its
-    /// separation: velocity loop at ω_v = min(2.5, ω_att/4) rad/s, critically damped PI
-    /// (K_v = 2 ω_v, K_i = ω_v²), position loop at ω_v/2; vertical gains as PX4's
+    /// The inner loop's bandwidth over the velocity loop's ω_v in the default gains
+    /// (docs/robustness.md: the M300 class limit-cycles at a ratio of 4 with its
+    /// model errors; 7 leaves a gain margin of about 1.75 on top of the mass and
+    /// inertia errors of the robustness envelope).
+    pub const INNER_SEPARATION: f64 = 7.0;
+
+    /// Gains scaled to the inner loop's bandwidth (attitude design and motor lag,
+    /// [`crate::inner::inner_loop_bandwidth_radps`]) so the cascade keeps its
+    /// separation: velocity loop at ω_v = min(2.5, ω_inner/7) rad/s, critically damped
+    /// PI (K_v = 2 ω_v, K_i = ω_v²), position loop at ω_v/2; vertical gains as PX4's
     /// MPC_Z_* defaults (P 1.0, vel P 4.0, vel I 2.0) scaled the same way.
-    pub fn for_attitude_bandwidth(attitude_natural_freq_radps: f64) -> Self {
-        let wv = (attitude_natural_freq_radps / 4.0).min(2.5);
+    pub fn for_inner_bandwidth(inner_bandwidth_radps: f64) -> Self {
+        let wv = (inner_bandwidth_radps / Self::INNER_SEPARATION).min(2.5);
         let scale = wv / 2.5;
         Self {
             pos_p_xy_per_s: 0.5 * wv,
@@ -141,7 +148,7 @@ mod tests {
 
     #[test]
     fn rejects_a_constant_disturbance_on_an_ideal_double_integrator() {
-        let gains = PositionPidGains::for_attitude_bandwidth(12.0);
+        let gains = PositionPidGains::for_inner_bandwidth(17.5);
         let mut pid = PositionPid::new(gains, 7.0, 8.0);
         let dt = 0.01;
         let (mut p, mut v) = (Vector3::new(1.0, -2.0, 0.5), Vector3::zeros());
