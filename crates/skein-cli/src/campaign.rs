@@ -56,7 +56,7 @@ struct Knob {
     set: fn(&mut Scenario, f64),
 }
 
-const KNOBS: [Knob; 12] = [
+const KNOBS: [Knob; 15] = [
     Knob {
         name: "eta1",
         help: "controller.eta1",
@@ -96,6 +96,21 @@ const KNOBS: [Knob; 12] = [
         name: "mass_scale",
         help: "disturbance.mass_scale",
         set: |s, v| s.disturbance.mass_scale = v,
+    },
+    Knob {
+        name: "wind_y_mps",
+        help: "disturbance.wind_mps[1]",
+        set: |s, v| s.disturbance.wind_mps.y = v,
+    },
+    Knob {
+        name: "inertia_scale",
+        help: "disturbance.inertia_scale",
+        set: |s, v| s.disturbance.inertia_scale = v,
+    },
+    Knob {
+        name: "position_noise_m",
+        help: "disturbance.position_noise_m",
+        set: |s, v| s.disturbance.position_noise_m = v,
     },
     Knob {
         name: "influence_range_m",

@@ -114,7 +114,8 @@ enum Command {
         first_seed: u64,
         /// Campaign: vary a parameter, NAME=LO:HI:COUNT (evenly spaced, ends
         /// included) or NAME=VALUE; repeat for a grid. Names: eta1, xi1, q_weight,
-        /// observer_omega_rad_s, latency_ms, loss, wind_x_mps, mass_scale,
+        /// observer_omega_rad_s, latency_ms, loss, wind_x_mps, wind_y_mps, mass_scale,
+        /// inertia_scale, position_noise_m,
         /// influence_range_m, safety_distance_m, repulsion_gain, cbf_rate_per_s.
         #[arg(long)]
         vary: Vec<campaign::Vary>,
@@ -316,6 +317,12 @@ fn design(path: &Path) -> Result<ExitCode> {
     let d = scenario
         .formation_design()
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    // The vehicle's inner loop against the outer design's fastest mode (the consensus
+    // loop's, or the observer's if faster): docs/robustness.md.
+    let inner_bw = skein_vehicle::inner::inner_loop_bandwidth_radps(&scenario.vehicle);
+    let outer_fastest = d
+        .fastest_mode_radps
+        .map(|c| c.max(d.gains.observer_omega_radps));
     let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
         (0..m.nrows())
             .map(|i| m.row(i).iter().copied().collect())
@@ -338,6 +345,12 @@ fn design(path: &Path) -> Result<ExitCode> {
         "tau2_s": d.tau2_s,
         "closed_loop_max_real_eig": d.closed_loop_max_real_eig,
         "riccati_residual": d.riccati_residual,
+        "inner_bandwidth_radps": inner_bw,
+        "consensus_fastest_mode_radps": d.fastest_mode_radps,
+        "observer_omega_rad_s": d.gains.observer_omega_radps,
+        "outer_fastest_mode_radps": outer_fastest,
+        "separation_ratio": outer_fastest.map(|o| inner_bw / o),
+        "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
     });
     println!("{}", serde_json::to_string_pretty(&json)?);
     Ok(ExitCode::SUCCESS)
@@ -470,12 +483,16 @@ fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
     }
     for u in &s.uavs {
         println!(
-            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; converged at {}; yaw converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
+            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; {}; yaw converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
             u.id,
             s.settle_s,
             fmt_opt(u.formation_error_ss_max_m, "m"),
             fmt_opt(u.formation_error_ss_rms_m, "m"),
-            fmt_opt(u.convergence_time_s, "s"),
+            if u.converged {
+                format!("converged at {}", fmt_opt(u.convergence_time_s, "s"))
+            } else {
+                "did not converge".to_string()
+            },
             fmt_opt(u.yaw_convergence_time_s, "s"),
             fmt_opt(u.roll_pitch_settle_s, "s"),
             fmt_opt(u.yaw_settle_s, "s"),

@@ -77,6 +77,9 @@ pub struct FormationDesign {
     pub tau2_s: f64,
     /// Largest real part of the eigenvalues of I⊗A + M⊗(η1 B K1); None when not computed.
     pub closed_loop_max_real_eig: Option<f64>,
+    /// Largest magnitude of those eigenvalues: the consensus loop's fastest mode
+    /// (rad/s); None when not computed.
+    pub fastest_mode_radps: Option<f64>,
 }
 
 fn spectral_norm(m: &DMatrix<f64>) -> f64 {
@@ -132,18 +135,20 @@ impl FormationDesign {
             let min_re = eig.iter().map(|l| l.re).fold(f64::INFINITY, f64::min);
             // Per eigenvalue λ of M, each axis is s² + η1 λ kv s + η1 λ kp = 0.
             let mut max_re = f64::NEG_INFINITY;
+            let mut fastest = 0.0f64;
             for l in &eig {
                 let bcoef = *l * (gains.eta1 * kv);
                 let ccoef = *l * (gains.eta1 * kp);
                 let disc = (bcoef * bcoef - ccoef * 4.0).sqrt();
                 for s in [(-bcoef + disc) * 0.5, (-bcoef - disc) * 0.5] {
                     max_re = max_re.max(s.re);
+                    fastest = fastest.max(s.norm());
                 }
             }
             (
                 eig,
                 (min_re > 0.0).then(|| 1.0 / (2.0 * min_re)),
-                Some(max_re),
+                Some((max_re, fastest)),
             )
         } else {
             (Vec::new(), None, None)
@@ -162,7 +167,8 @@ impl FormationDesign {
             norm_bbt_p,
             norm_h,
             tau2_s,
-            closed_loop_max_real_eig: closed,
+            closed_loop_max_real_eig: closed.map(|c| c.0),
+            fastest_mode_radps: closed.map(|c| c.1),
         })
     }
 
@@ -194,6 +200,10 @@ mod tests {
         assert!(d.gain_condition_holds());
         assert!(d.closed_loop_max_real_eig.unwrap() < 0.0);
         assert!(d.riccati_residual < 1e-10);
+        // Fastest mode: λ_max = (3 + √5)/2, η1 = 2, s² + 2λ√2 s + 2λ = 0.
+        let g = 2.0 * (3.0 + 5f64.sqrt()) / 2.0;
+        let fast = (g * 2f64.sqrt() + (2.0 * g * g - 4.0 * g).sqrt()) / 2.0;
+        assert!((d.fastest_mode_radps.unwrap() - fast).abs() < 1e-9);
     }
 
     #[test]

@@ -14,7 +14,8 @@ fn run(file: &str) -> Summary {
 #[test]
 fn every_shipped_scenario_loads_and_builds() {
     let mut count = 0;
-    for entry in std::fs::read_dir(scenarios_dir()).unwrap() {
+    let dirs = [scenarios_dir(), scenarios_dir().join("robustness")];
+    for entry in dirs.iter().flat_map(|d| std::fs::read_dir(d).unwrap()) {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let scenario = load_scenario(&path).unwrap_or_else(|e| panic!("{e}"));

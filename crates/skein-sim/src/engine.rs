@@ -318,7 +318,8 @@ impl Agent {
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
     /// its rotors deliver (ESC speeds through the nominal Eq 7) and the
     /// accelerometer's body-z specific force. None on the ground (the accelerometer
-    /// reads the ground's reaction there) and for vehicles flown through a link.
+    /// reads the ground's reaction there), on the point-mass analysis model and for
+    /// vehicles flown through a link.
     fn thrust_and_specific_force(&self) -> Option<(f64, f64)> {
         let input = PlantInput {
             rotor_speed_cmd_radps: self.rotor_cmd_radps,
@@ -335,17 +336,8 @@ impl Agent {
                     (accel + g).dot(&body_z),
                 ))
             }
-            Airframe::PointMass { plant, state } if state.position_m.z > 0.0 => {
-                let f = &self.setpoint.thrust_world_n;
-                let accel = plant.acceleration(
-                    state,
-                    f,
-                    &input.wind_world_mps,
-                    &input.accel_disturbance_mps2,
-                );
-                let along = f.try_normalize(1e-9)?;
-                Some((f.norm(), (accel + g).dot(&along)))
-            }
+            // The analysis model is the paper's theory: its controller keeps the
+            // nominal mass.
             _ => None,
         }
     }
@@ -1238,7 +1230,7 @@ impl Simulation {
                 }
             };
             if let Some((thrust_n, specific_z)) = a.thrust_and_specific_force() {
-                if std::env::var("NOADAPT").is_err() {
+                {
                     a.inner.update_mass_estimate(dt, thrust_n, specific_z);
                 }
             }
@@ -1602,6 +1594,8 @@ impl Simulation {
                     .map(|_| sc.attack.estimator.name())
             }),
             warnings: self.warnings.clone(),
+            converged: matches!(self.status, Some(RunStatus::Completed))
+                && self.agents.iter().all(|a| a.metrics.converged()),
             unreachable_uavs: self.unreachable.clone(),
             formation: self.formation.as_ref().map(|f| {
                 let (mut sum, mut count, mut max) = (0.0, 0u64, None::<f64>);

@@ -13,11 +13,13 @@ struct SettleTracker {
     last_outside_s: Option<f64>,
     samples: u64,
     outside_at_last_sample: bool,
+    last_sample_s: f64,
 }
 
 impl SettleTracker {
     fn observe(&mut self, t_s: f64, inside: bool) {
         self.samples += 1;
+        self.last_sample_s = t_s;
         self.outside_at_last_sample = !inside;
         if !inside {
             self.last_outside_s = Some(t_s);
@@ -271,6 +273,19 @@ impl UavMetrics {
         self.max_tilt_rad = self.max_tilt_rad.max(s.tilt_rad);
     }
 
+    /// Inside the convergence band over the whole steady-state window (t ≥ settle_s;
+    /// the last 10 % of the samples when settle_s is 0), not merely at the last sample.
+    pub fn converged(&self) -> bool {
+        let c = &self.convergence;
+        let window_start_s = if self.settle_s > 0.0 {
+            self.settle_s
+        } else {
+            0.9 * c.last_sample_s
+        };
+        c.settle_time_s(self.sample_period_s)
+            .is_some_and(|t| t <= window_start_s + 1e-9 && c.last_sample_s >= window_start_s)
+    }
+
     pub fn summary(&self) -> UavSummary {
         let ss = self.ss_count > 0;
         UavSummary {
@@ -278,6 +293,7 @@ impl UavMetrics {
             formation_error_ss_max_m: ss.then_some(self.ss_max),
             formation_error_ss_rms_m: ss.then(|| (self.ss_sum_sq / self.ss_count as f64).sqrt()),
             convergence_time_s: self.convergence.settle_time_s(self.sample_period_s),
+            converged: self.converged(),
             roll_pitch_settle_s: self.step_test.and_then(|t| t.roll_pitch_settle_s),
             yaw_settle_s: self.step_test.and_then(|t| t.yaw_settle_s),
             yaw_convergence_time_s: self.yaw.settle_time_s(self.sample_period_s),
@@ -353,6 +369,9 @@ pub struct UavSummary {
     pub formation_error_ss_rms_m: Option<f64>,
     /// First time after which the formation error stays below 0.1 m; null if it never does.
     pub convergence_time_s: Option<f64>,
+    /// The formation error stayed below 0.1 m over the whole steady-state window
+    /// (t ≥ settle_s, or the last 10 % of the run when settle_s is 0).
+    pub converged: bool,
     /// Fig 6 test: 2 %-band settling time of a 20°/−15° roll/pitch step on this UAV's
     /// true vehicle with its inner loop; null on the point-mass plant or if it does
     /// not settle within the 6 s test.
@@ -516,6 +535,8 @@ pub struct Summary {
     pub attack_estimator: Option<&'static str>,
     /// Things the user should know that did not stop the run.
     pub warnings: Vec<String>,
+    /// The run completed and every UAV converged.
+    pub converged: bool,
     /// UAVs the leader could not reach at some time during radio outages (truth,
     /// computed from the graph without the silent UAVs; silent UAVs included).
     pub unreachable_uavs: Vec<u32>,

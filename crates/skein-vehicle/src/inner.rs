@@ -83,9 +83,19 @@ impl InnerLoop {
             max_thrust_n: 4.0
                 * nominal.thrust_coeff_n_per_radps2
                 * nominal.rotor_speed_max_radps.powi(2),
-            kr: inertia.component_mul(&w.component_mul(&w)),
-            kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| 2.0 * z * wi + t * wi * wi)),
-            km: w.zip_map(&lag_aware, |wi, t| 2.0 * z * wi * t),
+            kr: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+                wi * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+            })),
+            kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+                t * wi * wi + 2.0 * z * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+            })),
+            km: w.zip_map(&lag_aware, |wi, t| {
+                if t > 0.0 {
+                    2.0 * z * wi * t + MOTOR_POLE_RATIO - 1.0
+                } else {
+                    0.0
+                }
+            }),
             mixer: Mixer::new(nominal)?,
             bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
         })
@@ -219,6 +229,11 @@ impl InnerLoop {
     }
 }
 
+/// Where the design puts the third closed-loop pole, in units of the motor's own
+/// pole 1/τ: 2 drives the motors twice as fast as their lag (a lead on the torque
+/// command) and keeps the loop's bandwidth close to that of the plain PD design.
+pub const MOTOR_POLE_RATIO: f64 = 2.0;
+
 /// The motor lag the attitude design works against: the mean of the spin-up and
 /// spin-down constants (a differential torque speeds one rotor pair up and slows
 /// the other down).
@@ -228,7 +243,7 @@ pub fn motor_lag_s(v: &VehicleParams) -> f64 {
 
 /// The closed roll/pitch loop of the design, `ω_n²/τ / ((s² + 2ζω_n s + ω_n²)(s + 1/τ))`.
 fn attitude_closed_loop_gain(wn: f64, zeta: f64, tau_s: f64, w: f64) -> f64 {
-    let p = 1.0 / tau_s;
+    let p = MOTOR_POLE_RATIO / tau_s;
     let second = ((wn * wn - w * w).powi(2) + (2.0 * zeta * wn * w).powi(2)).sqrt();
     let first = (p * p + w * w).sqrt();
     wn * wn * p / (second * first)
