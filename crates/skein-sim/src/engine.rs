@@ -1230,9 +1230,7 @@ impl Simulation {
                 }
             };
             if let Some((thrust_n, specific_z)) = a.thrust_and_specific_force() {
-                {
-                    a.inner.update_mass_estimate(dt, thrust_n, specific_z);
-                }
+                a.inner.update_mass_estimate(dt, thrust_n, specific_z);
             }
             a.setpoint = a
                 .inner
