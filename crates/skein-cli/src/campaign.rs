@@ -60,7 +60,10 @@ const KNOBS: [Knob; 15] = [
     Knob {
         name: "eta1",
         help: "controller.eta1",
-        set: |s, v| s.controller.formation.gains.eta1 = v,
+        set: |s, v| {
+            s.controller.formation.gains.eta1 = v;
+            s.controller.formation.choose.eta1 = false;
+        },
     },
     Knob {
         name: "xi1",
@@ -70,7 +73,10 @@ const KNOBS: [Knob; 15] = [
     Knob {
         name: "q_weight",
         help: "controller.q_weight",
-        set: |s, v| s.controller.formation.gains.q_weight = v,
+        set: |s, v| {
+            s.controller.formation.gains.q_weight = v;
+            s.controller.formation.choose.q_weight = false;
+        },
     },
     Knob {
         name: "observer_omega_rad_s",

@@ -317,12 +317,18 @@ fn design(path: &Path) -> Result<ExitCode> {
     let d = scenario
         .formation_design()
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
-    // The vehicle's inner loop against the outer design's fastest mode (the consensus
-    // loop's, or the observer's if faster): docs/robustness.md.
+    // The vehicle's inner loop against the consensus loop's fastest mode
+    // (docs/robustness.md); a design below the margin is refused as `skein run`
+    // would refuse it, after its numbers are printed.
     let inner_bw = skein_vehicle::inner::inner_loop_bandwidth_radps(&scenario.vehicle);
-    let outer_fastest = d
-        .fastest_mode_radps
-        .map(|c| c.max(d.gains.observer_omega_radps));
+    let outer_fastest = d.fastest_mode_radps;
+    let refused = scenario.validate().err();
+    let f = &scenario.controller.formation;
+    let chosen: Vec<&str> = [("q_weight", f.choose.q_weight), ("eta1", f.choose.eta1)]
+        .iter()
+        .filter(|(_, on)| *on)
+        .map(|(n, _)| *n)
+        .collect();
     let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
         (0..m.nrows())
             .map(|i| m.row(i).iter().copied().collect())
@@ -337,6 +343,9 @@ fn design(path: &Path) -> Result<ExitCode> {
         "H": rows(&d.h),
         "eig_M": d.eig_m.iter().map(|l| serde_json::json!({"re": l.re, "im": l.im})).collect::<Vec<_>>(),
         "eta1": d.gains.eta1,
+        "q_weight": d.gains.q_weight,
+        "chosen_gains": chosen,
+        "observer_input": f.observer_input.name(),
         "eta1_min": d.eta1_min,
         "gain_condition_holds": d.gain_condition_holds(),
         "norm_A_minus_HC": d.norm_a_minus_hc,
@@ -350,9 +359,15 @@ fn design(path: &Path) -> Result<ExitCode> {
         "observer_omega_rad_s": d.gains.observer_omega_radps,
         "outer_fastest_mode_radps": outer_fastest,
         "separation_ratio": outer_fastest.map(|o| inner_bw / o),
+        "separation_margin": skein_formation::design::SEPARATION_MARGIN,
         "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
+        "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
     });
     println!("{}", serde_json::to_string_pretty(&json)?);
+    if let Some(e) = refused {
+        eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
+        return Ok(ExitCode::from(2));
+    }
     Ok(ExitCode::SUCCESS)
 }
 

@@ -9,6 +9,7 @@ use crate::message::{MessageKind, StateMessage};
 use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, TriggerMode};
 use nalgebra::{Vector3, Vector6};
 use skein_traj::ReferenceSample;
+use skein_vehicle::actuation::{ActuationLag, RealisedAccelModel};
 use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles, TranslationalEstimate};
 use skein_vehicle::position::saturate_accel;
 
@@ -33,6 +34,11 @@ pub struct AgentConfig {
     /// propagated with the saturated command (not with what cannot happen).
     pub max_horizontal_accel_mps2: f64,
     pub max_vertical_accel_mps2: f64,
+    /// The inner loop the commands go through (`None`: realised at once, as on the
+    /// paper's double integrator). The observer is propagated with the acceleration
+    /// this model says is realised, not with the command, so that it does not read
+    /// the inner loop's lag as a disturbance and cancel it (docs/robustness.md).
+    pub actuation: Option<ActuationLag>,
     /// What replaces the missing neighbour data while communication is denied.
     pub estimator: DenialEstimator,
     /// How long past a neighbour's promised next message this UAV waits before it
@@ -92,6 +98,7 @@ pub struct FormationAgent {
     cfg: AgentConfig,
     design: FormationDesign,
     observer: ExtendedStateObserver,
+    actuation: Option<RealisedAccelModel>,
     neighbours: Vec<Neighbour>,
     held_z: Vector6<f64>,
     held_feedback: Vector3<f64>,
@@ -146,6 +153,10 @@ impl FormationAgent {
         };
         let observer =
             ExtendedStateObserver::with_poles(cfg.control_dt_s, poles, initial_position_m)?;
+        let actuation = cfg
+            .actuation
+            .map(|lag| RealisedAccelModel::new(&lag, cfg.control_dt_s))
+            .transpose()?;
         let neighbours = cfg
             .neighbour_ids
             .iter()
@@ -155,6 +166,7 @@ impl FormationAgent {
             cfg,
             design,
             observer,
+            actuation,
             neighbours,
             held_z: Vector6::zeros(),
             held_feedback: Vector3::zeros(),
@@ -365,7 +377,7 @@ impl FormationAgent {
                 self.cfg.max_vertical_accel_mps2,
             )
         };
-        self.observer.predict(&accel);
+        self.propagate(&accel);
         AgentOutput {
             accel_cmd_mps2: accel,
             broadcast,
@@ -384,10 +396,20 @@ impl FormationAgent {
     ) -> TranslationalEstimate {
         let est = self.observer.correct(measured_position_m);
         self.velocity_estimate = est.velocity_mps;
-        self.observer.predict(accel_applied_mps2);
+        self.propagate(accel_applied_mps2);
         self.held_feedback = Vector3::zeros();
         self.rejoining = true;
         est
+    }
+
+    /// Propagates the observer over one step in which `accel_cmd_mps2` is held:
+    /// with what the inner loop realises of it, when its model is known.
+    fn propagate(&mut self, accel_cmd_mps2: &Vector3<f64>) {
+        let realised = match &mut self.actuation {
+            Some(model) => model.step(accel_cmd_mps2),
+            None => *accel_cmd_mps2,
+        };
+        self.observer.predict(&realised);
     }
 
     /// True while the UAV flies back to its slot after a departure.

@@ -53,6 +53,12 @@ pub enum DesignError {
     },
     #[error("the Riccati equation has no stabilising solution: {0}")]
     Riccati(String),
+    #[error("even q_weight = {MIN_CHOSEN_Q} gives a consensus mode of {fastest_mode_radps:.2} rad/s, above the {limit_radps:.2} rad/s the inner loop allows (bandwidth / {SEPARATION_MARGIN}); lower `{field}`")]
+    TooFast {
+        field: &'static str,
+        fastest_mode_radps: f64,
+        limit_radps: f64,
+    },
 }
 
 /// Everything derived from the gains and the graph.
@@ -176,6 +182,118 @@ impl FormationDesign {
     pub fn gain_condition_holds(&self) -> bool {
         self.eta1_min.is_none_or(|m| self.gains.eta1 >= m)
     }
+
+    /// The inner loop's bandwidth over the consensus loop's fastest mode (None when
+    /// the eigenvalues of M were not computed).
+    pub fn separation_ratio(&self, inner_bandwidth_radps: f64) -> Option<f64> {
+        self.fastest_mode_radps.map(|f| inner_bandwidth_radps / f)
+    }
+}
+
+/// The smallest separation ratio (inner-loop bandwidth over the consensus loop's
+/// fastest mode) a design may have on a vehicle whose observer is propagated with
+/// the realised acceleration. Measured on the M300 pair (docs/robustness.md): a
+/// ratio of 1.18 (q = 1, η1 = 2) stays within 0.024 m over mass 0.8–1.2 and
+/// inertia 1–1.25; 0.99 (q = 2) degrades to 0.043 m at inertia 1.25; 0.89 (q = 3)
+/// is 0.046 m at nominal and 0.83 (q = 4) limit-cycles.
+pub const SEPARATION_MARGIN: f64 = 1.15;
+
+/// With the observer propagated with the commanded acceleration (the paper's Eq
+/// 12), its disturbance state closes a loop through the inner loop's lag at about
+/// the observer's bandwidth: the smallest ratio of inner-loop bandwidth to
+/// `observer_omega_rad_s` allowed. Measured (docs/robustness.md): the M300 pair
+/// collides at 1.9 (ω_o = 4) and flies at 3.1 (ω_o = 2.5); the iris flies at 3.2
+/// (ω_o = 6) and fails at 2.4 (ω_o = 8).
+pub const OBSERVER_SEPARATION_MARGIN: f64 = 2.5;
+
+/// The largest `q_weight` the chooser considers (the paper's Q = 16 CᵀC).
+pub const MAX_CHOSEN_Q: f64 = 16.0;
+/// The smallest one: below it the consensus loop is too slow to be useful.
+pub const MIN_CHOSEN_Q: f64 = 0.05;
+
+/// Which of the gains the scenario left to the design.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct GainChoice {
+    pub q_weight: bool,
+    pub eta1: bool,
+}
+
+impl GainChoice {
+    pub fn any(self) -> bool {
+        self.q_weight || self.eta1
+    }
+}
+
+/// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
+/// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
+/// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose fastest consensus mode keeps
+/// [`SEPARATION_MARGIN`] below `inner_bandwidth_radps` (bisection in log q: the
+/// fastest mode grows with q). Errors when even the smallest q is too fast, unless
+/// `allow_fast` (then the smallest q); `meet_gain_condition = false` (the
+/// scenario's `allow_low_gain`) keeps `base.eta1`.
+pub fn choose_gains(
+    base: FormationGains,
+    graph: &Graph,
+    inner_bandwidth_radps: f64,
+    choose: GainChoice,
+    meet_gain_condition: bool,
+    allow_fast: bool,
+) -> Result<FormationGains, DesignError> {
+    let mut gains = base;
+    if !choose.any() {
+        return Ok(gains);
+    }
+    if choose.eta1 && meet_gain_condition {
+        let d = FormationDesign::new(gains, graph)?;
+        if let Some(min) = d.eta1_min {
+            gains.eta1 = gains.eta1.max(min);
+        }
+    }
+    if choose.q_weight {
+        let limit = inner_bandwidth_radps / SEPARATION_MARGIN;
+        let fastest = |q: f64| -> Result<Option<f64>, DesignError> {
+            Ok(FormationDesign::new(
+                FormationGains {
+                    q_weight: q,
+                    ..gains
+                },
+                graph,
+            )?
+            .fastest_mode_radps)
+        };
+        match fastest(MAX_CHOSEN_Q)? {
+            None => gains.q_weight = MAX_CHOSEN_Q.min(gains.q_weight),
+            Some(f) if f <= limit => gains.q_weight = MAX_CHOSEN_Q,
+            Some(_) => {
+                let slowest = fastest(MIN_CHOSEN_Q)?.unwrap_or(0.0);
+                if slowest > limit && allow_fast {
+                    gains.q_weight = MIN_CHOSEN_Q;
+                    return Ok(gains);
+                }
+                if slowest > limit {
+                    return Err(DesignError::TooFast {
+                        field: "eta1",
+                        fastest_mode_radps: slowest,
+                        limit_radps: limit,
+                    });
+                }
+                let (mut lo, mut hi) = (MIN_CHOSEN_Q.ln(), MAX_CHOSEN_Q.ln());
+                for _ in 0..40 {
+                    let mid = 0.5 * (lo + hi);
+                    if fastest(mid.exp())?.unwrap_or(0.0) <= limit {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                // Three significant figures, rounded down (keeps the margin).
+                let q = lo.exp();
+                let scale = 10f64.powi(2 - q.log10().floor() as i32);
+                gains.q_weight = (q * scale).floor() / scale;
+            }
+        }
+    }
+    Ok(gains)
 }
 
 #[cfg(test)]

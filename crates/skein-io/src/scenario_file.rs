@@ -6,11 +6,12 @@ use nalgebra::Vector3;
 use serde::Deserialize;
 use skein_avoid::{AvoidanceMethod, Obstacle};
 use skein_formation::agent::DenialEstimator;
+use skein_formation::design::GainChoice;
 use skein_formation::{Graph, SelfTriggerRule, TriggerMode};
 use skein_net::{AttackModel, GilbertElliott, LinkModel};
 use skein_sim::{
     AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
-    NetworkSpec, PlantKind, Scenario, SimConfig, UavSpec,
+    NetworkSpec, ObserverInput, PlantKind, Scenario, SimConfig, UavSpec,
 };
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
@@ -343,9 +344,18 @@ struct RawController {
     leader_feedforward: Option<bool>,
     disturbance_compensation: Option<bool>,
     allow_low_gain: Option<bool>,
+    allow_fast_design: Option<bool>,
+    observer_input: Option<RawObserverInput>,
     trigger_floor: Option<f64>,
     min_dwell_s: Option<f64>,
     max_interval_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+enum RawObserverInput {
+    Realised,
+    Commanded,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]
@@ -675,11 +685,24 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         (&mut f.leader_feedforward, c.leader_feedforward),
         (&mut f.disturbance_compensation, c.disturbance_compensation),
         (&mut f.allow_low_gain, c.allow_low_gain),
+        (&mut f.allow_fast_design, c.allow_fast_design),
     ] {
         if let Some(v) = value {
             *slot = v;
         }
     }
+    f.choose = GainChoice {
+        q_weight: c.q_weight.is_none(),
+        eta1: c.eta1.is_none(),
+    };
+    f.observer_input = match c.observer_input {
+        // A design left to the vehicle uses the vehicle-aware observer; a file that
+        // sets q_weight keeps the paper's Eq 12 (docs/robustness.md).
+        None if c.q_weight.is_none() => ObserverInput::Realised,
+        None => ObserverInput::Commanded,
+        Some(RawObserverInput::Realised) => ObserverInput::Realised,
+        Some(RawObserverInput::Commanded) => ObserverInput::Commanded,
+    };
     f.trigger.mode = match c.trigger {
         None | Some(RawTrigger::SelfTriggered) => {
             TriggerMode::SelfTriggered(match c.self_trigger_rule {

@@ -58,9 +58,14 @@ fn the_papers_estimator_fails_where_the_notes_say() {
     let mut s = load("pair-dos-50.toml");
     s.attack.estimator = DenialEstimator::Paper;
     let paper = run(s.clone());
-    assert_ne!(
-        paper.status, "completed",
-        "the paper's estimator survived 50 % duty"
+    // It either ends the run (divergence, attitude limit, collision) or flies on
+    // metres off its slot without ever converging (12–16 m with the lag-aware
+    // attitude loop, docs/faults.md).
+    assert!(
+        paper.status != "completed" || (!paper.converged && worst_during_attack(&paper) > 1.0),
+        "the paper's estimator survived 50 % duty: {} {}",
+        paper.status,
+        worst_during_attack(&paper)
     );
     s.attack.estimator = DenialEstimator::Predictive;
     let predictive = run(s);

@@ -217,7 +217,7 @@ fn a_low_gain_is_refused_unless_allowed() {
 #[test]
 fn parallel_stepping_gives_the_same_run_as_sequential() {
     let mut text = String::from(
-        "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n",
+        "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\nallow_fast_design = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n",
     );
     for k in 0..300 {
         let (x, y) = ((k % 20) as f64 * 3.0, (k / 20) as f64 * 3.0);

@@ -60,3 +60,76 @@ fn the_attitude_steps_settle_across_the_inertia_range_on_every_preset() {
         }
     }
 }
+
+/// The shipped hover pair's text on another preset, with lines dropped.
+fn pair_on(preset: &str, drop: &[&str], mass_scale: f64) -> String {
+    let text =
+        std::fs::read_to_string(common::scenarios_dir().join("pair-hover-self.toml")).unwrap();
+    text.lines()
+        .filter(|l| !drop.iter().any(|d| l.starts_with(d)))
+        .map(|l| match l {
+            l if l.starts_with("preset") => format!("preset = \"{preset}\""),
+            l if l.starts_with("mass_scale") => format!("mass_scale = {mass_scale}"),
+            l => l.to_string(),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn the_m300_pair_flies_the_design_chosen_for_it() {
+    for (mass, bound) in [(1.0, 0.03), (0.8, 0.05), (1.2, 0.05)] {
+        let text = pair_on("m300", &["q_weight", "eta1"], mass);
+        let scenario =
+            skein_io::parse_scenario(&text, std::path::Path::new("m300-pair.toml")).unwrap();
+        let s = common::run(scenario);
+        assert_eq!(s.status, "completed", "mass {mass}");
+        let f = s.formation.as_ref().unwrap();
+        assert_eq!(f.chosen_gains, ["q_weight", "eta1"]);
+        assert_eq!(f.observer_input, "realised");
+        assert!(f.separation_ratio.unwrap() >= skein_formation::design::SEPARATION_MARGIN);
+        let worst = f.formation_error_ss_max_m.unwrap();
+        assert!(worst < bound, "mass {mass}: {worst} m");
+    }
+}
+
+/// The error a scenario text is refused with, by the parser or the engine.
+fn refusal(text: &str) -> String {
+    match skein_io::parse_scenario(text, std::path::Path::new("m300-q16.toml")) {
+        Err(e) => e.to_string(),
+        Ok(s) => match skein_sim::Simulation::new(s) {
+            Err(e) => format!("{}: {}", e.field, e.message),
+            Ok(_) => panic!("accepted"),
+        },
+    }
+}
+
+#[test]
+fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
+    // q_weight = 16 kept on the M300: the commanded-input observer at 4 rad/s is
+    // too fast for the 7.8 rad/s inner loop.
+    let text = pair_on("m300", &["eta1"], 1.0);
+    let err = refusal(&text);
+    assert!(err.contains("controller.observer_omega_rad_s"), "{err}");
+    assert!(err.contains("7.77"), "{err}");
+    // With the realised-input observer the consensus separation is what refuses it.
+    let text = text.replace(
+        "[controller]",
+        "[controller]\nobserver_input = \"realised\"",
+    );
+    let err = refusal(&text);
+    assert!(err.contains("controller.q_weight"), "{err}");
+    assert!(err.contains("separation 0.59"), "{err}");
+    // allow_fast_design flies it, with a warning in the summary.
+    let text = text.replace("[controller]", "[controller]\nallow_fast_design = true");
+    let mut scenario =
+        skein_io::parse_scenario(&text, std::path::Path::new("m300-q16.toml")).unwrap();
+    scenario.duration_s = 5.0;
+    scenario.sim.settle_s = 1.0;
+    let s = common::run(scenario);
+    assert!(
+        s.warnings.iter().any(|w| w.contains("separation")),
+        "{:?}",
+        s.warnings
+    );
+}

@@ -56,7 +56,14 @@ impl Run {
     pub fn load(dir: &Path) -> Result<Self, PlotError> {
         let traj_path = dir.join("trajectory.csv");
         let text = read(&traj_path)?;
-        let mut lines = text.lines();
+        // A killed run may leave a cut last line, even one cut inside its last
+        // field (the column count then still matches): only lines that end in a
+        // newline were written whole.
+        let whole = match text.rfind('\n') {
+            Some(end) => &text[..=end],
+            None => "",
+        };
+        let mut lines = whole.lines();
         let header: Vec<String> = lines
             .next()
             .ok_or_else(|| PlotError::Malformed {
@@ -78,7 +85,7 @@ impl Run {
         for (n, line) in lines.enumerate() {
             let cells: Vec<&str> = line.split(',').collect();
             if cells.len() != header.len() {
-                // A killed run may leave a cut last line: stop there.
+                // A short line can only be a cut one: stop there.
                 break;
             }
             let id: u32 = cells[uav_col].parse().map_err(|_| PlotError::Malformed {

@@ -9,7 +9,7 @@ use crate::metrics::{
 };
 use crate::proximity::{neighbour_lists, Broadphase};
 use crate::record::{EventRow, Recorder, TrajectoryRow};
-use crate::scenario::{ControllerKind, PlantKind, Scenario, ScenarioError};
+use crate::scenario::{ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError};
 use crate::vehicle_link::{
     ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,
     OFFBOARD_TIMEOUT_S, SETPOINT_VELOCITY_GAIN_PER_S, SETPOINT_VELOCITY_INTEGRAL_PER_S2,
@@ -22,10 +22,12 @@ use rayon::prelude::*;
 use skein_avoid::avoid::AccelLimits;
 use skein_avoid::{AvoidanceMethod, AvoidanceOutput, Avoider, Kinematics, ObstacleMap};
 use skein_formation::agent::AgentConfig;
+use skein_formation::design::SEPARATION_MARGIN;
 use skein_formation::{FormationAgent, Graph, StateMessage};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
 use skein_net::{LinkModel, SimNetwork};
 use skein_traj::ReferenceSample;
+use skein_vehicle::actuation::ActuationLag;
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
 };
@@ -403,6 +405,12 @@ struct FormationRuntime {
     floor: f64,
     trigger: &'static str,
     eta1_min: Option<f64>,
+    q_weight: f64,
+    eta1: f64,
+    chosen_gains: Vec<&'static str>,
+    observer_input: &'static str,
+    inner_bandwidth_radps: Option<f64>,
+    separation_ratio: Option<f64>,
 }
 
 impl Simulation {
@@ -444,6 +452,24 @@ impl Simulation {
                     design.gains.eta1,
                     design.eta1_min.unwrap_or(f64::NAN)
                 ));
+            }
+            let f = &scenario.controller.formation;
+            if let (Some(bw), Some(ratio), ObserverInput::Realised, ControllerKind::Formation) = (
+                scenario.inner_bandwidth_radps(),
+                scenario
+                    .inner_bandwidth_radps()
+                    .and_then(|bw| design.separation_ratio(bw)),
+                f.observer_input,
+                scenario.controller.kind,
+            ) {
+                if ratio < SEPARATION_MARGIN {
+                    warnings.push(format!(
+                        "consensus mode {:.2} rad/s against the {:.2} rad/s inner loop: separation {:.2} below the margin {SEPARATION_MARGIN} (allow_fast_design = true)",
+                        design.fastest_mode_radps.unwrap_or(f64::NAN),
+                        bw,
+                        ratio
+                    ));
+                }
             }
             if design.eta1_min.is_none() {
                 warnings.push(format!(
@@ -576,6 +602,12 @@ impl Simulation {
                         disturbance_compensation: f.disturbance_compensation,
                         max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
                         max_vertical_accel_mps2: 0.8 * g,
+                        actuation: match (s.plant, f.observer_input) {
+                            (PlantKind::Quadrotor, ObserverInput::Realised) => {
+                                Some(ActuationLag::of_vehicle(&scenario.vehicle))
+                            }
+                            _ => None,
+                        },
                         estimator: scenario.attack.estimator,
                         detection_margin_s: scenario.attack.detection_margin_s,
                         neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
@@ -726,6 +758,20 @@ impl Simulation {
                     _ => scenario.controller.formation.trigger.mode.name(),
                 },
                 eta1_min: design.eta1_min,
+                q_weight: design.gains.q_weight,
+                eta1: design.gains.eta1,
+                chosen_gains: {
+                    let c = scenario.controller.formation.choose;
+                    [("q_weight", c.q_weight), ("eta1", c.eta1)]
+                        .into_iter()
+                        .filter_map(|(n, on)| on.then_some(n))
+                        .collect()
+                },
+                observer_input: scenario.controller.formation.observer_input.name(),
+                inner_bandwidth_radps: scenario.inner_bandwidth_radps(),
+                separation_ratio: scenario
+                    .inner_bandwidth_radps()
+                    .and_then(|bw| design.separation_ratio(bw)),
                 graph,
             }
         });
@@ -1618,6 +1664,12 @@ impl Simulation {
                     links: f.graph.link_count(),
                     eta1_min: f.eta1_min,
                     reform_time_s: avoidance.as_ref().and_then(|a| a.reform_time_s),
+                    q_weight: f.q_weight,
+                    eta1: f.eta1,
+                    chosen_gains: f.chosen_gains.clone(),
+                    observer_input: f.observer_input,
+                    inner_bandwidth_radps: f.inner_bandwidth_radps,
+                    separation_ratio: f.separation_ratio,
                 }
             }),
             collision: match &status {

@@ -15,7 +15,8 @@ pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, 
 pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{
     AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
-    FormationSpec, NetworkSpec, PlantKind, Scenario, ScenarioError, SimConfig, UavSpec,
+    FormationSpec, NetworkSpec, ObserverInput, PlantKind, Scenario, ScenarioError, SimConfig,
+    UavSpec,
 };
 pub use vehicle_link::{
     ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,

@@ -506,6 +506,17 @@ pub struct FormationSummary {
     pub eta1_min: Option<f64>,
     /// As avoidance.reform_time_s (null without avoidance metrics).
     pub reform_time_s: Option<f64>,
+    /// The gains flown (chosen from the vehicle and the graph where the scenario
+    /// left them out: named in `chosen_gains`).
+    pub q_weight: f64,
+    pub eta1: f64,
+    pub chosen_gains: Vec<&'static str>,
+    /// realised | commanded: what the observer was propagated with.
+    pub observer_input: &'static str,
+    /// The inner loop's bandwidth and its ratio to the consensus loop's fastest
+    /// mode (null on the analysis model or when λ(M) was not computed).
+    pub inner_bandwidth_radps: Option<f64>,
+    pub separation_ratio: Option<f64>,
 }
 
 /// The contents of summary.json.

@@ -2,11 +2,14 @@
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
 use nalgebra::Vector3;
-use skein_formation::design::FormationDesign;
+use skein_formation::design::{
+    choose_gains, FormationDesign, GainChoice, OBSERVER_SEPARATION_MARGIN, SEPARATION_MARGIN,
+};
 use skein_formation::{FormationGains, Graph, TriggerConfig};
 use skein_math::STANDARD_GRAVITY_MPS2;
 use skein_traj::Trajectory;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
+use skein_vehicle::inner::inner_loop_bandwidth_radps;
 use skein_vehicle::position::PositionPidGains;
 use skein_vehicle::{Preset, VehicleParams};
 
@@ -148,6 +151,37 @@ pub struct FormationSpec {
     pub disturbance_compensation: bool,
     /// Accept η1 below the sufficient condition 1/(2 min Re λ(M)) (with a warning).
     pub allow_low_gain: bool,
+    /// What the observer is propagated with (docs/robustness.md).
+    pub observer_input: ObserverInput,
+    /// Accept a design faster than the vehicle's inner loop allows
+    /// ([`skein_formation::design::SEPARATION_MARGIN`]), with a warning.
+    pub allow_fast_design: bool,
+    /// The gains the scenario left to the design: chosen from the vehicle and the
+    /// graph ([`skein_formation::design::choose_gains`]) when the design is built.
+    pub choose: GainChoice,
+}
+
+/// What the formation observer is propagated with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ObserverInput {
+    /// The acceleration the inner loop realises, from its designed closed loop
+    /// ([`skein_vehicle::actuation`]): the observer sees only real disturbances,
+    /// and the design must keep its separation from the inner loop.
+    Realised,
+    /// The commanded acceleration (the paper's Eq 12): the disturbance state also
+    /// absorbs the inner loop's lag, and cancelling it compensates the lag up to
+    /// about the observer's bandwidth (what lets lightly damped directed rings run
+    /// consensus modes faster than the inner loop; docs/robustness.md).
+    Commanded,
+}
+
+impl ObserverInput {
+    pub fn name(self) -> &'static str {
+        match self {
+            ObserverInput::Realised => "realised",
+            ObserverInput::Commanded => "commanded",
+        }
+    }
 }
 
 impl Default for FormationSpec {
@@ -158,6 +192,9 @@ impl Default for FormationSpec {
             leader_feedforward: true,
             disturbance_compensation: true,
             allow_low_gain: false,
+            observer_input: ObserverInput::Commanded,
+            allow_fast_design: false,
+            choose: GainChoice::default(),
         }
     }
 }
@@ -427,16 +464,40 @@ impl Scenario {
         self.design_for(&self.graph()?)
     }
 
+    /// The bandwidth of the acceleration the vehicle realises (None on the
+    /// analysis model, which realises a command at once).
+    pub fn inner_bandwidth_radps(&self) -> Option<f64> {
+        match self.sim.plant {
+            PlantKind::Quadrotor => Some(inner_loop_bandwidth_radps(&self.vehicle)),
+            PlantKind::DoubleIntegrator => None,
+        }
+    }
+
     fn design_for(&self, graph: &Graph) -> Result<FormationDesign, ScenarioError> {
-        FormationDesign::new(self.controller.formation.gains, graph).map_err(|e| {
+        let f = &self.controller.formation;
+        let to_error = |e: skein_formation::design::DesignError| {
             let field = match &e {
-                skein_formation::design::DesignError::Invalid { field, .. } => {
+                skein_formation::design::DesignError::Invalid { field, .. }
+                | skein_formation::design::DesignError::TooFast { field, .. } => {
                     format!("controller.{field}")
                 }
                 _ => "controller.q_weight".to_string(),
             };
             ScenarioError::new(field, e.to_string())
-        })
+        };
+        let gains = match (self.inner_bandwidth_radps(), self.controller.kind) {
+            (Some(bw), ControllerKind::Formation) => choose_gains(
+                f.gains,
+                graph,
+                bw,
+                f.choose,
+                !f.allow_low_gain,
+                f.allow_fast_design,
+            )
+            .map_err(to_error)?,
+            _ => f.gains,
+        };
+        FormationDesign::new(gains, graph).map_err(to_error)
     }
 
     /// Checks ranges, rates and consistency; errors name the scenario field.
@@ -737,6 +798,54 @@ impl Scenario {
             }
             let graph = self.graph()?;
             let design = self.design_for(&graph)?;
+            if let (Some(bw), Some(ratio), ObserverInput::Realised, false, true) = (
+                self.inner_bandwidth_radps(),
+                self.inner_bandwidth_radps()
+                    .and_then(|bw| design.separation_ratio(bw)),
+                f.observer_input,
+                f.allow_fast_design,
+                self.controller.kind == ControllerKind::Formation,
+            ) {
+                if ratio < SEPARATION_MARGIN {
+                    let field = if f.choose.q_weight {
+                        "controller.eta1"
+                    } else {
+                        "controller.q_weight"
+                    };
+                    return Err(ScenarioError::new(
+                        field,
+                        format!(
+                            "q_weight = {} with η1 = {} gives a consensus mode of {:.2} rad/s against the {:.2} rad/s inner loop of the {} vehicle: separation {:.2}, below the margin {SEPARATION_MARGIN} (docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
+                            design.gains.q_weight,
+                            design.gains.eta1,
+                            design.fastest_mode_radps.unwrap_or(f64::NAN),
+                            bw,
+                            self.vehicle_preset.name(),
+                            ratio
+                        ),
+                    ));
+                }
+            }
+            if let (Some(bw), ObserverInput::Commanded, false, true) = (
+                self.inner_bandwidth_radps(),
+                f.observer_input,
+                f.allow_fast_design,
+                self.controller.kind == ControllerKind::Formation,
+            ) {
+                let ratio = bw / design.gains.observer_omega_radps;
+                if ratio < OBSERVER_SEPARATION_MARGIN {
+                    return Err(ScenarioError::new(
+                        "controller.observer_omega_rad_s",
+                        format!(
+                            "{} rad/s against the {:.2} rad/s inner loop of the {} vehicle: ratio {:.2}, below the margin {OBSERVER_SEPARATION_MARGIN} for observer_input = \"commanded\" (docs/robustness.md); lower it, use observer_input = \"realised\", or set allow_fast_design = true",
+                            design.gains.observer_omega_radps,
+                            bw,
+                            self.vehicle_preset.name(),
+                            ratio
+                        ),
+                    ));
+                }
+            }
             if !design.gain_condition_holds() && !f.allow_low_gain {
                 return Err(ScenarioError::new(
                     "controller.eta1",

@@ -12,11 +12,12 @@
 //! therefore also feeds back the torque the rotors deliver now (from the rotor
 //! speeds an ESC reports, through Eq 7):
 //!
-//! `M_c = −I ω_n² e_R − I (2ζω_n + τ ω_n²) ω − 2ζω_n τ M̂ + ω × Iω`,
+//! `M_c = −r I ω_n² e_R − I (2ζω_n r + τ ω_n²) ω − (2ζω_n τ + r − 1) M̂ + ω × Iω`,
 //!
-//! which gives exactly `(s² + 2ζω_n s + ω_n²)(s + 1/τ)`: the designed pair, and the
-//! motor pole left where it is (no overdrive of the motors). τ is the mean of the
-//! spin-up and spin-down constants.
+//! which gives exactly `(s² + 2ζω_n s + ω_n²)(s + r/τ)`: the designed pair, and the
+//! motor pole moved out to `r/τ` ([`MOTOR_POLE_RATIO`], r = 4), so the realised
+//! torque follows its command four times faster than the bare motors would. τ is
+//! the mean of the spin-up and spin-down constants.
 //!
 //! The collective thrust uses an online estimate of the vehicle's effective mass
 //! (the thrust the rotors deliver over the specific force the accelerometer
@@ -230,9 +231,12 @@ impl InnerLoop {
 }
 
 /// Where the design puts the third closed-loop pole, in units of the motor's own
-/// pole 1/τ: 2 drives the motors twice as fast as their lag (a lead on the torque
-/// command) and keeps the loop's bandwidth close to that of the plain PD design.
-pub const MOTOR_POLE_RATIO: f64 = 2.0;
+/// pole 1/τ: 4 drives the torque loop four times faster than the bare motors (a
+/// lead on the torque command). Measured (docs/robustness.md): r = 1 slowed the
+/// iris's tracking pair to 0.065 m and r = 2 left it at 0.053 m against the 0.05 m
+/// claim; r = 4 gives 0.049 m and lets the M300 class's PID cascade run at
+/// ω_v = ω_inner/5 within the envelope. Beyond 4 the bandwidth gains under 1 %.
+pub const MOTOR_POLE_RATIO: f64 = 4.0;
 
 /// The motor lag the attitude design works against: the mean of the spin-up and
 /// spin-down constants (a differential torque speeds one rotor pair up and slows
@@ -241,7 +245,7 @@ pub fn motor_lag_s(v: &VehicleParams) -> f64 {
     0.5 * (v.motor_time_constant_up_s + v.motor_time_constant_down_s)
 }
 
-/// The closed roll/pitch loop of the design, `ω_n²/τ / ((s² + 2ζω_n s + ω_n²)(s + 1/τ))`.
+/// The closed roll/pitch loop of the design, `ω_n² p / ((s² + 2ζω_n s + ω_n²)(s + p))`, p = r/τ.
 fn attitude_closed_loop_gain(wn: f64, zeta: f64, tau_s: f64, w: f64) -> f64 {
     let p = MOTOR_POLE_RATIO / tau_s;
     let second = ((wn * wn - w * w).powi(2) + (2.0 * zeta * wn * w).powi(2)).sqrt();
@@ -317,10 +321,8 @@ impl MassEstimator {
         specific_force_body_z_mps2: f64,
         gravity_mps2: f64,
     ) {
-        if !(specific_force_body_z_mps2 > 0.3 * gravity_mps2)
-            || !thrust_n.is_finite()
-            || !(dt_s > 0.0)
-        {
+        let reading_usable = specific_force_body_z_mps2 > 0.3 * gravity_mps2;
+        if !reading_usable || !thrust_n.is_finite() || dt_s <= 0.0 || dt_s.is_nan() {
             return;
         }
         let (lo, hi) = Self::RANGE;

@@ -4,12 +4,14 @@
 //! - [`rotor`]: rotor geometry, the allocation of Eq 7 and the saturating mixer.
 //! - [`plant`]: the Newton–Euler quadrotor of Eqs 5–8, integrated with RK4.
 //! - [`point_mass`]: the paper's analysis model, a double integrator per axis (exact ZOH).
+//! - [`actuation`]: the acceleration the inner loop realises from a command (its designed lag).
 //! - [`inner`]: acceleration command → thrust and attitude, and the attitude controller.
 //! - [`position`]: the conventional cascaded PID position controller (the baseline).
 //! - [`estimator`]: a per-axis extended-state observer for position and velocity.
 //! - [`atmosphere`]: mean wind, Dryden turbulence and random acceleration disturbances.
 //! - [`energy`]: rotor shaft power, drive losses, avionics and radio energy.
 
+pub mod actuation;
 pub mod atmosphere;
 pub mod energy;
 pub mod estimator;

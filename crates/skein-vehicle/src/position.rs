@@ -24,14 +24,14 @@ pub struct PositionPidGains {
 
 impl PositionPidGains {
     /// The inner loop's bandwidth over the velocity loop's ω_v in the default gains
-    /// (docs/robustness.md: the M300 class limit-cycles at a ratio of 4 with its
-    /// model errors; 7 leaves a gain margin of about 1.75 on top of the mass and
-    /// inertia errors of the robustness envelope).
-    pub const INNER_SEPARATION: f64 = 7.0;
+    /// (docs/robustness.md: with 1.25× inertia the M300 class limit-cycles at a
+    /// ratio of 3.9 (ω_v = 2.0) and flies at 4.4 (ω_v = 1.75); 5 keeps a margin of
+    /// about 1.3 in ω_v over that worst corner of the robustness envelope).
+    pub const INNER_SEPARATION: f64 = 5.0;
 
     /// Gains scaled to the inner loop's bandwidth (attitude design and motor lag,
     /// [`crate::inner::inner_loop_bandwidth_radps`]) so the cascade keeps its
-    /// separation: velocity loop at ω_v = min(2.5, ω_inner/7) rad/s, critically damped
+    /// separation: velocity loop at ω_v = min(2.5, ω_inner/5) rad/s, critically damped
     /// PI (K_v = 2 ω_v, K_i = ω_v²), position loop at ω_v/2; vertical gains as PX4's
     /// MPC_Z_* defaults (P 1.0, vel P 4.0, vel I 2.0) scaled the same way.
     pub fn for_inner_bandwidth(inner_bandwidth_radps: f64) -> Self {
