@@ -359,7 +359,9 @@ fn design(path: &Path) -> Result<ExitCode> {
         "observer_omega_rad_s": d.gains.observer_omega_radps,
         "outer_fastest_mode_radps": outer_fastest,
         "separation_ratio": outer_fastest.map(|o| inner_bw / o),
-        "separation_margin": skein_formation::design::SEPARATION_MARGIN,
+        "min_damping": scenario.actuation_lag().and_then(|lag| d.min_damping_with_lag(&lag)),
+        "min_damping_margin": skein_formation::design::MIN_DAMPING,
+        "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
         "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
         "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
     });

@@ -9,6 +9,8 @@
 use crate::graph::Graph;
 use nalgebra::{Complex, DMatrix};
 use skein_math::riccati::solve_care;
+use skein_vehicle::actuation::ActuationLag;
+use skein_vehicle::inner::MOTOR_POLE_RATIO;
 
 /// Largest formation for which the dense eigen-decomposition of M is computed.
 pub const MAX_EIGEN_UAVS: usize = 400;
@@ -53,11 +55,10 @@ pub enum DesignError {
     },
     #[error("the Riccati equation has no stabilising solution: {0}")]
     Riccati(String),
-    #[error("even q_weight = {MIN_CHOSEN_Q} gives a consensus mode of {fastest_mode_radps:.2} rad/s, above the {limit_radps:.2} rad/s the inner loop allows (bandwidth / {SEPARATION_MARGIN}); lower `{field}`")]
+    #[error("even q_weight = {MIN_CHOSEN_Q} leaves the formation loop through the vehicle's inner loop with damping {min_damping:.3}, below {MIN_DAMPING}; lower `{field}`")]
     TooFast {
         field: &'static str,
-        fastest_mode_radps: f64,
-        limit_radps: f64,
+        min_damping: f64,
     },
 }
 
@@ -183,20 +184,64 @@ impl FormationDesign {
         self.eta1_min.is_none_or(|m| self.gains.eta1 >= m)
     }
 
+    /// The least damping ratio, over every eigenvalue λ of M, of the consensus loop
+    /// closed through the inner loop's designed lag: per λ and axis,
+    /// `p̈ = a`, `a = G(s) u`, `u = −η1 λ (kp p + kv ṗ)`, G the roll/pitch closed
+    /// loop of [`skein_vehicle::actuation`]. With the observer propagated with the
+    /// realised acceleration its poles separate from these, so this is the damping
+    /// of the formation's slowest-decaying oscillation (negative: unstable). None
+    /// when λ(M) was not computed.
+    pub fn min_damping_with_lag(&self, lag: &ActuationLag) -> Option<f64> {
+        if self.eig_m.is_empty() {
+            return None;
+        }
+        let (wn, z, p) = (
+            lag.attitude_natural_freq_radps,
+            lag.attitude_damping_ratio,
+            MOTOR_POLE_RATIO / lag.motor_lag_s,
+        );
+        let mut least = f64::INFINITY;
+        for l in &self.eig_m {
+            // The complex 5×5 loop as a real 10×10 one, [[Re, −Im], [Im, Re]]: its
+            // eigenvalues are those of the loop at λ and at λ̄ (also an eigenvalue
+            // of the real M). States [p, v, m, a, ȧ]: the lag in cascade form
+            // (well conditioned for fast loops), m the motor-pole stage
+            // ṁ = p (u − m), ä = ω_n² (m − a) − 2ζω_n ȧ.
+            let gain = *l * self.gains.eta1;
+            let mut re = DMatrix::<f64>::zeros(5, 5);
+            let mut im = DMatrix::<f64>::zeros(5, 5);
+            re[(0, 1)] = 1.0;
+            re[(1, 3)] = 1.0;
+            re[(2, 2)] = -p;
+            re[(2, 0)] = -p * gain.re * self.kp;
+            re[(2, 1)] = -p * gain.re * self.kv;
+            im[(2, 0)] = -p * gain.im * self.kp;
+            im[(2, 1)] = -p * gain.im * self.kv;
+            re[(3, 4)] = 1.0;
+            re[(4, 2)] = wn * wn;
+            re[(4, 3)] = -wn * wn;
+            re[(4, 4)] = -2.0 * z * wn;
+            let mut m = DMatrix::<f64>::zeros(10, 10);
+            m.view_mut((0, 0), (5, 5)).copy_from(&re);
+            m.view_mut((5, 5), (5, 5)).copy_from(&re);
+            m.view_mut((0, 5), (5, 5)).copy_from(&(-&im));
+            m.view_mut((5, 0), (5, 5)).copy_from(&im);
+            for s in m.complex_eigenvalues().iter() {
+                let norm = s.norm();
+                if norm > 1e-12 {
+                    least = least.min(-s.re / norm);
+                }
+            }
+        }
+        Some(least)
+    }
+
     /// The inner loop's bandwidth over the consensus loop's fastest mode (None when
     /// the eigenvalues of M were not computed).
     pub fn separation_ratio(&self, inner_bandwidth_radps: f64) -> Option<f64> {
         self.fastest_mode_radps.map(|f| inner_bandwidth_radps / f)
     }
 }
-
-/// The smallest separation ratio (inner-loop bandwidth over the consensus loop's
-/// fastest mode) a design may have on a vehicle whose observer is propagated with
-/// the realised acceleration. Measured on the M300 pair (docs/robustness.md): a
-/// ratio of 1.18 (q = 1, η1 = 2) stays within 0.024 m over mass 0.8–1.2 and
-/// inertia 1–1.25; 0.99 (q = 2) degrades to 0.043 m at inertia 1.25; 0.89 (q = 3)
-/// is 0.046 m at nominal and 0.83 (q = 4) limit-cycles.
-pub const SEPARATION_MARGIN: f64 = 1.15;
 
 /// With the observer propagated with the commanded acceleration (the paper's Eq
 /// 12), its disturbance state closes a loop through the inner loop's lag at about
@@ -205,6 +250,14 @@ pub const SEPARATION_MARGIN: f64 = 1.15;
 /// collides at 1.9 (ω_o = 4) and flies at 3.1 (ω_o = 2.5); the iris flies at 3.2
 /// (ω_o = 6) and fails at 2.4 (ω_o = 8).
 pub const OBSERVER_SEPARATION_MARGIN: f64 = 2.5;
+
+/// The least closed-loop damping (consensus through the inner lag, over λ(M),
+/// [`FormationDesign::min_damping_with_lag`]) a design may have with the
+/// realised-input observer. Measured (docs/robustness.md): the M300 pair at
+/// ζ 0.11 (q = 1) stays within 0.024 m over mass 0.8–1.2 × inertia 1–1.25 and at
+/// 0.04 (q = 2) degrades to 0.043 m; ring5 at 0.10 (q = 1.5) holds 0.019 m and at
+/// 0.02 (q = 2) 0.073 m; random20 at 0.03 (q = 4) is 0.17 m.
+pub const MIN_DAMPING: f64 = 0.1;
 
 /// The largest `q_weight` the chooser considers (the paper's Q = 16 CᵀC).
 pub const MAX_CHOSEN_Q: f64 = 16.0;
@@ -226,15 +279,15 @@ impl GainChoice {
 
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
 /// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
-/// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose fastest consensus mode keeps
-/// [`SEPARATION_MARGIN`] below `inner_bandwidth_radps` (bisection in log q: the
-/// fastest mode grows with q). Errors when even the smallest q is too fast, unless
-/// `allow_fast` (then the smallest q); `meet_gain_condition = false` (the
-/// scenario's `allow_low_gain`) keeps `base.eta1`.
+/// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose loop through the inner
+/// lag keeps [`MIN_DAMPING`] (bisection in log q: the damping falls as q grows).
+/// Errors when even the smallest q is too fast, unless `allow_fast` (then the
+/// smallest q); `meet_gain_condition = false` (the scenario's `allow_low_gain`)
+/// keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) q stays as given.
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
-    inner_bandwidth_radps: f64,
+    lag: &ActuationLag,
     choose: GainChoice,
     meet_gain_condition: bool,
     allow_fast: bool,
@@ -250,8 +303,7 @@ pub fn choose_gains(
         }
     }
     if choose.q_weight {
-        let limit = inner_bandwidth_radps / SEPARATION_MARGIN;
-        let fastest = |q: f64| -> Result<Option<f64>, DesignError> {
+        let damping = |q: f64| -> Result<Option<f64>, DesignError> {
             Ok(FormationDesign::new(
                 FormationGains {
                     q_weight: q,
@@ -259,28 +311,27 @@ pub fn choose_gains(
                 },
                 graph,
             )?
-            .fastest_mode_radps)
+            .min_damping_with_lag(lag))
         };
-        match fastest(MAX_CHOSEN_Q)? {
-            None => gains.q_weight = MAX_CHOSEN_Q.min(gains.q_weight),
-            Some(f) if f <= limit => gains.q_weight = MAX_CHOSEN_Q,
+        match damping(MAX_CHOSEN_Q)? {
+            None => {}
+            Some(z) if z >= MIN_DAMPING => gains.q_weight = MAX_CHOSEN_Q,
             Some(_) => {
-                let slowest = fastest(MIN_CHOSEN_Q)?.unwrap_or(0.0);
-                if slowest > limit && allow_fast {
-                    gains.q_weight = MIN_CHOSEN_Q;
-                    return Ok(gains);
-                }
-                if slowest > limit {
+                let slowest = damping(MIN_CHOSEN_Q)?.unwrap_or(f64::INFINITY);
+                if slowest < MIN_DAMPING {
+                    if allow_fast {
+                        gains.q_weight = MIN_CHOSEN_Q;
+                        return Ok(gains);
+                    }
                     return Err(DesignError::TooFast {
                         field: "eta1",
-                        fastest_mode_radps: slowest,
-                        limit_radps: limit,
+                        min_damping: slowest,
                     });
                 }
                 let (mut lo, mut hi) = (MIN_CHOSEN_Q.ln(), MAX_CHOSEN_Q.ln());
                 for _ in 0..40 {
                     let mid = 0.5 * (lo + hi);
-                    if fastest(mid.exp())?.unwrap_or(0.0) <= limit {
+                    if damping(mid.exp())?.unwrap_or(f64::INFINITY) >= MIN_DAMPING {
                         lo = mid;
                     } else {
                         hi = mid;
@@ -353,5 +404,88 @@ mod tests {
         // ∫ ‖A − HC‖ ‖z‖ dt = ξ2/(1 + ξ2) ‖z‖ at t = τ2.
         let lhs = d.norm_a_minus_hc * d.tau2_s;
         assert!((lhs - 0.5 / 1.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn with_a_fast_inner_loop_the_damping_is_that_of_the_ideal_consensus_loop() {
+        // Independent reference: the roots of s² + η1 λ kv s + η1 λ kp per λ.
+        let graph = Graph::new(
+            &[1, 2, 3, 4, 5],
+            &[[1, 2], [2, 3], [3, 4], [4, 5], [5, 1]],
+            &[1.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .unwrap();
+        let gains = FormationGains {
+            eta1: 4.0,
+            q_weight: 2.0,
+            ..FormationGains::default()
+        };
+        let d = FormationDesign::new(gains, &graph).unwrap();
+        let mut ideal = f64::INFINITY;
+        for l in &d.eig_m {
+            let b = *l * (gains.eta1 * d.kv);
+            let c = *l * (gains.eta1 * d.kp);
+            let disc = (b * b - c * 4.0).sqrt();
+            for s in [(-b + disc) * 0.5, (-b - disc) * 0.5] {
+                ideal = ideal.min(-s.re / s.norm());
+            }
+        }
+        let fast = ActuationLag {
+            attitude_natural_freq_radps: 2000.0,
+            attitude_damping_ratio: 0.8,
+            motor_lag_s: 1e-4,
+        };
+        let got = d.min_damping_with_lag(&fast).unwrap();
+        assert!((got - ideal).abs() < 5e-3, "{got} vs {ideal}");
+        // A slow inner loop costs damping.
+        let slow = ActuationLag {
+            attitude_natural_freq_radps: 9.0,
+            attitude_damping_ratio: 0.8,
+            motor_lag_s: 0.06,
+        };
+        assert!(d.min_damping_with_lag(&slow).unwrap() < got - 0.05);
+    }
+
+    #[test]
+    fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
+        let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
+        let m300_like = ActuationLag {
+            attitude_natural_freq_radps: 9.0,
+            attitude_damping_ratio: 0.8,
+            motor_lag_s: 0.06,
+        };
+        let choose = GainChoice {
+            q_weight: true,
+            eta1: true,
+        };
+        let g = choose_gains(
+            FormationGains::default(),
+            &graph,
+            &m300_like,
+            choose,
+            true,
+            false,
+        )
+        .unwrap();
+        assert!(g.q_weight > MIN_CHOSEN_Q && g.q_weight < MAX_CHOSEN_Q);
+        let z = |q: f64| {
+            FormationDesign::new(FormationGains { q_weight: q, ..g }, &graph)
+                .unwrap()
+                .min_damping_with_lag(&m300_like)
+                .unwrap()
+        };
+        assert!(z(g.q_weight) >= MIN_DAMPING);
+        assert!(z(g.q_weight * 1.02) < MIN_DAMPING);
+        // A gain the scenario set is kept.
+        let kept = choose_gains(
+            FormationGains::default(),
+            &graph,
+            &m300_like,
+            GainChoice::default(),
+            true,
+            false,
+        )
+        .unwrap();
+        assert_eq!(kept.q_weight, FormationGains::default().q_weight);
     }
 }

@@ -87,7 +87,8 @@ fn the_m300_pair_flies_the_design_chosen_for_it() {
         let f = s.formation.as_ref().unwrap();
         assert_eq!(f.chosen_gains, ["q_weight", "eta1"]);
         assert_eq!(f.observer_input, "realised");
-        assert!(f.separation_ratio.unwrap() >= skein_formation::design::SEPARATION_MARGIN);
+        assert!(f.min_damping.unwrap() >= skein_formation::design::MIN_DAMPING - 1e-9);
+        assert!(f.separation_ratio.unwrap() > 1.0);
         let worst = f.formation_error_ss_max_m.unwrap();
         assert!(worst < bound, "mass {mass}: {worst} m");
     }
@@ -112,7 +113,8 @@ fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
     let err = refusal(&text);
     assert!(err.contains("controller.observer_omega_rad_s"), "{err}");
     assert!(err.contains("7.77"), "{err}");
-    // With the realised-input observer the consensus separation is what refuses it.
+    // With the realised-input observer the damping of the formation loop through
+    // the inner lag is what refuses it, and the message carries the separation.
     let text = text.replace(
         "[controller]",
         "[controller]\nobserver_input = \"realised\"",
@@ -120,6 +122,7 @@ fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
     let err = refusal(&text);
     assert!(err.contains("controller.q_weight"), "{err}");
     assert!(err.contains("separation 0.59"), "{err}");
+    assert!(err.contains("damping -0.115"), "{err}");
     // allow_fast_design flies it, with a warning in the summary.
     let text = text.replace("[controller]", "[controller]\nallow_fast_design = true");
     let mut scenario =
@@ -128,7 +131,7 @@ fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
     scenario.sim.settle_s = 1.0;
     let s = common::run(scenario);
     assert!(
-        s.warnings.iter().any(|w| w.contains("separation")),
+        s.warnings.iter().any(|w| w.contains("damping")),
         "{:?}",
         s.warnings
     );

@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use skein_avoid::avoid::AccelLimits;
 use skein_avoid::{AvoidanceMethod, AvoidanceOutput, Avoider, Kinematics, ObstacleMap};
 use skein_formation::agent::AgentConfig;
-use skein_formation::design::SEPARATION_MARGIN;
+use skein_formation::design::{MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_formation::{FormationAgent, Graph, StateMessage};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
 use skein_net::{LinkModel, SimNetwork};
@@ -411,6 +411,7 @@ struct FormationRuntime {
     observer_input: &'static str,
     inner_bandwidth_radps: Option<f64>,
     separation_ratio: Option<f64>,
+    min_damping: Option<f64>,
 }
 
 impl Simulation {
@@ -454,21 +455,30 @@ impl Simulation {
                 ));
             }
             let f = &scenario.controller.formation;
-            if let (Some(bw), Some(ratio), ObserverInput::Realised, ControllerKind::Formation) = (
-                scenario.inner_bandwidth_radps(),
-                scenario
-                    .inner_bandwidth_radps()
-                    .and_then(|bw| design.separation_ratio(bw)),
-                f.observer_input,
-                scenario.controller.kind,
-            ) {
-                if ratio < SEPARATION_MARGIN {
-                    warnings.push(format!(
-                        "consensus mode {:.2} rad/s against the {:.2} rad/s inner loop: separation {:.2} below the margin {SEPARATION_MARGIN} (allow_fast_design = true)",
-                        design.fastest_mode_radps.unwrap_or(f64::NAN),
-                        bw,
-                        ratio
-                    ));
+            if let (Some(lag), ControllerKind::Formation) =
+                (scenario.actuation_lag(), scenario.controller.kind)
+            {
+                let bw = scenario.inner_bandwidth_radps().unwrap_or(f64::NAN);
+                match f.observer_input {
+                    ObserverInput::Realised => {
+                        if let Some(z) = design
+                            .min_damping_with_lag(&lag)
+                            .filter(|z| *z < MIN_DAMPING)
+                        {
+                            warnings.push(format!(
+                                "the formation loop through the {bw:.2} rad/s inner loop has damping {z:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)"
+                            ));
+                        }
+                    }
+                    ObserverInput::Commanded => {
+                        let ratio = bw / design.gains.observer_omega_radps;
+                        if ratio < OBSERVER_SEPARATION_MARGIN {
+                            warnings.push(format!(
+                                "observer_omega_rad_s {} against the {bw:.2} rad/s inner loop: ratio {ratio:.2} below the margin {OBSERVER_SEPARATION_MARGIN} (allow_fast_design = true)",
+                                design.gains.observer_omega_radps
+                            ));
+                        }
+                    }
                 }
             }
             if design.eta1_min.is_none() {
@@ -772,6 +782,9 @@ impl Simulation {
                 separation_ratio: scenario
                     .inner_bandwidth_radps()
                     .and_then(|bw| design.separation_ratio(bw)),
+                min_damping: scenario
+                    .actuation_lag()
+                    .and_then(|lag| design.min_damping_with_lag(&lag)),
                 graph,
             }
         });
@@ -1670,6 +1683,7 @@ impl Simulation {
                     observer_input: f.observer_input,
                     inner_bandwidth_radps: f.inner_bandwidth_radps,
                     separation_ratio: f.separation_ratio,
+                    min_damping: f.min_damping,
                 }
             }),
             collision: match &status {

@@ -517,6 +517,9 @@ pub struct FormationSummary {
     /// mode (null on the analysis model or when λ(M) was not computed).
     pub inner_bandwidth_radps: Option<f64>,
     pub separation_ratio: Option<f64>,
+    /// The least damping of the formation loop through the inner loop's lag over
+    /// λ(M) (what the design check holds to 0.1; docs/robustness.md).
+    pub min_damping: Option<f64>,
 }
 
 /// The contents of summary.json.

@@ -3,11 +3,12 @@
 
 use nalgebra::Vector3;
 use skein_formation::design::{
-    choose_gains, FormationDesign, GainChoice, OBSERVER_SEPARATION_MARGIN, SEPARATION_MARGIN,
+    choose_gains, FormationDesign, GainChoice, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN,
 };
 use skein_formation::{FormationGains, Graph, TriggerConfig};
 use skein_math::STANDARD_GRAVITY_MPS2;
 use skein_traj::Trajectory;
+use skein_vehicle::actuation::ActuationLag;
 use skein_vehicle::atmosphere::TurbulenceSeverity;
 use skein_vehicle::inner::inner_loop_bandwidth_radps;
 use skein_vehicle::position::PositionPidGains;
@@ -154,7 +155,7 @@ pub struct FormationSpec {
     /// What the observer is propagated with (docs/robustness.md).
     pub observer_input: ObserverInput,
     /// Accept a design faster than the vehicle's inner loop allows
-    /// ([`skein_formation::design::SEPARATION_MARGIN`]), with a warning.
+    /// ([`skein_formation::design::MIN_DAMPING`], [`skein_formation::design::OBSERVER_SEPARATION_MARGIN`]), with a warning.
     pub allow_fast_design: bool,
     /// The gains the scenario left to the design: chosen from the vehicle and the
     /// graph ([`skein_formation::design::choose_gains`]) when the design is built.
@@ -464,6 +465,15 @@ impl Scenario {
         self.design_for(&self.graph()?)
     }
 
+    /// The inner loop's design as the formation sees it (None on the analysis
+    /// model, which realises a command at once).
+    pub fn actuation_lag(&self) -> Option<ActuationLag> {
+        match self.sim.plant {
+            PlantKind::Quadrotor => Some(ActuationLag::of_vehicle(&self.vehicle)),
+            PlantKind::DoubleIntegrator => None,
+        }
+    }
+
     /// The bandwidth of the acceleration the vehicle realises (None on the
     /// analysis model, which realises a command at once).
     pub fn inner_bandwidth_radps(&self) -> Option<f64> {
@@ -485,11 +495,11 @@ impl Scenario {
             };
             ScenarioError::new(field, e.to_string())
         };
-        let gains = match (self.inner_bandwidth_radps(), self.controller.kind) {
-            (Some(bw), ControllerKind::Formation) => choose_gains(
+        let gains = match (self.actuation_lag(), self.controller.kind) {
+            (Some(lag), ControllerKind::Formation) => choose_gains(
                 f.gains,
                 graph,
-                bw,
+                &lag,
                 f.choose,
                 !f.allow_low_gain,
                 f.allow_fast_design,
@@ -798,30 +808,31 @@ impl Scenario {
             }
             let graph = self.graph()?;
             let design = self.design_for(&graph)?;
-            if let (Some(bw), Some(ratio), ObserverInput::Realised, false, true) = (
-                self.inner_bandwidth_radps(),
-                self.inner_bandwidth_radps()
-                    .and_then(|bw| design.separation_ratio(bw)),
+            if let (Some(lag), ObserverInput::Realised, false, true) = (
+                self.actuation_lag(),
                 f.observer_input,
                 f.allow_fast_design,
                 self.controller.kind == ControllerKind::Formation,
             ) {
-                if ratio < SEPARATION_MARGIN {
+                let zeta = design.min_damping_with_lag(&lag);
+                if let Some(zeta) = zeta.filter(|z| *z < MIN_DAMPING) {
                     let field = if f.choose.q_weight {
                         "controller.eta1"
                     } else {
                         "controller.q_weight"
                     };
+                    let bw = inner_loop_bandwidth_radps(&self.vehicle);
                     return Err(ScenarioError::new(
                         field,
                         format!(
-                            "q_weight = {} with η1 = {} gives a consensus mode of {:.2} rad/s against the {:.2} rad/s inner loop of the {} vehicle: separation {:.2}, below the margin {SEPARATION_MARGIN} (docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
+                            "q_weight = {} with η1 = {} is too fast for the {} vehicle: the formation loop through its {:.2} rad/s inner loop has damping {:.3}, below the margin {MIN_DAMPING} (fastest consensus mode {:.2} rad/s, separation {:.2}; docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
                             design.gains.q_weight,
                             design.gains.eta1,
-                            design.fastest_mode_radps.unwrap_or(f64::NAN),
-                            bw,
                             self.vehicle_preset.name(),
-                            ratio
+                            bw,
+                            zeta,
+                            design.fastest_mode_radps.unwrap_or(f64::NAN),
+                            design.separation_ratio(bw).unwrap_or(f64::NAN),
                         ),
                     ));
                 }
