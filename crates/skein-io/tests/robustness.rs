@@ -106,23 +106,43 @@ fn refusal(text: &str) -> String {
 }
 
 #[test]
+fn q_16_kept_on_the_m300_flies_on_the_commanded_observer() {
+    // The second case: either it flies within 0.05 m or it is refused.
+    // With the commanded-input observer (a file that sets q_weight) the
+    // disturbance state compensates the 12.8 rad/s inner loop's lag: it flies.
+    for mass in [0.8, 1.0, 1.2] {
+        let text = pair_on("m300", &["eta1"], mass);
+        let s = common::run(
+            skein_io::parse_scenario(&text, std::path::Path::new("m300-q16.toml")).unwrap(),
+        );
+        assert_eq!(s.status, "completed", "mass {mass}");
+        let f = s.formation.as_ref().unwrap();
+        assert_eq!(f.observer_input, "commanded");
+        assert!(f.chosen_gains == ["eta1"], "{:?}", f.chosen_gains);
+        let worst = f.formation_error_ss_max_m.unwrap();
+        assert!(worst < 0.05, "mass {mass}: {worst} m");
+    }
+}
+
+#[test]
 fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
-    // q_weight = 16 kept on the M300: the commanded-input observer at 4 rad/s is
-    // too fast for the 7.8 rad/s inner loop.
-    let text = pair_on("m300", &["eta1"], 1.0);
-    let err = refusal(&text);
-    assert!(err.contains("controller.observer_omega_rad_s"), "{err}");
-    assert!(err.contains("7.77"), "{err}");
-    // With the realised-input observer the damping of the formation loop through
-    // the inner lag is what refuses it, and the message carries the separation.
-    let text = text.replace(
+    // q_weight = 16 on the realised-input observer: the damping of the formation
+    // loop through the inner lag refuses it, and the message carries the numbers.
+    let text = pair_on("m300", &["eta1"], 1.0).replace(
         "[controller]",
         "[controller]\nobserver_input = \"realised\"",
     );
     let err = refusal(&text);
     assert!(err.contains("controller.q_weight"), "{err}");
-    assert!(err.contains("separation 0.59"), "{err}");
-    assert!(err.contains("damping -0.115"), "{err}");
+    assert!(err.contains("12.76 rad/s inner loop"), "{err}");
+    assert!(err.contains("separation 0.96"), "{err}");
+    assert!(err.contains("damping 0.016"), "{err}");
+    // On the commanded observer, an observer too fast for the inner loop.
+    let fast_observer = pair_on("m300", &["eta1"], 1.0)
+        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 6.0");
+    let err = refusal(&fast_observer);
+    assert!(err.contains("controller.observer_omega_rad_s"), "{err}");
+    assert!(err.contains("ratio 2.13"), "{err}");
     // allow_fast_design flies it, with a warning in the summary.
     let text = text.replace("[controller]", "[controller]\nallow_fast_design = true");
     let mut scenario =

@@ -319,10 +319,11 @@ impl Agent {
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
     /// its rotors deliver (ESC speeds through the nominal Eq 7) and the
-    /// accelerometer's body-z specific force. None on the ground (the accelerometer
+    /// accelerometer's body-z specific force, and the body z axis in the world
+    /// frame. None on the ground (the accelerometer
     /// reads the ground's reaction there), on the point-mass analysis model and for
     /// vehicles flown through a link.
-    fn thrust_and_specific_force(&self) -> Option<(f64, f64)> {
+    fn thrust_and_specific_force(&self) -> Option<(f64, f64, Vector3<f64>)> {
         let input = PlantInput {
             rotor_speed_cmd_radps: self.rotor_cmd_radps,
             wind_world_mps: self.wind(),
@@ -336,6 +337,7 @@ impl Agent {
                 Some((
                     self.inner.delivered_thrust_n(&state.rotor_speeds_radps),
                     (accel + g).dot(&body_z),
+                    body_z,
                 ))
             }
             // The analysis model is the paper's theory: its controller keeps the
@@ -1288,8 +1290,9 @@ impl Simulation {
                     }
                 }
             };
-            if let Some((thrust_n, specific_z)) = a.thrust_and_specific_force() {
-                a.inner.update_mass_estimate(dt, thrust_n, specific_z);
+            if let Some((thrust_n, specific_z, body_z)) = a.thrust_and_specific_force() {
+                a.inner
+                    .update_mass_estimate(dt, thrust_n, specific_z, &body_z, &velocity_est);
             }
             a.setpoint = a
                 .inner

@@ -123,16 +123,25 @@ impl InnerLoop {
         self.mixer.allocation().wrench(rotor_speeds_radps).thrust_n
     }
 
-    /// One update of the mass estimate at `dt_s` (see [`MassEstimator::update`]).
+    /// One update of the mass estimate at `dt_s` (see [`MassEstimator::update`]):
+    /// `thrust_n` the rotors deliver, `specific_force_body_z_mps2` the
+    /// accelerometer's body-z reading, `body_z_world` the body z axis in the world
+    /// frame and `velocity_est_mps` the velocity estimate. The accelerometer also
+    /// feels the drag, `−K v` (the nominal Eq 8 terms, wind unknown); its body-z
+    /// part is added to the thrust so that a climb or a descent does not read as a
+    /// mass change.
     pub fn update_mass_estimate(
         &mut self,
         dt_s: f64,
         thrust_n: f64,
         specific_force_body_z_mps2: f64,
+        body_z_world: &Vector3<f64>,
+        velocity_est_mps: &Vector3<f64>,
     ) {
+        let drag_along_body_z_n = -self.drag.component_mul(velocity_est_mps).dot(body_z_world);
         self.mass.update(
             dt_s,
-            thrust_n,
+            thrust_n + drag_along_body_z_n,
             specific_force_body_z_mps2,
             self.gravity_mps2,
         );
