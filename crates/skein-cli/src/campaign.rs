@@ -56,7 +56,7 @@ struct Knob {
     set: fn(&mut Scenario, f64),
 }
 
-const KNOBS: [Knob; 15] = [
+const KNOBS: [Knob; 16] = [
     Knob {
         name: "eta1",
         help: "controller.eta1",
@@ -117,6 +117,11 @@ const KNOBS: [Knob; 15] = [
         name: "position_noise_m",
         help: "disturbance.position_noise_m",
         set: |s, v| s.disturbance.position_noise_m = v,
+    },
+    Knob {
+        name: "position_latency_ms",
+        help: "disturbance.position_latency_ms",
+        set: |s, v| s.disturbance.position_latency_ms = v,
     },
     Knob {
         name: "influence_range_m",

@@ -39,6 +39,9 @@ pub struct AgentConfig {
     /// this model says is realised, not with the command, so that it does not read
     /// the inner loop's lag as a disturbance and cancel it (docs/robustness.md).
     pub actuation: Option<ActuationLag>,
+    /// Position measurements arrive this many control steps after they were
+    /// taken; the observer compensates ([`ExtendedStateObserver::with_measurement_delay`]).
+    pub measurement_delay_steps: usize,
     /// What replaces the missing neighbour data while communication is denied.
     pub estimator: DenialEstimator,
     /// How long past a neighbour's promised next message this UAV waits before it
@@ -152,7 +155,8 @@ impl FormationAgent {
                 .then_some(g.observer_omega_radps),
         };
         let observer =
-            ExtendedStateObserver::with_poles(cfg.control_dt_s, poles, initial_position_m)?;
+            ExtendedStateObserver::with_poles(cfg.control_dt_s, poles, initial_position_m)?
+                .with_measurement_delay(cfg.measurement_delay_steps);
         let actuation = cfg
             .actuation
             .map(|lag| RealisedAccelModel::new(&lag, cfg.control_dt_s))

@@ -302,6 +302,7 @@ struct RawDisturbance {
     accel_noise_mps2: Option<f64>,
     accel_noise_correlation_s: Option<f64>,
     position_noise_m: Option<f64>,
+    position_latency_ms: Option<f64>,
     mass_scale: Option<f64>,
     inertia_scale: Option<f64>,
 }
@@ -654,6 +655,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             .accel_noise_correlation_s
             .unwrap_or(dd.accel_noise_correlation_s),
         position_noise_m: d.position_noise_m.unwrap_or(dd.position_noise_m),
+        position_latency_ms: d.position_latency_ms.unwrap_or(dd.position_latency_ms),
         mass_scale: d.mass_scale.unwrap_or(dd.mass_scale),
         inertia_scale: d.inertia_scale.unwrap_or(dd.inertia_scale),
     };

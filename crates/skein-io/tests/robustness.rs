@@ -156,3 +156,24 @@ fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
         s.warnings
     );
 }
+
+#[test]
+fn a_late_position_measurement_is_compensated_on_every_preset() {
+    // 20 ms latency on an 8 m/s line: uncompensated, the vehicle would fly v·τ =
+    // 0.16 m ahead of where it thinks it is.
+    for preset in ["iris", "m300", "crazyflie"] {
+        let file = format!("robustness/{preset}-pid-line.toml");
+        let mut scenario = common::load(&file);
+        scenario.disturbance.position_latency_ms = 20.0;
+        scenario.disturbance.mass_scale = 0.8;
+        scenario.disturbance.inertia_scale = 1.25;
+        let s = common::run(scenario);
+        assert_eq!(s.status, "completed", "{file}");
+        let worst = s.uavs[0].formation_error_ss_max_m.unwrap();
+        assert!(worst < 0.05, "{file}: {worst} m");
+    }
+    let mut scenario = common::load("robustness/iris-pid-line.toml");
+    scenario.disturbance.position_latency_ms = 2000.0;
+    let err = scenario.validate().unwrap_err();
+    assert_eq!(err.field, "disturbance.position_latency_ms");
+}

@@ -10,6 +10,7 @@ use crate::metrics::{
 use crate::proximity::{neighbour_lists, Broadphase};
 use crate::record::{EventRow, Recorder, TrajectoryRow};
 use crate::scenario::{ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError};
+use crate::sensor::DelayLine;
 use crate::vehicle_link::{
     ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,
     OFFBOARD_TIMEOUT_S, SETPOINT_VELOCITY_GAIN_PER_S, SETPOINT_VELOCITY_INTEGRAL_PER_S2,
@@ -190,6 +191,8 @@ struct Agent {
     departure: Option<(f64, f64)>,
     landing_spot_m: Option<Vector3<f64>>,
     position_noise: GaussianNoise,
+    /// The measurement's age when the controller gets it.
+    position_delay: DelayLine,
     turbulence: Option<DrydenTurbulence>,
     accel_disturbance: Option<GaussMarkovAccel>,
     mean_wind_mps: Vector3<f64>,
@@ -545,6 +548,9 @@ impl Simulation {
                     .map_err(|e| ScenarioError::new("disturbance.turbulence", e.to_string()))?,
                 ),
             };
+            // The controllers know their sensor's latency (as PX4's EKF2 is told it).
+            let measurement_delay_steps =
+                DelayLine::new(1e-3 * d.position_latency_ms, control_dt).steps();
             let accel_disturbance = (d.accel_noise_mps2 > 0.0).then(|| {
                 GaussMarkovAccel::new(
                     d.accel_noise_mps2,
@@ -563,7 +569,8 @@ impl Simulation {
                 )
                 .map_err(|e| {
                     ScenarioError::new("controller.observer_bandwidth_radps", e.to_string())
-                })?;
+                })?
+                .with_measurement_delay(measurement_delay_steps);
                 let pid = PositionPid::new(
                     scenario.controller.pid,
                     inner.max_horizontal_accel_mps2(),
@@ -620,6 +627,7 @@ impl Simulation {
                             }
                             _ => None,
                         },
+                        measurement_delay_steps,
                         estimator: scenario.attack.estimator,
                         detection_margin_s: scenario.attack.detection_margin_s,
                         neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
@@ -684,6 +692,7 @@ impl Simulation {
                     d.position_noise_m,
                     seeded_rng(scenario.seed, stream),
                 ),
+                position_delay: DelayLine::new(1e-3 * d.position_latency_ms, control_dt),
                 turbulence,
                 accel_disturbance,
                 mean_wind_mps: d.wind_mps,
@@ -1073,7 +1082,8 @@ impl Simulation {
             }
         }
         for a in &mut self.agents {
-            a.measured_position_m = a.airframe.position() + a.position_noise.sample3();
+            let taken = a.airframe.position() + a.position_noise.sample3();
+            a.measured_position_m = a.position_delay.push(taken);
         }
         // What each avoider senses of the others: measured positions and velocities
         // of the UAVs within its range (on-board relative sensing, not the network).

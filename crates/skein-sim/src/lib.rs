@@ -8,6 +8,7 @@ pub mod metrics;
 pub mod proximity;
 pub mod record;
 pub mod scenario;
+pub mod sensor;
 pub mod vehicle_link;
 
 pub use engine::{RunStatus, Simulation};

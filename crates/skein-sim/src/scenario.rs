@@ -90,6 +90,9 @@ pub struct DisturbanceSpec {
     pub accel_noise_correlation_s: f64,
     /// Standard deviation of the position measurement noise per axis.
     pub position_noise_m: f64,
+    /// Age of the position measurement when the controller gets it (sensor and
+    /// fusion latency), rounded to whole control steps.
+    pub position_latency_ms: f64,
     /// True mass / nominal mass (the controller only knows the nominal).
     pub mass_scale: f64,
     /// True inertia / nominal inertia.
@@ -106,6 +109,7 @@ impl Default for DisturbanceSpec {
             accel_noise_mps2: 0.0,
             accel_noise_correlation_s: 1.0,
             position_noise_m: 0.0,
+            position_latency_ms: 0.0,
             mass_scale: 1.0,
             inertia_scale: 1.0,
         }
@@ -606,6 +610,11 @@ impl Scenario {
             ("disturbance.mass_scale", d.mass_scale, true),
             ("disturbance.inertia_scale", d.inertia_scale, true),
             ("disturbance.position_noise_m", d.position_noise_m, false),
+            (
+                "disturbance.position_latency_ms",
+                d.position_latency_ms,
+                false,
+            ),
             ("disturbance.accel_noise_mps2", d.accel_noise_mps2, false),
             (
                 "disturbance.accel_noise_correlation_s",
@@ -621,6 +630,15 @@ impl Scenario {
                     format!("must be a {what} number, got {value}"),
                 ));
             }
+        }
+        if d.position_latency_ms > 1000.0 {
+            return Err(ScenarioError::new(
+                "disturbance.position_latency_ms",
+                format!(
+                    "{} ms is above the 1000 ms this model allows",
+                    d.position_latency_ms
+                ),
+            ));
         }
         if !(0.2..=5.0).contains(&d.mass_scale) {
             return Err(ScenarioError::new(

@@ -6,6 +6,7 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 use skein_math::lti::{observer_gain_from_poly, poly_from_roots, LtiError};
+use std::collections::VecDeque;
 
 /// Where the observer's continuous-time poles go; each is mapped to `e^{s dt}`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +41,13 @@ pub struct ExtendedStateObserver {
     predicted: Matrix3<f64>,
     estimate: TranslationalEstimate,
     innovation: Vector3<f64>,
+    /// Measurements arrive this many steps after they were taken.
+    delay_steps: usize,
+    /// The predicted position change of each of the last `delay_steps` steps, and
+    /// their sum: the estimate of where the vehicle was when the measurement was
+    /// taken is the current one minus it.
+    motion: VecDeque<Vector3<f64>>,
+    motion_sum: Vector3<f64>,
 }
 
 impl ExtendedStateObserver {
@@ -126,12 +134,27 @@ impl ExtendedStateObserver {
                 ..Default::default()
             },
             innovation: Vector3::zeros(),
+            delay_steps: 0,
+            motion: VecDeque::new(),
+            motion_sum: Vector3::zeros(),
         })
+    }
+
+    /// The same observer for measurements that arrive `steps` control steps after
+    /// they were taken (a known sensor latency, as PX4's EKF2_*_DELAY): each is
+    /// compared with the estimate of the position at the time it was taken (the
+    /// current estimate rewound by the predicted motion since), and the correction
+    /// is applied to the current state.
+    pub fn with_measurement_delay(mut self, steps: usize) -> Self {
+        self.delay_steps = steps;
+        self.motion = VecDeque::with_capacity(steps + 1);
+        self
     }
 
     /// Corrects with the newest measured position and returns the estimate.
     pub fn correct(&mut self, measured_position_m: &Vector3<f64>) -> TranslationalEstimate {
-        let innovation = measured_position_m.transpose() - self.predicted.row(0);
+        let then = self.predicted.row(0) - self.motion_sum.transpose();
+        let innovation = measured_position_m.transpose() - then;
         self.innovation = innovation.transpose();
         let corrected = self.predicted + self.gain * innovation;
         self.estimate = TranslationalEstimate {
@@ -145,7 +168,18 @@ impl ExtendedStateObserver {
 
     /// Propagates over one step with the acceleration command that will be held.
     pub fn predict(&mut self, accel_cmd_mps2: &Vector3<f64>) {
+        let before = self.predicted.row(0).transpose();
         self.predicted = self.a * self.predicted + self.b * accel_cmd_mps2.transpose();
+        if self.delay_steps > 0 {
+            let step = self.predicted.row(0).transpose() - before;
+            self.motion.push_back(step);
+            self.motion_sum += step;
+            if self.motion.len() > self.delay_steps {
+                if let Some(old) = self.motion.pop_front() {
+                    self.motion_sum -= old;
+                }
+            }
+        }
     }
 
     /// Ỹ = Y − C X̂ before the last correction (the paper's Eq 15 output error).
@@ -217,5 +251,37 @@ mod tests {
             e.velocity_mps
         );
         assert!((e.disturbance_mps2 - d).norm() < 1e-6);
+    }
+
+    #[test]
+    fn a_known_measurement_delay_leaves_no_lag_at_constant_velocity() {
+        // A vehicle at 8 m/s measured 20 ms late: without compensation the estimate
+        // trails by v·τ = 0.16 m; with it, it converges to the true position.
+        let dt = 1e-3;
+        let delay = 20;
+        let run = |steps: usize| {
+            let mut obs = ExtendedStateObserver::new(dt, 4.0, Vector3::zeros())
+                .unwrap()
+                .with_measurement_delay(steps);
+            let mut history = std::collections::VecDeque::new();
+            let mut est = TranslationalEstimate::default();
+            for k in 0..20_000 {
+                let truth = Vector3::new(8.0 * k as f64 * dt, 0.0, 0.0);
+                history.push_back(truth);
+                let measured = if history.len() > delay {
+                    history.pop_front().unwrap()
+                } else {
+                    history[0]
+                };
+                est = obs.correct(&measured);
+                obs.predict(&Vector3::zeros());
+                if k == 19_999 {
+                    return (est.position_m - truth).norm();
+                }
+            }
+            (est.position_m).norm()
+        };
+        assert!((run(0) - 0.16).abs() < 2e-3, "uncompensated {}", run(0));
+        assert!(run(delay) < 1e-6, "compensated {}", run(delay));
     }
 }
