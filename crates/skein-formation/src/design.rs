@@ -283,11 +283,13 @@ impl GainChoice {
 /// lag keeps [`MIN_DAMPING`] (bisection in log q: the damping falls as q grows).
 /// Errors when even the smallest q is too fast, unless `allow_fast` (then the
 /// smallest q); `meet_gain_condition = false` (the scenario's `allow_low_gain`)
-/// keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) q stays as given.
+/// keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) or without an
+/// inner loop (`lag = None`: the analysis model realises a command at once) q
+/// stays as given.
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
-    lag: &ActuationLag,
+    lag: Option<&ActuationLag>,
     choose: GainChoice,
     meet_gain_condition: bool,
     allow_fast: bool,
@@ -302,7 +304,7 @@ pub fn choose_gains(
             gains.eta1 = gains.eta1.max(min);
         }
     }
-    if choose.q_weight {
+    if let (true, Some(lag)) = (choose.q_weight, lag) {
         let damping = |q: f64| -> Result<Option<f64>, DesignError> {
             Ok(FormationDesign::new(
                 FormationGains {
@@ -461,7 +463,7 @@ mod tests {
         let g = choose_gains(
             FormationGains::default(),
             &graph,
-            &m300_like,
+            Some(&m300_like),
             choose,
             true,
             false,
@@ -480,7 +482,7 @@ mod tests {
         let kept = choose_gains(
             FormationGains::default(),
             &graph,
-            &m300_like,
+            Some(&m300_like),
             GainChoice::default(),
             true,
             false,

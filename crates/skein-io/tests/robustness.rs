@@ -177,3 +177,26 @@ fn a_late_position_measurement_is_compensated_on_every_preset() {
     let err = scenario.validate().unwrap_err();
     assert_eq!(err.field, "disturbance.position_latency_ms");
 }
+
+#[test]
+fn on_the_analysis_model_an_omitted_eta1_still_meets_the_gain_condition() {
+    let text = std::fs::read_to_string(common::scenarios_dir().join("ring5-hover-self.toml"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("eta1") && !l.starts_with("q_weight"))
+        .map(|l| {
+            if l.starts_with("plant = ") {
+                "plant = \"double-integrator\"".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let scenario = skein_io::parse_scenario(&text, std::path::Path::new("ring5-di.toml")).unwrap();
+    let d = scenario.formation_design().unwrap();
+    assert!(d.gain_condition_holds());
+    assert!((d.gains.eta1 - d.eta1_min.unwrap()).abs() < 1e-12);
+    assert_eq!(d.gains.q_weight, skein_formation::design::MAX_CHOSEN_Q);
+    scenario.validate().unwrap();
+}

@@ -499,11 +499,11 @@ impl Scenario {
             };
             ScenarioError::new(field, e.to_string())
         };
-        let gains = match (self.actuation_lag(), self.controller.kind) {
-            (Some(lag), ControllerKind::Formation) => choose_gains(
+        let gains = match self.controller.kind {
+            ControllerKind::Formation => choose_gains(
                 f.gains,
                 graph,
-                &lag,
+                self.actuation_lag().as_ref(),
                 f.choose,
                 !f.allow_low_gain,
                 f.allow_fast_design,
