@@ -324,11 +324,7 @@ fn design(path: &Path) -> Result<ExitCode> {
     let outer_fastest = d.fastest_mode_radps;
     let refused = scenario.validate().err();
     let f = &scenario.controller.formation;
-    let chosen: Vec<&str> = [("q_weight", f.choose.q_weight), ("eta1", f.choose.eta1)]
-        .iter()
-        .filter(|(_, on)| *on)
-        .map(|(n, _)| *n)
-        .collect();
+    let chosen = f.choose.names();
     let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
         (0..m.nrows())
             .map(|i| m.row(i).iter().copied().collect())

@@ -275,6 +275,14 @@ impl GainChoice {
     pub fn any(self) -> bool {
         self.q_weight || self.eta1
     }
+
+    /// The scenario fields left to the design, by name.
+    pub fn names(self) -> Vec<&'static str> {
+        [("q_weight", self.q_weight), ("eta1", self.eta1)]
+            .into_iter()
+            .filter_map(|(name, chosen)| chosen.then_some(name))
+            .collect()
+    }
 }
 
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the

@@ -781,13 +781,7 @@ impl Simulation {
                 eta1_min: design.eta1_min,
                 q_weight: design.gains.q_weight,
                 eta1: design.gains.eta1,
-                chosen_gains: {
-                    let c = scenario.controller.formation.choose;
-                    [("q_weight", c.q_weight), ("eta1", c.eta1)]
-                        .into_iter()
-                        .filter_map(|(n, on)| on.then_some(n))
-                        .collect()
-                },
+                chosen_gains: scenario.controller.formation.choose.names(),
                 observer_input: scenario.controller.formation.observer_input.name(),
                 inner_bandwidth_radps: scenario.inner_bandwidth_radps(),
                 separation_ratio: scenario
