@@ -711,11 +711,23 @@ fn agent_and_launch_say_how_to_get_the_runtime_when_it_is_missing() {
     let lonely = dir.join("skein");
     std::fs::copy(env!("CARGO_BIN_EXE_skein"), &lonely).unwrap();
     for command in ["agent", "launch"] {
-        let out = Command::new(&lonely)
-            .args([command, "scenarios/pair-hover-self.toml"])
-            .env("PATH", &dir)
-            .output()
-            .unwrap();
+        // A test thread that forks while the copy's write handle is still open
+        // leaves it open in its child for a moment: executing the copy then fails
+        // with ETXTBSY ("Text file busy"). Retry for that, and only that.
+        let mut attempts = 0;
+        let out = loop {
+            match Command::new(&lonely)
+                .args([command, "scenarios/pair-hover-self.toml"])
+                .env("PATH", &dir)
+                .output()
+            {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && attempts < 100 => {
+                    attempts += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                other => break other.unwrap(),
+            }
+        };
         assert_eq!(out.status.code(), Some(2));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
