@@ -20,8 +20,12 @@ def drain(link):
         pass
 
 
-def wait(link, kind, timeout=20.0, condition=lambda m: True):
-    drain(link)
+def wait(link, kind, timeout=20.0, condition=lambda m: True, fresh=True):
+    """The next `kind` message meeting `condition`. `fresh` drops what queued up
+    first; a reply to something just sent must not be dropped (fresh=False, with
+    a drain before sending)."""
+    if fresh:
+        drain(link)
     end = time.time() + timeout
     while time.time() < end:
         link.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
@@ -56,9 +60,11 @@ def setpoint():
 for _ in range(5):
     setpoint()
     time.sleep(0.05)
+drain(v)
 v.mav.command_long_send(v.target_system, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0, 0, 0)
-ack = wait(v, "COMMAND_ACK")
+# The ACK may be back before we read again: do not drain it away.
+ack = wait(v, "COMMAND_ACK", fresh=False)
 def mode(hb):
     main, sub = (hb.custom_mode >> 16) & 0xFF, hb.custom_mode >> 24
     return {(6, 0): "OFFBOARD", (4, 3): "LOITER", (4, 4): "MISSION", (4, 6): "LAND"}.get((main, sub), str(hb.custom_mode))
