@@ -4,6 +4,7 @@
 //! `cargo run --release -p skein-examples --example 04_trigger_comparison [SCENARIO…]`
 
 use skein_formation::{SelfTriggerRule, TriggerMode};
+use skein_sim::Outcome;
 use skein_sim::{ControllerKind, NullRecorder, Simulation};
 use std::path::{Path, PathBuf};
 
@@ -71,7 +72,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 1000.0 * min_ie,
                 1000.0 * mean_ie,
                 per_s(violations),
-                if s.status == "completed" {
+                if s.status == Outcome::Completed {
                     String::new()
                 } else {
                     format!(" {}", s.status)

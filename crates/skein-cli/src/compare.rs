@@ -6,6 +6,7 @@
 use anyhow::{Context, Result};
 use serde_json::json;
 use skein_formation::{SelfTriggerRule, TriggerMode};
+use skein_sim::Outcome;
 use skein_sim::{ControllerKind, Scenario, Simulation, Summary};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -214,7 +215,7 @@ pub fn compare(
             )
         })?;
         let (summary, wall_s) = crate::execute(sim, &dir, quiet)?;
-        all_completed &= summary.status == "completed";
+        all_completed &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!(
                 "{label}: {} in {wall_s:.1} s ({})",

@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use skein_io::{load_scenario, write_summary_atomic, CsvTrajectoryWriter};
+use skein_sim::Outcome;
 use skein_sim::{Simulation, Summary};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -413,7 +414,7 @@ fn run(
     if plots {
         plots::report(&out)?;
     }
-    Ok(if summary.status == "completed" {
+    Ok(if summary.status == Outcome::Completed {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
@@ -458,7 +459,7 @@ pub(crate) fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(S
         Err(e) => {
             // Keep what was written and say why the run stopped.
             let mut summary = sim.summary();
-            summary.status = "aborted";
+            summary.status = Outcome::Aborted;
             summary.status_detail = Some(e.to_string());
             let _ = writer.finish();
             write_summary_atomic(&summary_path, &summary)?;

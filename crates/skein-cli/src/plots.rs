@@ -3,6 +3,7 @@
 
 use anyhow::{Context, Result};
 use skein_plot::{plot_energy, plot_run, write_report, Figure, ReportSection, Run};
+use skein_sim::Outcome;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -155,7 +156,7 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
             anyhow::anyhow!("{}: field `{}`: {}", file.display(), e.field, e.message)
         })?;
         let (summary, wall) = crate::execute(sim, &dir, quiet)?;
-        ok &= summary.status == "completed";
+        ok &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!("{}: {} ({wall:.1} s)", p.scenario, summary.status);
         }

@@ -4,6 +4,7 @@ use anyhow::{Context, Result};
 use skein_formation::agent::DenialEstimator;
 use skein_formation::floquet::max_tolerated_duty;
 use skein_net::AttackModel;
+use skein_sim::Outcome;
 use skein_sim::{NullRecorder, Scenario, Simulation};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,7 +40,7 @@ fn tolerated(
     s.attack.estimator = estimator;
     let mut sim = Simulation::new(s).map_err(|e| anyhow::anyhow!("{e}"))?;
     let Ok(summary) = sim.run(&mut NullRecorder, |_| true);
-    Ok(summary.status == "completed"
+    Ok(summary.status == Outcome::Completed
         && summary.uavs.iter().all(|u| {
             u.formation_error_max_during_attack_m
                 .is_some_and(|e| e < TOLERATED_ERROR_M)

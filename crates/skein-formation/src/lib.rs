@@ -15,11 +15,15 @@ pub mod agent;
 pub mod design;
 pub mod floquet;
 pub mod graph;
+pub mod leader_follower;
 pub mod message;
+pub mod outer;
 pub mod trigger;
 
 pub use agent::{AgentConfig, AgentOutput, FormationAgent};
 pub use design::{FormationDesign, FormationGains};
 pub use graph::{Graph, GraphError};
+pub use leader_follower::LeaderFollowerLoop;
 pub use message::StateMessage;
+pub use outer::{AnyOuterLoop, OuterInput, OuterLoop, OuterOutput, PidLoop};
 pub use trigger::{SelfTriggerRule, TriggerConfig, TriggerMode};

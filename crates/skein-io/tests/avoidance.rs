@@ -3,6 +3,7 @@
 
 mod common;
 use common::{load, run, scenarios_dir};
+use skein_sim::Outcome;
 
 use skein_avoid::AvoidanceMethod;
 use skein_io::parse_scenario;
@@ -11,7 +12,7 @@ use std::path::Path;
 #[test]
 fn the_papers_field_is_crossed_without_collision_or_stall_and_reformed() {
     let s = run(load("pair-field-paper.toml"));
-    assert_eq!(s.status, "completed", "{:?}", s.status_detail);
+    assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
     let a = s.avoidance.as_ref().unwrap();
     assert_eq!(a.method, "apf");
     assert_eq!(a.obstacles, 8);
@@ -65,7 +66,7 @@ fn without_avoidance_the_papers_field_ends_in_a_named_collision() {
     let mut sc = load("pair-field-paper.toml");
     sc.avoidance.config.method = AvoidanceMethod::None;
     let s = run(sc);
-    assert_eq!(s.status, "collision");
+    assert_eq!(s.status, Outcome::Collision);
     let c = s.collision.as_ref().unwrap();
     assert!(c.with.starts_with("obstacle["), "{}", c.with);
     assert!(c.with.contains("column at"), "{}", c.with);
@@ -109,7 +110,7 @@ offset_m = [-3.0, 0.0, 0.0]
         )
     };
     let s = run(parse_scenario(&text("none"), Path::new("swap.toml")).unwrap());
-    assert_eq!(s.status, "collision");
+    assert_eq!(s.status, Outcome::Collision);
     let c = s.collision.unwrap();
     assert_eq!((c.uav, c.with.as_str()), (1, "UAV 2"));
     for method in ["apf", "cbf", "apf+cbf"] {
@@ -125,7 +126,7 @@ fn the_collinear_trap_stalls_a_plain_apf_and_the_escape_gets_out() {
     let mut plain = load("pair-trap.toml");
     plain.avoidance.config.escape = false;
     let s = run(plain);
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let a = s.avoidance.as_ref().unwrap();
     assert!(!a.reached_goal, "a plain APF should stall in the trap");
     assert!(s.uavs[0].formation_error_final_m > 3.0);

@@ -2,6 +2,7 @@
 
 mod common;
 use common::{load, run};
+use skein_sim::Outcome;
 
 use skein_io::parse_scenario;
 use skein_sim::{ControllerKind, Scenario};
@@ -81,7 +82,7 @@ fn the_leader_follower_baseline_follows_its_parent() {
     sc.controller.kind = ControllerKind::LeaderFollower;
     let rate = sc.sim.control_rate_hz as f64;
     let s = run(sc);
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let f = s.formation.as_ref().unwrap();
     assert_eq!(f.trigger, "leader-follower");
     assert!(

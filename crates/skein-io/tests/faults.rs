@@ -2,6 +2,7 @@
 
 mod common;
 use common::{load, run};
+use skein_sim::Outcome;
 
 use skein_formation::agent::DenialEstimator;
 use skein_sim::{Simulation, Summary};
@@ -31,7 +32,7 @@ fn the_predictive_estimator_rides_out_80_percent_duty_and_random_attacks() {
         "ring5-dos-random.toml",
     ] {
         let s = run(load(file));
-        assert_eq!(s.status, "completed", "{file}");
+        assert_eq!(s.status, Outcome::Completed, "{file}");
         assert!(s.attack_time_s.unwrap() > 5.0, "{file}");
         assert!(
             worst_during_attack(&s) < 0.1,
@@ -62,19 +63,20 @@ fn the_papers_estimator_fails_where_the_notes_say() {
     // metres off its slot without ever converging (12–16 m with the lag-aware
     // attitude loop, docs/faults.md).
     assert!(
-        paper.status != "completed" || (!paper.converged && worst_during_attack(&paper) > 1.0),
+        paper.status != Outcome::Completed
+            || (!paper.converged && worst_during_attack(&paper) > 1.0),
         "the paper's estimator survived 50 % duty: {} {}",
         paper.status,
         worst_during_attack(&paper)
     );
     s.attack.estimator = DenialEstimator::Predictive;
     let predictive = run(s);
-    assert_eq!(predictive.status, "completed");
+    assert_eq!(predictive.status, Outcome::Completed);
     assert!(worst_during_attack(&predictive) < 0.05);
     // At 20 % duty the paper's estimator holds.
     let mut mild = load("pair-dos-20.toml");
     mild.attack.estimator = DenialEstimator::Paper;
-    assert_eq!(run(mild).status, "completed");
+    assert_eq!(run(mild).status, Outcome::Completed);
 }
 
 #[test]
@@ -94,7 +96,7 @@ fn without_an_attack_nobody_switches() {
 #[test]
 fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     let pair = run(load("pair-bursty-30.toml"));
-    assert_eq!(pair.status, "completed");
+    assert_eq!(pair.status, Outcome::Completed);
     let f = pair.formation.as_ref().unwrap();
     assert!(
         f.formation_error_ss_max_m.unwrap() < 0.05,
@@ -107,7 +109,7 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     // The directed ring, one neighbour per UAV: bursts long enough to time a
     // neighbour out make a UAV hold its position until it hears it again.
     let ring = run(load("ring5-bursty-30.toml"));
-    assert_eq!(ring.status, "completed");
+    assert_eq!(ring.status, Outcome::Completed);
     assert!(ss_max(&ring) < 2.0);
 }
 
@@ -140,7 +142,7 @@ fn bad_attack_sections_are_refused() {
 #[test]
 fn a_lost_radio_never_brings_the_others_down() {
     let s = run(load("pair-radio-loss.toml"));
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     assert_eq!(s.unreachable_uavs, vec![2]);
     let (u1, u2) = (&s.uavs[0], &s.uavs[1]);
     // UAV 2 hears neither the leader nor a live neighbour: it holds its position
@@ -152,7 +154,7 @@ fn a_lost_radio_never_brings_the_others_down() {
     // Both are back in formation after the outage.
     assert!(ss_max(&s) < 0.03);
     let ring = run(load("ring5-radio-loss.toml"));
-    assert_eq!(ring.status, "completed");
+    assert_eq!(ring.status, Outcome::Completed);
     assert_eq!(ring.unreachable_uavs, vec![3, 4, 5]);
     let held: Vec<u32> = ring
         .uavs
@@ -169,7 +171,7 @@ fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
     let mut sim = Simulation::new(load("pair-leave-rejoin.toml")).unwrap();
     let mut rec = skein_sim::record::MemoryRecorder::default();
     let Ok(s) = sim.run(&mut rec, |_| true);
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let (u1, u2) = (&s.uavs[0], &s.uavs[1]);
     assert!(
         (u2.absent_time_s.unwrap() - 15.0).abs() < 0.05,
@@ -192,7 +194,7 @@ fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
 #[test]
 fn losses_are_attributed_to_their_cause() {
     let s = run(load("ring5-leave-rejoin.toml"));
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let cause = |id: u32| s.uavs.iter().find(|u| u.id == id).unwrap().lost_cause;
     assert_eq!(cause(3), Some("left the formation (landed)"));
     assert_eq!(cause(4), Some("cut off from the leader"));
@@ -218,7 +220,7 @@ fn a_link_can_have_impairments_of_its_own() {
     let mut sim = Simulation::new(scenario).unwrap();
     let mut rec = skein_sim::record::MemoryRecorder::default();
     let Ok(summary) = sim.run(&mut rec, |_| true);
-    assert_eq!(summary.status, "completed");
+    assert_eq!(summary.status, Outcome::Completed);
     let lost_share = |sender: u32| {
         let sent: Vec<_> = rec.events.iter().filter(|e| e.sender == sender).collect();
         sent.iter().filter(|e| !e.lost.is_empty()).count() as f64 / sent.len() as f64

@@ -3,6 +3,7 @@
 
 mod common;
 use common::{load, run, scenarios_dir};
+use skein_sim::Outcome;
 
 use skein_formation::{SelfTriggerRule, TriggerMode};
 use skein_io::parse_scenario;
@@ -30,7 +31,7 @@ fn ss_rms(s: &Summary) -> f64 {
 fn hover_pair_meets_the_paper_and_saves_messages() {
     let base = load("pair-hover-self.toml");
     let predictive = run(base.clone());
-    assert_eq!(predictive.status, "completed");
+    assert_eq!(predictive.status, Outcome::Completed);
     assert!(
         ss_max(&predictive) < 0.03,
         "hover error {}",
@@ -68,7 +69,7 @@ fn hover_pair_meets_the_paper_and_saves_messages() {
 #[test]
 fn hover_pair_in_light_turbulence_stays_near_the_physical_limit() {
     let s = run(load("pair-hover-light.toml"));
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     assert!(ss_max(&s) <= 0.08, "max {}", ss_max(&s));
     assert!(ss_rms(&s) <= 0.035, "rms {}", ss_rms(&s));
 }
@@ -76,7 +77,7 @@ fn hover_pair_in_light_turbulence_stays_near_the_physical_limit() {
 #[test]
 fn tracking_pair_stays_within_5_cm() {
     let s = run(load("pair-track-self.toml"));
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     assert!(ss_max(&s) < 0.05, "tracking error {}", ss_max(&s));
 }
 
@@ -84,7 +85,7 @@ fn tracking_pair_stays_within_5_cm() {
 fn larger_formations_converge() {
     for file in ["ring5-hover-self.toml", "random20-hover-self.toml"] {
         let s = run(load(file));
-        assert_eq!(s.status, "completed", "{file}");
+        assert_eq!(s.status, Outcome::Completed, "{file}");
         assert!(ss_max(&s) < 0.05, "{file}: {}", ss_max(&s));
         assert!(
             s.formation.as_ref().unwrap().transmissions_per_uav_per_s < 25.0,
@@ -123,7 +124,7 @@ fn every_trigger_rule_runs_and_the_paper_rule_is_honestly_measured() {
         s.sim.settle_s = 30.0;
         s.controller.formation.trigger.mode = mode;
         let summary = run(s);
-        assert_eq!(summary.status, "completed", "{}", mode.name());
+        assert_eq!(summary.status, Outcome::Completed, "{}", mode.name());
         assert!(
             ss_max(&summary) < 0.05,
             "{}: {}",

@@ -3,6 +3,7 @@
 //! the corners of the mass and inertia range. The full grid is a documented
 //! `skein sweep`; these are its worst corners.
 
+use skein_sim::Outcome;
 mod common;
 
 fn corner(file: &str, mass_scale: f64, inertia_scale: f64) -> (f64, bool) {
@@ -11,7 +12,8 @@ fn corner(file: &str, mass_scale: f64, inertia_scale: f64) -> (f64, bool) {
     scenario.disturbance.inertia_scale = inertia_scale;
     let s = common::run(scenario);
     assert_eq!(
-        s.status, "completed",
+        s.status,
+        Outcome::Completed,
         "{file} mass {mass_scale} inertia {inertia_scale}"
     );
     let u = &s.uavs[0];
@@ -83,7 +85,7 @@ fn the_m300_pair_flies_the_design_chosen_for_it() {
         let scenario =
             skein_io::parse_scenario(&text, std::path::Path::new("m300-pair.toml")).unwrap();
         let s = common::run(scenario);
-        assert_eq!(s.status, "completed", "mass {mass}");
+        assert_eq!(s.status, Outcome::Completed, "mass {mass}");
         let f = s.formation.as_ref().unwrap();
         assert_eq!(f.chosen_gains, ["q_weight", "eta1"]);
         assert_eq!(f.observer_input, "realised");
@@ -115,7 +117,7 @@ fn q_16_kept_on_the_m300_flies_on_the_commanded_observer() {
         let s = common::run(
             skein_io::parse_scenario(&text, std::path::Path::new("m300-q16.toml")).unwrap(),
         );
-        assert_eq!(s.status, "completed", "mass {mass}");
+        assert_eq!(s.status, Outcome::Completed, "mass {mass}");
         let f = s.formation.as_ref().unwrap();
         assert_eq!(f.observer_input, "commanded");
         assert!(f.chosen_gains == ["eta1"], "{:?}", f.chosen_gains);
@@ -168,7 +170,7 @@ fn a_late_position_measurement_is_compensated_on_every_preset() {
         scenario.disturbance.mass_scale = 0.8;
         scenario.disturbance.inertia_scale = 1.25;
         let s = common::run(scenario);
-        assert_eq!(s.status, "completed", "{file}");
+        assert_eq!(s.status, Outcome::Completed, "{file}");
         let worst = s.uavs[0].formation_error_ss_max_m.unwrap();
         assert!(worst < 0.05, "{file}: {worst} m");
     }

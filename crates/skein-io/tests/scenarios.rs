@@ -2,6 +2,7 @@
 
 mod common;
 use common::scenarios_dir;
+use skein_sim::Outcome;
 
 use skein_io::load_scenario;
 use skein_sim::{NullRecorder, Simulation, Summary};
@@ -29,7 +30,7 @@ fn every_shipped_scenario_loads_and_builds() {
 #[test]
 fn the_issue_example_tracks_within_5_cm_and_meets_fig_6() {
     let s = run("single-waypoints.toml");
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let u = &s.uavs[0];
     let ss_max = u.formation_error_ss_max_m.unwrap();
     assert!(ss_max < 0.05, "steady-state max {ss_max}");
@@ -58,7 +59,7 @@ fn light_turbulence_stays_within_10_cm_over_seeds() {
 #[test]
 fn the_m300_preset_meets_fig_6_and_tracks() {
     let s = run("single-waypoints-m300.toml");
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let u = &s.uavs[0];
     assert!(u.roll_pitch_settle_s.unwrap() < 3.0);
     assert!(u.yaw_settle_s.unwrap() < 2.0);
@@ -90,7 +91,7 @@ fn the_double_integrator_tracks_a_circle_exactly_without_disturbances() {
 #[test]
 fn fast_line_is_tracked_on_the_m300() {
     let s = run("line-25mps.toml");
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     assert!(s.uavs[0].formation_error_ss_max_m.unwrap() < 0.1);
 }
 
@@ -133,7 +134,7 @@ position_noise_m = 0.01
     let mut sim = Simulation::new(scenario).unwrap();
     let mut rows = skein_sim::record::MemoryRecorder::default();
     let Ok(s) = sim.run(&mut rows, |_| true);
-    assert_eq!(s.status, "completed");
+    assert_eq!(s.status, Outcome::Completed);
     let ids: Vec<u32> = s.uavs.iter().map(|u| u.id).collect();
     assert_eq!(ids, vec![1, 7, 3]);
     for u in &s.uavs {

@@ -7,6 +7,7 @@ mod common;
 
 use common::{hand_over, load};
 use nalgebra::Vector3;
+use skein_sim::Outcome;
 use skein_sim::{
     ExternalState, MemoryRecorder, NullRecorder, OffboardSetpoint, Simulation, VehicleMode,
 };
@@ -128,7 +129,12 @@ fn members_fly_external_vehicles_to_formation() {
         }
     }
     let summary = vehicles.summary();
-    assert_eq!(summary.status, "completed", "{:?}", summary.status_detail);
+    assert_eq!(
+        summary.status,
+        Outcome::Completed,
+        "{:?}",
+        summary.status_detail
+    );
     assert!(
         vehicles.take_mode_changes().is_empty(),
         "nobody fell back to hold"

@@ -528,8 +528,9 @@ pub struct Summary {
     pub schema: u32,
     pub scenario: String,
     pub seed: u64,
-    /// completed | diverged | attitude_limit | collision
-    pub status: &'static str,
+    /// completed | diverged | attitude_limit | collision | interrupted (and, for a
+    /// distributed launch, agent_failed | aborted)
+    pub status: crate::engine::Outcome,
     /// Human-readable reason when the run ended early.
     pub status_detail: Option<String>,
     /// Planned duration of the scenario.

@@ -1,0 +1,496 @@
+//! Construction of a [`Simulation`] from a validated [`Scenario`], split by concern:
+//! the attitude step test and the design warnings, then for each UAV its airframe,
+//! disturbances and sensor, outer loop and avoider, then the network.
+
+use super::link::LinkState;
+use super::member::Fleet;
+use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
+use super::{Clock, FormationRuntime, Simulation};
+use crate::metrics::{AttitudeStepTest, UavMetrics};
+use crate::proximity::Broadphase;
+use crate::scenario::{ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError, UavSpec};
+use crate::sensor::DelayLine;
+use nalgebra::{UnitQuaternion, Vector3};
+use skein_avoid::avoid::AccelLimits;
+use skein_avoid::{AvoidanceMethod, Avoider};
+use skein_formation::agent::AgentConfig;
+use skein_formation::design::{MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
+use skein_formation::{
+    AnyOuterLoop, FormationAgent, FormationDesign, Graph, LeaderFollowerLoop, PidLoop,
+};
+use skein_net::{AttackSchedule, LinkModel, SimNetwork};
+use skein_traj::ReferenceSample;
+use skein_vehicle::actuation::ActuationLag;
+use skein_vehicle::atmosphere::{
+    seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
+};
+use skein_vehicle::energy::{EnergyMeter, EnergyParams};
+use skein_vehicle::estimator::ExtendedStateObserver;
+use skein_vehicle::inner::{attitude_step_response, InnerLoop, ROLL_PITCH_STEP, YAW_STEP};
+use skein_vehicle::plant::{QuadState, QuadrotorPlant};
+use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
+use skein_vehicle::position::PositionPid;
+
+/// The outer loops command at most this many g up or down. ±0.8 g keeps the
+/// collective thrust between 0.2 and 1.8 times hover: the rotors stay above idle
+/// going down, and going up every preset (thrust-to-weight ≥ 2) keeps headroom for
+/// the attitude torques.
+pub const VERTICAL_ACCEL_LIMIT_G: f64 = 0.8;
+
+/// Quadrotor formations at least this large step their UAVs' plants on all cores.
+const PARALLEL_MIN_UAVS: usize = 256;
+
+/// Seeded random streams per UAV: UAV k draws from streams 16k + offset.
+const STREAMS_PER_UAV: u64 = 16;
+const STREAM_POSITION_NOISE: u64 = 0;
+const STREAM_TURBULENCE: u64 = 1;
+const STREAM_ACCEL_DISTURBANCE: u64 = 2;
+/// The simulated network's stream, mixed into the scenario's seed ("network\0").
+const NETWORK_SEED_MIX: u64 = 0x6e65_7477_6f72_6b00;
+
+/// Effective delay of the acceleration response: the attitude loop's 2ζ/ω_n plus
+/// the motor spin-up lag.
+pub fn inner_loop_lag_s(v: &skein_vehicle::VehicleParams) -> f64 {
+    2.0 * v.attitude_damping_ratio / v.attitude_natural_freq_radps + v.motor_time_constant_up_s
+}
+
+/// What every UAV's construction reads.
+struct BuildContext<'a> {
+    scenario: &'a Scenario,
+    formation: Option<&'a (Graph, FormationDesign)>,
+    attack: &'a AttackSchedule,
+    step_test: Option<AttitudeStepTest>,
+    control_dt_s: f64,
+}
+
+impl Simulation {
+    /// Builds the engine; fails with the scenario field that makes it impossible.
+    pub fn new(scenario: Scenario) -> Result<Self, ScenarioError> {
+        let (formation_parts, map) = scenario.validated_parts()?;
+        let s = &scenario.sim;
+        let control_dt_s = 1.0 / s.control_rate_hz as f64;
+        let attack = AttackSchedule::new(&scenario.attack.model, scenario.duration_s)
+            .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
+        let cx = BuildContext {
+            scenario: &scenario,
+            formation: formation_parts.as_ref(),
+            attack: &attack,
+            step_test: attitude_step_test(&scenario)?,
+            control_dt_s,
+        };
+        let uavs = (scenario.uavs.iter().enumerate())
+            .map(|(index, u)| build_uav(&cx, index, u))
+            .collect::<Result<Vec<_>, _>>()?;
+        let warnings = design_warnings(&scenario, formation_parts.as_ref());
+        let clock = Clock {
+            tick: 0,
+            total_ticks: (scenario.duration_s * s.plant_rate_hz as f64).round() as u64,
+            dt_s: 1.0 / s.plant_rate_hz as f64,
+            control_dt_s,
+            control_div: (s.plant_rate_hz / s.control_rate_hz) as u64,
+            inner_div: (s.plant_rate_hz / s.inner_rate_hz) as u64,
+            log_div: (s.plant_rate_hz / s.log_rate_hz) as u64,
+        };
+        let (feedforward_lead_s, parallel_min_uavs) = match s.plant {
+            PlantKind::Quadrotor => (inner_loop_lag_s(&scenario.vehicle), PARALLEL_MIN_UAVS),
+            // The point-mass step is too cheap to be worth a thread hand-off.
+            PlantKind::DoubleIntegrator => (0.0, usize::MAX),
+        };
+        let formation = formation_parts
+            .map(|(graph, design)| formation_runtime(&scenario, graph, &design, &attack));
+        Ok(Self {
+            checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
+            map,
+            body_radius_m: scenario.true_vehicle().body_radius_m,
+            broadphase: Broadphase::default(),
+            goal_m: scenario.goal_m(),
+            fleet: Fleet::whole(uavs.len()),
+            uavs,
+            clock,
+            scenario,
+            status: None,
+            feedforward_lead_s,
+            parallel_min_uavs,
+            unreachable: Vec::new(),
+            formation,
+            warnings,
+            pending_events: Vec::new(),
+            mode_changes: Vec::new(),
+        })
+    }
+}
+
+/// The attitude loop's step response on the true vehicle (quadrotor plant only).
+fn attitude_step_test(scenario: &Scenario) -> Result<Option<AttitudeStepTest>, ScenarioError> {
+    let s = &scenario.sim;
+    if s.plant != PlantKind::Quadrotor {
+        return Ok(None);
+    }
+    let true_vehicle = scenario.true_vehicle();
+    let run = |target| {
+        attitude_step_response(
+            &scenario.vehicle,
+            &true_vehicle,
+            s.gravity_mps2,
+            target,
+            s.plant_rate_hz,
+            s.inner_rate_hz,
+        )
+        .map(|r| r.settle_s)
+        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))
+    };
+    Ok(Some(AttitudeStepTest {
+        roll_pitch_settle_s: run(ROLL_PITCH_STEP)?,
+        yaw_settle_s: run(YAW_STEP)?,
+    }))
+}
+
+/// What the user should know about the formation design that did not stop the
+/// run (each allowed by a scenario flag).
+fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>) -> Vec<String> {
+    let mut warnings = Vec::new();
+    let Some((graph, design)) = parts else {
+        return warnings;
+    };
+    if !design.gain_condition_holds() {
+        warnings.push(format!(
+            "η1 = {} is below the sufficient condition {:.3} (allow_low_gain = true)",
+            design.gains.eta1,
+            design.eta1_min.unwrap_or(f64::NAN)
+        ));
+    }
+    if let (Some(lag), ControllerKind::Formation) =
+        (scenario.actuation_lag(), scenario.controller.kind)
+    {
+        let bw = scenario.inner_bandwidth_radps().unwrap_or(f64::NAN);
+        match scenario.controller.formation.observer_input {
+            ObserverInput::Realised => {
+                if let Some(z) = design
+                    .min_damping_with_lag(&lag)
+                    .filter(|z| *z < MIN_DAMPING)
+                {
+                    warnings.push(format!(
+                        "the formation loop through the {bw:.2} rad/s inner loop has damping {z:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)"
+                    ));
+                }
+            }
+            ObserverInput::Commanded => {
+                let ratio = bw / design.gains.observer_omega_radps;
+                if ratio < OBSERVER_SEPARATION_MARGIN {
+                    warnings.push(format!(
+                        "observer_omega_rad_s {} against the {bw:.2} rad/s inner loop: ratio {ratio:.2} below the margin {OBSERVER_SEPARATION_MARGIN} (allow_fast_design = true)",
+                        design.gains.observer_omega_radps
+                    ));
+                }
+            }
+        }
+    }
+    if design.eta1_min.is_none() {
+        warnings.push(format!(
+            "eigenvalues of M not computed for {} UAVs: the gain condition was not checked",
+            graph.len()
+        ));
+    }
+    warnings
+}
+
+/// UAV `index` of the scenario, at rest at its start.
+fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, ScenarioError> {
+    let scenario = cx.scenario;
+    let s = &scenario.sim;
+    let g = s.gravity_mps2;
+    let inner = InnerLoop::new(&scenario.vehicle, g)
+        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
+    let airframe = build_airframe(scenario, u)?;
+    let disturbances = build_disturbances(scenario, index, cx.control_dt_s)?;
+    let outer = build_outer_loop(cx, index, u, &inner)?;
+    let mut metrics = UavMetrics::new(u.id, s.settle_s, cx.control_dt_s, cx.step_test);
+    if scenario.controller.kind.uses_network() {
+        metrics = metrics
+            .with_communication()
+            .with_faults(cx.attack.last_end_s(), scenario.attack.recovery_bound_m);
+    }
+    let true_vehicle = scenario.true_vehicle();
+    let rotor0 = match &airframe {
+        Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
+        Airframe::PointMass { .. } | Airframe::External { .. } => [f64::NAN; 4],
+    };
+    Ok(Uav {
+        id: u.id,
+        logged: s.log_uavs.as_ref().is_none_or(|l| l.contains(&u.id)),
+        offset_m: u.offset_m,
+        airframe,
+        command: Command {
+            setpoint: inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros()),
+            accel_mps2: Vector3::zeros(),
+            yaw_rad: u.start_yaw_rad,
+            rotor_radps: rotor0,
+        },
+        avoider: build_avoider(scenario, u, &inner),
+        link: LinkState::new(position_pid(scenario, &inner), u.start_m, u.start_yaw_rad),
+        inner,
+        outer,
+        disturbances,
+        energy: Energy {
+            meter: EnergyMeter::default(),
+            params: EnergyParams::for_preset(scenario.vehicle_preset),
+            torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
+            thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
+        },
+        departure: Departure {
+            window_s: (scenario.attack.departures.iter())
+                .find(|d| d.0 == u.id)
+                .map(|&(_, s0, s1)| (s0, s1)),
+            landing_spot_m: None,
+        },
+        reference: ReferenceSample::default(),
+        measured_position_m: u.start_m,
+        triggered_now: false,
+        denied: false,
+        metrics,
+        track: AvoidTrack::new(),
+    })
+}
+
+/// The true vehicle's airframe at rest at the UAV's start; one that starts above the
+/// ground starts in hover there.
+fn build_airframe(scenario: &Scenario, u: &UavSpec) -> Result<Airframe, ScenarioError> {
+    let g = scenario.sim.gravity_mps2;
+    let true_vehicle = scenario.true_vehicle();
+    Ok(match scenario.sim.plant {
+        PlantKind::Quadrotor => {
+            let w0 = if u.start_m.z > 0.0 {
+                true_vehicle.hover_rotor_speed_radps(g)
+            } else {
+                true_vehicle.rotor_speed_min_radps
+            };
+            Airframe::Quadrotor {
+                plant: QuadrotorPlant::new(true_vehicle, g)
+                    .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
+                state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
+            }
+        }
+        PlantKind::DoubleIntegrator => Airframe::PointMass {
+            plant: PointMassPlant {
+                mass_kg: true_vehicle.mass_kg,
+                drag_n_s_per_m: Vector3::from(true_vehicle.drag_diag_n_s_per_m()),
+                gravity_mps2: g,
+            },
+            state: PointMassState {
+                position_m: u.start_m,
+                velocity_mps: Vector3::zeros(),
+                world_from_body: UnitQuaternion::from_euler_angles(0.0, 0.0, u.start_yaw_rad),
+            },
+        },
+    })
+}
+
+/// UAV `index`'s seeded disturbances and position sensor.
+fn build_disturbances(
+    scenario: &Scenario,
+    index: usize,
+    control_dt_s: f64,
+) -> Result<Disturbances, ScenarioError> {
+    let d = &scenario.disturbance;
+    let stream = index as u64 * STREAMS_PER_UAV;
+    let turbulence = match d.turbulence {
+        TurbulenceSeverity::None => None,
+        sev => Some(
+            DrydenTurbulence::new(
+                sev,
+                scenario.turbulence_altitude_m(),
+                scenario.turbulence_airspeed_mps(),
+                d.wind_mps,
+                control_dt_s,
+                seeded_rng(scenario.seed, stream + STREAM_TURBULENCE),
+            )
+            .map_err(|e| ScenarioError::new("disturbance.turbulence", e.to_string()))?,
+        ),
+    };
+    let accel = (d.accel_noise_mps2 > 0.0).then(|| {
+        GaussMarkovAccel::new(
+            d.accel_noise_mps2,
+            d.accel_noise_correlation_s,
+            control_dt_s,
+            seeded_rng(scenario.seed, stream + STREAM_ACCEL_DISTURBANCE),
+        )
+    });
+    Ok(Disturbances {
+        position_noise: GaussianNoise::new(
+            d.position_noise_m,
+            seeded_rng(scenario.seed, stream + STREAM_POSITION_NOISE),
+        ),
+        position_delay: DelayLine::new(1e-3 * d.position_latency_ms, control_dt_s),
+        turbulence,
+        accel,
+        mean_wind_mps: d.wind_mps,
+    })
+}
+
+/// The conventional position PID within the vehicle's envelope (the PID outer loop,
+/// the leader–follower baseline and a vehicle link's hold).
+fn position_pid(scenario: &Scenario, inner: &InnerLoop) -> PositionPid {
+    PositionPid::new(
+        scenario.controller.pid,
+        inner.max_horizontal_accel_mps2(),
+        VERTICAL_ACCEL_LIMIT_G * scenario.sim.gravity_mps2,
+    )
+}
+
+/// The scenario's outer loop for UAV `index`.
+fn build_outer_loop(
+    cx: &BuildContext<'_>,
+    index: usize,
+    u: &UavSpec,
+    inner: &InnerLoop,
+) -> Result<AnyOuterLoop, ScenarioError> {
+    let scenario = cx.scenario;
+    // The controllers know their sensor's latency (as PX4's EKF2 is told it).
+    let measurement_delay_steps = DelayLine::new(
+        1e-3 * scenario.disturbance.position_latency_ms,
+        cx.control_dt_s,
+    )
+    .steps();
+    // The conventional position controller with its observer (the PID and the
+    // leader-follower baseline).
+    let pid_loop = || -> Result<PidLoop, ScenarioError> {
+        let observer = ExtendedStateObserver::new(
+            cx.control_dt_s,
+            scenario.controller.observer_bandwidth_radps,
+            u.start_m,
+        )
+        .map_err(|e| ScenarioError::new("controller.observer_bandwidth_radps", e.to_string()))?
+        .with_measurement_delay(measurement_delay_steps);
+        Ok(PidLoop::new(position_pid(scenario, inner), observer))
+    };
+    Ok(match scenario.controller.kind {
+        ControllerKind::PositionPid => AnyOuterLoop::Pid(pid_loop()?),
+        ControllerKind::LeaderFollower => {
+            let (graph, _) = cx
+                .formation
+                .expect("validated: a network controller has a graph");
+            // The leader if it hears it, else its first in-neighbour.
+            let parent_id = (u.leader_gain == 0.0)
+                .then(|| graph.neighbours(index).first().map(|&j| graph.ids()[j]))
+                .flatten();
+            // It sends only to UAVs that follow it.
+            let sends = graph.receivers(index).iter().any(|&r| {
+                scenario.uavs[r].leader_gain == 0.0 && graph.neighbours(r).first() == Some(&index)
+            });
+            AnyOuterLoop::LeaderFollower(LeaderFollowerLoop::new(
+                pid_loop()?,
+                u.id,
+                parent_id,
+                sends,
+            ))
+        }
+        ControllerKind::Formation => {
+            let (graph, design) = cx
+                .formation
+                .expect("validated: a network controller has a graph");
+            let f = &scenario.controller.formation;
+            let cfg = AgentConfig {
+                id: u.id,
+                offset_m: u.offset_m,
+                leader_gain: u.leader_gain,
+                neighbour_ids: (graph.neighbours(index).iter())
+                    .map(|&j| graph.ids()[j])
+                    .collect(),
+                trigger: f.trigger,
+                control_dt_s: cx.control_dt_s,
+                leader_feedforward: f.leader_feedforward,
+                disturbance_compensation: f.disturbance_compensation,
+                max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
+                max_vertical_accel_mps2: VERTICAL_ACCEL_LIMIT_G * scenario.sim.gravity_mps2,
+                actuation: match (scenario.sim.plant, f.observer_input) {
+                    (PlantKind::Quadrotor, ObserverInput::Realised) => {
+                        Some(ActuationLag::of_vehicle(&scenario.vehicle))
+                    }
+                    _ => None,
+                },
+                measurement_delay_steps,
+                estimator: scenario.attack.estimator,
+                detection_margin_s: scenario.attack.detection_margin_s,
+                neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
+            };
+            let agent = FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
+                ScenarioError::new("controller.observer_omega_rad_s", e.to_string())
+            })?;
+            AnyOuterLoop::Formation(agent)
+        }
+    })
+}
+
+/// The UAV's avoider, if the scenario avoids.
+fn build_avoider(scenario: &Scenario, u: &UavSpec, inner: &InnerLoop) -> Option<Avoider> {
+    (scenario.avoidance.config.method != AvoidanceMethod::None).then(|| {
+        Avoider::new(
+            scenario.avoidance.config,
+            u.id,
+            scenario.vehicle.body_radius_m,
+            AccelLimits {
+                horizontal_mps2: inner.max_horizontal_accel_mps2(),
+                vertical_mps2: VERTICAL_ACCEL_LIMIT_G * scenario.sim.gravity_mps2,
+                response_lag_s: match scenario.sim.plant {
+                    PlantKind::Quadrotor => inner_loop_lag_s(&scenario.vehicle),
+                    PlantKind::DoubleIntegrator => 0.0,
+                },
+            },
+        )
+    })
+}
+
+/// The graph's simulated network (links, attack, silences) and what the h1 check
+/// and the summary need of the design.
+fn formation_runtime(
+    scenario: &Scenario,
+    graph: Graph,
+    design: &FormationDesign,
+    attack: &AttackSchedule,
+) -> FormationRuntime {
+    let model = LinkModel {
+        latency_s: scenario.network.latency_s,
+        loss: scenario.network.loss,
+        ..scenario.network.impairments
+    };
+    let ids = graph.ids();
+    let mut links = Vec::with_capacity(graph.link_count());
+    for j in 0..graph.len() {
+        for &i in graph.receivers(j) {
+            let own = (scenario.network.overrides.iter())
+                .find(|(l, _)| *l == [ids[j], ids[i]])
+                .map(|(_, m)| *m);
+            links.push((j, i, own.unwrap_or(model)));
+        }
+    }
+    let index: std::collections::HashMap<u32, usize> =
+        ids.iter().enumerate().map(|(i, &id)| (id, i)).collect();
+    let jammed = (scenario.attack.links.as_ref())
+        .map(|l| l.iter().map(|[a, b]| (index[a], index[b])).collect());
+    let silences: Vec<_> = (scenario.attack.silences.iter())
+        .map(|&(id, a, b)| (index[&id], a, b))
+        .collect();
+    let network = SimNetwork::new(graph.len(), &links, scenario.seed ^ NETWORK_SEED_MIX)
+        .with_attack(attack.clone(), jammed)
+        .with_silences(&silences);
+    let f = &scenario.controller.formation;
+    FormationRuntime {
+        network,
+        xi1: design.gains.xi1,
+        floor: f.trigger.floor,
+        trigger: match scenario.controller.kind {
+            ControllerKind::LeaderFollower => "leader-follower",
+            _ => f.trigger.mode.name(),
+        },
+        eta1_min: design.eta1_min,
+        q_weight: design.gains.q_weight,
+        eta1: design.gains.eta1,
+        chosen_gains: f.choose.names(),
+        observer_input: f.observer_input.name(),
+        inner_bandwidth_radps: scenario.inner_bandwidth_radps(),
+        separation_ratio: (scenario.inner_bandwidth_radps())
+            .and_then(|bw| design.separation_ratio(bw)),
+        min_damping: (scenario.actuation_lag()).and_then(|lag| design.min_damping_with_lag(&lag)),
+        graph,
+    }
+}

@@ -1,0 +1,224 @@
+//! What the UAVs do not see, judged against the truth only the simulator has: the
+//! h1 oracle, the leader's reachability during radio outages, whether a detected
+//! denial belongs to an attack, and true geometry (bodies against obstacles and
+//! each other). None of it feeds back into the controllers.
+
+use super::status::{describe_obstacle, CollisionWith, RunStatus};
+use super::uav::Uav;
+use super::{FormationRuntime, Simulation};
+use nalgebra::{Vector3, Vector6};
+use skein_formation::OuterLoop;
+
+/// Above this many UAVs, the smallest separation is only measured between UAVs
+/// the collision check's broad phase lists (pairs within two radii + 1 m).
+const ALL_PAIRS_MAX_UAVS: usize = 64;
+
+/// Range of the sampled (not exact) obstacle clearance when nothing is near (m).
+const FAR_CLEARANCE_RANGE_M: f64 = 5.0;
+
+/// A detection up to this long after an attack window ended still belongs to it
+/// (s): detection waits for a promised message plus the margin, so it lags the
+/// start of an attack and can outlast a short one.
+pub(super) const DETECTION_WINDOW_S: f64 = 1.0;
+
+/// Slack on the trigger floor in the h1 oracle, so that a UAV that holds exactly at
+/// the floor is not counted as a violation by rounding.
+const H1_FLOOR_SLACK: f64 = 1e-9;
+
+/// Start of the attack a detection at `t_s` belongs to: the window under way, or one
+/// that ended less than [`DETECTION_WINDOW_S`] before.
+pub(super) fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -> Option<f64> {
+    schedule
+        .windows()
+        .iter()
+        .rev()
+        .find(|w| w.0 <= t_s && t_s < w.1 + DETECTION_WINDOW_S)
+        .map(|w| w.0)
+}
+
+/// The UAV's own view of the network, judged: a denial it detects now is matched to
+/// the attack under way, and time without the leader is split by whether its own
+/// radio was dead.
+pub(super) fn judge_detection(
+    a: &mut Uav,
+    formation: Option<&FormationRuntime>,
+    node: usize,
+    t_s: f64,
+    dt_s: f64,
+) {
+    let denied = a.outer.is_denied();
+    if denied && !a.denied {
+        let start = formation.and_then(|f| attack_under_way(f.network.attack(), t_s));
+        a.metrics.on_detection(t_s, start);
+    }
+    a.denied = denied;
+    if a.outer.has_lost_leader() {
+        let own_radio_dead = formation.is_some_and(|f| f.network.is_silent(node, t_s));
+        a.metrics.on_lost_leader(t_s, dt_s, own_radio_dead);
+    }
+}
+
+impl Simulation {
+    /// Which UAVs the leader cannot reach while radios are dead (recorded for the
+    /// summary). Needs the whole formation.
+    pub(super) fn check_reachability(&mut self, t: f64) {
+        let Some(f) = self.formation.as_ref() else {
+            return;
+        };
+        if !self.fleet.is_whole() || self.scenario.attack.silences.is_empty() {
+            return;
+        }
+        let removed: Vec<bool> = (0..f.graph.len())
+            .map(|i| f.network.is_silent(i, t))
+            .collect();
+        for id in f.graph.unreachable_without(&removed) {
+            if !self.unreachable.contains(&id) {
+                self.unreachable.push(id);
+            }
+        }
+    }
+
+    /// Counts, for every UAV that did not trigger now, whether the event condition
+    /// h1 holds on the true current information of its neighbours (an oracle only
+    /// the simulator has). Cost: one pass over the links. Needs the whole formation.
+    pub(super) fn check_h1(&mut self) {
+        let t = self.time_s();
+        let Some(f) = self.formation.as_ref() else {
+            return;
+        };
+        if !self.fleet.is_whole() {
+            return;
+        }
+        let states: Vec<_> = self.uavs.iter().map(|a| a.outer.event_state()).collect();
+        let deltas: Vec<Vector6<f64>> = states
+            .iter()
+            .map(|s| s.map_or(Vector6::zeros(), |s| s.delta_hat))
+            .collect();
+        for (i, a) in self.uavs.iter_mut().enumerate() {
+            let Some(state) = states[i] else {
+                continue;
+            };
+            if a.triggered_now {
+                continue;
+            }
+            let mut z = deltas[i] * f.graph.leader_gain(i);
+            for &j in f.graph.neighbours(i) {
+                z += deltas[i] - deltas[j];
+            }
+            if skein_formation::trigger::h1_trips(
+                &state.held_z,
+                &z,
+                f.xi1,
+                f.floor + H1_FLOOR_SLACK,
+            ) {
+                a.metrics.on_h1_violation(t);
+            }
+        }
+    }
+
+    /// True geometry after a plant step: bodies against obstacles and each other.
+    pub(super) fn geometry_check(&mut self, t_s: f64) -> Option<RunStatus> {
+        if self.broadphase.stale(t_s) {
+            self.rebuild_broadphase(t_s);
+        }
+        let r = self.body_radius_m;
+        let mut failure = None;
+        let obstacles = self.map.obstacles();
+        for (i, list) in self.broadphase.obstacles.iter().enumerate() {
+            let a = &mut self.uavs[i];
+            let p = a.airframe.position();
+            for &k in list {
+                let clearance = obstacles[k].signed_distance(&p).0 - r;
+                a.track.min_clearance_m = a.track.min_clearance_m.min(clearance);
+                if clearance < 0.0 && failure.is_none() {
+                    failure = Some(RunStatus::Collision {
+                        uav: a.id,
+                        t_s,
+                        with: describe_obstacle(k, &obstacles[k]),
+                        speed_mps: a.airframe.velocity().norm(),
+                    });
+                }
+            }
+        }
+        for &(i, j) in &self.broadphase.pairs {
+            let (pi, vi) = (
+                self.uavs[i].airframe.position(),
+                self.uavs[i].airframe.velocity(),
+            );
+            let (pj, vj) = (
+                self.uavs[j].airframe.position(),
+                self.uavs[j].airframe.velocity(),
+            );
+            let d = (pi - pj).norm();
+            for k in [i, j] {
+                let tr = &mut self.uavs[k].track;
+                tr.min_centre_distance_m = tr.min_centre_distance_m.min(d);
+            }
+            if d < 2.0 * r && failure.is_none() {
+                failure = Some(RunStatus::Collision {
+                    uav: self.uavs[i].id,
+                    t_s,
+                    with: CollisionWith::Uav(self.uavs[j].id),
+                    speed_mps: (vi - vj).norm(),
+                });
+            }
+        }
+        failure
+    }
+
+    /// The broad phase rebuilt, with the sampled clearances and (for small
+    /// formations) every pair's separation recorded.
+    fn rebuild_broadphase(&mut self, t_s: f64) {
+        let r = self.body_radius_m;
+        let positions: Vec<Vector3<f64>> =
+            self.uavs.iter().map(|a| a.airframe.position()).collect();
+        let vmax = self
+            .uavs
+            .iter()
+            .map(|a| a.airframe.velocity().norm())
+            .fold(0.0, f64::max);
+        self.broadphase.rebuild(t_s, &positions, vmax, &self.map, r);
+        // Sampled values for what is not near enough to be checked exactly.
+        if !self.map.is_empty() {
+            for (i, a) in self.uavs.iter_mut().enumerate() {
+                if self.broadphase.obstacles[i].is_empty() {
+                    if let Some(q) = self.map.nearest(&positions[i], r, FAR_CLEARANCE_RANGE_M) {
+                        a.track.min_clearance_m = a.track.min_clearance_m.min(q.clearance_m);
+                    }
+                }
+            }
+        }
+        if self.uavs.len() <= ALL_PAIRS_MAX_UAVS {
+            for i in 0..positions.len() {
+                for j in i + 1..positions.len() {
+                    let d = (positions[i] - positions[j]).norm();
+                    let ti = &mut self.uavs[i].track;
+                    ti.min_centre_distance_m = ti.min_centre_distance_m.min(d);
+                    let tj = &mut self.uavs[j].track;
+                    tj.min_centre_distance_m = tj.min_centre_distance_m.min(d);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use skein_net::{AttackModel, AttackSchedule};
+
+    #[test]
+    fn a_detection_belongs_to_the_window_under_way_or_just_ended() {
+        let schedule =
+            AttackSchedule::new(&AttackModel::Windows(vec![(2.0, 3.0), (10.0, 11.0)]), 20.0)
+                .unwrap();
+        assert_eq!(attack_under_way(&schedule, 1.9), None);
+        assert_eq!(attack_under_way(&schedule, 2.5), Some(2.0));
+        assert_eq!(
+            attack_under_way(&schedule, 3.0 + DETECTION_WINDOW_S - 0.01),
+            Some(2.0)
+        );
+        assert_eq!(attack_under_way(&schedule, 3.0 + DETECTION_WINDOW_S), None);
+        assert_eq!(attack_under_way(&schedule, 10.2), Some(10.0));
+    }
+}

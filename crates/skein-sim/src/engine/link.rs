@@ -1,0 +1,209 @@
+//! A UAV a vehicle link flies (a ground station or script over MAVLink): the
+//! autopilot modes hold, land and offboard, taken over from the scenario's
+//! controller and handed back (`Auto`).
+
+use super::uav::{Airframe, Uav};
+use crate::vehicle_link::{
+    ModeChange, OffboardSetpoint, VehicleMode, VehicleTelemetry, OFFBOARD_TIMEOUT_S,
+    SETPOINT_VELOCITY_GAIN_PER_S, SETPOINT_VELOCITY_INTEGRAL_PER_S2, VELOCITY_INTEGRAL_MAX_M,
+};
+use nalgebra::Vector3;
+use skein_formation::outer::landing_command;
+use skein_math::rotation::EulerZyx;
+use skein_traj::ReferenceSample;
+use skein_vehicle::position::PositionPid;
+
+/// The autopilot's side of one UAV.
+#[derive(Debug, Clone)]
+pub(super) struct LinkState {
+    pub(super) mode: VehicleMode,
+    /// The newest offboard setpoint and when it came.
+    pub(super) offboard: Option<(f64, OffboardSetpoint)>,
+    pub(super) hold_at_m: Vector3<f64>,
+    pub(super) hold_yaw_rad: f64,
+    pub(super) hold_pid: PositionPid,
+    /// Integral of the offboard velocity error (the autopilot's velocity PI).
+    pub(super) velocity_integral_mps: Vector3<f64>,
+}
+
+impl LinkState {
+    pub(super) fn new(hold_pid: PositionPid, at_m: Vector3<f64>, yaw_rad: f64) -> Self {
+        Self {
+            mode: VehicleMode::Auto,
+            offboard: None,
+            hold_at_m: at_m,
+            hold_yaw_rad: yaw_rad,
+            hold_pid,
+            velocity_integral_mps: Vector3::zeros(),
+        }
+    }
+}
+
+/// The acceleration and heading of a UAV a vehicle link flies (mode not `Auto`).
+pub(super) fn linked_command(
+    a: &mut Uav,
+    t_s: f64,
+    dt_s: f64,
+    vertical_limit_mps2: f64,
+    changes: &mut Vec<ModeChange>,
+) -> (Vector3<f64>, f64) {
+    let p = a.measured_position_m;
+    let v = a.airframe.velocity();
+    if a.link.mode == VehicleMode::Offboard {
+        match a.link.offboard {
+            Some((at, sp)) if t_s - at <= OFFBOARD_TIMEOUT_S => {
+                return offboard_command(a, &sp, &v, dt_s, vertical_limit_mps2);
+            }
+            _ => {
+                let reason = match a.link.offboard {
+                    None => "offboard without a setpoint".to_string(),
+                    Some((at, _)) => {
+                        format!(
+                            "offboard setpoints stopped ({:.2} s since the last)",
+                            t_s - at
+                        )
+                    }
+                };
+                change_mode(a, t_s, VehicleMode::Hold, reason, changes);
+            }
+        }
+    }
+    let l = &mut a.link;
+    let accel = match l.mode {
+        VehicleMode::Land => {
+            landing_command(&p, &v, &Vector3::new(l.hold_at_m.x, l.hold_at_m.y, 0.0))
+        }
+        _ => {
+            let hold = ReferenceSample {
+                position_m: l.hold_at_m,
+                yaw_rad: l.hold_yaw_rad,
+                ..ReferenceSample::default()
+            };
+            l.hold_pid.update(dt_s, &p, &v, &hold)
+        }
+    };
+    (accel, l.hold_yaw_rad)
+}
+
+/// A fresh offboard setpoint: its acceleration plus the velocity PI on its
+/// velocity, within the vehicle's envelope.
+fn offboard_command(
+    a: &mut Uav,
+    sp: &OffboardSetpoint,
+    v: &Vector3<f64>,
+    dt_s: f64,
+    vertical_limit_mps2: f64,
+) -> (Vector3<f64>, f64) {
+    let l = &mut a.link;
+    let mut accel = sp.accel_mps2.unwrap_or_else(Vector3::zeros);
+    if let Some(vs) = sp.velocity_mps {
+        let e = vs - v;
+        let i = (l.velocity_integral_mps + e * dt_s)
+            .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+        l.velocity_integral_mps = i;
+        accel += e * SETPOINT_VELOCITY_GAIN_PER_S + i * SETPOINT_VELOCITY_INTEGRAL_PER_S2;
+    }
+    if let Some(yaw) = sp.yaw_rad {
+        l.hold_yaw_rad = yaw;
+    }
+    let accel = skein_vehicle::position::saturate_accel(
+        accel,
+        a.inner.max_horizontal_accel_mps2(),
+        vertical_limit_mps2,
+    );
+    (accel, l.hold_yaw_rad)
+}
+
+/// Switches `a` to `to`; entering hold or land fixes where.
+pub(super) fn change_mode(
+    a: &mut Uav,
+    t_s: f64,
+    to: VehicleMode,
+    reason: String,
+    changes: &mut Vec<ModeChange>,
+) {
+    if a.link.mode == to {
+        return;
+    }
+    // Bumpless transfer: the velocity loop's integral starts where the acceleration
+    // command was (it carries what the previous controller had learned, e.g. the
+    // weight of a heavier vehicle).
+    a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
+        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+    if matches!(to, VehicleMode::Hold | VehicleMode::Land) {
+        a.link.hold_at_m = a.airframe.position();
+        a.link.hold_yaw_rad = EulerZyx::from_quaternion(&a.airframe.attitude()).yaw_rad;
+    }
+    changes.push(ModeChange {
+        t_s,
+        uav: a.id,
+        from: a.link.mode,
+        to,
+        reason,
+    });
+    a.link.mode = to;
+}
+
+impl super::Simulation {
+    /// Hands UAV `uav` to a vehicle link (`Hold`, `Offboard`, `Land`) or back to
+    /// the scenario's controller (`Auto`). `false` if there is no such UAV.
+    pub fn set_mode(&mut self, uav: u32, mode: VehicleMode, reason: &str) -> bool {
+        let t = self.time_s();
+        let Some(a) = self.uavs.iter_mut().find(|a| a.id == uav) else {
+            return false;
+        };
+        change_mode(a, t, mode, reason.into(), &mut self.mode_changes);
+        true
+    }
+
+    /// Every UAV in `mode` from the start, e.g. a fleet of simulated vehicles
+    /// holding where they are until their links take over (`Hold`).
+    pub fn with_mode(mut self, mode: VehicleMode) -> Self {
+        for a in &mut self.uavs {
+            a.link.mode = mode;
+        }
+        self
+    }
+
+    /// An offboard setpoint for UAV `uav`, received now. `false` if no such UAV.
+    pub fn set_offboard_setpoint(&mut self, uav: u32, sp: OffboardSetpoint) -> bool {
+        let t = self.time_s();
+        match self.uavs.iter_mut().find(|a| a.id == uav) {
+            Some(a) => {
+                a.link.offboard = Some((t, sp));
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The mode changes since the last call.
+    pub fn take_mode_changes(&mut self) -> Vec<ModeChange> {
+        std::mem::take(&mut self.mode_changes)
+    }
+
+    /// What an autopilot would report about UAV `uav` now.
+    pub fn telemetry(&self, uav: u32) -> Option<VehicleTelemetry> {
+        let a = self.uavs.iter().find(|a| a.id == uav)?;
+        let rates = match &a.airframe {
+            Airframe::Quadrotor { state, .. } => state.body_rates_radps,
+            Airframe::PointMass { .. } | Airframe::External { .. } => Vector3::zeros(),
+        };
+        Some(VehicleTelemetry {
+            uav,
+            t_s: self.time_s(),
+            position_m: a.airframe.position(),
+            velocity_mps: a.airframe.velocity(),
+            world_from_body: a.airframe.attitude(),
+            body_rates_radps: rates,
+            mode: a.link.mode,
+            battery_remaining: a.energy.meter.state_of_charge(&a.energy.params),
+            energy_j: a.energy.meter.total_j(),
+            airborne: a.airframe.position().z > AIRBORNE_ABOVE_M,
+        })
+    }
+}
+
+/// A vehicle reports itself airborne above this height (m): clear of the ground
+/// contact model's compression and of sensor noise at rest.
+const AIRBORNE_ABOVE_M: f64 = 0.02;

@@ -1,0 +1,242 @@
+//! The fixed-step, multi-rate engine. One tick is one plant step; the outer loop,
+//! the attitude loop and the logger run every `plant_rate / rate` ticks.
+//!
+//! A tick is a pipeline of phases over state the caller can see, each in its own
+//! module (docs: ARCHITECTURE.md):
+//!
+//! - [`outer`]: the control phase — deliver messages, sense, one
+//!   [`OuterLoop::step`](skein_formation::OuterLoop::step) per UAV, send;
+//! - [`judge`]: what the UAVs do not see — the h1 oracle, the leader's
+//!   reachability, detection judging and true geometry;
+//! - [`report`]: metrics, the trajectory log and the [`Summary`];
+//! - the plant phase, [`uav::Uav::step_plant`] on every UAV.
+//!
+//! [`build`] constructs all of it from a [`Scenario`]; [`member`] flies one UAV of
+//! a distributed formation (its messages in and out through the caller) or a real
+//! vehicle. The clock and the order of the phases are here.
+
+mod build;
+mod judge;
+mod link;
+mod member;
+mod outer;
+mod report;
+pub mod status;
+mod uav;
+
+pub use build::inner_loop_lag_s;
+pub use status::{CollisionWith, DivergedBecause, Outcome, RunStatus};
+
+use crate::metrics::Summary;
+use crate::proximity::Broadphase;
+use crate::record::{EventRow, Recorder};
+use crate::scenario::Scenario;
+use crate::vehicle_link::ModeChange;
+use member::Fleet;
+use nalgebra::Vector3;
+use skein_avoid::ObstacleMap;
+use skein_formation::{Graph, StateMessage};
+use skein_net::SimNetwork;
+use uav::Uav;
+
+/// A running simulation of one scenario.
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    scenario: Scenario,
+    uavs: Vec<Uav>,
+    clock: Clock,
+    status: Option<RunStatus>,
+    formation: Option<FormationRuntime>,
+    /// How early the leader's acceleration is fed forward (inner-loop lag).
+    feedforward_lead_s: f64,
+    parallel_min_uavs: usize,
+    /// UAVs the leader could not reach at some time (radio outages), in order seen.
+    unreachable: Vec<u32>,
+    warnings: Vec<String>,
+    pending_events: Vec<EventRow>,
+    map: ObstacleMap,
+    body_radius_m: f64,
+    broadphase: Broadphase,
+    /// More than one UAV or any obstacle: check true geometry every plant step.
+    checks_geometry: bool,
+    goal_m: Vector3<f64>,
+    /// Which UAVs are flown here and where their broadcasts go.
+    fleet: Fleet,
+    /// Flight-mode changes not yet taken by the caller.
+    mode_changes: Vec<ModeChange>,
+}
+
+/// The tick counter and the rates of the loops, as dividers of the plant rate.
+#[derive(Debug, Clone, Copy)]
+struct Clock {
+    tick: u64,
+    total_ticks: u64,
+    dt_s: f64,
+    control_dt_s: f64,
+    control_div: u64,
+    inner_div: u64,
+    log_div: u64,
+}
+
+impl Clock {
+    fn time_s(&self) -> f64 {
+        self.tick as f64 * self.dt_s
+    }
+}
+
+/// What the engine keeps for the formation controller: the graph, the simulated
+/// network and what the h1 check and the summary need of the design.
+#[derive(Debug, Clone)]
+struct FormationRuntime {
+    graph: Graph,
+    network: SimNetwork<StateMessage>,
+    xi1: f64,
+    floor: f64,
+    trigger: &'static str,
+    eta1_min: Option<f64>,
+    q_weight: f64,
+    eta1: f64,
+    chosen_gains: Vec<&'static str>,
+    observer_input: &'static str,
+    inner_bandwidth_radps: Option<f64>,
+    separation_ratio: Option<f64>,
+    min_damping: Option<f64>,
+}
+
+impl Simulation {
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The UAVs of this simulation, in scenario order.
+    pub fn uav_ids(&self) -> Vec<u32> {
+        self.uavs.iter().map(|a| a.id).collect()
+    }
+
+    /// Formations of at least `n` UAVs step their plants in parallel (default 256);
+    /// `usize::MAX` keeps every run sequential. Results do not depend on it.
+    pub fn with_parallel_threshold(mut self, n: usize) -> Self {
+        self.parallel_min_uavs = n.max(1);
+        self
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.clock.time_s()
+    }
+
+    pub fn total_ticks(&self) -> u64 {
+        self.clock.total_ticks
+    }
+
+    pub fn status(&self) -> Option<&RunStatus> {
+        self.status.as_ref()
+    }
+
+    pub fn is_finished(&self) -> bool {
+        self.status.is_some()
+    }
+
+    /// Stops the run here; the summary then says `interrupted`.
+    pub fn interrupt(&mut self) {
+        let t_s = self.time_s();
+        self.status.get_or_insert(RunStatus::Interrupted { t_s });
+    }
+
+    /// Runs one plant tick (with whatever loops are due) and returns whether the run
+    /// goes on.
+    pub fn step<R: Recorder>(&mut self, recorder: &mut R) -> Result<bool, R::Error> {
+        if self.is_finished() {
+            return Ok(false);
+        }
+        let tick = self.clock.tick;
+        if tick >= self.clock.total_ticks {
+            // Final sample at t = duration.
+            self.control();
+            self.flush_events(recorder)?;
+            self.metrics_and_log(recorder, true)?;
+            self.status = Some(RunStatus::Completed);
+            return Ok(false);
+        }
+        if tick.is_multiple_of(self.clock.control_div) {
+            self.control();
+            self.flush_events(recorder)?;
+            self.metrics_and_log(recorder, tick.is_multiple_of(self.clock.log_div))?;
+        }
+        self.plant_step();
+        if self.is_finished() {
+            // Log the state that ended the run.
+            self.metrics_and_log(recorder, true)?;
+            return Ok(false);
+        }
+        Ok(true)
+    }
+
+    /// Runs to the end. `progress` is called with the simulated time now and then;
+    /// returning `false` from it interrupts the run (status `interrupted`).
+    pub fn run<R: Recorder>(
+        &mut self,
+        recorder: &mut R,
+        mut progress: impl FnMut(f64) -> bool,
+    ) -> Result<Summary, R::Error> {
+        let report_every =
+            (self.scenario.sim.plant_rate_hz as u64 / PROGRESS_CALLS_PER_SIMULATED_S).max(1);
+        while self.step(recorder)? {
+            if self.clock.tick.is_multiple_of(report_every) && !progress(self.time_s()) {
+                self.interrupt();
+                break;
+            }
+        }
+        progress(self.time_s());
+        Ok(self.summary())
+    }
+
+    /// The plant phase: every plant advanced by one step, the results checked, then
+    /// true geometry judged.
+    fn plant_step(&mut self) {
+        let c = self.clock;
+        let inner_tick = c.tick.is_multiple_of(c.inner_div);
+        let t_next = (c.tick + 1) as f64 * c.dt_s;
+        if let Some(status) = self.step_plants(c.dt_s, inner_tick, t_next) {
+            self.status.get_or_insert(status);
+        }
+        if self.checks_geometry && self.status.is_none() {
+            if let Some(status) = self.geometry_check(t_next) {
+                self.status = Some(status);
+            }
+        }
+        self.clock.tick += 1;
+    }
+
+    /// Each UAV's step touches only its own state, so the parallel and the
+    /// sequential paths give identical results; failures are taken in UAV order.
+    fn step_plants(&mut self, dt: f64, inner_tick: bool, t_next: f64) -> Option<RunStatus> {
+        use rayon::prelude::*;
+        if self.uavs.len() >= self.parallel_min_uavs {
+            self.uavs
+                .par_iter_mut()
+                .map(|a| a.step_plant(dt, inner_tick, t_next))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
+                .next()
+        } else {
+            let mut first = None;
+            for a in &mut self.uavs {
+                if let Some(f) = a.step_plant(dt, inner_tick, t_next) {
+                    first.get_or_insert(f);
+                }
+            }
+            first
+        }
+    }
+
+    fn flush_events<R: Recorder>(&mut self, recorder: &mut R) -> Result<(), R::Error> {
+        for e in self.pending_events.drain(..) {
+            recorder.event(&e)?;
+        }
+        Ok(())
+    }
+}
+
+/// How often per simulated second [`Simulation::run`] calls its progress callback.
+const PROGRESS_CALLS_PER_SIMULATED_S: u64 = 20;

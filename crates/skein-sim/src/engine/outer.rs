@@ -1,0 +1,189 @@
+//! The control phase: messages delivered, positions sensed, one
+//! [`OuterLoop::step`] per UAV (or its vehicle link's command), broadcasts sent, the
+//! inner loops' setpoints set; then the judges run.
+
+use super::link::linked_command;
+use super::member::Fleet;
+use super::uav::Uav;
+use super::{FormationRuntime, Simulation};
+use crate::proximity::neighbour_lists;
+use crate::record::EventRow;
+use crate::vehicle_link::{ModeChange, VehicleMode};
+use nalgebra::Vector3;
+use skein_avoid::{AvoidanceMethod, Kinematics, ObstacleMap};
+use skein_formation::{OuterInput, OuterLoop, OuterOutput};
+use skein_traj::ReferenceSample;
+
+/// Everything one UAV's control step reads or writes besides the UAV itself.
+struct ControlContext<'a> {
+    t_s: f64,
+    dt_s: f64,
+    leader: ReferenceSample,
+    leader_ahead: ReferenceSample,
+    vertical_limit_mps2: f64,
+    map: &'a ObstacleMap,
+    formation: Option<&'a mut FormationRuntime>,
+    fleet: &'a mut Fleet,
+    pending_events: &'a mut Vec<EventRow>,
+    mode_changes: &'a mut Vec<ModeChange>,
+}
+
+impl Simulation {
+    /// Outer loop of every UAV at the current time.
+    pub(super) fn control(&mut self) {
+        let t = self.time_s();
+        let leader = self.scenario.leader.sample(t);
+        let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
+        self.deliver_arrivals(t);
+        for a in &mut self.uavs {
+            a.measured_position_m = a.disturbances.measure(a.airframe.position());
+        }
+        let (kin, sensed) = self.sense_others();
+        let mut cx = ControlContext {
+            t_s: t,
+            dt_s: self.clock.control_dt_s,
+            leader,
+            leader_ahead,
+            vertical_limit_mps2: super::build::VERTICAL_ACCEL_LIMIT_G
+                * self.scenario.sim.gravity_mps2,
+            map: &self.map,
+            formation: self.formation.as_mut(),
+            fleet: &mut self.fleet,
+            pending_events: &mut self.pending_events,
+            mode_changes: &mut self.mode_changes,
+        };
+        for (position, (a, sensed_here)) in self.uavs.iter_mut().zip(&sensed).enumerate() {
+            let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+            control_uav(&mut cx, position, a, &others);
+        }
+        self.check_h1();
+        self.check_reachability(t);
+    }
+
+    /// Messages the simulated network delivers now, to the UAVs flown here.
+    fn deliver_arrivals(&mut self, t_s: f64) {
+        let Some(f) = self.formation.as_mut() else {
+            return;
+        };
+        for (to, msg) in f.network.arrivals(t_s) {
+            let Some(position) = self.fleet.position_of(to) else {
+                continue;
+            };
+            let a = &mut self.uavs[position];
+            a.energy.add_messages(0, 1);
+            a.outer.receive(&msg);
+        }
+    }
+
+    /// What each avoider senses of the others: measured positions and velocities
+    /// of the UAVs within its range (on-board relative sensing, not the network).
+    fn sense_others(&self) -> (Vec<Kinematics>, Vec<Vec<usize>>) {
+        let avoid = self.scenario.avoidance.config;
+        if avoid.method == AvoidanceMethod::None || self.uavs.len() <= 1 {
+            return (Vec::new(), vec![Vec::new(); self.uavs.len()]);
+        }
+        let kin: Vec<Kinematics> = self
+            .uavs
+            .iter()
+            .map(|a| Kinematics {
+                position_m: a.measured_position_m,
+                velocity_mps: a.airframe.velocity(),
+            })
+            .collect();
+        let vmax = kin
+            .iter()
+            .map(|k| k.velocity_mps.norm())
+            .fold(0.0, f64::max);
+        // As far as any avoider looks for another UAV.
+        // Two UAVs head-on at the fastest speed seen close at twice it, and both brake.
+        let range = self.uavs[0]
+            .avoider
+            .as_ref()
+            .map_or(0.0, |av| av.reach_m(2.0 * vmax, HEAD_ON_BRAKERS));
+        let positions: Vec<Vector3<f64>> = kin.iter().map(|k| k.position_m).collect();
+        let lists = neighbour_lists(&positions, 2.0 * self.body_radius_m + range);
+        (kin, lists)
+    }
+}
+
+/// A head-on pair: both vehicles brake for each other.
+const HEAD_ON_BRAKERS: f64 = 2.0;
+
+/// One UAV's control step: its slot, its command (from its outer loop or its
+/// vehicle link), its broadcast, and its inner loop's setpoint.
+fn control_uav(cx: &mut ControlContext<'_>, position: usize, a: &mut Uav, others: &[Kinematics]) {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    a.reference = ReferenceSample {
+        position_m: cx.leader.position_m + a.offset_m,
+        ..cx.leader
+    };
+    a.triggered_now = false;
+    a.command.yaw_rad = a.reference.yaw_rad;
+    let velocity_est = if a.link.mode != VehicleMode::Auto {
+        // A vehicle link flies it: offboard setpoints, hold or land, on the
+        // autopilot's navigation solution.
+        let (accel, yaw) = linked_command(a, t, dt, cx.vertical_limit_mps2, cx.mode_changes);
+        a.command.accel_mps2 = accel;
+        a.command.yaw_rad = yaw;
+        a.airframe.velocity()
+    } else {
+        let out = step_outer_loop(cx, a, others);
+        let node = cx.fleet.node(position);
+        record_outer_output(cx, a, node, &out);
+        out.velocity_estimate_mps
+    };
+    a.apply_command(dt, &velocity_est);
+}
+
+/// The scenario's outer loop of `a`, its command shaped by its avoider. The avoider
+/// flies on the vehicle's navigation solution (the measured position; the velocity
+/// an autopilot's estimator provides, here the true one), not on the outer loop's
+/// observer, whose model lags the realised acceleration in hard manoeuvres.
+fn step_outer_loop(cx: &ControlContext<'_>, a: &mut Uav, others: &[Kinematics]) -> OuterOutput {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    let nav = Kinematics {
+        position_m: a.measured_position_m,
+        velocity_mps: a.airframe.velocity(),
+    };
+    let input = OuterInput {
+        t_s: t,
+        dt_s: dt,
+        measured_position_m: a.measured_position_m,
+        slot: &a.reference,
+        leader: &cx.leader,
+        leader_accel_ahead_mps2: cx.leader_ahead.accel_mps2,
+        landing_spot_m: a.departure.landing_spot(t, a.airframe.position()),
+    };
+    let (avoider, track, map) = (&mut a.avoider, &mut a.track, cx.map);
+    let mut shape = |target_m: &Vector3<f64>, nominal_mps2: &Vector3<f64>| match avoider {
+        Some(av) => {
+            let r = av.command(t, &nav, target_m, nominal_mps2, others, map);
+            track.on_step(t, dt, &r);
+            r.accel_mps2
+        }
+        None => *nominal_mps2,
+    };
+    let out = a.outer.step(&input, &mut shape);
+    a.command.accel_mps2 = out.accel_cmd_mps2;
+    out
+}
+
+/// What the engine makes of an outer loop's step: the judged metrics, and its
+/// broadcast sent.
+fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, out: &OuterOutput) {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    if out.absent {
+        a.metrics.on_absent(dt);
+    } else {
+        a.triggered_now = out.triggered;
+        super::judge::judge_detection(a, cx.formation.as_deref(), node, t, dt);
+    }
+    if out.triggered {
+        a.metrics.on_trigger(t);
+    }
+    if let (Some(msg), Some(f)) = (out.broadcast, cx.formation.as_deref_mut()) {
+        a.metrics.on_transmission();
+        a.energy.add_messages(1, 0);
+        cx.fleet.send(f, cx.pending_events, t, node, &msg);
+    }
+}

@@ -1,0 +1,306 @@
+//! How a run ends: [`RunStatus`] with its causes as data, its name in summary.json
+//! as the closed set [`Outcome`], and the validity checks of a plant step.
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use skein_vehicle::plant::{GroundContact, QuadState};
+use std::fmt;
+
+/// Position or speed beyond which a run counts as diverged.
+pub const DIVERGED_POSITION_M: f64 = 1.0e5;
+pub const DIVERGED_SPEED_MPS: f64 = 500.0;
+
+/// The `status` of a run in summary.json and everywhere after the engine: the
+/// engine's own outcomes and the two the distributed launcher adds. Serialised
+/// with the names summary.json has always used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Outcome {
+    Completed,
+    Diverged,
+    AttitudeLimit,
+    Collision,
+    Interrupted,
+    /// A distributed launch: an agent process failed (exited with an error and
+    /// no summary of its own) while the others completed.
+    AgentFailed,
+    /// The run stopped because its outputs could not be written (the recorder
+    /// failed); `status_detail` says why and what was written is kept.
+    Aborted,
+}
+
+impl Outcome {
+    pub const ALL: [Outcome; 7] = [
+        Outcome::Completed,
+        Outcome::Diverged,
+        Outcome::AttitudeLimit,
+        Outcome::Collision,
+        Outcome::Interrupted,
+        Outcome::AgentFailed,
+        Outcome::Aborted,
+    ];
+
+    /// The name in summary.json and the CSV outputs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Outcome::Completed => "completed",
+            Outcome::Diverged => "diverged",
+            Outcome::AttitudeLimit => "attitude_limit",
+            Outcome::Collision => "collision",
+            Outcome::Interrupted => "interrupted",
+            Outcome::AgentFailed => "agent_failed",
+            Outcome::Aborted => "aborted",
+        }
+    }
+
+    /// The outcome of this name, if any.
+    pub fn from_name(name: &str) -> Option<Outcome> {
+        Outcome::ALL.into_iter().find(|o| o.name() == name)
+    }
+}
+
+impl fmt::Display for Outcome {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What a UAV hit.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CollisionWith {
+    Ground,
+    /// An obstacle of the scenario's map, by index, with where it is.
+    Obstacle {
+        index: usize,
+        description: String,
+    },
+    /// Another UAV, by id.
+    Uav(u32),
+}
+
+impl fmt::Display for CollisionWith {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CollisionWith::Ground => f.write_str("the ground"),
+            CollisionWith::Obstacle { description, .. } => f.write_str(description),
+            CollisionWith::Uav(id) => write!(f, "UAV {id}"),
+        }
+    }
+}
+
+/// Why a run diverged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DivergedBecause {
+    NonFinite,
+    /// The state ran away beyond [`DIVERGED_POSITION_M`] or [`DIVERGED_SPEED_MPS`].
+    RanAway {
+        position_m: f64,
+        speed_mps: f64,
+    },
+}
+
+impl fmt::Display for DivergedBecause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            DivergedBecause::NonFinite => f.write_str("non-finite state"),
+            DivergedBecause::RanAway {
+                position_m,
+                speed_mps,
+            } => write!(
+                f,
+                "state ran away (|p| = {position_m:.0} m, |v| = {speed_mps:.0} m/s)"
+            ),
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RunStatus {
+    Completed,
+    /// A state became non-finite or ran away.
+    Diverged {
+        uav: u32,
+        t_s: f64,
+        reason: DivergedBecause,
+    },
+    /// Roll or pitch left assumption (7)'s (−90°, 90°).
+    AttitudeLimit {
+        uav: u32,
+        t_s: f64,
+        roll_deg: f64,
+        pitch_deg: f64,
+    },
+    /// True geometry touched something.
+    Collision {
+        uav: u32,
+        t_s: f64,
+        with: CollisionWith,
+        speed_mps: f64,
+    },
+    /// The caller stopped the run (for example on Ctrl-C).
+    Interrupted {
+        t_s: f64,
+    },
+}
+
+impl RunStatus {
+    pub fn outcome(&self) -> Outcome {
+        match self {
+            RunStatus::Completed => Outcome::Completed,
+            RunStatus::Diverged { .. } => Outcome::Diverged,
+            RunStatus::AttitudeLimit { .. } => Outcome::AttitudeLimit,
+            RunStatus::Collision { .. } => Outcome::Collision,
+            RunStatus::Interrupted { .. } => Outcome::Interrupted,
+        }
+    }
+
+    pub fn name(&self) -> &'static str {
+        self.outcome().name()
+    }
+
+    pub fn detail(&self) -> Option<String> {
+        match self {
+            RunStatus::Completed => None,
+            RunStatus::Diverged { uav, t_s, reason } => Some(format!("UAV {uav} diverged at t = {t_s:.3} s: {reason}")),
+            RunStatus::AttitudeLimit { uav, t_s, roll_deg, pitch_deg } => Some(format!(
+                "UAV {uav} left the attitude limits of assumption (7) at t = {t_s:.3} s (roll {roll_deg:.1}°, pitch {pitch_deg:.1}°)"
+            )),
+            RunStatus::Collision { uav, t_s, with, speed_mps } => {
+                Some(format!("UAV {uav} hit {with} at t = {t_s:.3} s at {speed_mps:.2} m/s"))
+            }
+            RunStatus::Interrupted { t_s } => Some(format!("interrupted at t = {t_s:.3} s")),
+        }
+    }
+}
+
+/// A point mass's (or a reported vehicle's) state makes sense: finite, not run away.
+pub fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option<RunStatus> {
+    if !(p.iter().all(|x| x.is_finite()) && v.iter().all(|x| x.is_finite())) {
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: DivergedBecause::NonFinite,
+        });
+    }
+    if p.norm() > DIVERGED_POSITION_M || v.norm() > DIVERGED_SPEED_MPS {
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: DivergedBecause::RanAway {
+                position_m: p.norm(),
+                speed_mps: v.norm(),
+            },
+        });
+    }
+    None
+}
+
+/// A quadrotor's state after a step: finite, on or above the ground without an
+/// impact, within assumption (7)'s attitude limits.
+pub fn check_quadrotor(
+    uav: u32,
+    t_s: f64,
+    s: &QuadState,
+    contact: GroundContact,
+) -> Option<RunStatus> {
+    if !s.is_finite() {
+        return Some(RunStatus::Diverged {
+            uav,
+            t_s,
+            reason: DivergedBecause::NonFinite,
+        });
+    }
+    if let Some(st) = check_finite(uav, t_s, &s.position_m, &s.velocity_mps) {
+        return Some(st);
+    }
+    if let GroundContact::Impact { vertical_speed_mps } = contact {
+        return Some(RunStatus::Collision {
+            uav,
+            t_s,
+            with: CollisionWith::Ground,
+            speed_mps: -vertical_speed_mps,
+        });
+    }
+    // Assumption (7): |φ| < π/2, |θ| < π/2. Body z pointing below the horizon means
+    // |roll| or |pitch| reached 90°; pitch is read directly from the Euler angles.
+    let e = s.euler();
+    let body_z_up = (s.world_from_body * Vector3::z()).z;
+    let limit = std::f64::consts::FRAC_PI_2 - 1e-6;
+    if body_z_up <= 0.0 || e.roll_rad.abs() >= limit || e.pitch_rad.abs() >= limit {
+        return Some(RunStatus::AttitudeLimit {
+            uav,
+            t_s,
+            roll_deg: e.roll_rad.to_degrees(),
+            pitch_deg: e.pitch_rad.to_degrees(),
+        });
+    }
+    None
+}
+
+/// An obstacle as a collision names it.
+pub fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> CollisionWith {
+    let description = match o {
+        skein_avoid::Obstacle::Column { center_m, .. } => format!(
+            "obstacle[{index}] (column at ({:.2}, {:.2}))",
+            center_m.x, center_m.y
+        ),
+        skein_avoid::Obstacle::Sphere { center_m, .. } => format!(
+            "obstacle[{index}] (sphere at ({:.2}, {:.2}, {:.2}))",
+            center_m.x, center_m.y, center_m.z
+        ),
+        skein_avoid::Obstacle::Box { min_m, max_m } => format!(
+            "obstacle[{index}] (box from ({:.2}, {:.2}, {:.2}) to ({:.2}, {:.2}, {:.2}))",
+            min_m.x, min_m.y, min_m.z, max_m.x, max_m.y, max_m.z
+        ),
+    };
+    CollisionWith::Obstacle { index, description }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn outcomes_keep_their_summary_names_both_ways() {
+        for o in Outcome::ALL {
+            let json = serde_json::to_string(&o).unwrap();
+            assert_eq!(json, format!("\"{}\"", o.name()));
+            assert_eq!(serde_json::from_str::<Outcome>(&json).unwrap(), o);
+            assert_eq!(Outcome::from_name(o.name()), Some(o));
+        }
+        assert_eq!(Outcome::from_name("finished"), None);
+    }
+
+    #[test]
+    fn a_collision_names_what_was_hit_as_before() {
+        let s = RunStatus::Collision {
+            uav: 2,
+            t_s: 1.5,
+            with: CollisionWith::Uav(3),
+            speed_mps: 0.25,
+        };
+        assert_eq!(s.outcome(), Outcome::Collision);
+        assert_eq!(
+            s.detail().unwrap(),
+            "UAV 2 hit UAV 3 at t = 1.500 s at 0.25 m/s"
+        );
+        assert_eq!(CollisionWith::Ground.to_string(), "the ground");
+    }
+
+    #[test]
+    fn runaway_and_non_finite_states_are_divergence() {
+        let far = Vector3::new(2.0 * DIVERGED_POSITION_M, 0.0, 0.0);
+        let st = check_finite(1, 0.0, &far, &Vector3::zeros()).unwrap();
+        assert!(matches!(
+            st,
+            RunStatus::Diverged {
+                reason: DivergedBecause::RanAway { .. },
+                ..
+            }
+        ));
+        let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+        assert!(check_finite(1, 0.0, &Vector3::zeros(), &nan).is_some());
+        assert!(check_finite(1, 0.0, &Vector3::zeros(), &Vector3::zeros()).is_none());
+    }
+}

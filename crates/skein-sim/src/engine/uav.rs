@@ -1,0 +1,342 @@
+//! One UAV of the engine: its airframe (plant and state), inner loop, outer loop,
+//! the seeded disturbances and sensor models that act on it, its energy meter and
+//! what the engine measures about it; and the plant phase, [`Uav::step_plant`].
+
+use super::link::LinkState;
+use super::status::{check_finite, check_quadrotor, RunStatus};
+use crate::metrics::UavMetrics;
+use crate::sensor::DelayLine;
+use nalgebra::{UnitQuaternion, Vector3};
+use skein_avoid::{AvoidanceOutput, Avoider};
+use skein_formation::AnyOuterLoop;
+use skein_traj::ReferenceSample;
+use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNoise};
+use skein_vehicle::energy::{EnergyMeter, EnergyParams};
+use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
+use skein_vehicle::plant::{PlantInput, QuadState, QuadrotorPlant};
+use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
+
+// One value per UAV, built once and never moved in the hot loop: the size difference
+// between the variants costs nothing, boxing would cost a pointer chase per step.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub(super) enum Airframe {
+    Quadrotor {
+        plant: QuadrotorPlant,
+        state: QuadState,
+    },
+    PointMass {
+        plant: PointMassPlant,
+        state: PointMassState,
+    },
+    /// A real vehicle flown through a link: its state is what it last reported.
+    External { state: PointMassState },
+}
+
+impl Airframe {
+    pub(super) fn position(&self) -> Vector3<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.position_m,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => state.position_m,
+        }
+    }
+
+    pub(super) fn velocity(&self) -> Vector3<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.velocity_mps,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => state.velocity_mps,
+        }
+    }
+
+    pub(super) fn attitude(&self) -> UnitQuaternion<f64> {
+        match self {
+            Airframe::Quadrotor { state, .. } => state.world_from_body,
+            Airframe::PointMass { state, .. } | Airframe::External { state } => {
+                state.world_from_body
+            }
+        }
+    }
+
+    /// Body rates and rotor speeds (NaN where the airframe has none).
+    pub(super) fn rates_and_rotors(&self) -> (Vector3<f64>, [f64; 4]) {
+        match self {
+            Airframe::Quadrotor { state, .. } => (state.body_rates_radps, state.rotor_speeds_radps),
+            Airframe::PointMass { .. } | Airframe::External { .. } => {
+                (Vector3::repeat(f64::NAN), [f64::NAN; 4])
+            }
+        }
+    }
+}
+
+/// The seeded disturbances and the position sensor of one UAV.
+#[derive(Debug, Clone)]
+pub(super) struct Disturbances {
+    pub(super) position_noise: GaussianNoise,
+    /// The measurement's age when the controller gets it.
+    pub(super) position_delay: DelayLine,
+    pub(super) turbulence: Option<DrydenTurbulence>,
+    pub(super) accel: Option<GaussMarkovAccel>,
+    pub(super) mean_wind_mps: Vector3<f64>,
+}
+
+impl Disturbances {
+    pub(super) fn wind(&self) -> Vector3<f64> {
+        self.mean_wind_mps
+            + self
+                .turbulence
+                .as_ref()
+                .map_or(Vector3::zeros(), |t| t.gust_world_mps())
+    }
+
+    pub(super) fn accel_mps2(&self) -> Vector3<f64> {
+        self.accel
+            .as_ref()
+            .map_or(Vector3::zeros(), |d| d.value_mps2())
+    }
+
+    /// The position measurement the controller gets now of the true `position_m`.
+    pub(super) fn measure(&mut self, position_m: Vector3<f64>) -> Vector3<f64> {
+        let taken = position_m + self.position_noise.sample3();
+        self.position_delay.push(taken)
+    }
+
+    /// Advances the random processes by one control step.
+    pub(super) fn step(&mut self) {
+        if let Some(turb) = self.turbulence.as_mut() {
+            turb.step();
+        }
+        if let Some(dist) = self.accel.as_mut() {
+            dist.step();
+        }
+    }
+}
+
+/// What the inner loops are told to do.
+#[derive(Debug, Clone)]
+pub(super) struct Command {
+    pub(super) setpoint: AttitudeSetpoint,
+    pub(super) accel_mps2: Vector3<f64>,
+    pub(super) yaw_rad: f64,
+    pub(super) rotor_radps: [f64; 4],
+}
+
+/// Energy: the meter and what it needs of the vehicle.
+#[derive(Debug, Clone)]
+pub(super) struct Energy {
+    pub(super) meter: EnergyMeter,
+    pub(super) params: EnergyParams,
+    pub(super) torque_coeff_nm_per_radps2: f64,
+    pub(super) thrust_coeff: f64,
+}
+
+impl Energy {
+    fn add_flight(&mut self, rotor_speeds_radps: &[f64; 4], dt_s: f64) {
+        self.meter.add_flight(
+            &self.params,
+            self.torque_coeff_nm_per_radps2,
+            rotor_speeds_radps,
+            dt_s,
+        );
+    }
+
+    pub(super) fn add_messages(&mut self, sent: u64, received: u64) {
+        self.meter.add_messages(&self.params, sent, received);
+    }
+}
+
+/// A scripted departure: the window in which the UAV lands (radio off) and where.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Departure {
+    pub(super) window_s: Option<(f64, f64)>,
+    pub(super) landing_spot_m: Option<Vector3<f64>>,
+}
+
+impl Departure {
+    /// Where to land at `t_s` if the departure is under way; the spot below where
+    /// the UAV was when it left (`position_m` is its true position).
+    pub(super) fn landing_spot(
+        &mut self,
+        t_s: f64,
+        position_m: Vector3<f64>,
+    ) -> Option<Vector3<f64>> {
+        if self.window_s.is_some_and(|(s0, s1)| t_s >= s0 && t_s < s1) {
+            let p = position_m;
+            Some(
+                *self
+                    .landing_spot_m
+                    .get_or_insert(Vector3::new(p.x, p.y, 0.0)),
+            )
+        } else {
+            self.landing_spot_m = None;
+            None
+        }
+    }
+}
+
+/// What the engine records about avoidance for one UAV.
+#[derive(Debug, Clone)]
+pub(super) struct AvoidTrack {
+    pub(super) min_clearance_m: f64,
+    pub(super) min_centre_distance_m: f64,
+    pub(super) engaged_s: f64,
+    pub(super) last_engaged_s: Option<f64>,
+    /// Last sample with the formation error above the re-form bound, and whether
+    /// the newest sample is.
+    pub(super) last_above_reform_s: Option<f64>,
+    pub(super) above_reform_now: bool,
+    pub(super) stall_times_s: Vec<f64>,
+    pub(super) infeasible_steps: u64,
+    pub(super) goal_time_s: Option<f64>,
+    pub(super) goal_error_m: f64,
+}
+
+impl AvoidTrack {
+    pub(super) fn new() -> Self {
+        Self {
+            min_clearance_m: f64::INFINITY,
+            min_centre_distance_m: f64::INFINITY,
+            engaged_s: 0.0,
+            last_engaged_s: None,
+            last_above_reform_s: None,
+            above_reform_now: false,
+            stall_times_s: Vec::new(),
+            infeasible_steps: 0,
+            goal_time_s: None,
+            goal_error_m: f64::INFINITY,
+        }
+    }
+
+    pub(super) fn on_step(&mut self, t_s: f64, dt_s: f64, out: &AvoidanceOutput) {
+        if out.engaged {
+            self.engaged_s += dt_s;
+            self.last_engaged_s = Some(t_s);
+        }
+        if out.stall_detected {
+            self.stall_times_s.push(t_s);
+        }
+        if out.infeasible {
+            self.infeasible_steps += 1;
+        }
+    }
+}
+
+/// One UAV: airframe, inner and outer loop, disturbances, navigation, energy and
+/// what the engine measures about it.
+#[derive(Debug, Clone)]
+pub(super) struct Uav {
+    pub(super) id: u32,
+    pub(super) logged: bool,
+    pub(super) offset_m: Vector3<f64>,
+    pub(super) airframe: Airframe,
+    pub(super) inner: InnerLoop,
+    pub(super) outer: AnyOuterLoop,
+    pub(super) disturbances: Disturbances,
+    pub(super) command: Command,
+    pub(super) energy: Energy,
+    pub(super) departure: Departure,
+    /// Who flies it (a vehicle link may take over from the scenario's controller).
+    pub(super) link: LinkState,
+    pub(super) avoider: Option<Avoider>,
+    /// The slot this UAV flies to now, and its newest position measurement.
+    pub(super) reference: ReferenceSample,
+    pub(super) measured_position_m: Vector3<f64>,
+    /// Set by the control phase for the judges: it triggered now, it was cut off.
+    pub(super) triggered_now: bool,
+    pub(super) denied: bool,
+    pub(super) metrics: UavMetrics,
+    pub(super) track: AvoidTrack,
+}
+
+impl Uav {
+    /// One plant step (with the attitude loop when it is due) and its validity check.
+    pub(super) fn step_plant(
+        &mut self,
+        dt: f64,
+        inner_tick: bool,
+        t_next: f64,
+    ) -> Option<RunStatus> {
+        let wind = self.disturbances.wind();
+        let dist = self.disturbances.accel_mps2();
+        let cmd = &mut self.command;
+        match &mut self.airframe {
+            Airframe::Quadrotor { plant, state } => {
+                if inner_tick {
+                    cmd.rotor_radps = self
+                        .inner
+                        .rotor_commands(
+                            &cmd.setpoint,
+                            &state.world_from_body,
+                            &state.body_rates_radps,
+                            &state.rotor_speeds_radps,
+                        )
+                        .rotor_speed_cmd_radps;
+                }
+                let input = PlantInput {
+                    rotor_speed_cmd_radps: cmd.rotor_radps,
+                    wind_world_mps: wind,
+                    accel_disturbance_mps2: dist,
+                };
+                let (next, contact) = plant.step(state, &input, dt);
+                *state = next;
+                self.energy.add_flight(&state.rotor_speeds_radps, dt);
+                check_quadrotor(self.id, t_next, state, contact)
+            }
+            Airframe::PointMass { plant, state } => {
+                let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
+                *state = plant.step(state, &accel, dt);
+                // No rotors: the speeds that would give the commanded thrust.
+                let w =
+                    (cmd.setpoint.thrust_world_n.norm() / (4.0 * self.energy.thrust_coeff)).sqrt();
+                self.energy.add_flight(&[w; 4], dt);
+                state.world_from_body = cmd.setpoint.world_from_body;
+                check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
+            }
+            // The vehicle flies itself; its reports only need to make sense.
+            Airframe::External { state } => {
+                check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
+            }
+        }
+    }
+
+    /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
+    /// its rotors deliver (ESC speeds through the nominal Eq 7) and the
+    /// accelerometer's body-z specific force, and the body z axis in the world
+    /// frame. None on the ground (the accelerometer reads the ground's reaction
+    /// there), on the point-mass analysis model and for vehicles flown through a
+    /// link.
+    pub(super) fn thrust_and_specific_force(&self) -> Option<(f64, f64, Vector3<f64>)> {
+        let input = PlantInput {
+            rotor_speed_cmd_radps: self.command.rotor_radps,
+            wind_world_mps: self.disturbances.wind(),
+            accel_disturbance_mps2: self.disturbances.accel_mps2(),
+        };
+        let g = Vector3::new(0.0, 0.0, self.inner.gravity_mps2());
+        match &self.airframe {
+            Airframe::Quadrotor { plant, state } if state.position_m.z > 0.0 => {
+                let accel = plant.derivative(state, &input).accel_mps2;
+                let body_z = state.world_from_body * Vector3::z();
+                Some((
+                    self.inner.delivered_thrust_n(&state.rotor_speeds_radps),
+                    (accel + g).dot(&body_z),
+                    body_z,
+                ))
+            }
+            // The analysis model is the paper's theory: its controller keeps the
+            // nominal mass.
+            _ => None,
+        }
+    }
+
+    /// The inner loop's side of a control step: the mass estimate, the attitude
+    /// setpoint for the command, and the disturbances advanced.
+    pub(super) fn apply_command(&mut self, dt_s: f64, velocity_est: &Vector3<f64>) {
+        if let Some((thrust_n, specific_z, body_z)) = self.thrust_and_specific_force() {
+            self.inner
+                .update_mass_estimate(dt_s, thrust_n, specific_z, &body_z, velocity_est);
+        }
+        self.command.setpoint =
+            self.inner
+                .setpoint(&self.command.accel_mps2, self.command.yaw_rad, velocity_est);
+        self.disturbances.step();
+    }
+}
