@@ -444,6 +444,44 @@ impl FormationAgent {
         leader: &ReferenceSample,
         shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
     ) -> AgentOutput {
+        let (est, z, live) = self.estimate(t_s, measured_position_m, leader);
+        if self.rejoining && !self.rejoined() {
+            // Own slot on the leader's plan (c = 1, no neighbours), nothing sent, until
+            // within REJOIN_DISTANCE_M of it; then back into the consensus.
+            let zd = self.delta_hat;
+            self.held_feedback = -(zd.fixed_rows::<3>(0) * self.design.kp
+                + zd.fixed_rows::<3>(3) * self.design.kv)
+                * self.design.gains.eta1;
+            return self.output(&est, leader, None, false, shape);
+        }
+        let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
+        if lost && !self.lost_leader {
+            self.hold_point_m = est.position_m;
+        }
+        self.lost_leader = lost;
+        let was_denied = self.update_denial(t_s);
+        if self.denied {
+            return self.step_denied(t_s, &est, leader, shape);
+        }
+        // All UAVs re-trigger when communication returns (after the dwell time).
+        self.return_pending |= was_denied;
+        let triggered = self.is_trigger_instant(t_s, &z);
+        if triggered {
+            self.trigger(t_s, z);
+        }
+        let broadcast = (triggered || matches!(self.cfg.trigger.mode, TriggerMode::Event { .. }))
+            .then(|| self.message(t_s, triggered));
+        self.output(&est, leader, broadcast, triggered, shape)
+    }
+
+    /// The observer's estimate from the measurement, δ̂ against the leader's plan,
+    /// and the consensus error z from the live neighbours (with their count).
+    fn estimate(
+        &mut self,
+        t_s: f64,
+        measured_position_m: &Vector3<f64>,
+        leader: &ReferenceSample,
+    ) -> (TranslationalEstimate, Vector6<f64>, usize) {
         let est = self.observer.correct(measured_position_m);
         self.output_error = self.observer.innovation();
         self.velocity_estimate = est.velocity_mps;
@@ -462,30 +500,26 @@ impl FormationAgent {
             live += 1;
         }
         self.z_now = z;
-        if self.rejoining {
-            // Own slot on the leader's plan (c = 1, no neighbours), nothing sent, until
-            // within REJOIN_DISTANCE_M of it; then back into the consensus.
-            let dp = self.delta_hat.fixed_rows::<3>(0).norm();
-            let dv = self.delta_hat.fixed_rows::<3>(3).norm();
-            if dp < REJOIN_DISTANCE_M && dv < REJOIN_DISTANCE_M {
-                self.rejoining = false;
-                self.return_pending = true;
-            } else {
-                let zd = self.delta_hat;
-                self.held_feedback = -(zd.fixed_rows::<3>(0) * self.design.kp
-                    + zd.fixed_rows::<3>(3) * self.design.kv)
-                    * self.design.gains.eta1;
-                return self.output(&est, leader, None, false, shape);
-            }
-        }
-        let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
-        if lost && !self.lost_leader {
-            self.hold_point_m = est.position_m;
-        }
-        self.lost_leader = lost;
+        (est, z, live)
+    }
 
-        // Eq 11 without an oracle: cut off when a neighbour's promised message is
-        // overdue by more than the margin; back when fresh data arrives.
+    /// A UAV flying back to its slot is close enough to rejoin the consensus: it
+    /// stops rejoining and triggers as soon as the dwell time allows.
+    fn rejoined(&mut self) -> bool {
+        let dp = self.delta_hat.fixed_rows::<3>(0).norm();
+        let dv = self.delta_hat.fixed_rows::<3>(3).norm();
+        let close = dp < REJOIN_DISTANCE_M && dv < REJOIN_DISTANCE_M;
+        if close {
+            self.rejoining = false;
+            self.return_pending = true;
+        }
+        close
+    }
+
+    /// Eq 11 without an oracle: cut off when a neighbour's promised message is
+    /// overdue by more than the margin; back when fresh data arrives. Returns
+    /// whether the UAV was cut off before this step.
+    fn update_denial(&mut self, t_s: f64) -> bool {
         let overdue_neighbour = self.neighbours.iter().any(|n| {
             n.latest
                 .is_some_and(|m| t_s > m.next_due_s + self.cfg.detection_margin_s)
@@ -496,137 +530,280 @@ impl FormationAgent {
             self.denied_since_s = t_s;
             self.paper_z = self.held_z;
         }
-        if self.denied {
-            return self.step_denied(t_s, &est, leader, shape);
-        }
-        // All UAVs re-trigger when communication returns (after the dwell time).
-        self.return_pending |= was_denied;
+        was_denied
+    }
 
-        let tc = &self.cfg.trigger;
-        let dt = self.cfg.control_dt_s;
-        let eps = 1e-9;
+    /// Whether `t_s` is a trigger instant under the configured rule.
+    fn is_trigger_instant(&mut self, t_s: f64, z: &Vector6<f64>) -> bool {
+        let tc = self.cfg.trigger;
         let since = self.last_trigger_s.map(|t0| t_s - t0);
-        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - eps);
-        let overdue = since.is_none_or(|s| s >= tc.max_interval_s - eps);
+        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - TIME_EPS_S);
+        let overdue = since.is_none_or(|s| s >= tc.max_interval_s - TIME_EPS_S);
         let g = &self.design.gains;
-        let triggered = (self.return_pending && dwell_ok)
+        (self.return_pending && dwell_ok)
             || match tc.mode {
                 TriggerMode::Continuous => true,
-                TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - eps,
+                TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - TIME_EPS_S,
                 TriggerMode::Event { use_h2 } => {
                     overdue
                         || (dwell_ok
-                            && (trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor)
+                            && (trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor)
                                 || (use_h2
-                                    && trigger::h2_trips(&self.output_error, &z, g.xi2, tc.floor))))
+                                    && trigger::h2_trips(&self.output_error, z, g.xi2, tc.floor))))
                 }
                 TriggerMode::SelfTriggered(rule) => {
-                    if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
-                        // New neighbour data: re-plan from what we know now.
-                        let gin = self.consensus_input(&self.held_feedback);
-                        let elapsed = since.unwrap_or(0.0);
-                        let delay = if trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor) {
-                            0.0
-                        } else {
-                            trigger::predictive_delay_s(
-                                &self.held_z,
-                                &z,
-                                &gin,
-                                g.xi1,
-                                tc.floor,
-                                dt,
-                                elapsed,
-                                tc.max_interval_s,
-                            )
-                        };
-                        let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
-                        // Never later than already promised to the neighbours.
-                        self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
-                    }
-                    self.fresh_data = false;
-                    // The predictive rule also checks h1 every step on what the UAV knows
-                    // without communicating: its own live estimate and its neighbours'
-                    // predicted states. This catches what the model cannot predict
-                    // (saturation, disturbances) and costs no message.
-                    let local_check = rule == SelfTriggerRule::Predictive
-                        && dwell_ok
-                        && trigger::h1_trips(&self.held_z, &z, g.xi1, tc.floor);
-                    overdue || t_s >= self.next_trigger_s - eps || local_check
+                    self.self_trigger_due(rule, t_s, z, since, dwell_ok, overdue)
                 }
-            };
+            }
+    }
 
-        let mut broadcast = None;
-        if triggered {
-            self.return_pending = false;
-            self.held_z = z;
-            // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
-            let zp = z.fixed_rows::<3>(0);
-            let zv = z.fixed_rows::<3>(3);
-            self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * g.eta1;
-            self.last_trigger_s = Some(t_s);
-            self.next_trigger_s = match tc.mode {
-                TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
-                TriggerMode::Periodic { rate_hz } => t_s + (1.0 / rate_hz).max(dt),
-                TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => {
-                    let reports: Vec<NeighbourReport> = self
-                        .neighbours
-                        .iter()
-                        .filter_map(|n| n.latest)
-                        .map(|m| NeighbourReport {
-                            z: v6(&m.z),
-                            output_error: Vector3::from_column_slice(&m.output_error_m),
-                        })
-                        .collect();
-                    let tau = trigger::paper_interval_s(
-                        &self.design,
-                        &z,
-                        &self.output_error,
-                        self.cfg.leader_gain,
-                        &reports,
-                        tc.clip_ratio,
-                        dt,
-                    );
-                    t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
-                }
-                TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
-                    let gin = self.consensus_input(&self.held_feedback);
-                    let delay = trigger::predictive_delay_s(
-                        &z,
-                        &z,
-                        &gin,
-                        g.xi1,
-                        tc.floor,
-                        dt,
-                        0.0,
-                        tc.max_interval_s,
-                    );
-                    t_s + delay.max(tc.min_dwell_s)
-                }
+    /// The self-triggered rules between their scheduled instants: the predictive
+    /// rule re-plans on fresh neighbour data and checks h1 on what it knows.
+    fn self_trigger_due(
+        &mut self,
+        rule: SelfTriggerRule,
+        t_s: f64,
+        z: &Vector6<f64>,
+        since: Option<f64>,
+        dwell_ok: bool,
+        overdue: bool,
+    ) -> bool {
+        let tc = self.cfg.trigger;
+        let g = self.design.gains;
+        let dt = self.cfg.control_dt_s;
+        if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
+            // New neighbour data: re-plan from what we know now.
+            let gin = self.consensus_input(&self.held_feedback);
+            let elapsed = since.unwrap_or(0.0);
+            let delay = if trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor) {
+                0.0
+            } else {
+                trigger::predictive_delay_s(
+                    &self.held_z,
+                    z,
+                    &gin,
+                    g.xi1,
+                    tc.floor,
+                    dt,
+                    elapsed,
+                    tc.max_interval_s,
+                )
             };
+            let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
+            // Never later than already promised to the neighbours.
+            self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
         }
-        if triggered || matches!(tc.mode, TriggerMode::Event { .. }) {
-            self.seq += 1;
-            broadcast = Some(StateMessage {
-                sender: self.cfg.id,
-                seq: self.seq,
-                stamp_s: t_s,
-                kind: if triggered {
-                    MessageKind::Trigger
-                } else {
-                    MessageKind::Monitor
-                },
-                delta_hat: self.delta_hat.into(),
-                z: self.held_z.into(),
-                feedback_mps2: self.held_feedback.into(),
-                output_error_m: self.output_error.into(),
-                // What this UAV promises its receivers: its next scheduled message.
-                next_due_s: match tc.mode {
-                    TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
-                    _ => self.next_trigger_s.min(t_s + tc.max_interval_s),
-                },
-            });
-        }
+        self.fresh_data = false;
+        // The predictive rule also checks h1 every step on what the UAV knows
+        // without communicating: its own live estimate and its neighbours'
+        // predicted states. This catches what the model cannot predict
+        // (saturation, disturbances) and costs no message.
+        let local_check = rule == SelfTriggerRule::Predictive
+            && dwell_ok
+            && trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor);
+        overdue || t_s >= self.next_trigger_s - TIME_EPS_S || local_check
+    }
 
-        self.output(&est, leader, broadcast, triggered, shape)
+    /// A trigger instant: z held, Eq 18's control updated, the next instant
+    /// scheduled.
+    fn trigger(&mut self, t_s: f64, z: Vector6<f64>) {
+        self.return_pending = false;
+        self.held_z = z;
+        // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
+        let zp = z.fixed_rows::<3>(0);
+        let zv = z.fixed_rows::<3>(3);
+        self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * self.design.gains.eta1;
+        self.last_trigger_s = Some(t_s);
+        self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
+    }
+
+    /// When the configured rule triggers next after a trigger at `t_s` with `z`.
+    fn next_instant_after_trigger(&self, t_s: f64, z: &Vector6<f64>) -> f64 {
+        let tc = &self.cfg.trigger;
+        let dt = self.cfg.control_dt_s;
+        match tc.mode {
+            TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
+            TriggerMode::Periodic { rate_hz } => t_s + (1.0 / rate_hz).max(dt),
+            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => {
+                let reports: Vec<NeighbourReport> = self
+                    .neighbours
+                    .iter()
+                    .filter_map(|n| n.latest)
+                    .map(|m| NeighbourReport {
+                        z: v6(&m.z),
+                        output_error: Vector3::from_column_slice(&m.output_error_m),
+                    })
+                    .collect();
+                let tau = trigger::paper_interval_s(
+                    &self.design,
+                    z,
+                    &self.output_error,
+                    self.cfg.leader_gain,
+                    &reports,
+                    tc.clip_ratio,
+                    dt,
+                );
+                t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
+            }
+            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
+                let gin = self.consensus_input(&self.held_feedback);
+                let delay = trigger::predictive_delay_s(
+                    z,
+                    z,
+                    &gin,
+                    self.design.gains.xi1,
+                    tc.floor,
+                    dt,
+                    0.0,
+                    tc.max_interval_s,
+                );
+                t_s + delay.max(tc.min_dwell_s)
+            }
+        }
+    }
+
+    /// The message of this step: a trigger, or (event rule) a monitor message.
+    fn message(&mut self, t_s: f64, triggered: bool) -> StateMessage {
+        let tc = &self.cfg.trigger;
+        self.seq += 1;
+        StateMessage {
+            sender: self.cfg.id,
+            seq: self.seq,
+            stamp_s: t_s,
+            kind: if triggered {
+                MessageKind::Trigger
+            } else {
+                MessageKind::Monitor
+            },
+            delta_hat: self.delta_hat.into(),
+            z: self.held_z.into(),
+            feedback_mps2: self.held_feedback.into(),
+            output_error_m: self.output_error.into(),
+            // What this UAV promises its receivers: its next scheduled message.
+            next_due_s: match tc.mode {
+                TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + self.cfg.control_dt_s,
+                _ => self.next_trigger_s.min(t_s + tc.max_interval_s),
+            },
+        }
+    }
+}
+
+/// Slack on trigger-time comparisons (s), so that a schedule that falls on a
+/// control step is met despite rounding.
+const TIME_EPS_S: f64 = 1e-9;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::design::FormationGains;
+    use crate::graph::Graph;
+
+    const DT_S: f64 = 0.01;
+
+    /// UAV 2 of a pair: it hears the leader (c = 1) and UAV 1.
+    fn agent(mode: TriggerMode) -> FormationAgent {
+        let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 1.0]).unwrap();
+        let design = FormationDesign::new(FormationGains::default(), &graph).unwrap();
+        let cfg = AgentConfig {
+            id: 2,
+            offset_m: Vector3::new(0.0, 1.0, 0.0),
+            leader_gain: 1.0,
+            neighbour_ids: vec![1],
+            trigger: TriggerConfig {
+                mode,
+                ..TriggerConfig::default()
+            },
+            control_dt_s: DT_S,
+            leader_feedforward: true,
+            disturbance_compensation: false,
+            max_horizontal_accel_mps2: 8.0,
+            max_vertical_accel_mps2: 8.0,
+            actuation: None,
+            measurement_delay_steps: 0,
+            estimator: DenialEstimator::Predictive,
+            detection_margin_s: 0.05,
+            neighbour_timeout_s: 1.0,
+        };
+        FormationAgent::new(cfg, design, Vector3::new(0.0, 1.0, 0.0)).unwrap()
+    }
+
+    fn hover() -> ReferenceSample {
+        ReferenceSample::default()
+    }
+
+    #[test]
+    fn the_first_step_triggers_and_promises_the_next_message() {
+        let mut a = agent(TriggerMode::SelfTriggered(SelfTriggerRule::Predictive));
+        let out = a.step(0.0, &Vector3::new(0.0, 1.0, 0.0), &hover());
+        let msg = out.broadcast.expect("a trigger broadcasts");
+        assert!(out.triggered && msg.kind == MessageKind::Trigger && msg.seq == 1);
+        assert!(msg.next_due_s > 0.0 && msg.next_due_s <= a.config().trigger.max_interval_s);
+        // On its slot and at rest: nothing to correct.
+        assert!(out.accel_cmd_mps2.norm() < 1e-9, "{}", out.accel_cmd_mps2);
+    }
+
+    #[test]
+    fn off_its_slot_the_agent_pulls_back_towards_it() {
+        let mut a = agent(TriggerMode::Continuous);
+        let out = a.step(0.0, &Vector3::new(0.5, 1.0, 0.0), &hover());
+        assert!(out.accel_cmd_mps2.x < 0.0, "{}", out.accel_cmd_mps2);
+        assert!(a.delta_hat()[0] > 0.0);
+    }
+
+    #[test]
+    fn periodic_triggering_keeps_its_rate() {
+        let mut a = agent(TriggerMode::Periodic { rate_hz: 10.0 });
+        let p = Vector3::new(0.0, 1.0, 0.0);
+        let triggers = (0..100)
+            .filter(|k| a.step(*k as f64 * DT_S, &p, &hover()).triggered)
+            .count();
+        assert_eq!(triggers, 10);
+    }
+
+    #[test]
+    fn an_overdue_neighbour_is_a_denial_and_its_return_ends_it() {
+        let mut a = agent(TriggerMode::SelfTriggered(SelfTriggerRule::Predictive));
+        let p = Vector3::new(0.0, 1.0, 0.0);
+        let heard = |seq: u64, t_s: f64| StateMessage {
+            sender: 1,
+            seq,
+            stamp_s: t_s,
+            kind: MessageKind::Trigger,
+            delta_hat: [0.0; 6],
+            z: [0.0; 6],
+            feedback_mps2: [0.0; 3],
+            output_error_m: [0.0; 3],
+            next_due_s: t_s + 0.1,
+        };
+        assert!(a.receive(&heard(1, 0.0)));
+        assert!(!a.receive(&heard(1, 0.0)), "a duplicate is ignored");
+        a.step(0.05, &p, &hover());
+        assert!(!a.is_denied());
+        // Due at 0.1 s, margin 0.05 s: cut off after 0.15 s.
+        a.step(0.2, &p, &hover());
+        assert!(a.is_denied());
+        assert!(a.receive(&heard(2, 0.2)));
+        a.step(0.21, &p, &hover());
+        assert!(!a.is_denied());
+    }
+
+    #[test]
+    fn a_departed_uav_tracks_silently_and_rejoins_near_its_slot() {
+        let mut a = agent(TriggerMode::Continuous);
+        a.track_only(&Vector3::new(3.0, 1.0, 0.0), &Vector3::zeros());
+        assert!(a.is_rejoining());
+        // Far from the slot: flies to it on the plan alone, sends nothing.
+        let out = a.step(0.0, &Vector3::new(3.0, 1.0, 0.0), &hover());
+        assert!(out.broadcast.is_none() && !out.triggered && a.is_rejoining());
+        // Back on the slot (the observer converges): rejoins and triggers.
+        let mut rejoined = false;
+        for k in 1..400 {
+            let out = a.step(k as f64 * DT_S, &Vector3::new(0.0, 1.0, 0.0), &hover());
+            if out.triggered {
+                rejoined = true;
+                break;
+            }
+        }
+        assert!(rejoined && !a.is_rejoining());
     }
 }

@@ -240,3 +240,105 @@ impl Simulation {
 
 /// How often per simulated second [`Simulation::run`] calls its progress callback.
 const PROGRESS_CALLS_PER_SIMULATED_S: u64 = 20;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::{MemoryRecorder, NullRecorder};
+    use crate::scenario::{ControllerKind, ControllerSpec, SimConfig, UavSpec};
+    use skein_traj::Trajectory;
+    use skein_vehicle::Preset;
+
+    /// A hovering pair on a two-way link, flown by `kind`.
+    fn pair(kind: ControllerKind) -> Scenario {
+        let vehicle = Preset::Iris.params();
+        let mut controller = ControllerSpec::default_for(&vehicle);
+        controller.kind = kind;
+        let uav = |id: u32, y_m: f64, leader_gain: f64| UavSpec {
+            id,
+            start_m: Vector3::new(0.0, y_m, 2.0),
+            offset_m: Vector3::new(0.0, y_m, 0.0),
+            start_yaw_rad: 0.0,
+            leader_gain,
+        };
+        let mut scenario = Scenario {
+            name: "engine-test".into(),
+            duration_s: 2.0,
+            seed: 7,
+            sim: SimConfig::default(),
+            vehicle_preset: Preset::Iris,
+            controller,
+            vehicle,
+            leader: Trajectory::hover(Vector3::new(0.0, 0.0, 2.0), 0.0),
+            uavs: vec![uav(1, -1.0, 1.0), uav(2, 1.0, 0.0)],
+            disturbance: Default::default(),
+            network: Default::default(),
+            attack: Default::default(),
+            avoidance: Default::default(),
+        };
+        scenario.network.links = vec![[1, 2], [2, 1]];
+        scenario
+    }
+
+    #[test]
+    fn a_tick_runs_the_control_phase_then_the_plant_phase() {
+        let mut sim = Simulation::new(pair(ControllerKind::Formation)).unwrap();
+        let mut rec = MemoryRecorder::default();
+        assert!(sim.step(&mut rec).unwrap());
+        // The control phase logged both UAVs at t = 0 and the first triggers went out.
+        assert_eq!(rec.rows.len(), 2);
+        assert_eq!(rec.rows[0].t_s, 0.0);
+        assert_eq!(rec.events.len(), 2);
+        assert!(rec.events.iter().all(|e| e.kind == "trigger"));
+        // The plant phase advanced the clock by one plant step.
+        assert_eq!(sim.time_s(), sim.clock.dt_s);
+    }
+
+    #[test]
+    fn every_outer_loop_runs_through_the_same_phases_to_completion() {
+        for kind in [
+            ControllerKind::PositionPid,
+            ControllerKind::LeaderFollower,
+            ControllerKind::Formation,
+        ] {
+            let mut sim = Simulation::new(pair(kind)).unwrap();
+            let summary = sim.run(&mut NullRecorder, |_| true).unwrap();
+            assert_eq!(summary.status, Outcome::Completed, "{kind:?}");
+            assert_eq!(summary.plant_steps, sim.total_ticks());
+            let sends = summary.formation.map_or(0, |f| f.transmissions_total);
+            match kind {
+                ControllerKind::PositionPid => assert_eq!(sends, 0),
+                // UAV 2 follows UAV 1, which sends every control step.
+                ControllerKind::LeaderFollower => assert!(sends > 100, "{sends}"),
+                ControllerKind::Formation => assert!(sends > 0, "{sends}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_member_sends_into_its_outbox_and_judges_nothing_it_cannot_see() {
+        let mut sim = Simulation::member(pair(ControllerKind::Formation), 2).unwrap();
+        assert_eq!(sim.member_uav(), Some(2));
+        assert_eq!(
+            (sim.member_sources(), sim.member_receivers()),
+            (vec![1], vec![1])
+        );
+        sim.step(&mut NullRecorder).unwrap();
+        let out = sim.take_outbox();
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].sender, 2);
+        assert!(sim.take_outbox().is_empty(), "taken once");
+        // The whole-formation simulation has no outbox.
+        let mut whole = Simulation::new(pair(ControllerKind::Formation)).unwrap();
+        whole.step(&mut NullRecorder).unwrap();
+        assert!(whole.take_outbox().is_empty() && whole.member_uav().is_none());
+    }
+
+    #[test]
+    fn an_interrupted_run_says_so_and_keeps_its_time() {
+        let mut sim = Simulation::new(pair(ControllerKind::PositionPid)).unwrap();
+        let summary = sim.run(&mut NullRecorder, |t| t < 0.5).unwrap();
+        assert_eq!(summary.status, Outcome::Interrupted);
+        assert!(summary.simulated_s >= 0.5 && summary.simulated_s < 1.0);
+    }
+}
