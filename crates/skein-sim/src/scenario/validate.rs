@@ -1,0 +1,599 @@
+//! [`Scenario::validated_parts`]: the semantic checks of a scenario, one function
+//! per section in the order a file reads, each error naming the offending field.
+
+use super::{finite3, ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError};
+use skein_avoid::ObstacleMap;
+use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
+use skein_formation::Graph;
+use skein_vehicle::inner::inner_loop_bandwidth_radps;
+
+/// What validation builds on the way: the formation's graph and design (network
+/// controllers only), and the obstacle map (with the random field drawn once).
+pub type ValidatedParts = (Option<(Graph, FormationDesign)>, ObstacleMap);
+
+/// The longest run a scenario may ask for (s): a day; longer studies are split.
+const MAX_DURATION_S: f64 = 86_400.0;
+/// The quadrotor plant's slowest rate (Hz): 2.5 RK4 steps per 12.5 ms motor time
+/// constant (the Iris's, which the check was set for), for the motor dynamics to
+/// stay accurate.
+const QUADROTOR_MIN_PLANT_RATE_HZ: u32 = 200;
+/// The largest position-measurement latency the delay model allows (ms).
+const MAX_POSITION_LATENCY_MS: f64 = 1000.0;
+/// The plausible range of the true mass over the nominal one.
+const MASS_SCALE_RANGE: std::ops::RangeInclusive<f64> = 0.2..=5.0;
+/// Observers must stay below this fraction of the control loop's Nyquist rate.
+const OBSERVER_MAX_NYQUIST_FRACTION: f64 = 0.5;
+
+impl Scenario {
+    /// Validates and returns what it built on the way: the formation's graph and
+    /// design, and the obstacle map (with the random field drawn once).
+    pub fn validated_parts(&self) -> Result<ValidatedParts, ScenarioError> {
+        self.check_run()?;
+        self.check_disturbance()?;
+        self.check_uavs()?;
+        self.check_network()?;
+        self.check_leader_gains()?;
+        self.check_avoidance()?;
+        let map = self.obstacle_map()?;
+        self.check_starts(&map)?;
+        let formation = if self.controller.kind.uses_network() {
+            Some(self.check_formation()?)
+        } else {
+            None
+        };
+        self.check_outer_controller()?;
+        Ok((formation, map))
+    }
+
+    /// Name, duration, the rates and the nominal vehicle.
+    fn check_run(&self) -> Result<(), ScenarioError> {
+        if self.name.trim().is_empty() {
+            return Err(ScenarioError::new("name", "must not be empty"));
+        }
+        if !(self.duration_s > 0.0 && self.duration_s.is_finite()) {
+            return Err(ScenarioError::new(
+                "duration_s",
+                format!("must be a positive number, got {}", self.duration_s),
+            ));
+        }
+        if self.duration_s > MAX_DURATION_S {
+            return Err(ScenarioError::new(
+                "duration_s",
+                "longer than a day; split the study",
+            ));
+        }
+        let s = &self.sim;
+        for (field, rate) in [
+            ("sim.plant_rate_hz", s.plant_rate_hz),
+            ("sim.control_rate_hz", s.control_rate_hz),
+            ("sim.inner_rate_hz", s.inner_rate_hz),
+            ("sim.log_rate_hz", s.log_rate_hz),
+        ] {
+            if rate == 0 {
+                return Err(ScenarioError::new(field, "must be positive"));
+            }
+            if rate > s.plant_rate_hz {
+                return Err(ScenarioError::new(
+                    field,
+                    format!(
+                        "{rate} Hz exceeds sim.plant_rate_hz = {} Hz",
+                        s.plant_rate_hz
+                    ),
+                ));
+            }
+            if !s.plant_rate_hz.is_multiple_of(rate) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!(
+                        "{rate} Hz must divide sim.plant_rate_hz = {} Hz",
+                        s.plant_rate_hz
+                    ),
+                ));
+            }
+        }
+        if s.plant == PlantKind::Quadrotor && s.plant_rate_hz < QUADROTOR_MIN_PLANT_RATE_HZ {
+            return Err(ScenarioError::new(
+                "sim.plant_rate_hz",
+                "the quadrotor plant needs at least 200 Hz (motor lag of 12.5 ms)",
+            ));
+        }
+        if s.inner_rate_hz < s.control_rate_hz {
+            return Err(ScenarioError::new(
+                "sim.inner_rate_hz",
+                format!(
+                    "must be at least sim.control_rate_hz = {}",
+                    s.control_rate_hz
+                ),
+            ));
+        }
+        if !(s.settle_s >= 0.0 && s.settle_s < self.duration_s) {
+            return Err(ScenarioError::new(
+                "sim.settle_s",
+                format!(
+                    "must lie in [0, duration_s = {}), got {}",
+                    self.duration_s, s.settle_s
+                ),
+            ));
+        }
+        if !(s.gravity_mps2 > 0.0 && s.gravity_mps2.is_finite()) {
+            return Err(ScenarioError::new("sim.gravity_mps2", "must be positive"));
+        }
+        self.vehicle
+            .validate(s.gravity_mps2)
+            .map_err(|e| ScenarioError::new(vehicle_field(&e), e.to_string()))?;
+        Ok(())
+    }
+
+    /// Wind, noise, latency and the model errors (and the true vehicle they make).
+    fn check_disturbance(&self) -> Result<(), ScenarioError> {
+        let s = &self.sim;
+        let d = &self.disturbance;
+        finite3("disturbance.wind_mps", &d.wind_mps)?;
+        for (field, value, positive) in [
+            ("disturbance.mass_scale", d.mass_scale, true),
+            ("disturbance.inertia_scale", d.inertia_scale, true),
+            ("disturbance.position_noise_m", d.position_noise_m, false),
+            (
+                "disturbance.position_latency_ms",
+                d.position_latency_ms,
+                false,
+            ),
+            ("disturbance.accel_noise_mps2", d.accel_noise_mps2, false),
+            (
+                "disturbance.accel_noise_correlation_s",
+                d.accel_noise_correlation_s,
+                true,
+            ),
+        ] {
+            let ok = value.is_finite() && if positive { value > 0.0 } else { value >= 0.0 };
+            if !ok {
+                let what = if positive { "positive" } else { "non-negative" };
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a {what} number, got {value}"),
+                ));
+            }
+        }
+        if d.position_latency_ms > MAX_POSITION_LATENCY_MS {
+            return Err(ScenarioError::new(
+                "disturbance.position_latency_ms",
+                format!(
+                    "{} ms is above the {MAX_POSITION_LATENCY_MS} ms this model allows",
+                    d.position_latency_ms
+                ),
+            ));
+        }
+        if !MASS_SCALE_RANGE.contains(&d.mass_scale) {
+            return Err(ScenarioError::new(
+                "disturbance.mass_scale",
+                format!("{} is outside the plausible range [0.2, 5]", d.mass_scale),
+            ));
+        }
+        if let Some(v) = d.turbulence_airspeed_mps {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(ScenarioError::new(
+                    "disturbance.turbulence_airspeed_mps",
+                    format!("must be positive, got {v}"),
+                ));
+            }
+        }
+        if let Some(h) = d.turbulence_altitude_m {
+            if !h.is_finite() {
+                return Err(ScenarioError::new(
+                    "disturbance.turbulence_altitude_m",
+                    "must be finite",
+                ));
+            }
+        }
+        self.true_vehicle().validate(s.gravity_mps2).map_err(|e| {
+            ScenarioError::new(
+                "disturbance.mass_scale",
+                format!("the true vehicle is invalid with these model errors: {e}"),
+            )
+        })?;
+        Ok(())
+    }
+
+    /// At least one UAV; ids unique; starts finite and above the ground.
+    fn check_uavs(&self) -> Result<(), ScenarioError> {
+        if self.uavs.is_empty() {
+            return Err(ScenarioError::new(
+                "uav",
+                "at least one [[uav]] is required",
+            ));
+        }
+        let mut ids: Vec<u32> = Vec::with_capacity(self.uavs.len());
+        for (i, u) in self.uavs.iter().enumerate() {
+            if ids.contains(&u.id) {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].id"),
+                    format!("id {} is used twice", u.id),
+                ));
+            }
+            ids.push(u.id);
+            finite3(&format!("uav[{i}].start_m"), &u.start_m)?;
+            finite3(&format!("uav[{i}].offset_m"), &u.offset_m)?;
+            if u.start_m.z < 0.0 {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_m"),
+                    format!("starts below the ground (z = {})", u.start_m.z),
+                ));
+            }
+            if !u.start_yaw_rad.is_finite() {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_yaw_deg"),
+                    "must be finite",
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The network's latency, loss and impairments, and each link's own.
+    fn check_network(&self) -> Result<(), ScenarioError> {
+        for (field, value) in [
+            ("network.latency_ms", self.network.latency_s),
+            ("network.loss", self.network.loss),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
+        }
+        if self.network.loss > 1.0 {
+            return Err(ScenarioError::new(
+                "network.loss",
+                "is a probability: at most 1",
+            ));
+        }
+        check_link_model("network", &self.network.impairments)?;
+        for (k, (link, model)) in self.network.overrides.iter().enumerate() {
+            let at = format!("network.link[{k}]");
+            if !self.network.links.contains(link) {
+                return Err(ScenarioError::new(
+                    at,
+                    format!("[{}, {}] is not a network link", link[0], link[1]),
+                ));
+            }
+            check_link_model(&at, model)?;
+            for (field, value) in [("latency_ms", model.latency_s), ("loss", model.loss)] {
+                if !(value.is_finite() && value >= 0.0) || (field == "loss" && value > 1.0) {
+                    return Err(ScenarioError::new(
+                        format!("{at}.{field}"),
+                        format!("invalid value {value}"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn check_leader_gains(&self) -> Result<(), ScenarioError> {
+        for (i, u) in self.uavs.iter().enumerate() {
+            if !(u.leader_gain.is_finite() && u.leader_gain >= 0.0) {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].leader_gain"),
+                    format!("must be a non-negative number, got {}", u.leader_gain),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The avoidance method's settings, the re-form and goal bounds, the field.
+    fn check_avoidance(&self) -> Result<(), ScenarioError> {
+        let av = &self.avoidance;
+        av.config
+            .check()
+            .map_err(|(field, msg)| ScenarioError::new(format!("avoidance.{field}"), msg))?;
+        for (field, value) in [
+            ("avoidance.reform_error_m", av.reform_error_m),
+            ("avoidance.goal_tolerance_m", av.goal_tolerance_m),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a positive number, got {value}"),
+                ));
+            }
+        }
+        if let Some(f) = &av.field {
+            if !(f.clear_radius_m.is_finite() && f.clear_radius_m >= 0.0) {
+                return Err(ScenarioError::new(
+                    "field.clear_radius_m",
+                    format!("must be a non-negative number, got {}", f.clear_radius_m),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Nobody may start inside an obstacle or another UAV.
+    fn check_starts(&self, map: &ObstacleMap) -> Result<(), ScenarioError> {
+        let map = &*map;
+        let r = self.vehicle.body_radius_m;
+        for (i, u) in self.uavs.iter().enumerate() {
+            if let Some(q) = map.nearest(&u.start_m, r, 0.0) {
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_m"),
+                    format!(
+                        "UAV {} starts inside obstacle[{}] (clearance {:.3} m)",
+                        u.id, q.index, q.clearance_m
+                    ),
+                ));
+            }
+            for (j, w) in self.uavs.iter().enumerate().take(i) {
+                let d = (u.start_m - w.start_m).norm();
+                if d < 2.0 * r {
+                    return Err(ScenarioError::new(
+                        format!("uav[{i}].start_m"),
+                        format!(
+                            "UAV {} starts {d:.3} m from UAV {} (uav[{j}]): closer than two body radii ({:.3} m)",
+                            u.id,
+                            w.id,
+                            2.0 * r
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A network controller: its triggering settings, its graph and design (held
+    /// to the design margins for the vehicle), and the attack.
+    fn check_formation(&self) -> Result<(Graph, FormationDesign), ScenarioError> {
+        self.check_trigger()?;
+        let graph = self.graph()?;
+        let design = self.design_for(&graph)?;
+        self.check_design_margins(&design)?;
+        self.check_attack()?;
+        Ok((graph, design))
+    }
+
+    fn check_trigger(&self) -> Result<(), ScenarioError> {
+        let f = &self.controller.formation;
+        let t = &f.trigger;
+        if let skein_formation::TriggerMode::Periodic { rate_hz } = t.mode {
+            if !(rate_hz > 0.0 && rate_hz.is_finite()) {
+                return Err(ScenarioError::new(
+                    "controller.periodic_rate_hz",
+                    format!("must be positive, got {rate_hz}"),
+                ));
+            }
+        }
+        for (field, value) in [
+            ("controller.trigger_floor", t.floor),
+            ("controller.min_dwell_s", t.min_dwell_s),
+            ("controller.max_interval_s", t.max_interval_s),
+            ("controller.clip_ratio", t.clip_ratio),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
+        }
+        if t.max_interval_s < t.min_dwell_s {
+            return Err(ScenarioError::new(
+                "controller.max_interval_s",
+                "must be at least controller.min_dwell_s",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The design against the vehicle: the damping through the inner loop's lag
+    /// (realised-input observer), the observer's separation from the inner loop
+    /// (commanded input), the gain condition and the observer's rate.
+    fn check_design_margins(&self, design: &FormationDesign) -> Result<(), ScenarioError> {
+        let s = &self.sim;
+        let f = &self.controller.formation;
+        if let (Some(lag), ObserverInput::Realised, false, true) = (
+            self.actuation_lag(),
+            f.observer_input,
+            f.allow_fast_design,
+            self.controller.kind == ControllerKind::Formation,
+        ) {
+            let zeta = design.min_damping_with_lag(&lag);
+            if let Some(zeta) = zeta.filter(|z| *z < MIN_DAMPING) {
+                let field = if f.choose.q_weight {
+                    "controller.eta1"
+                } else {
+                    "controller.q_weight"
+                };
+                let bw = inner_loop_bandwidth_radps(&self.vehicle);
+                return Err(ScenarioError::new(
+                    field,
+                    format!(
+                        "q_weight = {} with η1 = {} is too fast for the {} vehicle: the formation loop through its {:.2} rad/s inner loop has damping {:.3}, below the margin {MIN_DAMPING} (fastest consensus mode {:.2} rad/s, separation {:.2}; docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
+                        design.gains.q_weight,
+                        design.gains.eta1,
+                        self.vehicle_preset.name(),
+                        bw,
+                        zeta,
+                        design.fastest_mode_radps.unwrap_or(f64::NAN),
+                        design.separation_ratio(bw).unwrap_or(f64::NAN),
+                    ),
+                ));
+            }
+        }
+        if let (Some(bw), ObserverInput::Commanded, false, true) = (
+            self.inner_bandwidth_radps(),
+            f.observer_input,
+            f.allow_fast_design,
+            self.controller.kind == ControllerKind::Formation,
+        ) {
+            let ratio = bw / design.gains.observer_omega_radps;
+            if ratio < OBSERVER_SEPARATION_MARGIN {
+                return Err(ScenarioError::new(
+                    "controller.observer_omega_rad_s",
+                    format!(
+                        "{} rad/s against the {:.2} rad/s inner loop of the {} vehicle: ratio {:.2}, below the margin {OBSERVER_SEPARATION_MARGIN} for observer_input = \"commanded\" (docs/robustness.md); lower it, use observer_input = \"realised\", or set allow_fast_design = true",
+                        design.gains.observer_omega_radps,
+                        bw,
+                        self.vehicle_preset.name(),
+                        ratio
+                    ),
+                ));
+            }
+        }
+        if !design.gain_condition_holds() && !f.allow_low_gain {
+            return Err(ScenarioError::new(
+                "controller.eta1",
+                format!(
+                    "η1 = {} is below the sufficient condition 1/(2 min Re λ(M)) = {:.3}; raise it or set allow_low_gain = true",
+                    f.gains.eta1,
+                    design.eta1_min.unwrap_or(f64::NAN)
+                ),
+            ));
+        }
+        let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
+        if f.gains.observer_omega_radps > OBSERVER_MAX_NYQUIST_FRACTION * nyquist {
+            return Err(ScenarioError::new(
+                "controller.observer_omega_rad_s",
+                "too fast for sim.control_rate_hz",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The attack schedule, the detection settings, outages and jammed links.
+    fn check_attack(&self) -> Result<(), ScenarioError> {
+        let a = &self.attack;
+        skein_net::AttackSchedule::new(&a.model, self.duration_s)
+            .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
+        for (field, value) in [
+            ("attack.detection_margin_s", a.detection_margin_s),
+            ("attack.recovery_bound_m", a.recovery_bound_m),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
+        }
+        for (i, &(id, start, end)) in a.silences.iter().chain(a.departures.iter()).enumerate() {
+            if !self.uavs.iter().any(|u| u.id == id) {
+                return Err(ScenarioError::new(
+                    format!("outage[{i}].uav"),
+                    format!("UAV {id} is not defined"),
+                ));
+            }
+            if !(start.is_finite() && end.is_finite() && start >= 0.0 && end > start) {
+                return Err(ScenarioError::new(
+                    format!("outage[{i}]"),
+                    format!("needs 0 ≤ start_s < end_s, got [{start}, {end}]"),
+                ));
+            }
+        }
+        if !(a.neighbour_timeout_s.is_finite() && a.neighbour_timeout_s >= 0.0) {
+            return Err(ScenarioError::new(
+                "attack.neighbour_timeout_s",
+                "must be a non-negative number",
+            ));
+        }
+        if let Some(links) = &a.links {
+            for l in links {
+                if !self.network.links.contains(l) {
+                    return Err(ScenarioError::new(
+                        "attack.links",
+                        format!("[{}, {}] is not a network link", l[0], l[1]),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The position controller's observer and gains (every controller has them).
+    fn check_outer_controller(&self) -> Result<(), ScenarioError> {
+        let s = &self.sim;
+        let c = &self.controller;
+        if !(c.observer_bandwidth_radps > 0.0 && c.observer_bandwidth_radps.is_finite()) {
+            return Err(ScenarioError::new(
+                "controller.observer_bandwidth_radps",
+                "must be positive",
+            ));
+        }
+        let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
+        if c.observer_bandwidth_radps > OBSERVER_MAX_NYQUIST_FRACTION * nyquist {
+            return Err(ScenarioError::new(
+                "controller.observer_bandwidth_radps",
+                format!(
+                    "{} rad/s is too fast for sim.control_rate_hz = {}",
+                    c.observer_bandwidth_radps, s.control_rate_hz
+                ),
+            ));
+        }
+        let g = &c.pid;
+        for (field, value) in [
+            ("controller.pos_p_xy_per_s", g.pos_p_xy_per_s),
+            ("controller.pos_p_z_per_s", g.pos_p_z_per_s),
+            ("controller.vel_p_xy_per_s", g.vel_p_xy_per_s),
+            ("controller.vel_p_z_per_s", g.vel_p_z_per_s),
+            ("controller.vel_i_xy_per_s2", g.vel_i_xy_per_s2),
+            ("controller.vel_i_z_per_s2", g.vel_i_z_per_s2),
+            ("controller.max_correction_xy_mps", g.max_correction_xy_mps),
+            ("controller.max_correction_z_mps", g.max_correction_z_mps),
+            ("controller.max_integral_mps2", g.max_integral_mps2),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(ScenarioError::new(
+                    field,
+                    format!("must be a non-negative number, got {value}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Probabilities in [0, 1], delays non-negative, bursts that end.
+fn check_link_model(at: &str, imp: &skein_net::LinkModel) -> Result<(), ScenarioError> {
+    let mut probabilities = vec![("duplicate", imp.duplicate), ("reorder", imp.reorder)];
+    if let Some(ge) = imp.burst {
+        probabilities.extend([
+            ("burst_enter_prob", ge.p_good_to_bad),
+            ("burst_exit_prob", ge.p_bad_to_good),
+            ("burst_loss", ge.loss_bad),
+        ]);
+        if ge.p_bad_to_good <= 0.0 {
+            return Err(ScenarioError::new(
+                format!("{at}.burst_exit_prob"),
+                "must be positive (bursts must end)",
+            ));
+        }
+    }
+    for (field, value) in probabilities {
+        if !(value.is_finite() && (0.0..=1.0).contains(&value)) {
+            return Err(ScenarioError::new(
+                format!("{at}.{field}"),
+                format!("is a probability in [0, 1], got {value}"),
+            ));
+        }
+    }
+    for (field, value) in [
+        ("jitter_ms", imp.jitter_s),
+        ("reorder_delay_ms", imp.reorder_delay_s),
+    ] {
+        if !(value.is_finite() && value >= 0.0) {
+            return Err(ScenarioError::new(
+                format!("{at}.{field}"),
+                format!("must be a non-negative number, got {value}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn vehicle_field(e: &skein_vehicle::VehicleError) -> String {
+    match e {
+        skein_vehicle::VehicleError::InvalidParameter { field, .. } => format!("vehicle.{field}"),
+        _ => "vehicle".to_string(),
+    }
+}
