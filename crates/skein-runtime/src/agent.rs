@@ -108,7 +108,7 @@ pub struct Injection {
 pub struct AgentReport {
     pub uav: u32,
     /// As summary.json's status (`completed`, `collision`, `interrupted`, ...).
-    pub status: String,
+    pub status: skein_sim::Outcome,
     pub epoch_unix_ns: u64,
     pub period_s: f64,
     pub simulated_s: f64,
@@ -155,6 +155,69 @@ fn instant_of(epoch_ns: u64) -> Instant {
     }
 }
 
+/// A real vehicle the agent flies through the MAVLink bridge.
+struct Vehicle {
+    options: VehicleLinkOptions,
+    link: skein_mavlink::bridge::AutopilotLink,
+    failsafe: skein_mavlink::bridge::Failsafe,
+    /// The UAV's slot offset from the leader (for the failsafe's slot distance).
+    offset_m: nalgebra::Vector3<f64>,
+}
+
+/// The agent's side of the Zenoh network: its publisher, and the frames of its
+/// in-neighbours as they arrive.
+struct Network {
+    session: zenoh::Session,
+    publisher: zenoh::pubsub::Publisher<'static>,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+    inbound: mpsc::Receiver<Inbound>,
+}
+
+impl Network {
+    fn open(opts: &AgentOptions, name: &str, sources: &[u32]) -> Result<Self> {
+        let session = zenoh::open(opts.zenoh.config()?)
+            .wait()
+            .map_err(|e| anyhow!("zenoh: cannot open a session: {e}"))?;
+        let publisher = session
+            .declare_publisher(state_key(name, opts.uav))
+            .wait()
+            .map_err(|e| anyhow!("zenoh: cannot declare the publisher: {e}"))?;
+        let (tx, inbound) = mpsc::channel::<Inbound>();
+        let mut subscribers = Vec::new();
+        for &source in sources {
+            let tx = tx.clone();
+            let sub = session
+                .declare_subscriber(state_key(name, source))
+                .callback(move |sample| {
+                    // Stamped here, on Zenoh's thread, as close to arrival as we get.
+                    let _ = tx.send(Inbound {
+                        key_sender: source,
+                        frame: sample.payload().to_bytes().into_owned(),
+                        arrived: SystemTime::now(),
+                    });
+                })
+                .wait()
+                .map_err(|e| anyhow!("zenoh: cannot subscribe to UAV {source}: {e}"))?;
+            subscribers.push(sub);
+        }
+        Ok(Self {
+            session,
+            publisher,
+            subscribers,
+            inbound,
+        })
+    }
+
+    fn close(self) {
+        drop(self.subscribers);
+        let _ = self.session.close().wait();
+    }
+}
+
+/// Start-up requests to a vehicle (arm, offboard) begin this long after the start
+/// (s of plant ticks: a fifth of a second) and repeat each second for this many s.
+const STARTUP_REQUESTS_FOR_S: u64 = 10;
+
 /// Runs one UAV to the end of the scenario (or until `stop`), writing
 /// trajectory.csv, events.csv, received.csv, summary.json and runtime.json into
 /// `opts.out`.
@@ -162,96 +225,17 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
     let name = opts.scenario.name.clone();
     let codec =
         Codec::new(formation_id(&name), &opts.key).map_err(|e| anyhow!("formation key: {e}"))?;
-    let slot_offset_m = opts
-        .scenario
-        .uavs
-        .iter()
-        .find(|u| u.id == opts.uav)
-        .map(|u| (u.offset_m, u.start_m));
+    let mut vehicle = open_vehicle(&opts)?;
     let mut sim = match &opts.vehicle {
-        None => Simulation::member(opts.scenario, opts.uav),
-        Some(_) => Simulation::member_external(opts.scenario, opts.uav),
+        None => Simulation::member(opts.scenario.clone(), opts.uav),
+        Some(_) => Simulation::member_external(opts.scenario.clone(), opts.uav),
     }
     .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?;
-    let (offset_m, start_m) = slot_offset_m.expect("member() checked the UAV");
-    let mut vehicle = match &opts.vehicle {
-        None => None,
-        Some(v) => {
-            let origin = match v.local_origin {
-                skein_mavlink::server::LocalOrigin::Start => start_m,
-                skein_mavlink::server::LocalOrigin::World => nalgebra::Vector3::zeros(),
-            };
-            let link = skein_mavlink::bridge::AutopilotLink::open(&v.address, v.signing, origin)
-                .with_context(|| format!("MAVLink vehicle {}", v.address))?;
-            Some((
-                v.clone(),
-                link,
-                skein_mavlink::bridge::Failsafe::new(v.failsafe),
-            ))
-        }
-    };
     let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("{}: cannot create", opts.out.display()))?;
-
-    let session = zenoh::open(opts.zenoh.config()?)
-        .wait()
-        .map_err(|e| anyhow!("zenoh: cannot open a session: {e}"))?;
-    let publisher = session
-        .declare_publisher(state_key(&name, opts.uav))
-        .wait()
-        .map_err(|e| anyhow!("zenoh: cannot declare the publisher: {e}"))?;
-    let (tx, rx) = mpsc::channel::<Inbound>();
-    let mut subscribers = Vec::new();
-    for source in sim.member_sources() {
-        let tx = tx.clone();
-        let sub = session
-            .declare_subscriber(state_key(&name, source))
-            .callback(move |sample| {
-                // Stamped here, on Zenoh's thread, as close to arrival as we get.
-                let _ = tx.send(Inbound {
-                    key_sender: source,
-                    frame: sample.payload().to_bytes().into_owned(),
-                    arrived: SystemTime::now(),
-                });
-            })
-            .wait()
-            .map_err(|e| anyhow!("zenoh: cannot subscribe to UAV {source}: {e}"))?;
-        subscribers.push(sub);
-    }
-    drop(tx);
-
-    let epoch_ns = match opts.epoch {
-        EpochSource::UnixNs(ns) => ns,
-        EpochSource::Handshake => {
-            println!("ready");
-            std::io::stdout().flush()?;
-            let mut line = String::new();
-            std::io::stdin()
-                .read_line(&mut line)
-                .context("reading the epoch from stdin")?;
-            let epoch = line
-                .trim()
-                .parse::<u64>()
-                .with_context(|| format!("epoch from stdin: {:?} is not Unix ns", line.trim()))?;
-            // From now on stdin is the launcher's line to us: `stop`, or its end
-            // (the launcher is gone), ends the run cleanly; no orphaned agents.
-            let stop = Arc::clone(&stop);
-            std::thread::spawn(move || {
-                let mut line = String::new();
-                loop {
-                    line.clear();
-                    match std::io::stdin().read_line(&mut line) {
-                        Ok(0) | Err(_) => break,
-                        Ok(_) if line.trim() == "stop" => break,
-                        Ok(_) => {}
-                    }
-                }
-                stop.store(true, Ordering::SeqCst);
-            });
-            epoch
-        }
-    };
+    let network = Network::open(&opts, &name, &sim.member_sources())?;
+    let epoch_ns = wait_for_epoch(&opts.epoch, &stop)?;
     let pacer = crate::realtime::Pacer::new(instant_of(epoch_ns), period_s);
     // Wire sequence numbers start at the process's start time in microseconds, so
     // frames of a restarted agent are newer than anything it sent before.
@@ -268,11 +252,125 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
             .with_context(|| format!("{}: cannot create", received_path.display()))?,
     );
     writeln!(received_log, "t_s,receiver,sender,seq,latency_s,outcome")?;
-
-    let mut receiver = Receiver::new(codec.clone());
-    let mut report = AgentReport {
+    let mut inbox = Inbox {
+        receiver: Receiver::new(codec.clone()),
+        epoch_ns,
         uav: opts.uav,
-        status: String::new(),
+    };
+    let mut report = new_report(&opts, epoch_ns, period_s);
+    let mut tick: u64 = 0;
+    let result: Result<()> = (|| {
+        loop {
+            if stop.load(Ordering::SeqCst) {
+                sim.interrupt();
+                break;
+            }
+            let (start, late_s) = pacer.wait(tick);
+            let t_now = sim.time_s();
+            inbox.take(&network.inbound, &mut sim, &mut report, &mut received_log)?;
+            let vehicle_state = vehicle.as_mut().and_then(|v| {
+                v.link.poll();
+                let s = v.link.state(Instant::now());
+                if let Some((state, _)) = &s {
+                    sim.set_external_state(state);
+                }
+                s
+            });
+            let going = sim.step(&mut writer)?;
+            for msg in sim.take_outbox() {
+                publish(&network.publisher, &codec, seq_base, &msg, &mut report)?;
+            }
+            if let Some(v) = vehicle.as_mut() {
+                drive_vehicle(v, &sim, tick, vehicle_state.as_ref(), &mut report);
+            }
+            let compute_s = start.elapsed().as_secs_f64();
+            report.timing.record(t_now, period_s, late_s, compute_s);
+            tick += 1;
+            if !going {
+                break;
+            }
+        }
+        Ok(())
+    })();
+    if let (Some(v), Some(r)) = (vehicle.as_ref(), report.vehicle.as_mut()) {
+        r.messages_received = v.link.received;
+        r.setpoints_sent = v.link.setpoints_sent;
+        r.final_mode = v.link.vehicle_mode().map(|m| m.name().to_string());
+    }
+    let summary = sim.summary();
+    report.status = summary.status;
+    report.simulated_s = summary.simulated_s;
+    let finished = writer.finish();
+    received_log.flush()?;
+    write_summary_atomic(&out.join("summary.json"), &summary)?;
+    write_report(&out.join("runtime.json"), &report)?;
+    network.close();
+    result?;
+    finished?;
+    Ok(report)
+}
+
+/// The MAVLink link to the vehicle the agent flies, if it flies one.
+fn open_vehicle(opts: &AgentOptions) -> Result<Option<Vehicle>> {
+    let Some(v) = &opts.vehicle else {
+        return Ok(None);
+    };
+    let Some(u) = opts.scenario.uavs.iter().find(|u| u.id == opts.uav) else {
+        bail!("field `uav`: no UAV {} in the scenario", opts.uav);
+    };
+    let origin = match v.local_origin {
+        skein_mavlink::server::LocalOrigin::Start => u.start_m,
+        skein_mavlink::server::LocalOrigin::World => nalgebra::Vector3::zeros(),
+    };
+    let link = skein_mavlink::bridge::AutopilotLink::open(&v.address, v.signing, origin)
+        .with_context(|| format!("MAVLink vehicle {}", v.address))?;
+    Ok(Some(Vehicle {
+        options: v.clone(),
+        link,
+        failsafe: skein_mavlink::bridge::Failsafe::new(v.failsafe),
+        offset_m: u.offset_m,
+    }))
+}
+
+/// The formation's epoch: given, or (handshake) read from stdin after saying
+/// `ready`; stdin then stays the launcher's line to this agent.
+fn wait_for_epoch(source: &EpochSource, stop: &Arc<AtomicBool>) -> Result<u64> {
+    if let EpochSource::UnixNs(ns) = source {
+        return Ok(*ns);
+    }
+    println!("ready");
+    std::io::stdout().flush()?;
+    let mut line = String::new();
+    std::io::stdin()
+        .read_line(&mut line)
+        .context("reading the epoch from stdin")?;
+    let epoch = line
+        .trim()
+        .parse::<u64>()
+        .with_context(|| format!("epoch from stdin: {:?} is not Unix ns", line.trim()))?;
+    // From now on stdin is the launcher's line to us: `stop`, or its end (the
+    // launcher is gone), ends the run cleanly; no orphaned agents.
+    let stop = Arc::clone(stop);
+    std::thread::spawn(move || {
+        let mut line = String::new();
+        loop {
+            line.clear();
+            match std::io::stdin().read_line(&mut line) {
+                Ok(0) | Err(_) => break,
+                Ok(_) if line.trim() == "stop" => break,
+                Ok(_) => {}
+            }
+        }
+        stop.store(true, Ordering::SeqCst);
+    });
+    Ok(epoch)
+}
+
+/// The report before the first tick (the real-time priority asked for, if any).
+fn new_report(opts: &AgentOptions, epoch_ns: u64, period_s: f64) -> AgentReport {
+    AgentReport {
+        uav: opts.uav,
+        status: skein_sim::Outcome::Interrupted,
         epoch_unix_ns: epoch_ns,
         period_s,
         simulated_s: 0.0,
@@ -299,157 +397,132 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
             address: v.address.clone(),
             ..Default::default()
         }),
-    };
-    let plant_hz = sim.scenario().sim.plant_rate_hz as u64;
-    // With a vehicle: setpoints every `setpoint_div` ticks; the start-up requests
-    // (arm, offboard) from 0.2 s, each second for 10 s.
-    let setpoint_div = opts.vehicle.as_ref().map_or(1, |v| {
-        (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64
-    });
-    let start_tick = plant_hz / 5;
-    let mut tick: u64 = 0;
-    let result: Result<()> = (|| {
-        loop {
-            if stop.load(Ordering::SeqCst) {
-                sim.interrupt();
-                break;
-            }
-            let (start, late_s) = pacer.wait(tick);
-            let t_now = sim.time_s();
-            while let Ok(inb) = rx.try_recv() {
-                report.received += 1;
-                let arrived_s = inb
-                    .arrived
-                    .duration_since(UNIX_EPOCH)
-                    .map_or(0.0, |d| d.as_nanos() as f64 * 1e-9)
-                    - epoch_ns as f64 * 1e-9;
-                let outcome = match receiver.accept(&inb.frame) {
-                    Err(reject) => reject.name(),
-                    Ok(msg) if msg.sender != inb.key_sender => "wrong_key",
-                    Ok(msg) => {
-                        report.accepted += 1;
-                        let latency_s = arrived_s - msg.stamp_s;
-                        report.latency.record(latency_s);
-                        let o = match sim.deliver(&msg) {
-                            Some(LinkOutcome::Delivered) => {
-                                report.injection.delivered += 1;
-                                "delivered"
-                            }
-                            Some(LinkOutcome::Lost) => {
-                                report.injection.lost += 1;
-                                "lost"
-                            }
-                            Some(LinkOutcome::Jammed) => {
-                                report.injection.jammed += 1;
-                                "jammed"
-                            }
-                            None => "not_a_neighbour",
-                        };
-                        writeln!(
-                            received_log,
-                            "{t_now},{},{},{},{latency_s},{o}",
-                            opts.uav, msg.sender, msg.seq
-                        )?;
-                        continue;
-                    }
-                };
-                *report.rejected.entry(outcome.to_string()).or_insert(0) += 1;
-                writeln!(
-                    received_log,
-                    "{t_now},{},{},,,{outcome}",
-                    opts.uav, inb.key_sender
-                )?;
-            }
-            let vehicle_state = vehicle.as_mut().and_then(|(_, link, _)| {
-                link.poll();
-                let s = link.state(Instant::now());
-                if let Some((state, _)) = &s {
-                    sim.set_external_state(state);
-                }
-                s
-            });
-            let going = sim.step(&mut writer)?;
-            for msg in sim.take_outbox() {
-                publish(&publisher, &codec, seq_base, &msg, &mut report)?;
-            }
-            if let Some((v, link, failsafe)) = vehicle.as_mut() {
-                let t = sim.time_s();
-                if tick.is_multiple_of(plant_hz) {
-                    link.send_heartbeat();
-                    if let Some((_, _)) = failsafe.tripped() {
-                        if link.vehicle_mode() != Some(v.failsafe.action.mode()) {
-                            link.request(VehicleRequest::Mode(v.failsafe.action.mode()));
+    }
+}
+
+/// What arrives from the wire: authenticated, attributed, then handed to the
+/// simulation through the scenario's link models; every frame logged.
+struct Inbox {
+    receiver: Receiver,
+    epoch_ns: u64,
+    uav: u32,
+}
+
+impl Inbox {
+    fn take(
+        &mut self,
+        inbound: &mpsc::Receiver<Inbound>,
+        sim: &mut Simulation,
+        report: &mut AgentReport,
+        log: &mut impl std::io::Write,
+    ) -> Result<()> {
+        let t_now = sim.time_s();
+        while let Ok(inb) = inbound.try_recv() {
+            report.received += 1;
+            let arrived_s = inb
+                .arrived
+                .duration_since(UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_nanos() as f64 * 1e-9)
+                - self.epoch_ns as f64 * 1e-9;
+            let outcome = match self.receiver.accept(&inb.frame) {
+                Err(reject) => reject.name(),
+                Ok(msg) if msg.sender != inb.key_sender => "wrong_key",
+                Ok(msg) => {
+                    report.accepted += 1;
+                    let latency_s = arrived_s - msg.stamp_s;
+                    report.latency.record(latency_s);
+                    let o = match sim.deliver(&msg) {
+                        Some(LinkOutcome::Delivered) => {
+                            report.injection.delivered += 1;
+                            "delivered"
                         }
-                    }
-                }
-                // Start-up: arm, then offboard once setpoints are flowing; asked
-                // again each second until the autopilot reports it.
-                if tick >= start_tick
-                    && (tick - start_tick).is_multiple_of(plant_hz)
-                    && tick < start_tick + 10 * plant_hz
-                    && failsafe.tripped().is_none()
-                {
-                    if v.arm && !link.vehicle_armed() {
-                        link.request(VehicleRequest::Arm(true));
-                    }
-                    if v.offboard && link.vehicle_mode() != Some(skein_sim::VehicleMode::Offboard) {
-                        link.request(VehicleRequest::Mode(skein_sim::VehicleMode::Offboard));
-                    }
-                }
-                if tick.is_multiple_of(setpoint_div) {
-                    let cmd = sim.vehicle_command().expect("member mode");
-                    let slot = sim.scenario().leader.sample(t).position_m + offset_m;
-                    let age = vehicle_state.as_ref().map(|s| s.1);
-                    let state = vehicle_state.as_ref().map(|s| &s.0);
-                    if let Some(cause) =
-                        failsafe.check(t, age, sim.member_lost_leader(), state, &cmd, &slot)
-                    {
-                        let action = v.failsafe.action.mode();
-                        eprintln!(
-                            "UAV {}: FAILSAFE at t = {t:.3} s: {cause}; stopped commanding, asked the autopilot to {}",
-                            opts.uav,
-                            action.name()
-                        );
-                        link.request(VehicleRequest::Mode(action));
-                        if let Some(r) = report.vehicle.as_mut() {
-                            r.failsafes.push(FailsafeEvent {
-                                t_s: t,
-                                cause: cause.to_string(),
-                                action: action.name().into(),
-                            });
+                        Some(LinkOutcome::Lost) => {
+                            report.injection.lost += 1;
+                            "lost"
                         }
-                    }
-                    if failsafe.tripped().is_none() && vehicle_state.is_some() {
-                        link.send_setpoint(&cmd);
-                    }
+                        Some(LinkOutcome::Jammed) => {
+                            report.injection.jammed += 1;
+                            "jammed"
+                        }
+                        None => "not_a_neighbour",
+                    };
+                    writeln!(
+                        log,
+                        "{t_now},{},{},{},{latency_s},{o}",
+                        self.uav, msg.sender, msg.seq
+                    )?;
+                    continue;
                 }
-            }
-            let compute_s = start.elapsed().as_secs_f64();
-            report.timing.record(t_now, period_s, late_s, compute_s);
-            tick += 1;
-            if !going {
-                break;
-            }
+            };
+            *report.rejected.entry(outcome.to_string()).or_insert(0) += 1;
+            writeln!(log, "{t_now},{},{},,,{outcome}", self.uav, inb.key_sender)?;
         }
         Ok(())
-    })();
-    if let (Some((_, link, _)), Some(r)) = (vehicle.as_ref(), report.vehicle.as_mut()) {
-        r.messages_received = link.received;
-        r.setpoints_sent = link.setpoints_sent;
-        r.final_mode = link.vehicle_mode().map(|m| m.name().to_string());
     }
-    let summary = sim.summary();
-    report.status = summary.status.to_string();
-    report.simulated_s = summary.simulated_s;
-    let finished = writer.finish();
-    received_log.flush()?;
-    write_summary_atomic(&out.join("summary.json"), &summary)?;
-    write_report(&out.join("runtime.json"), &report)?;
-    drop(subscribers);
-    let _ = session.close().wait();
-    result?;
-    finished?;
-    Ok(report)
+}
+
+/// One tick of the vehicle link: heartbeat and failsafe mode each second, the
+/// start-up requests, the failsafe check and the setpoint at its rate.
+fn drive_vehicle(
+    v: &mut Vehicle,
+    sim: &Simulation,
+    tick: u64,
+    vehicle_state: Option<&(skein_sim::ExternalState, f64)>,
+    report: &mut AgentReport,
+) {
+    let plant_hz = sim.scenario().sim.plant_rate_hz as u64;
+    let setpoint_div = (plant_hz as f64 / v.options.setpoint_rate_hz)
+        .round()
+        .max(1.0) as u64;
+    let start_tick = plant_hz / 5;
+    let (link, failsafe, o) = (&mut v.link, &mut v.failsafe, &v.options);
+    let t = sim.time_s();
+    if tick.is_multiple_of(plant_hz) {
+        link.send_heartbeat();
+        if failsafe.tripped().is_some() && link.vehicle_mode() != Some(o.failsafe.action.mode()) {
+            link.request(VehicleRequest::Mode(o.failsafe.action.mode()));
+        }
+    }
+    // Start-up: arm, then offboard once setpoints are flowing; asked again each
+    // second until the autopilot reports it.
+    if tick >= start_tick
+        && (tick - start_tick).is_multiple_of(plant_hz)
+        && tick < start_tick + STARTUP_REQUESTS_FOR_S * plant_hz
+        && failsafe.tripped().is_none()
+    {
+        if o.arm && !link.vehicle_armed() {
+            link.request(VehicleRequest::Arm(true));
+        }
+        if o.offboard && link.vehicle_mode() != Some(skein_sim::VehicleMode::Offboard) {
+            link.request(VehicleRequest::Mode(skein_sim::VehicleMode::Offboard));
+        }
+    }
+    if !tick.is_multiple_of(setpoint_div) {
+        return;
+    }
+    let cmd = sim.vehicle_command().expect("member mode");
+    let slot = sim.scenario().leader.sample(t).position_m + v.offset_m;
+    let age = vehicle_state.map(|s| s.1);
+    let state = vehicle_state.map(|s| &s.0);
+    if let Some(cause) = failsafe.check(t, age, sim.member_lost_leader(), state, &cmd, &slot) {
+        let action = o.failsafe.action.mode();
+        eprintln!(
+            "UAV {}: FAILSAFE at t = {t:.3} s: {cause}; stopped commanding, asked the autopilot to {}",
+            sim.member_uav().unwrap_or_default(),
+            action.name()
+        );
+        link.request(VehicleRequest::Mode(action));
+        if let Some(r) = report.vehicle.as_mut() {
+            r.failsafes.push(FailsafeEvent {
+                t_s: t,
+                cause: cause.to_string(),
+                action: action.name().into(),
+            });
+        }
+    }
+    if failsafe.tripped().is_none() && vehicle_state.is_some() {
+        link.send_setpoint(&cmd);
+    }
 }
 
 fn publish(

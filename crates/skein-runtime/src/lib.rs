@@ -7,6 +7,7 @@
 pub mod agent;
 pub mod keys;
 pub mod launch;
+pub mod merge;
 pub mod network;
 pub mod realtime;
 pub mod stats;

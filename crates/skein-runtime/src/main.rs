@@ -4,8 +4,9 @@
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use skein_runtime::agent::{load_for_runtime, run_agent, AgentOptions, EpochSource};
-use skein_runtime::launch::{launch, LaunchOptions};
+use skein_runtime::launch::{launch, AgentOutcome, LaunchOptions};
 use skein_runtime::network::ZenohOptions;
+use skein_sim::Outcome;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,111 +26,120 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// One UAV as its own real-time process (software in the loop).
-    Agent {
-        scenario: PathBuf,
-        /// The UAV to fly (its `id` in the scenario).
-        #[arg(long)]
-        uav: u32,
-        /// The formation key file (hexadecimal, at least 16 bytes).
-        #[arg(long)]
-        key: PathBuf,
-        /// Output directory (default out/<scenario>/agents/uav-<id>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Zenoh endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
-        #[arg(long)]
-        listen: Vec<String>,
-        /// Zenoh endpoint to connect to (repeatable), e.g. tcp/10.0.0.2:7447.
-        #[arg(long)]
-        connect: Vec<String>,
-        /// Discover peers by UDP multicast scouting.
-        #[arg(long)]
-        multicast_scouting: bool,
-        /// The formation's time zero, nanoseconds since the Unix epoch on the host
-        /// clock (every agent of the formation gets the same value).
-        #[arg(long, conflicts_with = "epoch_from_stdin")]
-        epoch_unix_ns: Option<u64>,
-        /// Print `ready` when on the network and read the epoch from stdin (what
-        /// `skein launch` does).
-        #[arg(long)]
-        epoch_from_stdin: bool,
-        /// Run for this long instead of the scenario's duration_s.
-        #[arg(long)]
-        duration: Option<f64>,
-        /// Steady-state metrics from this time instead of sim.settle_s.
-        #[arg(long)]
-        settle: Option<f64>,
-        /// Run the control loop under SCHED_FIFO at this priority (1–99; Linux,
-        /// needs CAP_SYS_NICE or an rtprio limit). Refusal is reported, not fatal.
-        #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
-        realtime_priority: Option<i32>,
-        #[command(flatten)]
-        vehicle: VehicleArgs,
-    },
+    Agent(AgentArgs),
     /// The scenario's UAVs as simulated MAVLink vehicles in real time, UAV i on
     /// udpin:HOST:BASE_PORT+i with system id = its UAV id (for ground stations,
     /// pymavlink and the bridge).
-    Serve {
-        scenario: PathBuf,
-        #[arg(long, default_value = "127.0.0.1")]
-        host: String,
-        #[arg(long, default_value_t = 14540)]
-        base_port: u16,
-        /// `auto`: the UAVs fly their scenario controllers until a link takes one
-        /// over; `hold`: they hold where they start until a link commands them.
-        #[arg(long, value_enum, default_value_t = ServeMode::Auto)]
-        mode: ServeMode,
-        #[arg(long, default_value_t = 50.0)]
-        telemetry_rate: f64,
-        /// MAVLink 2 signing key file (64 hexadecimal digits).
-        #[arg(long)]
-        mavlink_signing_key: Option<PathBuf>,
-        #[arg(long)]
-        out: Option<PathBuf>,
-        #[arg(long)]
-        duration: Option<f64>,
-        #[arg(long)]
-        settle: Option<f64>,
-    },
+    Serve(ServeArgs),
     /// Every UAV of the scenario as its own agent process on this machine.
-    Launch {
-        scenario: PathBuf,
-        /// Output directory (default out/<scenario>-launch).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// The formation key file; a fresh key is drawn into <out>/formation.key if absent.
-        #[arg(long)]
-        key: Option<PathBuf>,
-        /// The launcher's endpoint, which the agents connect to (default a free
-        /// loopback port).
-        #[arg(long)]
-        listen: Option<String>,
-        /// Let the agents discover each other by UDP multicast scouting too.
-        #[arg(long)]
-        multicast_scouting: bool,
-        /// Fault injection: kill UAV ID's process at scenario time T seconds
-        /// (`ID@T`, repeatable).
-        #[arg(long, value_parser = parse_kill)]
-        kill: Vec<(u32, f64)>,
-        #[arg(long)]
-        duration: Option<f64>,
-        #[arg(long)]
-        settle: Option<f64>,
-        /// Seconds between the last agent ready and the formation's epoch.
-        #[arg(long, default_value_t = 1.5)]
-        start_margin: f64,
-        /// Every agent's control loop under SCHED_FIFO at this priority (see `agent`).
-        #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
-        realtime_priority: Option<i32>,
-        /// Each agent flies a simulated vehicle over MAVLink on loopback (the
-        /// launcher serves them, in hold until the agents arm them and switch them
-        /// to offboard) instead of simulating its own plant.
-        #[arg(long)]
-        mavlink: bool,
-        /// Print nothing but errors.
-        #[arg(long)]
-        quiet: bool,
-    },
+    Launch(LaunchArgs),
+}
+
+#[derive(clap::Args)]
+struct AgentArgs {
+    scenario: PathBuf,
+    /// The UAV to fly (its `id` in the scenario).
+    #[arg(long)]
+    uav: u32,
+    /// The formation key file (hexadecimal, at least 16 bytes).
+    #[arg(long)]
+    key: PathBuf,
+    /// Output directory (default out/<scenario>/agents/uav-<id>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Zenoh endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447.
+    #[arg(long)]
+    listen: Vec<String>,
+    /// Zenoh endpoint to connect to (repeatable), e.g. tcp/10.0.0.2:7447.
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Discover peers by UDP multicast scouting.
+    #[arg(long)]
+    multicast_scouting: bool,
+    /// The formation's time zero, nanoseconds since the Unix epoch on the host
+    /// clock (every agent of the formation gets the same value).
+    #[arg(long, conflicts_with = "epoch_from_stdin")]
+    epoch_unix_ns: Option<u64>,
+    /// Print `ready` when on the network and read the epoch from stdin (what
+    /// `skein launch` does).
+    #[arg(long)]
+    epoch_from_stdin: bool,
+    /// Run for this long instead of the scenario's duration_s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Steady-state metrics from this time instead of sim.settle_s.
+    #[arg(long)]
+    settle: Option<f64>,
+    /// Run the control loop under SCHED_FIFO at this priority (1–99; Linux,
+    /// needs CAP_SYS_NICE or an rtprio limit). Refusal is reported, not fatal.
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    realtime_priority: Option<i32>,
+    #[command(flatten)]
+    vehicle: VehicleArgs,
+}
+
+#[derive(clap::Args)]
+struct ServeArgs {
+    scenario: PathBuf,
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    #[arg(long, default_value_t = 14540)]
+    base_port: u16,
+    /// `auto`: the UAVs fly their scenario controllers until a link takes one
+    /// over; `hold`: they hold where they start until a link commands them.
+    #[arg(long, value_enum, default_value_t = ServeMode::Auto)]
+    mode: ServeMode,
+    #[arg(long, default_value_t = 50.0)]
+    telemetry_rate: f64,
+    /// MAVLink 2 signing key file (64 hexadecimal digits).
+    #[arg(long)]
+    mavlink_signing_key: Option<PathBuf>,
+    #[arg(long)]
+    out: Option<PathBuf>,
+    #[arg(long)]
+    duration: Option<f64>,
+    #[arg(long)]
+    settle: Option<f64>,
+}
+
+#[derive(clap::Args)]
+struct LaunchArgs {
+    scenario: PathBuf,
+    /// Output directory (default out/<scenario>-launch).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// The formation key file; a fresh key is drawn into <out>/formation.key if absent.
+    #[arg(long)]
+    key: Option<PathBuf>,
+    /// The launcher's endpoint, which the agents connect to (default a free
+    /// loopback port).
+    #[arg(long)]
+    listen: Option<String>,
+    /// Let the agents discover each other by UDP multicast scouting too.
+    #[arg(long)]
+    multicast_scouting: bool,
+    /// Fault injection: kill UAV ID's process at scenario time T seconds
+    /// (`ID@T`, repeatable).
+    #[arg(long, value_parser = parse_kill)]
+    kill: Vec<(u32, f64)>,
+    #[arg(long)]
+    duration: Option<f64>,
+    #[arg(long)]
+    settle: Option<f64>,
+    /// Seconds between the last agent ready and the formation's epoch.
+    #[arg(long, default_value_t = 1.5)]
+    start_margin: f64,
+    /// Every agent's control loop under SCHED_FIFO at this priority (see `agent`).
+    #[arg(long, value_parser = clap::value_parser!(i32).range(1..=99))]
+    realtime_priority: Option<i32>,
+    /// Each agent flies a simulated vehicle over MAVLink on loopback (the
+    /// launcher serves them, in hold until the agents arm them and switch them
+    /// to offboard) instead of simulating its own plant.
+    #[arg(long)]
+    mavlink: bool,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -265,169 +275,178 @@ fn main() -> ExitCode {
 
 fn real_main() -> Result<ExitCode> {
     match Cli::parse().command {
-        Cmd::Agent {
-            scenario,
+        Cmd::Agent(args) => agent_command(args),
+        Cmd::Serve(args) => serve_command(args),
+        Cmd::Launch(args) => launch_command(args),
+    }
+}
+
+fn agent_command(args: AgentArgs) -> Result<ExitCode> {
+    let AgentArgs {
+        scenario,
+        uav,
+        key,
+        out,
+        listen,
+        connect,
+        multicast_scouting,
+        epoch_unix_ns,
+        epoch_from_stdin,
+        duration,
+        settle,
+        realtime_priority,
+        vehicle,
+    } = args;
+    let sc = load_for_runtime(&scenario, duration, settle)?;
+    let vehicle = vehicle.options()?;
+    let epoch = match (epoch_unix_ns, epoch_from_stdin) {
+        (Some(ns), _) => EpochSource::UnixNs(ns),
+        (None, true) => EpochSource::Handshake,
+        (None, false) => anyhow::bail!(
+            "give the formation's epoch: --epoch-unix-ns N (the same for every agent) \
+             or --epoch-from-stdin"
+        ),
+    };
+    let out = out.unwrap_or_else(|| {
+        PathBuf::from("out")
+            .join(&sc.name)
+            .join("agents")
+            .join(format!("uav-{uav}"))
+    });
+    let key = skein_runtime::keys::read_key_file(&key)?;
+    let report = run_agent(
+        AgentOptions {
+            scenario: sc,
             uav,
+            out: out.clone(),
             key,
-            out,
-            listen,
-            connect,
-            multicast_scouting,
-            epoch_unix_ns,
-            epoch_from_stdin,
-            duration,
-            settle,
+            zenoh: ZenohOptions {
+                listen,
+                connect,
+                multicast_scouting,
+            },
+            epoch,
             realtime_priority,
             vehicle,
-        } => {
-            let sc = load_for_runtime(&scenario, duration, settle)?;
-            let vehicle = vehicle.options()?;
-            let epoch = match (epoch_unix_ns, epoch_from_stdin) {
-                (Some(ns), _) => EpochSource::UnixNs(ns),
-                (None, true) => EpochSource::Handshake,
-                (None, false) => anyhow::bail!(
-                    "give the formation's epoch: --epoch-unix-ns N (the same for every agent) \
-                     or --epoch-from-stdin"
-                ),
-            };
-            let out = out.unwrap_or_else(|| {
-                PathBuf::from("out")
-                    .join(&sc.name)
-                    .join("agents")
-                    .join(format!("uav-{uav}"))
-            });
-            let key = skein_runtime::keys::read_key_file(&key)?;
-            let report = run_agent(
-                AgentOptions {
-                    scenario: sc,
-                    uav,
-                    out: out.clone(),
-                    key,
-                    zenoh: ZenohOptions {
-                        listen,
-                        connect,
-                        multicast_scouting,
-                    },
-                    epoch,
-                    realtime_priority,
-                    vehicle,
-                },
-                stop_flag(),
-            )
-            .with_context(|| format!("UAV {uav}"))?;
-            eprintln!(
-                "UAV {uav}: {} at t = {:.3} s; {} ticks, {} deadline misses; published {}, \
-                 accepted {}, rejected {}; outputs in {}",
-                report.status,
-                report.simulated_s,
-                report.timing.ticks,
-                report.timing.deadline_misses,
-                report.published,
-                report.accepted,
-                report.rejected.values().sum::<u64>(),
-                out.display()
-            );
-            Ok(if report.status == "completed" {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            })
-        }
-        Cmd::Serve {
-            scenario,
-            host,
-            base_port,
-            mode,
-            telemetry_rate,
-            mavlink_signing_key,
-            out,
-            duration,
-            settle,
-        } => {
-            let sc = load_for_runtime(&scenario, duration, settle)?;
-            let out =
-                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-serve", sc.name)));
-            let endpoints = skein_runtime::vehicles::endpoints(&sc, &host, base_port);
-            for (u, e) in sc.uavs.iter().zip(&endpoints) {
-                eprintln!("UAV {} (MAVLink system {}): {e}", u.id, u.id);
-            }
-            let options = skein_mavlink::server::ServerOptions {
-                endpoints,
-                geo: skein_mavlink::frames::GeoOrigin::default(),
-                local_origin: skein_mavlink::server::LocalOrigin::Start,
-                telemetry_rate_hz: telemetry_rate,
-                signing: signing(&mavlink_signing_key)?,
-                battery_cells: 3,
-            };
-            let mode = match mode {
-                ServeMode::Auto => skein_sim::VehicleMode::Auto,
-                ServeMode::Hold => skein_sim::VehicleMode::Hold,
-            };
-            let report = skein_runtime::vehicles::serve(
-                sc,
-                mode,
-                options,
-                std::time::Instant::now(),
-                &out,
-                stop_flag(),
-            )?;
-            eprintln!(
-                "{}: {}; outputs in {}",
-                scenario.display(),
-                report["status"],
-                out.display()
-            );
-            Ok(
-                if report["status"] == "completed" || report["status"] == "interrupted" {
-                    ExitCode::SUCCESS
-                } else {
-                    ExitCode::from(1)
-                },
-            )
-        }
-        Cmd::Launch {
-            scenario,
-            out,
-            key,
-            listen,
-            multicast_scouting,
-            kill,
-            duration,
-            settle,
-            start_margin,
-            realtime_priority,
-            mavlink,
-            quiet,
-        } => {
-            let sc = load_for_runtime(&scenario, duration, settle)?;
-            let out =
-                out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-launch", sc.name)));
-            let opts = LaunchOptions {
-                scenario_path: scenario,
-                scenario: sc,
-                out: out.clone(),
-                agent_exe: std::env::current_exe().context("locating this executable")?,
-                key_file: key,
-                listen,
-                multicast_scouting,
-                kills: kill,
-                duration_s: duration,
-                settle_s: settle,
-                start_margin_s: start_margin,
-                realtime_priority,
-                mavlink,
-            };
-            let (summary, report) = launch(&opts, stop_flag())?;
-            if !quiet {
-                print_launch(&summary, &report, &out);
-            }
-            Ok(if summary["status"] == "completed" {
-                ExitCode::SUCCESS
-            } else {
-                ExitCode::from(1)
-            })
-        }
+        },
+        stop_flag(),
+    )
+    .with_context(|| format!("UAV {uav}"))?;
+    eprintln!(
+        "UAV {uav}: {} at t = {:.3} s; {} ticks, {} deadline misses; published {}, \
+         accepted {}, rejected {}; outputs in {}",
+        report.status,
+        report.simulated_s,
+        report.timing.ticks,
+        report.timing.deadline_misses,
+        report.published,
+        report.accepted,
+        report.rejected.values().sum::<u64>(),
+        out.display()
+    );
+    Ok(if report.status == Outcome::Completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+fn serve_command(args: ServeArgs) -> Result<ExitCode> {
+    let ServeArgs {
+        scenario,
+        host,
+        base_port,
+        mode,
+        telemetry_rate,
+        mavlink_signing_key,
+        out,
+        duration,
+        settle,
+    } = args;
+    let sc = load_for_runtime(&scenario, duration, settle)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-serve", sc.name)));
+    let endpoints = skein_runtime::vehicles::endpoints(&sc, &host, base_port);
+    for (u, e) in sc.uavs.iter().zip(&endpoints) {
+        eprintln!("UAV {} (MAVLink system {}): {e}", u.id, u.id);
     }
+    let options = skein_mavlink::server::ServerOptions {
+        endpoints,
+        geo: skein_mavlink::frames::GeoOrigin::default(),
+        local_origin: skein_mavlink::server::LocalOrigin::Start,
+        telemetry_rate_hz: telemetry_rate,
+        signing: signing(&mavlink_signing_key)?,
+        battery_cells: 3,
+    };
+    let mode = match mode {
+        ServeMode::Auto => skein_sim::VehicleMode::Auto,
+        ServeMode::Hold => skein_sim::VehicleMode::Hold,
+    };
+    let report = skein_runtime::vehicles::serve(
+        sc,
+        mode,
+        options,
+        std::time::Instant::now(),
+        &out,
+        stop_flag(),
+    )?;
+    eprintln!(
+        "{}: {}; outputs in {}",
+        scenario.display(),
+        report["status"],
+        out.display()
+    );
+    Ok(match outcome_of(&report) {
+        Some(Outcome::Completed | Outcome::Interrupted) => ExitCode::SUCCESS,
+        _ => ExitCode::from(1),
+    })
+}
+
+fn launch_command(args: LaunchArgs) -> Result<ExitCode> {
+    let LaunchArgs {
+        scenario,
+        out,
+        key,
+        listen,
+        multicast_scouting,
+        kill,
+        duration,
+        settle,
+        start_margin,
+        realtime_priority,
+        mavlink,
+        quiet,
+    } = args;
+    let sc = load_for_runtime(&scenario, duration, settle)?;
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-launch", sc.name)));
+    let opts = LaunchOptions {
+        scenario_path: scenario,
+        scenario: sc,
+        out: out.clone(),
+        agent_exe: std::env::current_exe().context("locating this executable")?,
+        key_file: key,
+        listen,
+        multicast_scouting,
+        kills: kill,
+        duration_s: duration,
+        settle_s: settle,
+        start_margin_s: start_margin,
+        realtime_priority,
+        mavlink,
+    };
+    let (summary, report) = launch(&opts, stop_flag())?;
+    if !quiet {
+        print_launch(&summary, &report, &out);
+    }
+    Ok(if outcome_of(&summary) == Some(Outcome::Completed) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
+}
+
+/// The typed `status` of a summary or report written as JSON.
+fn outcome_of(v: &serde_json::Value) -> Option<Outcome> {
+    serde_json::from_value(v["status"].clone()).ok()
 }
 
 fn print_launch(
@@ -444,7 +463,7 @@ fn print_launch(
         println!("  {d}");
     }
     for e in &r.exits {
-        if e.outcome != "completed" {
+        if e.outcome != AgentOutcome::Completed {
             println!(
                 "  UAV {}: {} {}",
                 e.uav,

@@ -312,7 +312,6 @@ impl Scenario {
 
     /// Nobody may start inside an obstacle or another UAV.
     fn check_starts(&self, map: &ObstacleMap) -> Result<(), ScenarioError> {
-        let map = &*map;
         let r = self.vehicle.body_radius_m;
         for (i, u) in self.uavs.iter().enumerate() {
             if let Some(q) = map.nearest(&u.start_m, r, 0.0) {

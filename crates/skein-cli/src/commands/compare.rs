@@ -12,79 +12,122 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The controllers `skein compare` knows, with what each one is.
-pub const CONTROLLERS: [(&str, &str); 7] = [
-    (
-        "self",
-        "the paper's formation law, Skein's predictive self-trigger",
-    ),
-    (
-        "self-paper",
-        "the paper's formation law, the paper's self-trigger (Eqs 25–28)",
-    ),
-    (
-        "event",
-        "the paper's formation law, event trigger (Eqs 19–20), monitoring every step",
-    ),
-    (
-        "periodic",
-        "the paper's formation law, periodic messages at periodic_rate_hz",
-    ),
-    (
-        "continuous",
-        "the paper's formation law with continuous communication (every control step)",
-    ),
-    (
-        "leader-follower",
-        "conventional leader–follower: PID following the parent's state, sent every control step",
-    ),
-    (
-        "pid",
-        "each UAV's PID on the pre-planned reference, no communication",
-    ),
-];
+/// The controllers `skein compare` knows.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, clap::ValueEnum)]
+pub enum CompareController {
+    /// The paper's formation law, Skein's predictive self-trigger.
+    #[value(name = "self")]
+    SelfPredictive,
+    /// The paper's formation law, the paper's self-trigger (Eqs 25–28).
+    SelfPaper,
+    /// The paper's formation law, event trigger (Eqs 19–20).
+    Event,
+    /// The paper's formation law, periodic messages at periodic_rate_hz.
+    Periodic,
+    /// The paper's formation law with continuous communication.
+    Continuous,
+    /// Conventional leader–follower, the parent's state sent every control step.
+    LeaderFollower,
+    /// Each UAV's PID on the pre-planned reference, no communication.
+    Pid,
+}
 
-/// The scenario under controller `label`.
-pub fn with_controller(base: &Scenario, label: &str) -> Result<Scenario> {
-    let mut s = base.clone();
-    let f = &mut s.controller.formation;
-    let periodic = match base.controller.formation.trigger.mode {
-        TriggerMode::Periodic { rate_hz } => rate_hz,
-        _ => 100.0,
-    };
-    match label {
-        "self" => {
-            s.controller.kind = ControllerKind::Formation;
-            f.trigger.mode = TriggerMode::SelfTriggered(SelfTriggerRule::Predictive);
+/// The periodic rate (Hz) `periodic` uses when the scenario's trigger is not
+/// periodic: every control step of the default 100 Hz outer loop.
+const DEFAULT_PERIODIC_RATE_HZ: f64 = 100.0;
+
+impl CompareController {
+    /// The name on the command line, in the tables and as the run's directory.
+    pub fn name(self) -> &'static str {
+        match self {
+            CompareController::SelfPredictive => "self",
+            CompareController::SelfPaper => "self-paper",
+            CompareController::Event => "event",
+            CompareController::Periodic => "periodic",
+            CompareController::Continuous => "continuous",
+            CompareController::LeaderFollower => "leader-follower",
+            CompareController::Pid => "pid",
         }
-        "self-paper" => {
-            s.controller.kind = ControllerKind::Formation;
-            f.trigger.mode = TriggerMode::SelfTriggered(SelfTriggerRule::Paper);
-        }
-        "event" => {
-            s.controller.kind = ControllerKind::Formation;
-            f.trigger.mode = TriggerMode::Event { use_h2: false };
-        }
-        "periodic" => {
-            s.controller.kind = ControllerKind::Formation;
-            f.trigger.mode = TriggerMode::Periodic { rate_hz: periodic };
-        }
-        "continuous" => {
-            s.controller.kind = ControllerKind::Formation;
-            f.trigger.mode = TriggerMode::Continuous;
-        }
-        "leader-follower" => s.controller.kind = ControllerKind::LeaderFollower,
-        "pid" => s.controller.kind = ControllerKind::PositionPid,
-        other => anyhow::bail!(
-            "--controllers: unknown controller {other:?}; known: {}",
-            CONTROLLERS
-                .iter()
-                .map(|(n, _)| *n)
-                .collect::<Vec<_>>()
-                .join(", ")
-        ),
     }
-    Ok(s)
+
+    /// What it is, for compare.json.
+    pub fn description(self) -> &'static str {
+        match self {
+            CompareController::SelfPredictive => {
+                "the paper's formation law, Skein's predictive self-trigger"
+            }
+            CompareController::SelfPaper => {
+                "the paper's formation law, the paper's self-trigger (Eqs 25–28)"
+            }
+            CompareController::Event => {
+                "the paper's formation law, event trigger (Eqs 19–20), monitoring every step"
+            }
+            CompareController::Periodic => {
+                "the paper's formation law, periodic messages at periodic_rate_hz"
+            }
+            CompareController::Continuous => {
+                "the paper's formation law with continuous communication (every control step)"
+            }
+            CompareController::LeaderFollower => {
+                "conventional leader–follower: PID following the parent's state, sent every control step"
+            }
+            CompareController::Pid => "each UAV's PID on the pre-planned reference, no communication",
+        }
+    }
+
+    /// The scenario under this controller.
+    pub fn apply(self, base: &Scenario) -> Scenario {
+        let mut s = base.clone();
+        let periodic = match base.controller.formation.trigger.mode {
+            TriggerMode::Periodic { rate_hz } => rate_hz,
+            _ => DEFAULT_PERIODIC_RATE_HZ,
+        };
+        let formation = |s: &mut Scenario, mode| {
+            s.controller.kind = ControllerKind::Formation;
+            s.controller.formation.trigger.mode = mode;
+        };
+        match self {
+            CompareController::SelfPredictive => formation(
+                &mut s,
+                TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
+            ),
+            CompareController::SelfPaper => {
+                formation(&mut s, TriggerMode::SelfTriggered(SelfTriggerRule::Paper))
+            }
+            CompareController::Event => formation(&mut s, TriggerMode::Event { use_h2: false }),
+            CompareController::Periodic => {
+                formation(&mut s, TriggerMode::Periodic { rate_hz: periodic })
+            }
+            CompareController::Continuous => formation(&mut s, TriggerMode::Continuous),
+            CompareController::LeaderFollower => s.controller.kind = ControllerKind::LeaderFollower,
+            CompareController::Pid => s.controller.kind = ControllerKind::PositionPid,
+        }
+        s
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    pub scenario: PathBuf,
+    /// Comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "self,continuous,leader-follower"
+    )]
+    pub controllers: Vec<CompareController>,
+    /// Output directory [default: out/<scenario name>-compare].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl Args {
+    pub fn exec(self) -> Result<ExitCode> {
+        compare(&self.scenario, &self.controllers, self.out, self.quiet)
+    }
 }
 
 /// One row of the table: a UAV (or `all`) under one controller.
@@ -181,7 +224,7 @@ fn md_num(v: &serde_json::Value, digits: usize) -> String {
 
 pub fn compare(
     path: &Path,
-    controllers: &[String],
+    controllers: &[CompareController],
     out: Option<PathBuf>,
     quiet: bool,
 ) -> Result<ExitCode> {
@@ -190,14 +233,11 @@ pub fn compare(
     let base = skein_io::parse_scenario(&text, path)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-compare", base.name)));
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
-    // Every controller name is checked before anything runs.
-    let scenarios: Vec<Scenario> = controllers
-        .iter()
-        .map(|label| with_controller(&base, label))
-        .collect::<Result<_>>()?;
+    let scenarios: Vec<Scenario> = controllers.iter().map(|c| c.apply(&base)).collect();
     let mut table: Vec<serde_json::Value> = Vec::new();
     let mut all_completed = true;
-    for (label, scenario) in controllers.iter().zip(scenarios) {
+    for (c, scenario) in controllers.iter().zip(scenarios) {
+        let label = c.name();
         let dir = out.join(label);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("{}: cannot create", dir.display()))?;
@@ -214,7 +254,7 @@ pub fn compare(
                 e.message
             )
         })?;
-        let (summary, wall_s) = crate::execute(sim, &dir, quiet)?;
+        let (summary, wall_s) = super::run::execute(sim, &dir, quiet)?;
         all_completed &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!(
@@ -244,7 +284,7 @@ pub fn compare(
         base.duration_s,
         base.sim.plant.name(),
         base.vehicle_preset.name(),
-        controllers.first().map_or("", |s| s.as_str()),
+        controllers.first().map_or("", |c| c.name()),
     );
     for r in &table {
         let ratio = match (r["uav"] == "all", reference, r["energy_j"].as_f64()) {
@@ -273,10 +313,8 @@ pub fn compare(
     let doc = json!({
         "scenario": base.name,
         "seed": base.seed,
-        "controllers": controllers,
-        "descriptions": controllers.iter().map(|c| {
-            CONTROLLERS.iter().find(|(n, _)| n == c).map_or("", |(_, d)| *d)
-        }).collect::<Vec<_>>(),
+        "controllers": controllers.iter().map(|c| c.name()).collect::<Vec<_>>(),
+        "descriptions": controllers.iter().map(|c| c.description()).collect::<Vec<_>>(),
         "rows": table,
     });
     std::fs::write(

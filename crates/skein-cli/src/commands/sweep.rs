@@ -10,6 +10,61 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+#[derive(clap::Args)]
+pub struct Args {
+    /// A scenario file; for the tolerance map, a formation scenario whose
+    /// [attack] section is replaced by periodic attacks.
+    pub scenario: PathBuf,
+    /// Tolerance map: attack periods in seconds (comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4")]
+    pub periods: Vec<f64>,
+    /// Campaign: run this many seeds.
+    #[arg(long)]
+    pub seeds: Option<u64>,
+    /// Campaign: first seed.
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Campaign: vary a parameter, NAME=LO:HI:COUNT (evenly spaced, ends
+    /// included) or NAME=VALUE; repeat for a grid. Names: eta1, xi1, q_weight,
+    /// observer_omega_rad_s, latency_ms, loss, wind_x_mps, wind_y_mps, mass_scale,
+    /// inertia_scale, position_noise_m,
+    /// influence_range_m, safety_distance_m, repulsion_gain, cbf_rate_per_s.
+    #[arg(long)]
+    pub vary: Vec<super::campaign::Vary>,
+    /// Campaign: run only shard K of N (0-based, runs whose index is K mod N);
+    /// combine the shards with `skein merge`.
+    #[arg(long)]
+    pub shard: Option<super::campaign::Shard>,
+    /// Output directory [default: out/<scenario name>-sweep or -campaign].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl Args {
+    /// With --seeds: the campaign; without: the tolerance map.
+    pub fn exec(self) -> Result<ExitCode> {
+        let Some(count) = self.seeds else {
+            return sweep(&self.scenario, &self.periods, self.out);
+        };
+        let base = skein_io::load_scenario(&self.scenario)?;
+        super::campaign::campaign(
+            &self.scenario,
+            &base,
+            super::campaign::CampaignPlan {
+                first_seed: self.first_seed,
+                count,
+                vary: self.vary,
+                shard: self.shard,
+            },
+            self.out,
+            self.quiet,
+        )
+    }
+}
+
 const ESTIMATORS: [DenialEstimator; 4] = [
     DenialEstimator::Predictive,
     DenialEstimator::Paper,
@@ -64,6 +119,7 @@ fn simulated_max_duty(base: &Scenario, estimator: DenialEstimator, period_s: f64
     Ok(lo)
 }
 
+/// The tolerance map of the scenario at `path` over `periods` (tolerance.csv).
 pub fn sweep(path: &Path, periods: &[f64], out: Option<PathBuf>) -> Result<ExitCode> {
     let base = skein_io::load_scenario(path)?;
     if base.controller.kind != skein_sim::ControllerKind::Formation {

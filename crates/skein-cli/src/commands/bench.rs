@@ -12,7 +12,49 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
-const BUILTIN: &str = include_str!("../../../scenarios/single-waypoints.toml");
+/// Which plant the scale test steps.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, clap::ValueEnum)]
+pub enum PlantArg {
+    Quadrotor,
+    DoubleIntegrator,
+}
+
+impl From<PlantArg> for skein_sim::PlantKind {
+    fn from(p: PlantArg) -> Self {
+        match p {
+            PlantArg::Quadrotor => skein_sim::PlantKind::Quadrotor,
+            PlantArg::DoubleIntegrator => skein_sim::PlantKind::DoubleIntegrator,
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Seconds to spend on each measurement.
+    #[arg(long, default_value_t = 2.0)]
+    pub seconds: f64,
+    /// Scenario for the full-stack measurement [default: the built-in single-waypoints].
+    #[arg(long)]
+    pub scenario: Option<std::path::PathBuf>,
+    /// Scale test instead: formations of these sizes (comma-separated) on a sparse
+    /// random graph, formation controller, hover.
+    #[arg(long, value_delimiter = ',')]
+    pub uavs: Option<Vec<usize>>,
+    /// Plant for the scale test.
+    #[arg(long, value_enum, default_value_t = PlantArg::Quadrotor)]
+    pub plant: PlantArg,
+}
+
+impl Args {
+    pub fn exec(self) -> Result<ExitCode> {
+        match &self.uavs {
+            None => bench(self.seconds, self.scenario.as_deref()),
+            Some(sizes) => scale(self.seconds, sizes, self.plant.into()),
+        }
+    }
+}
+
+const BUILTIN: &str = include_str!("../../../../scenarios/single-waypoints.toml");
 
 /// Steps per second of the bare Eq 8 plant (RK4 + motors) at hover.
 fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
@@ -58,6 +100,7 @@ fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
     Ok((agent_steps as f64 / stepping_s, one_run_s))
 }
 
+/// Plant-only against full-stack steps per second, in one run.
 pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
     let scenario = match scenario_path {
         Some(p) => skein_io::load_scenario(p)?,
@@ -112,12 +155,8 @@ fn peak_rss_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
-pub fn scale(seconds: f64, sizes: &[usize], plant: &str) -> Result<ExitCode> {
-    let plant = match plant {
-        "quadrotor" => skein_sim::PlantKind::Quadrotor,
-        "double-integrator" => skein_sim::PlantKind::DoubleIntegrator,
-        other => anyhow::bail!("--plant must be quadrotor or double-integrator, got {other}"),
-    };
+/// Builds and steps formations of each size; prints build time, rate and memory.
+pub fn scale(seconds: f64, sizes: &[usize], plant: skein_sim::PlantKind) -> Result<ExitCode> {
     let seconds = seconds.clamp(0.1, 600.0);
     println!(
         "{:>7} {:>7} {:>12} {:>16} {:>14} {:>14}",

@@ -7,6 +7,31 @@ use skein_sim::Outcome;
 use std::path::Path;
 use std::process::ExitCode;
 
+/// `skein plot DIR` and `skein report DIR`.
+#[derive(clap::Args)]
+pub struct DirArgs {
+    pub dir: std::path::PathBuf,
+}
+
+/// `skein paper`.
+#[derive(clap::Args)]
+pub struct PaperArgs {
+    /// Output directory.
+    #[arg(long, default_value = "out/paper")]
+    pub out: std::path::PathBuf,
+    /// Where the shipped scenarios are.
+    #[arg(long, default_value = "scenarios")]
+    pub scenarios: std::path::PathBuf,
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl PaperArgs {
+    pub fn exec(self) -> Result<ExitCode> {
+        paper(&self.scenarios, &self.out, self.quiet)
+    }
+}
+
 /// The controllers of a `skein compare` directory, in order, if it is one.
 fn compare_controllers(dir: &Path) -> Option<Vec<String>> {
     let text = std::fs::read_to_string(dir.join("compare.json")).ok()?;
@@ -155,7 +180,7 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
         let sim = skein_sim::Simulation::new(scenario).map_err(|e| {
             anyhow::anyhow!("{}: field `{}`: {}", file.display(), e.field, e.message)
         })?;
-        let (summary, wall) = crate::execute(sim, &dir, quiet)?;
+        let (summary, wall) = super::run::execute(sim, &dir, quiet)?;
         ok &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!("{}: {} ({wall:.1} s)", p.scenario, summary.status);
@@ -189,12 +214,13 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
     // leader–follower scheme on the paper's straight line at 25 m/s.
     let energy_file = scenarios.join("pair-line-25mps.toml");
     let cmp = out.join("pair-line-25mps-compare");
-    let code = crate::compare::compare(
+    use super::compare::CompareController;
+    let code = super::compare::compare(
         &energy_file,
         &[
-            "self".to_string(),
-            "leader-follower".to_string(),
-            "continuous".to_string(),
+            CompareController::SelfPredictive,
+            CompareController::LeaderFollower,
+            CompareController::Continuous,
         ],
         Some(cmp.clone()),
         true,

@@ -1,0 +1,79 @@
+//! `skein design`: the formation design of a scenario as JSON.
+
+use anyhow::Result;
+use skein_io::load_scenario;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML, schema = 1).
+    pub scenario: PathBuf,
+}
+
+impl Args {
+    pub fn exec(self) -> Result<ExitCode> {
+        design(&self.scenario)
+    }
+}
+
+/// Prints the design of the scenario at `path`; exit 2 when the design is refused.
+pub fn design(path: &Path) -> Result<ExitCode> {
+    let scenario = load_scenario(path)?;
+    let graph = scenario
+        .graph()
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    let d = scenario
+        .formation_design()
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    // The vehicle's inner loop against the consensus loop's fastest mode
+    // (docs/robustness.md); a design below the margin is refused as `skein run`
+    // would refuse it, after its numbers are printed.
+    let inner_bw = skein_vehicle::inner::inner_loop_bandwidth_radps(&scenario.vehicle);
+    let outer_fastest = d.fastest_mode_radps;
+    let refused = scenario.validate().err();
+    let f = &scenario.controller.formation;
+    let chosen = f.choose.names();
+    let rows = |m: &nalgebra::DMatrix<f64>| -> Vec<Vec<f64>> {
+        (0..m.nrows())
+            .map(|i| m.row(i).iter().copied().collect())
+            .collect()
+    };
+    let json = serde_json::json!({
+        "scenario": scenario.name,
+        "uavs": graph.ids(),
+        "links": graph.link_count(),
+        "P": rows(&d.p),
+        "K1": rows(&d.k1),
+        "H": rows(&d.h),
+        "eig_M": d.eig_m.iter().map(|l| serde_json::json!({"re": l.re, "im": l.im})).collect::<Vec<_>>(),
+        "eta1": d.gains.eta1,
+        "q_weight": d.gains.q_weight,
+        "chosen_gains": chosen,
+        "observer_input": f.observer_input.name(),
+        "eta1_min": d.eta1_min,
+        "gain_condition_holds": d.gain_condition_holds(),
+        "norm_A_minus_HC": d.norm_a_minus_hc,
+        "norm_BBtP": d.norm_bbt_p,
+        "norm_H": d.norm_h,
+        "tau2_s": d.tau2_s,
+        "closed_loop_max_real_eig": d.closed_loop_max_real_eig,
+        "riccati_residual": d.riccati_residual,
+        "inner_bandwidth_radps": inner_bw,
+        "consensus_fastest_mode_radps": d.fastest_mode_radps,
+        "observer_omega_rad_s": d.gains.observer_omega_radps,
+        "outer_fastest_mode_radps": outer_fastest,
+        "separation_ratio": outer_fastest.map(|o| inner_bw / o),
+        "min_damping": scenario.actuation_lag().and_then(|lag| d.min_damping_with_lag(&lag)),
+        "min_damping_margin": skein_formation::design::MIN_DAMPING,
+        "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
+        "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
+        "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
+    });
+    println!("{}", serde_json::to_string_pretty(&json)?);
+    if let Some(e) = refused {
+        eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,217 @@
+//! `skein run`: one scenario to completion, its outputs streamed to a directory.
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
+use skein_sim::{Outcome, Scenario, Simulation, Summary};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The default port of `skein run --mavlink` (PX4 SITL's first offboard port).
+pub const DEFAULT_MAVLINK_PORT: u16 = 14540;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scenario file (TOML, schema = 1).
+    pub scenario: PathBuf,
+    /// Output directory [default: out/<scenario name>].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// No progress bar and no printed summary.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Draw the figures (DIR/figures) and write DIR/report.html at the end.
+    #[arg(long)]
+    pub plots: bool,
+    /// Run in real time with every UAV a MAVLink system on
+    /// udpin:127.0.0.1:PORT+i (default PORT 14540), for ground stations and
+    /// scripts to watch and take over (`skein serve`; docs/mavlink.md).
+    #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "14540",
+          conflicts_with_all = ["seed", "plots"])]
+    pub mavlink: Option<u16>,
+}
+
+impl Args {
+    pub fn exec(self) -> Result<ExitCode> {
+        if let Some(port) = self.mavlink {
+            let mut args = vec![
+                self.scenario.display().to_string(),
+                "--base-port".into(),
+                port.to_string(),
+                "--mode".into(),
+                "auto".into(),
+            ];
+            if let Some(out) = self.out {
+                args.extend(["--out".into(), out.display().to_string()]);
+            }
+            return super::runtime::forward("serve", &args);
+        }
+        let (summary, elapsed, out) = run_file(&self.scenario, self.out, self.seed, self.quiet)?;
+        if !self.quiet {
+            print_summary(&summary, elapsed, &out);
+        }
+        if self.plots {
+            super::plots::report(&out)?;
+        }
+        Ok(exit_code(&summary))
+    }
+}
+
+/// Exit status 0 for a completed run, 1 otherwise.
+pub fn exit_code(summary: &Summary) -> ExitCode {
+    if summary.status == Outcome::Completed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    }
+}
+
+/// Runs the scenario file at `path` (with `seed` in place of its own, if given)
+/// into `out` (default out/<name>): the file copied, trajectory.csv, events.csv
+/// and summary.json. Returns the summary, the wall time and the directory.
+pub fn run_file(
+    path: &Path,
+    out: Option<PathBuf>,
+    seed: Option<u64>,
+    quiet: bool,
+) -> Result<(Summary, f64, PathBuf)> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut scenario = skein_io::parse_scenario(&text, path)?;
+    if let Some(seed) = seed {
+        scenario.seed = seed;
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
+    std::fs::create_dir_all(&out)
+        .with_context(|| format!("{}: cannot create output directory", out.display()))?;
+    std::fs::write(out.join("scenario.toml"), &text)
+        .with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
+    let sim = simulation(scenario, path)?;
+    let (summary, elapsed) = execute(sim, &out, quiet)?;
+    Ok((summary, elapsed, out))
+}
+
+/// The engine for `scenario`, its error naming the file and the field.
+pub fn simulation(scenario: Scenario, path: &Path) -> Result<Simulation> {
+    Simulation::new(scenario)
+        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))
+}
+
+/// Runs `sim` to the end with a progress bar, streaming trajectory.csv and events.csv
+/// into `out` and writing summary.json there (also when a write fails or the run is
+/// interrupted by Ctrl-C or SIGTERM). Returns the summary and the wall time.
+pub fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary, f64)> {
+    let duration = sim.scenario().duration_s;
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden())
+    } else {
+        let bar = ProgressBar::new(1000);
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% eta {eta}")
+                .expect("static template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(sim.scenario().name.clone());
+        bar
+    };
+    let summary_path = out.join("summary.json");
+    let mut writer = CsvTrajectoryWriter::create_with_events(
+        &out.join("trajectory.csv"),
+        &out.join("events.csv"),
+    )?;
+    let stop = stop_flag();
+    let wall = Instant::now();
+    let result = sim.run(&mut writer, |t| {
+        bar.set_position((1000.0 * t / duration) as u64);
+        !stop.load(Ordering::SeqCst)
+    });
+    bar.finish_and_clear();
+    let elapsed = wall.elapsed().as_secs_f64();
+    let summary = match result {
+        Ok(summary) => {
+            writer.finish()?;
+            summary
+        }
+        Err(e) => {
+            // Keep what was written and say why the run stopped.
+            let mut summary = sim.summary();
+            summary.status = Outcome::Aborted;
+            summary.status_detail = Some(e.to_string());
+            let _ = writer.finish();
+            write_summary_atomic(&summary_path, &summary)?;
+            return Err(e.into());
+        }
+    };
+    write_summary_atomic(&summary_path, &summary)?;
+    Ok((summary, elapsed))
+}
+
+/// Set by Ctrl-C or SIGTERM: runs end cleanly, keeping the trajectory so far and
+/// writing a summary. Installed once per process.
+pub fn stop_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    Arc::clone(FLAG.get_or_init(|| {
+        let stop = Arc::new(AtomicBool::new(false));
+        let handler = Arc::clone(&stop);
+        // Failing to install the handler only loses the clean stop.
+        let _ = ctrlc::set_handler(move || handler.store(true, Ordering::SeqCst));
+        stop
+    }))
+}
+
+fn fmt_opt(v: Option<f64>, unit: &str) -> String {
+    v.map_or_else(|| "—".to_string(), |x| format!("{x:.3} {unit}"))
+}
+
+pub fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
+    println!(
+        "{} (seed {}): {} — {:.1} s simulated in {:.2} s on the {} plant, vehicle {}",
+        s.scenario, s.seed, s.status, s.simulated_s, wall_s, s.plant, s.vehicle
+    );
+    if let Some(detail) = &s.status_detail {
+        println!("  {detail}");
+    }
+    for u in &s.uavs {
+        println!(
+            "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; {}; yaw converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
+            u.id,
+            s.settle_s,
+            fmt_opt(u.formation_error_ss_max_m, "m"),
+            fmt_opt(u.formation_error_ss_rms_m, "m"),
+            if u.converged {
+                format!("converged at {}", fmt_opt(u.convergence_time_s, "s"))
+            } else {
+                "did not converge".to_string()
+            },
+            fmt_opt(u.yaw_convergence_time_s, "s"),
+            fmt_opt(u.roll_pitch_settle_s, "s"),
+            fmt_opt(u.yaw_settle_s, "s"),
+            s.settle_s,
+            fmt_opt(u.attitude_error_ss_max_deg, "°"),
+        );
+    }
+    if let Some(f) = &s.formation {
+        println!(
+            "  formation ({} trigger): steady-state max {}, rms {}; {} messages ({:.1} per UAV per second)",
+            f.trigger,
+            fmt_opt(f.formation_error_ss_max_m, "m"),
+            fmt_opt(f.formation_error_ss_rms_m, "m"),
+            f.transmissions_total,
+            f.transmissions_per_uav_per_s
+        );
+    }
+    for w in &s.warnings {
+        println!("  warning: {w}");
+    }
+    println!(
+        "  wrote {}/trajectory.csv, events.csv and summary.json",
+        out.display()
+    );
+}
