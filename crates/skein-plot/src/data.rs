@@ -2,23 +2,118 @@
 //! transmissions, the summary and the scenario (obstacles, attack windows).
 
 use crate::PlotError;
-use skein_sim::Scenario;
+use serde::Deserialize;
+use skein_sim::{Outcome, Scenario};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// One UAV's logged columns, by trajectory.csv header name.
+/// The trajectory.csv columns the figures read, as one typed record (the file has
+/// more; they are skipped). Field names are the file's header names.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+pub struct TrajectoryRecord {
+    pub t_s: f64,
+    pub uav: u32,
+    pub x_m: f64,
+    pub y_m: f64,
+    pub z_m: f64,
+    pub roll_rad: f64,
+    pub pitch_rad: f64,
+    pub yaw_rad: f64,
+    pub p_radps: f64,
+    pub roll_cmd_rad: f64,
+    pub pitch_cmd_rad: f64,
+    pub yaw_cmd_rad: f64,
+    pub ref_x_m: f64,
+    pub ref_y_m: f64,
+    pub ref_z_m: f64,
+    pub formation_error_m: f64,
+    pub energy_j: f64,
+}
+
+/// A column of [`TrajectoryRecord`] a figure plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Column {
+    T,
+    X,
+    Y,
+    Z,
+    Roll,
+    Pitch,
+    Yaw,
+    RollRate,
+    RollCmd,
+    PitchCmd,
+    YawCmd,
+    RefX,
+    RefY,
+    RefZ,
+    FormationError,
+    Energy,
+}
+
+impl Column {
+    pub const ALL: [Column; 16] = [
+        Column::T,
+        Column::X,
+        Column::Y,
+        Column::Z,
+        Column::Roll,
+        Column::Pitch,
+        Column::Yaw,
+        Column::RollRate,
+        Column::RollCmd,
+        Column::PitchCmd,
+        Column::YawCmd,
+        Column::RefX,
+        Column::RefY,
+        Column::RefZ,
+        Column::FormationError,
+        Column::Energy,
+    ];
+
+    /// The value of this column in `r`.
+    pub fn of(self, r: &TrajectoryRecord) -> f64 {
+        match self {
+            Column::T => r.t_s,
+            Column::X => r.x_m,
+            Column::Y => r.y_m,
+            Column::Z => r.z_m,
+            Column::Roll => r.roll_rad,
+            Column::Pitch => r.pitch_rad,
+            Column::Yaw => r.yaw_rad,
+            Column::RollRate => r.p_radps,
+            Column::RollCmd => r.roll_cmd_rad,
+            Column::PitchCmd => r.pitch_cmd_rad,
+            Column::YawCmd => r.yaw_cmd_rad,
+            Column::RefX => r.ref_x_m,
+            Column::RefY => r.ref_y_m,
+            Column::RefZ => r.ref_z_m,
+            Column::FormationError => r.formation_error_m,
+            Column::Energy => r.energy_j,
+        }
+    }
+}
+
+/// One UAV's logged rows, and each plotted column as a contiguous series.
 #[derive(Debug, Clone, Default)]
 pub struct Series {
-    pub columns: BTreeMap<String, Vec<f64>>,
+    pub rows: Vec<TrajectoryRecord>,
+    columns: Vec<Vec<f64>>,
 }
 
 impl Series {
-    /// The column, or an error naming it.
-    pub fn col(&self, name: &str) -> Result<&[f64], PlotError> {
-        self.columns
-            .get(name)
-            .map(Vec::as_slice)
-            .ok_or_else(|| PlotError::Missing(format!("trajectory.csv column `{name}`")))
+    fn new(rows: Vec<TrajectoryRecord>) -> Self {
+        let columns = Column::ALL
+            .iter()
+            .map(|c| rows.iter().map(|r| c.of(r)).collect())
+            .collect();
+        Self { rows, columns }
+    }
+
+    /// The column over time.
+    pub fn col(&self, c: Column) -> &[f64] {
+        let k = Column::ALL.iter().position(|x| *x == c).expect("in ALL");
+        self.columns.get(k).map_or(&[], Vec::as_slice)
     }
 }
 
@@ -38,6 +133,8 @@ pub struct Run {
     pub uavs: BTreeMap<u32, Series>,
     pub events: Vec<Event>,
     pub summary: serde_json::Value,
+    /// summary.json's `status`, typed.
+    pub status: Outcome,
     pub scenario: Option<Scenario>,
     pub scenario_text: String,
     /// Attack windows (start, end) of the scenario's schedule.
@@ -63,41 +160,36 @@ impl Run {
             Some(end) => &text[..=end],
             None => "",
         };
-        let mut lines = whole.lines();
-        let header: Vec<String> = lines
-            .next()
-            .ok_or_else(|| PlotError::Malformed {
-                path: traj_path.clone(),
-                message: "empty file".into(),
-            })?
-            .split(',')
-            .map(str::to_string)
-            .collect();
-        let uav_col =
-            header
-                .iter()
-                .position(|h| h == "uav")
-                .ok_or_else(|| PlotError::Malformed {
-                    path: traj_path.clone(),
-                    message: "no `uav` column".into(),
-                })?;
-        let mut uavs: BTreeMap<u32, Series> = BTreeMap::new();
-        for (n, line) in lines.enumerate() {
-            let cells: Vec<&str> = line.split(',').collect();
-            if cells.len() != header.len() {
+        let mut reader = csv::ReaderBuilder::new()
+            .flexible(true)
+            .from_reader(whole.as_bytes());
+        let malformed = |message: String| PlotError::Malformed {
+            path: traj_path.clone(),
+            message,
+        };
+        let header = reader
+            .headers()
+            .map_err(|e| malformed(e.to_string()))?
+            .clone();
+        if header.is_empty() || (header.len() == 1 && header[0].is_empty()) {
+            return Err(malformed("empty file".into()));
+        }
+        let mut rows: BTreeMap<u32, Vec<TrajectoryRecord>> = BTreeMap::new();
+        for (n, record) in reader.records().enumerate() {
+            let record = record.map_err(|e| malformed(e.to_string()))?;
+            if record.len() != header.len() {
                 // A short line can only be a cut one: stop there.
                 break;
             }
-            let id: u32 = cells[uav_col].parse().map_err(|_| PlotError::Malformed {
-                path: traj_path.clone(),
-                message: format!("line {}: bad uav id {:?}", n + 2, cells[uav_col]),
-            })?;
-            let s = uavs.entry(id).or_default();
-            for (h, c) in header.iter().zip(&cells) {
-                let v = c.parse::<f64>().unwrap_or(f64::NAN);
-                s.columns.entry(h.clone()).or_default().push(v);
-            }
+            let r: TrajectoryRecord = record
+                .deserialize(Some(&header))
+                .map_err(|e| malformed(format!("line {}: {e}", n + 2)))?;
+            rows.entry(r.uav).or_default().push(r);
         }
+        let uavs: BTreeMap<u32, Series> = rows
+            .into_iter()
+            .map(|(id, r)| (id, Series::new(r)))
+            .collect();
         let mut events = Vec::new();
         if let Ok(text) = std::fs::read_to_string(dir.join("events.csv")) {
             for line in text.lines().skip(1) {
@@ -120,6 +212,12 @@ impl Run {
                 path: summary_path.clone(),
                 message: e.to_string(),
             })?;
+        let status = serde_json::from_value::<Outcome>(summary["status"].clone()).map_err(|e| {
+            PlotError::Malformed {
+                path: summary_path.clone(),
+                message: format!("`status`: {e}"),
+            }
+        })?;
         let scenario_path = dir.join("scenario.toml");
         let scenario_text = std::fs::read_to_string(&scenario_path).unwrap_or_default();
         let scenario = skein_io::parse_scenario(&scenario_text, &scenario_path).ok();
@@ -134,6 +232,7 @@ impl Run {
             uavs,
             events,
             summary,
+            status,
             scenario,
             scenario_text,
             attack_windows_s,

@@ -1,6 +1,6 @@
 //! The figures, each drawn once for SVG and once for PNG from the same code.
 
-use crate::data::{Run, Series};
+use crate::data::{Column, Run, Series};
 use crate::PlotError;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -110,8 +110,8 @@ fn draw_paths<DB: DrawingBackend>(
     let mut xs: Vec<f64> = Vec::new();
     let mut ys: Vec<f64> = Vec::new();
     for s in run.uavs.values() {
-        xs.extend_from_slice(s.col("x_m")?);
-        ys.extend_from_slice(s.col("y_m")?);
+        xs.extend_from_slice(s.col(Column::X));
+        ys.extend_from_slice(s.col(Column::Y));
     }
     let influence = run
         .scenario
@@ -208,8 +208,8 @@ fn draw_paths<DB: DrawingBackend>(
     }
     for (k, (id, s)) in run.uavs.iter().enumerate() {
         let c = colour(k);
-        let t = s.col("t_s")?;
-        let path = points(s.col("x_m")?, s.col("y_m")?);
+        let t = s.col(Column::T);
+        let path = points(s.col(Column::X), s.col(Column::Y));
         chart
             .draw_series(LineSeries::new(path.clone(), c.stroke_width(2)))
             .map_err(pe)?
@@ -273,7 +273,7 @@ fn draw_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     run: &Run,
     title: &str,
-    panels: &[(&str, Option<&str>, &str, f64)],
+    panels: &[(Column, Option<Column>, &str, f64)],
 ) -> Result<(), PlotError> {
     let (header, body) = root.split_vertically(36);
     header
@@ -284,11 +284,11 @@ fn draw_panels<DB: DrawingBackend>(
         let mut all: Vec<f64> = Vec::new();
         let mut tmax: f64 = 0.0;
         for s in run.uavs.values() {
-            all.extend(s.col(col)?.iter().map(|v| v * scale));
+            all.extend(s.col(*col).iter().map(|v| v * scale));
             if let Some(r) = reference {
-                all.extend(s.col(r)?.iter().map(|v| v * scale));
+                all.extend(s.col(*r).iter().map(|v| v * scale));
             }
-            tmax = tmax.max(s.col("t_s")?.last().copied().unwrap_or(0.0));
+            tmax = tmax.max(s.col(Column::T).last().copied().unwrap_or(0.0));
         }
         let y = bounds(all.into_iter());
         let mut chart = ChartBuilder::on(area)
@@ -307,8 +307,8 @@ fn draw_panels<DB: DrawingBackend>(
         shade_attacks(&mut chart, &run.attack_windows_s, y)?;
         for (k, (id, s)) in run.uavs.iter().enumerate() {
             let c = colour(k);
-            let t = s.col("t_s")?;
-            let v: Vec<f64> = s.col(col)?.iter().map(|v| v * scale).collect();
+            let t = s.col(Column::T);
+            let v: Vec<f64> = s.col(*col).iter().map(|v| v * scale).collect();
             chart
                 .draw_series(LineSeries::new(points(t, &v), c.stroke_width(2)))
                 .map_err(pe)?
@@ -317,7 +317,7 @@ fn draw_panels<DB: DrawingBackend>(
                     PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
                 });
             if let Some(r) = reference {
-                let rv: Vec<f64> = s.col(r)?.iter().map(|v| v * scale).collect();
+                let rv: Vec<f64> = s.col(*r).iter().map(|v| v * scale).collect();
                 chart
                     .draw_series(DashedLineSeries::new(
                         points(t, &rv),
@@ -339,9 +339,9 @@ fn draw_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Resu
     let mut ys = Vec::new();
     let mut zs = Vec::new();
     for s in run.uavs.values() {
-        xs.extend_from_slice(s.col("x_m")?);
-        ys.extend_from_slice(s.col("y_m")?);
-        zs.extend_from_slice(s.col("z_m")?);
+        xs.extend_from_slice(s.col(Column::X));
+        ys.extend_from_slice(s.col(Column::Y));
+        zs.extend_from_slice(s.col(Column::Z));
     }
     let (x0, x1) = bounds(xs.into_iter());
     let (y0, y1) = bounds(ys.into_iter());
@@ -367,10 +367,10 @@ fn draw_3d<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, run: &Run) -> Resu
     for (k, (id, s)) in run.uavs.iter().enumerate() {
         let c = colour(k);
         let pts: Vec<(f64, f64, f64)> = s
-            .col("x_m")?
+            .col(Column::X)
             .iter()
-            .zip(s.col("z_m")?)
-            .zip(s.col("y_m")?)
+            .zip(s.col(Column::Z))
+            .zip(s.col(Column::Y))
             .map(|((x, z), y)| (*x, *z, *y))
             .collect();
         chart
@@ -393,9 +393,9 @@ fn draw_error<DB: DrawingBackend>(
     let mut tmax: f64 = 1e-3;
     let mut emax: f64 = 1e-2;
     for s in run.uavs.values() {
-        tmax = tmax.max(s.col("t_s")?.last().copied().unwrap_or(0.0));
+        tmax = tmax.max(s.col(Column::T).last().copied().unwrap_or(0.0));
         emax = emax.max(
-            s.col("formation_error_m")?
+            s.col(Column::FormationError)
                 .iter()
                 .copied()
                 .filter(|v| v.is_finite())
@@ -433,13 +433,13 @@ fn draw_error<DB: DrawingBackend>(
     for (k, (id, s)) in run.uavs.iter().enumerate() {
         let c = colour(k);
         let e: Vec<f64> = s
-            .col("formation_error_m")?
+            .col(Column::FormationError)
             .iter()
             .map(|v| v.max(FLOOR_M))
             .collect();
         chart
             .draw_series(LineSeries::new(
-                points(s.col("t_s")?, &e),
+                points(s.col(Column::T), &e),
                 c.stroke_width(2),
             ))
             .map_err(pe)?
@@ -465,7 +465,7 @@ fn draw_triggers<DB: DrawingBackend>(
     let tmax = run
         .uavs
         .values()
-        .filter_map(|s| s.col("t_s").ok().and_then(|t| t.last().copied()))
+        .filter_map(|s| s.col(Column::T).last().copied())
         .fold(1e-3, f64::max);
     let n = ids.len().max(1) as f64;
     let mut chart = ChartBuilder::on(&top)
@@ -571,8 +571,8 @@ fn draw_energy<DB: DrawingBackend>(
     uav: u32,
     title: &str,
 ) -> Result<(), PlotError> {
-    let (ta, ea) = (a.1.col("t_s")?, a.1.col("energy_j")?);
-    let (tb, eb) = (b.1.col("t_s")?, b.1.col("energy_j")?);
+    let (ta, ea) = (a.1.col(Column::T), a.1.col(Column::Energy));
+    let (tb, eb) = (b.1.col(Column::T), b.1.col(Column::Energy));
     let tmax = ta
         .last()
         .copied()
@@ -650,11 +650,11 @@ fn draw_energy<DB: DrawingBackend>(
     Ok(())
 }
 
-fn has_col(run: &Run, col: &str) -> bool {
+fn has_col(run: &Run, col: Column) -> bool {
     run.uavs
         .values()
         .next()
-        .is_some_and(|s| s.col(col).is_ok_and(|c| c.iter().any(|v| v.is_finite())))
+        .is_some_and(|s| s.col(col).iter().any(|v| v.is_finite()))
 }
 
 /// Every figure that applies to one run, written into `out` (created).
@@ -694,22 +694,22 @@ pub fn plot_run(run: &Run, out: &Path) -> Result<Vec<Figure>, PlotError> {
         run,
         "position and reference (dashed)",
         &[
-            ("x_m", Some("ref_x_m"), "x [m]", 1.0),
-            ("y_m", Some("ref_y_m"), "y [m]", 1.0),
-            ("z_m", Some("ref_z_m"), "z [m]", 1.0),
+            (Column::X, Some(Column::RefX), "x [m]", 1.0),
+            (Column::Y, Some(Column::RefY), "y [m]", 1.0),
+            (Column::Z, Some(Column::RefZ), "z [m]", 1.0),
         ],
     ));
     push("position", "Position against its reference", "Position of each UAV on each axis against its reference, the leader's state plus the UAV's offset, dashed (the paper's Fig 5).".into(), files);
-    if has_col(run, "roll_rad") && has_col(run, "p_radps") {
+    if has_col(run, Column::Roll) && has_col(run, Column::RollRate) {
         let d = 180.0 / std::f64::consts::PI;
         let files = render!(out, "attitude", (1000, 800), |root| draw_panels(
             &root,
             run,
             "attitude and its command (dashed)",
             &[
-                ("roll_rad", Some("roll_cmd_rad"), "roll [°]", d),
-                ("pitch_rad", Some("pitch_cmd_rad"), "pitch [°]", d),
-                ("yaw_rad", Some("yaw_cmd_rad"), "yaw [°]", d),
+                (Column::Roll, Some(Column::RollCmd), "roll [°]", d),
+                (Column::Pitch, Some(Column::PitchCmd), "pitch [°]", d),
+                (Column::Yaw, Some(Column::YawCmd), "yaw [°]", d),
             ],
         ));
         push("attitude", "Attitude against its command", "Roll, pitch and yaw of each UAV against the inner loop's command, dashed (the paper's Fig 6).".into(), files);

@@ -69,7 +69,7 @@ fn summary_tables(run: &Run, html: &mut String) {
     let _ = write!(
         html,
         "<table><tr><th>status</th><td>{}</td><th>seed</th><td>{}</td><th>simulated</th><td>{} s</td><th>plant</th><td>{}</td><th>vehicle</th><td>{}</td><th>controller</th><td>{}</td></tr></table>",
-        num(&s["status"]),
+        run.status,
         num(&s["seed"]),
         num(&s["simulated_s"]),
         num(&s["plant"]),

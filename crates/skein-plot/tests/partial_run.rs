@@ -29,7 +29,11 @@ fn a_cut_trajectory_still_plots_and_reports() {
     let complete_lines = text[..cut].matches('\n').count() - 1;
 
     let run = Run::load(&dir).unwrap();
-    let rows: usize = run.uavs.values().map(|s| s.col("t_s").unwrap().len()).sum();
+    let rows: usize = run
+        .uavs
+        .values()
+        .map(|s| s.col(skein_plot::data::Column::T).len())
+        .sum();
     assert_eq!(rows, complete_lines);
     assert_eq!(
         run.attack_windows_s.len(),
