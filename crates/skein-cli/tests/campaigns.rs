@@ -1,0 +1,208 @@
+//! The `skein` binary's studies end to end: the tolerance map, seed campaigns
+//! (thread-count independence, shards merged) and controller comparisons.
+
+mod common;
+
+use common::{scenario, skein, temp_dir};
+
+#[test]
+fn sweep_writes_the_tolerance_map() {
+    let dir = temp_dir("sweep");
+    let out = skein()
+        .args(["sweep"])
+        .arg(scenario("pair-dos-50.toml"))
+        .args(["--periods", "2", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("tolerance.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("period_s,estimator,simulated_max_duty,exact_max_duty_double_integrator")
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    assert_eq!(rows.len(), 4);
+    let get = |name: &str, col: usize| -> f64 {
+        rows.iter().find(|r| r[1] == name).unwrap()[col]
+            .parse()
+            .unwrap()
+    };
+    // The paper's estimator fails near half duty, the predictive one tolerates far more.
+    assert!(get("paper", 2) < 0.6 && get("paper", 3) < 0.6);
+    assert!(get("predictive", 2) > 0.8 && get("predictive", 3) > 0.8);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn seed_campaigns_are_identical_whatever_the_thread_count() {
+    let run = |threads: &str, tag: &str| {
+        let dir = temp_dir(tag);
+        let out = skein()
+            .args(["sweep"])
+            .arg(scenario("pair-forest.toml"))
+            .args(["--seeds", "6", "--first-seed", "40", "--quiet", "--out"])
+            .arg(&dir)
+            .env("RAYON_NUM_THREADS", threads)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let runs = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+        let aggregate = std::fs::read_to_string(dir.join("aggregate.json")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        (stdout, runs, aggregate)
+    };
+    let (stdout, runs1, agg1) = run("1", "campaign1");
+    let (_, runs2, agg2) = run("2", "campaign2");
+    assert_eq!(runs1, runs2);
+    assert_eq!(agg1, agg2);
+    let lines: Vec<&str> = runs1.lines().collect();
+    assert_eq!(lines.len(), 7);
+    assert!(lines[0].starts_with("run,seed,status,success,"));
+    assert!(lines[1].starts_with("0,40,completed,true,"), "{}", lines[1]);
+    assert!(lines[6].starts_with("5,45,"));
+    let agg: serde_json::Value = serde_json::from_str(&agg1).unwrap();
+    assert_eq!(agg["runs"], 6);
+    assert_eq!(agg["collisions"], 0);
+    assert_eq!(agg["success_rate"], 1.0);
+    let clearance = &agg["metrics"]["min_obstacle_clearance_m"];
+    assert_eq!(clearance["count"], 6);
+    assert!(clearance["worst"].as_f64().unwrap() <= clearance["mean"].as_f64().unwrap());
+    assert!(stdout.contains("success 6/6"), "{stdout}");
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_campaign() {
+    let dir = temp_dir("shards");
+    let sweep = |extra: &[&str], out: &str| {
+        let o = skein()
+            .args(["sweep"])
+            .arg(scenario("pair-hover-light.toml"))
+            .args([
+                "--seeds",
+                "5",
+                "--vary",
+                "eta1=1.5:2.5:2",
+                "--quiet",
+                "--out",
+            ])
+            .arg(dir.join(out))
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    sweep(&[], "full");
+    for k in 0..3 {
+        sweep(&["--shard", &format!("{k}/3")], &format!("shard{k}"));
+    }
+    // Shards in any order.
+    let merge = |shards: &[&str]| {
+        skein()
+            .args(["merge", "--out"])
+            .arg(dir.join("merged"))
+            .args(shards.iter().map(|s| dir.join(s)))
+            .output()
+            .unwrap()
+    };
+    let o = merge(&["shard2", "shard0", "shard1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "runs.csv",
+        "aggregate.json",
+        "aggregate.csv",
+        "campaign.json",
+    ] {
+        let a = std::fs::read(dir.join("full").join(f)).unwrap();
+        let b = std::fs::read(dir.join("merged").join(f)).unwrap();
+        assert!(
+            a == b,
+            "{f} differs between the merged shards and the full campaign"
+        );
+    }
+    let runs = std::fs::read_to_string(dir.join("full/runs.csv")).unwrap();
+    assert_eq!(runs.lines().count(), 11, "2 values × 5 seeds + header");
+    assert!(runs.lines().next().unwrap().starts_with("run,seed,eta1,"));
+    let agg: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("full/aggregate.json")).unwrap())
+            .unwrap();
+    assert_eq!(agg["groups"].as_array().unwrap().len(), 2);
+    assert_eq!(agg["groups"][1]["params"]["eta1"], 2.5);
+    // A missing shard is an error, not a smaller result.
+    let o = merge(&["shard0", "shard1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn compare_tabulates_energy_and_messages_per_controller() {
+    let dir = temp_dir("compare");
+    let o = skein()
+        .args(["compare"])
+        .arg(scenario("pair-hover-light.toml"))
+        .args([
+            "--controllers",
+            "self,continuous,leader-follower",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let doc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap()).unwrap();
+    let rows = doc["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 9, "3 controllers × (2 UAVs + all)");
+    for r in rows {
+        let parts: f64 = [
+            "energy_rotor_shaft_j",
+            "energy_drive_loss_j",
+            "energy_avionics_j",
+            "energy_radio_tx_j",
+            "energy_radio_rx_j",
+        ]
+        .iter()
+        .map(|k| r[*k].as_f64().unwrap())
+        .sum();
+        let total = r["energy_j"].as_f64().unwrap();
+        assert!((parts - total).abs() < 1e-6 * total, "{r}");
+        assert!(total > 1000.0);
+    }
+    let all = |c: &str| {
+        rows.iter()
+            .find(|r| r["controller"] == c && r["uav"] == "all")
+            .unwrap()
+    };
+    // Continuous communication sends at the control rate; the self-trigger far less.
+    let msgs = |c: &str| all(c)["messages_per_s"].as_f64().unwrap();
+    assert!(
+        msgs("continuous") > 10.0 * msgs("self"),
+        "{} vs {}",
+        msgs("continuous"),
+        msgs("self")
+    );
+    assert!(msgs("leader-follower") > 0.0);
+    for c in ["self", "continuous", "leader-follower"] {
+        assert!(dir.join(c).join("trajectory.csv").exists());
+        assert_eq!(all(c)["status"], "completed");
+    }
+    let md = std::fs::read_to_string(dir.join("compare.md")).unwrap();
+    assert!(md.contains("| leader-follower | all |"));
+    let csv = std::fs::read_to_string(dir.join("compare.csv")).unwrap();
+    assert!(csv.starts_with("controller,uav,status,energy_j,"));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
