@@ -44,6 +44,10 @@ impl TriggerMode {
     }
 }
 
+/// The periodic rule's rate when a scenario gives none (Hz): one message per
+/// control step of the default 100 Hz outer loop, the densest periodic schedule.
+pub const DEFAULT_PERIODIC_RATE_HZ: f64 = 100.0;
+
 /// Triggering settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TriggerConfig {

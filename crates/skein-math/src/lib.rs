@@ -6,6 +6,7 @@
 
 pub mod integrate;
 pub mod lti;
+pub mod reference;
 pub mod riccati;
 pub mod rotation;
 

@@ -8,7 +8,7 @@
 //! north, so a course of 90° flies along +x.
 
 use nalgebra::Vector3;
-pub use skein_vehicle::position::ReferenceSample;
+pub use skein_math::reference::ReferenceSample;
 
 /// Errors in trajectory definitions.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

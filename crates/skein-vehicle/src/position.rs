@@ -51,14 +51,9 @@ impl PositionPidGains {
     }
 }
 
-/// One sample of a reference trajectory.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ReferenceSample {
-    pub position_m: Vector3<f64>,
-    pub velocity_mps: Vector3<f64>,
-    pub accel_mps2: Vector3<f64>,
-    pub yaw_rad: f64,
-}
+/// One sample of a reference trajectory (defined in skein-math, shared by every
+/// layer).
+pub use skein_math::reference::ReferenceSample;
 
 /// Cascaded P / PI position controller with feed-forward and integral action.
 #[derive(Debug, Clone)]

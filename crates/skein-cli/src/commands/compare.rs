@@ -32,9 +32,7 @@ pub enum CompareController {
     Pid,
 }
 
-/// The periodic rate (Hz) `periodic` uses when the scenario's trigger is not
-/// periodic: every control step of the default 100 Hz outer loop.
-const DEFAULT_PERIODIC_RATE_HZ: f64 = 100.0;
+use skein_formation::trigger::DEFAULT_PERIODIC_RATE_HZ;
 
 impl CompareController {
     /// The name on the command line, in the tables and as the run's directory.

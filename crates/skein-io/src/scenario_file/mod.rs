@@ -349,7 +349,9 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         }
         Some(RawTrigger::Continuous) => TriggerMode::Continuous,
         Some(RawTrigger::Periodic) => TriggerMode::Periodic {
-            rate_hz: c.periodic_rate_hz.unwrap_or(100.0),
+            rate_hz: c
+                .periodic_rate_hz
+                .unwrap_or(skein_formation::trigger::DEFAULT_PERIODIC_RATE_HZ),
         },
         Some(RawTrigger::Event) => TriggerMode::Event {
             use_h2: c.event_use_h2.unwrap_or(false),
