@@ -195,13 +195,20 @@ fn a_departing_uav_lands_and_rejoins_without_dragging_the_others() {
 fn losses_are_attributed_to_their_cause() {
     let s = run(load("ring5-leave-rejoin.toml"));
     assert_eq!(s.status, Outcome::Completed);
-    let cause = |id: u32| s.uavs.iter().find(|u| u.id == id).unwrap().lost_cause;
+    let cause = |id: u32| {
+        s.uavs
+            .iter()
+            .find(|u| u.id == id)
+            .unwrap()
+            .lost_cause
+            .as_deref()
+    };
     assert_eq!(cause(3), Some("left the formation (landed)"));
     assert_eq!(cause(4), Some("cut off from the leader"));
     assert_eq!(cause(1), None);
     assert!(ss_max(&s) < 0.03);
     let radio = run(load("pair-radio-loss.toml"));
-    assert_eq!(radio.uavs[1].lost_cause, Some("radio silent"));
+    assert_eq!(radio.uavs[1].lost_cause.as_deref(), Some("radio silent"));
 }
 
 #[test]

@@ -491,7 +491,7 @@ fn collect_outputs(
             .and_then(|t| serde_json::from_str::<AgentReport>(&t).ok());
         let summary = std::fs::read_to_string(r.dir.join("summary.json"))
             .ok()
-            .and_then(|t| serde_json::from_str::<Value>(&t).ok());
+            .and_then(|t| serde_json::from_str::<skein_sim::Summary>(&t).ok());
         if let Some(rep) = report {
             per_agent.push(rep);
         }

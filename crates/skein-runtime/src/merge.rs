@@ -4,7 +4,7 @@
 use crate::launch::{AgentExit, AgentOutcome};
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
-use skein_sim::{Outcome, Scenario};
+use skein_sim::{Outcome, Scenario, Summary, UavSummary};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -69,101 +69,79 @@ pub fn merge_csv(inputs: &[PathBuf], output: &Path, by_uav: bool) -> Result<()> 
 /// an agent the launcher killed does not count against it, and one that failed
 /// without a summary of its own is `agent_failed`.
 fn formation_outcome(
-    summaries: &[(u32, Option<Value>)],
+    summaries: &[(u32, Option<Summary>)],
     exits: &[AgentExit],
-) -> Result<(Outcome, Option<String>)> {
+) -> (Outcome, Option<String>) {
     for ((uav, s), exit) in summaries.iter().zip(exits) {
-        let status = match s {
-            Some(s) => Some(
-                serde_json::from_value::<Outcome>(s["status"].clone())
-                    .with_context(|| format!("UAV {uav}: summary.json `status`"))?,
-            ),
-            None => None,
-        };
-        match (s, status, exit.outcome) {
-            (_, _, AgentOutcome::Killed) => {}
-            (Some(s), Some(st), _) if st != Outcome::Completed => {
-                return Ok((st, s["status_detail"].as_str().map(String::from)));
+        match (s, exit.outcome) {
+            (_, AgentOutcome::Killed) => {}
+            (Some(s), _) if s.status != Outcome::Completed => {
+                return (s.status, s.status_detail.clone());
             }
-            (Some(_), _, AgentOutcome::Completed) => {}
-            (_, _, outcome) => {
+            (Some(_), AgentOutcome::Completed) => {}
+            (_, outcome) => {
                 let detail = format!(
                     "UAV {uav}: agent {outcome}: {}",
                     exit.detail.clone().unwrap_or_default()
                 );
-                return Ok((Outcome::AgentFailed, Some(detail)));
+                return (Outcome::AgentFailed, Some(detail));
             }
         }
     }
-    Ok((Outcome::Completed, None))
+    (Outcome::Completed, None)
 }
 
 /// summary.json of the whole formation from the agents' own: the same schema as
-/// `skein run` writes. Formation-wide numbers are recomputed from the UAVs'
-/// (steady-state RMS over UAVs of their RMS, which equals the engine's pooled RMS
-/// when the UAVs have the same number of samples, as they do in a completed run).
+/// `skein run` writes, plus `runtime`. Formation-wide numbers are recomputed from
+/// the UAVs' (steady-state RMS over UAVs of their RMS, which equals the engine's
+/// pooled RMS when the UAVs have the same number of samples, as they do in a
+/// completed run).
 pub fn merge_summaries(
     sc: &Scenario,
-    summaries: &[(u32, Option<Value>)],
+    summaries: &[(u32, Option<Summary>)],
     exits: &[AgentExit],
 ) -> Result<Value> {
     let Some(template) = summaries.iter().find_map(|(_, s)| s.clone()) else {
         bail!("no agent wrote a summary (see agents/*/agent.log)");
     };
     let mut merged = template;
-    let uavs: Vec<Value> = summaries
+    let uavs: Vec<UavSummary> = summaries
         .iter()
         .filter_map(|(_, s)| s.as_ref())
-        .flat_map(|s| s["uavs"].as_array().cloned().unwrap_or_default())
+        .flat_map(|s| s.uavs.iter().cloned())
         .collect();
-    let nums =
-        |field: &str| -> Vec<f64> { uavs.iter().filter_map(|u| u[field].as_f64()).collect() };
-    let simulated_s = summaries
-        .iter()
-        .filter_map(|(_, s)| s.as_ref()?["simulated_s"].as_f64())
-        .fold(0.0, f64::max);
-    let plant_steps: u64 = summaries
-        .iter()
-        .filter_map(|(_, s)| s.as_ref()?["plant_steps"].as_u64())
-        .max()
-        .unwrap_or(0);
-    let (status, detail) = formation_outcome(summaries, exits)?;
-    merged["status"] = serde_json::to_value(status)?;
-    merged["status_detail"] = detail.map_or(Value::Null, Value::from);
-    merged["simulated_s"] = simulated_s.into();
-    merged["plant_steps"] = plant_steps.into();
-    if let Some(f) = merged.get_mut("formation").filter(|f| f.is_object()) {
-        let maxes = nums("formation_error_ss_max_m");
-        let rms = nums("formation_error_ss_rms_m");
-        let tx: u64 = uavs
+    let present = summaries.iter().filter_map(|(_, s)| s.as_ref());
+    merged.simulated_s = present.clone().map(|s| s.simulated_s).fold(0.0, f64::max);
+    merged.plant_steps = present.map(|s| s.plant_steps).max().unwrap_or(0);
+    (merged.status, merged.status_detail) = formation_outcome(summaries, exits);
+    if let Some(f) = merged.formation.as_mut() {
+        let maxes: Vec<f64> = uavs
             .iter()
-            .filter_map(|u| u["transmissions"].as_u64())
-            .sum();
-        f["formation_error_ss_max_m"] = if maxes.is_empty() {
-            Value::Null
-        } else {
-            maxes.iter().copied().fold(0.0, f64::max).into()
-        };
-        f["formation_error_ss_rms_m"] = if rms.is_empty() {
-            Value::Null
-        } else {
-            (rms.iter().map(|r| r * r).sum::<f64>() / rms.len() as f64)
-                .sqrt()
-                .into()
-        };
-        f["transmissions_total"] = tx.into();
-        f["transmissions_per_uav_per_s"] =
-            (tx as f64 / (sc.uavs.len() as f64 * simulated_s.max(1e-9))).into();
+            .filter_map(|u| u.formation_error_ss_max_m)
+            .collect();
+        let rms: Vec<f64> = uavs
+            .iter()
+            .filter_map(|u| u.formation_error_ss_rms_m)
+            .collect();
+        let tx: u64 = uavs.iter().filter_map(|u| u.transmissions).sum();
+        f.formation_error_ss_max_m =
+            (!maxes.is_empty()).then(|| maxes.iter().copied().fold(0.0, f64::max));
+        f.formation_error_ss_rms_m = (!rms.is_empty())
+            .then(|| (rms.iter().map(|r| r * r).sum::<f64>() / rms.len() as f64).sqrt());
+        f.transmissions_total = tx;
+        f.transmissions_per_uav_per_s =
+            tx as f64 / (sc.uavs.len() as f64 * merged.simulated_s.max(1e-9));
     }
-    merged["uavs"] = Value::Array(uavs);
-    merged["runtime"] = Value::from("distributed (skein launch); see runtime.json");
-    Ok(merged)
+    merged.uavs = uavs;
+    let mut doc = serde_json::to_value(&merged)?;
+    doc["runtime"] = Value::from("distributed (skein launch); see runtime.json");
+    Ok(doc)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use serde_json::json;
+    use skein_sim::Simulation;
 
     fn scenario() -> Scenario {
         let path =
@@ -171,14 +149,18 @@ mod tests {
         skein_io::load_scenario(&path).unwrap()
     }
 
-    fn member(id: u32, status: &str, rms: f64, tx: u64) -> Value {
-        json!({
-            "status": status, "status_detail": null, "simulated_s": 10.0, "plant_steps": 10000,
-            "formation": {"formation_error_ss_max_m": 0.0, "formation_error_ss_rms_m": 0.0,
-                          "transmissions_total": 0, "transmissions_per_uav_per_s": 0.0},
-            "uavs": [{"id": id, "formation_error_ss_max_m": 2.0 * rms,
-                      "formation_error_ss_rms_m": rms, "transmissions": tx}],
-        })
+    /// A member's summary as an agent writes it (from a member engine that has
+    /// not run), with the status and the UAV's numbers given.
+    fn member(id: u32, status: Outcome, rms: f64, tx: u64) -> Summary {
+        let mut s = Simulation::member(scenario(), id).unwrap().summary();
+        s.status = status;
+        s.simulated_s = 10.0;
+        s.plant_steps = 10_000;
+        let u = &mut s.uavs[0];
+        u.formation_error_ss_max_m = Some(2.0 * rms);
+        u.formation_error_ss_rms_m = Some(rms);
+        u.transmissions = Some(tx);
+        s
     }
 
     fn exit(uav: u32, outcome: AgentOutcome) -> AgentExit {
@@ -195,8 +177,8 @@ mod tests {
         let s = merge_summaries(
             &scenario(),
             &[
-                (1, Some(member(1, "completed", 0.03, 40))),
-                (2, Some(member(2, "completed", 0.04, 60))),
+                (1, Some(member(1, Outcome::Completed, 0.03, 40))),
+                (2, Some(member(2, Outcome::Completed, 0.04, 60))),
             ],
             &[
                 exit(1, AgentOutcome::Completed),
@@ -216,7 +198,7 @@ mod tests {
     #[test]
     fn a_failed_agent_is_the_formations_status_a_killed_one_is_not() {
         let sc = scenario();
-        let ok = Some(member(1, "completed", 0.03, 40));
+        let ok = Some(member(1, Outcome::Completed, 0.03, 40));
         let failed = merge_summaries(
             &sc,
             &[(1, ok.clone()), (2, None)],
@@ -243,7 +225,7 @@ mod tests {
         assert_eq!(killed["status"], "completed");
         let crashed = merge_summaries(
             &sc,
-            &[(1, ok), (2, Some(member(2, "collision", 0.1, 3)))],
+            &[(1, ok), (2, Some(member(2, Outcome::Collision, 0.1, 3)))],
             &[
                 exit(1, AgentOutcome::Completed),
                 exit(2, AgentOutcome::Failed),

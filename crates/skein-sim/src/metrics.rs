@@ -1,6 +1,6 @@
 //! Run metrics, accumulated as the run goes, and the summary they produce.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Formation error below which a UAV counts as converged (issue contract: 0.1 m).
 pub const CONVERGENCE_THRESHOLD_M: f64 = 0.1;
@@ -324,7 +324,7 @@ impl UavMetrics {
             lost_leader_s: self.lost_leader_first_s,
             lost_leader_time_s: self.comm.map(|_| self.lost_leader_time_s),
             absent_time_s: self.comm.map(|_| self.absent_time_s),
-            lost_cause: self.lost_cause,
+            lost_cause: self.lost_cause.map(String::from),
             false_alarms: self.attack.map(|a| a.false_alarms),
             formation_error_max_during_attack_m: self
                 .attack
@@ -361,7 +361,7 @@ impl UavMetrics {
 }
 
 /// Per-UAV results in summary.json.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UavSummary {
     pub id: u32,
     /// max ‖p_i − p_0 − q_i‖ over t ≥ settle_s (true state); null if the run ended before.
@@ -414,7 +414,7 @@ pub struct UavSummary {
     pub absent_time_s: Option<f64>,
     /// Why it was first lost: "radio silent", "cut off from the leader" or "left the
     /// formation (landed)"; null if it never was.
-    pub lost_cause: Option<&'static str>,
+    pub lost_cause: Option<String>,
     /// Switches while the network was not attacked.
     pub false_alarms: Option<u64>,
     pub formation_error_max_during_attack_m: Option<f64>,
@@ -459,7 +459,7 @@ pub struct UavSummary {
 }
 
 /// How a run that ended in a collision ended (summary.json `collision`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CollisionReport {
     pub uav: u32,
     /// "obstacle[3] (column at (0.90, 3.10))", "UAV 2" or "the ground".
@@ -469,10 +469,10 @@ pub struct CollisionReport {
 }
 
 /// Avoidance results for the run (summary.json `avoidance`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AvoidanceSummary {
     /// none | apf | cbf | apf+cbf
-    pub method: &'static str,
+    pub method: String,
     pub obstacles: usize,
     /// Time from the last moment any UAV was engaged with an obstacle or a
     /// neighbour until every UAV's formation error stays below reform_error_m; 0 if
@@ -493,9 +493,9 @@ pub struct AvoidanceSummary {
 }
 
 /// Formation-wide results in summary.json (formation controller).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FormationSummary {
-    pub trigger: &'static str,
+    pub trigger: String,
     /// Max over UAVs of their steady-state max error.
     pub formation_error_ss_max_m: Option<f64>,
     /// RMS over all UAVs' steady-state samples.
@@ -510,9 +510,9 @@ pub struct FormationSummary {
     /// left them out: named in `chosen_gains`).
     pub q_weight: f64,
     pub eta1: f64,
-    pub chosen_gains: Vec<&'static str>,
+    pub chosen_gains: Vec<String>,
     /// realised | commanded: what the observer was propagated with.
-    pub observer_input: &'static str,
+    pub observer_input: String,
     /// The inner loop's bandwidth and its ratio to the consensus loop's fastest
     /// mode (null on the analysis model or when λ(M) was not computed).
     pub inner_bandwidth_radps: Option<f64>,
@@ -523,7 +523,7 @@ pub struct FormationSummary {
 }
 
 /// The contents of summary.json.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub schema: u32,
     pub scenario: String,
@@ -537,17 +537,17 @@ pub struct Summary {
     pub duration_s: f64,
     /// Simulated time actually covered (less than duration_s if the run ended early).
     pub simulated_s: f64,
-    pub plant: &'static str,
-    pub vehicle: &'static str,
-    pub controller: &'static str,
+    pub plant: String,
+    pub vehicle: String,
+    pub controller: String,
     pub settle_s: f64,
-    pub turbulence: &'static str,
+    pub turbulence: String,
     pub turbulence_airspeed_mps: f64,
     pub plant_steps: u64,
     /// Total attacked time within the run (null without an attack).
     pub attack_time_s: Option<f64>,
     /// Which denial estimator the UAVs use (null without an attack).
-    pub attack_estimator: Option<&'static str>,
+    pub attack_estimator: Option<String>,
     /// Things the user should know that did not stop the run.
     pub warnings: Vec<String>,
     /// The run completed and every UAV converged.

@@ -5,6 +5,7 @@ use crate::IoError;
 use nalgebra::Vector3;
 use skein_formation::design::GainChoice;
 use skein_formation::{SelfTriggerRule, TriggerMode};
+use skein_sim::scenario::keys;
 use skein_sim::{
     ControllerKind, ControllerSpec, DisturbanceSpec, ObserverInput, PlantKind, Scenario, SimConfig,
     UavSpec,
@@ -116,14 +117,14 @@ fn parse_leader(table: &toml::Table, path: &Path) -> Result<RawLeader, IoError> 
         Some(other) => {
             return Err(invalid(
                 path,
-                "leader.kind",
+                keys::LEADER_KIND,
                 format!("must be a string, got {other}"),
             ))
         }
         None => {
             return Err(invalid(
                 path,
-                "leader.kind",
+                keys::LEADER_KIND,
                 "missing; one of hover, line, circle, waypoints",
             ))
         }
@@ -138,7 +139,7 @@ fn parse_leader(table: &toml::Table, path: &Path) -> Result<RawLeader, IoError> 
         if message.contains("unknown variant") {
             return invalid(
                 path,
-                "leader.kind",
+                keys::LEADER_KIND,
                 format!("unknown kind `{kind}`; one of hover, line, circle, waypoints"),
             );
         }

@@ -7,6 +7,7 @@ use skein_avoid::{AvoidanceMethod, Obstacle};
 use skein_formation::agent::DenialEstimator;
 use skein_formation::Graph;
 use skein_net::{AttackModel, GilbertElliott, LinkModel};
+use skein_sim::scenario::keys;
 use skein_sim::{AttackSpec, AvoidanceSpec, FieldSpec, NetworkSpec, UavSpec};
 use skein_vehicle::params::{FrameLayout, NUMERIC_FIELDS};
 use skein_vehicle::Preset;
@@ -23,7 +24,7 @@ pub(super) fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<Avoidanc
         c.method = AvoidanceMethod::parse(&a.method).ok_or_else(|| {
             invalid(
                 path,
-                "avoidance.method",
+                keys::AVOIDANCE_METHOD,
                 format!(
                     "unknown method {:?}: use none, apf, cbf or apf+cbf",
                     a.method
@@ -172,7 +173,11 @@ pub(super) fn build_attack(
             raw.windows_s
                 .as_ref()
                 .ok_or_else(|| {
-                    invalid(path, "attack.windows_s", "required for kind = \"windows\"")
+                    invalid(
+                        path,
+                        keys::ATTACK_WINDOWS_S,
+                        "required for kind = \"windows\"",
+                    )
                 })?
                 .iter()
                 .map(|w| (w[0], w[1]))
@@ -220,14 +225,14 @@ pub(super) fn build_network(
                 .collect();
             let degree = raw.mean_degree.unwrap_or(2.0);
             let generated = Graph::random_links(&ids, &roots, degree, seed)
-                .map_err(|e| invalid(path, "network.topology", e.to_string()))?;
+                .map_err(|e| invalid(path, keys::NETWORK_TOPOLOGY, e.to_string()))?;
             links.extend(generated);
         }
     }
     if raw.mean_degree.is_some() && !matches!(raw.topology, Some(RawTopology::Random)) {
         return Err(invalid(
             path,
-            "network.mean_degree",
+            keys::NETWORK_MEAN_DEGREE,
             "only applies to topology = \"random\"",
         ));
     }
@@ -329,14 +334,14 @@ pub(super) fn build_vehicle(
             let known: Vec<&str> = Preset::ALL.iter().map(|p| p.name()).collect();
             invalid(
                 path,
-                "vehicle.preset",
+                keys::VEHICLE_PRESET,
                 format!("unknown preset `{name}`; known: {}", known.join(", ")),
             )
         })?,
         Some(other) => {
             return Err(invalid(
                 path,
-                "vehicle.preset",
+                keys::VEHICLE_PRESET,
                 format!("must be a string, got {other}"),
             ))
         }

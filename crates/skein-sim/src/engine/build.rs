@@ -8,6 +8,7 @@ use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy,
 use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::proximity::Broadphase;
+use crate::scenario::keys;
 use crate::scenario::{ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError, UavSpec};
 use crate::sensor::DelayLine;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -304,7 +305,7 @@ fn build_disturbances(
                 control_dt_s,
                 seeded_rng(scenario.seed, stream + STREAM_TURBULENCE),
             )
-            .map_err(|e| ScenarioError::new("disturbance.turbulence", e.to_string()))?,
+            .map_err(|e| ScenarioError::new(keys::DISTURBANCE_TURBULENCE, e.to_string()))?,
         ),
     };
     let accel = (d.accel_noise_mps2 > 0.0).then(|| {
@@ -359,7 +360,7 @@ fn build_outer_loop(
             scenario.controller.observer_bandwidth_radps,
             u.start_m,
         )
-        .map_err(|e| ScenarioError::new("controller.observer_bandwidth_radps", e.to_string()))?
+        .map_err(|e| ScenarioError::new(keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS, e.to_string()))?
         .with_measurement_delay(measurement_delay_steps);
         Ok(PidLoop::new(position_pid(scenario, inner), observer))
     };
@@ -414,7 +415,7 @@ fn build_outer_loop(
                 neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
             };
             let agent = FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
-                ScenarioError::new("controller.observer_omega_rad_s", e.to_string())
+                ScenarioError::new(keys::CONTROLLER_OBSERVER_OMEGA_RAD_S, e.to_string())
             })?;
             AnyOuterLoop::Formation(agent)
         }

@@ -81,15 +81,15 @@ impl Simulation {
             status_detail: status.detail(),
             duration_s: sc.duration_s,
             simulated_s: self.time_s(),
-            plant: sc.sim.plant.name(),
-            vehicle: sc.vehicle_preset.name(),
-            controller: sc.controller.kind.name(),
+            plant: sc.sim.plant.name().into(),
+            vehicle: sc.vehicle_preset.name().into(),
+            controller: sc.controller.kind.name().into(),
             settle_s: sc.sim.settle_s,
-            turbulence: sc.disturbance.turbulence.name(),
+            turbulence: sc.disturbance.turbulence.name().into(),
             turbulence_airspeed_mps: sc.turbulence_airspeed_mps(),
             plant_steps: self.clock.tick,
             attack_time_s: attacked.map(|a| a.attacked_time_s(self.time_s())),
-            attack_estimator: attacked.map(|_| sc.attack.estimator.name()),
+            attack_estimator: attacked.map(|_| sc.attack.estimator.name().into()),
             warnings: self.warnings.clone(),
             converged: matches!(self.status, Some(RunStatus::Completed))
                 && self.uavs.iter().all(|a| a.metrics.converged()),
@@ -134,7 +134,7 @@ impl Simulation {
         }
         let elapsed = self.time_s().max(1e-9);
         FormationSummary {
-            trigger: f.trigger,
+            trigger: f.trigger.into(),
             formation_error_ss_max_m: max,
             formation_error_ss_rms_m: (count > 0).then(|| (sum / count as f64).sqrt()),
             transmissions_total: total,
@@ -144,8 +144,8 @@ impl Simulation {
             reform_time_s,
             q_weight: f.q_weight,
             eta1: f.eta1,
-            chosen_gains: f.chosen_gains.clone(),
-            observer_input: f.observer_input,
+            chosen_gains: f.chosen_gains.iter().map(|g| g.to_string()).collect(),
+            observer_input: f.observer_input.into(),
             inner_bandwidth_radps: f.inner_bandwidth_radps,
             separation_ratio: f.separation_ratio,
             min_damping: f.min_damping,
@@ -213,7 +213,7 @@ impl Simulation {
         let collided = matches!(status, RunStatus::Collision { .. });
         let several = self.uavs.len() > 1;
         Some(AvoidanceSummary {
-            method: av.config.method.name(),
+            method: av.config.method.name().into(),
             obstacles: self.map.len(),
             reform_time_s,
             field_exit_s,

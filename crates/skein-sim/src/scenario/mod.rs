@@ -1,6 +1,7 @@
 //! The typed scenario the engine runs. Files are parsed into it at the edge
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
+pub mod keys;
 mod validate;
 
 pub use validate::ValidatedParts;
@@ -424,7 +425,7 @@ impl Scenario {
                     skein_avoid::RandomFieldError::Invalid { field, .. } => {
                         format!("field.{field}")
                     }
-                    skein_avoid::RandomFieldError::TooDense { .. } => "field.count".into(),
+                    skein_avoid::RandomFieldError::TooDense { .. } => keys::FIELD_COUNT.into(),
                 };
                 ScenarioError::new(at, e.to_string())
             })?;
@@ -459,8 +460,8 @@ impl Scenario {
         Graph::new(&ids, &self.network.links, &gains).map_err(|e| {
             let field = match e {
                 skein_formation::GraphError::BadLeaderGain { .. }
-                | skein_formation::GraphError::NoLeaderLink => "uav.leader_gain",
-                _ => "network.links",
+                | skein_formation::GraphError::NoLeaderLink => keys::UAV_LEADER_GAIN,
+                _ => keys::NETWORK_LINKS,
             };
             ScenarioError::new(field, e.to_string())
         })
@@ -497,7 +498,7 @@ impl Scenario {
                 | skein_formation::design::DesignError::TooFast { field, .. } => {
                     format!("controller.{field}")
                 }
-                _ => "controller.q_weight".to_string(),
+                _ => keys::CONTROLLER_Q_WEIGHT.to_string(),
             };
             ScenarioError::new(field, e.to_string())
         };

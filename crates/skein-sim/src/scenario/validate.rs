@@ -2,6 +2,7 @@
 //! per section in the order a file reads, each error naming the offending field.
 
 use super::{finite3, ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError};
+use crate::scenario::keys;
 use skein_avoid::ObstacleMap;
 use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_formation::Graph;
@@ -64,10 +65,10 @@ impl Scenario {
         }
         let s = &self.sim;
         for (field, rate) in [
-            ("sim.plant_rate_hz", s.plant_rate_hz),
-            ("sim.control_rate_hz", s.control_rate_hz),
-            ("sim.inner_rate_hz", s.inner_rate_hz),
-            ("sim.log_rate_hz", s.log_rate_hz),
+            (keys::SIM_PLANT_RATE_HZ, s.plant_rate_hz),
+            (keys::SIM_CONTROL_RATE_HZ, s.control_rate_hz),
+            (keys::SIM_INNER_RATE_HZ, s.inner_rate_hz),
+            (keys::SIM_LOG_RATE_HZ, s.log_rate_hz),
         ] {
             if rate == 0 {
                 return Err(ScenarioError::new(field, "must be positive"));
@@ -93,13 +94,13 @@ impl Scenario {
         }
         if s.plant == PlantKind::Quadrotor && s.plant_rate_hz < QUADROTOR_MIN_PLANT_RATE_HZ {
             return Err(ScenarioError::new(
-                "sim.plant_rate_hz",
+                keys::SIM_PLANT_RATE_HZ,
                 "the quadrotor plant needs at least 200 Hz (motor lag of 12.5 ms)",
             ));
         }
         if s.inner_rate_hz < s.control_rate_hz {
             return Err(ScenarioError::new(
-                "sim.inner_rate_hz",
+                keys::SIM_INNER_RATE_HZ,
                 format!(
                     "must be at least sim.control_rate_hz = {}",
                     s.control_rate_hz
@@ -108,7 +109,7 @@ impl Scenario {
         }
         if !(s.settle_s >= 0.0 && s.settle_s < self.duration_s) {
             return Err(ScenarioError::new(
-                "sim.settle_s",
+                keys::SIM_SETTLE_S,
                 format!(
                     "must lie in [0, duration_s = {}), got {}",
                     self.duration_s, s.settle_s
@@ -116,7 +117,10 @@ impl Scenario {
             ));
         }
         if !(s.gravity_mps2 > 0.0 && s.gravity_mps2.is_finite()) {
-            return Err(ScenarioError::new("sim.gravity_mps2", "must be positive"));
+            return Err(ScenarioError::new(
+                keys::SIM_GRAVITY_MPS2,
+                "must be positive",
+            ));
         }
         self.vehicle
             .validate(s.gravity_mps2)
@@ -128,19 +132,27 @@ impl Scenario {
     fn check_disturbance(&self) -> Result<(), ScenarioError> {
         let s = &self.sim;
         let d = &self.disturbance;
-        finite3("disturbance.wind_mps", &d.wind_mps)?;
+        finite3(keys::DISTURBANCE_WIND_MPS, &d.wind_mps)?;
         for (field, value, positive) in [
-            ("disturbance.mass_scale", d.mass_scale, true),
-            ("disturbance.inertia_scale", d.inertia_scale, true),
-            ("disturbance.position_noise_m", d.position_noise_m, false),
+            (keys::DISTURBANCE_MASS_SCALE, d.mass_scale, true),
+            (keys::DISTURBANCE_INERTIA_SCALE, d.inertia_scale, true),
             (
-                "disturbance.position_latency_ms",
+                keys::DISTURBANCE_POSITION_NOISE_M,
+                d.position_noise_m,
+                false,
+            ),
+            (
+                keys::DISTURBANCE_POSITION_LATENCY_MS,
                 d.position_latency_ms,
                 false,
             ),
-            ("disturbance.accel_noise_mps2", d.accel_noise_mps2, false),
             (
-                "disturbance.accel_noise_correlation_s",
+                keys::DISTURBANCE_ACCEL_NOISE_MPS2,
+                d.accel_noise_mps2,
+                false,
+            ),
+            (
+                keys::DISTURBANCE_ACCEL_NOISE_CORRELATION_S,
                 d.accel_noise_correlation_s,
                 true,
             ),
@@ -156,7 +168,7 @@ impl Scenario {
         }
         if d.position_latency_ms > MAX_POSITION_LATENCY_MS {
             return Err(ScenarioError::new(
-                "disturbance.position_latency_ms",
+                keys::DISTURBANCE_POSITION_LATENCY_MS,
                 format!(
                     "{} ms is above the {MAX_POSITION_LATENCY_MS} ms this model allows",
                     d.position_latency_ms
@@ -165,14 +177,14 @@ impl Scenario {
         }
         if !MASS_SCALE_RANGE.contains(&d.mass_scale) {
             return Err(ScenarioError::new(
-                "disturbance.mass_scale",
+                keys::DISTURBANCE_MASS_SCALE,
                 format!("{} is outside the plausible range [0.2, 5]", d.mass_scale),
             ));
         }
         if let Some(v) = d.turbulence_airspeed_mps {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(ScenarioError::new(
-                    "disturbance.turbulence_airspeed_mps",
+                    keys::DISTURBANCE_TURBULENCE_AIRSPEED_MPS,
                     format!("must be positive, got {v}"),
                 ));
             }
@@ -180,14 +192,14 @@ impl Scenario {
         if let Some(h) = d.turbulence_altitude_m {
             if !h.is_finite() {
                 return Err(ScenarioError::new(
-                    "disturbance.turbulence_altitude_m",
+                    keys::DISTURBANCE_TURBULENCE_ALTITUDE_M,
                     "must be finite",
                 ));
             }
         }
         self.true_vehicle().validate(s.gravity_mps2).map_err(|e| {
             ScenarioError::new(
-                "disturbance.mass_scale",
+                keys::DISTURBANCE_MASS_SCALE,
                 format!("the true vehicle is invalid with these model errors: {e}"),
             )
         })?;
@@ -232,8 +244,8 @@ impl Scenario {
     /// The network's latency, loss and impairments, and each link's own.
     fn check_network(&self) -> Result<(), ScenarioError> {
         for (field, value) in [
-            ("network.latency_ms", self.network.latency_s),
-            ("network.loss", self.network.loss),
+            (keys::NETWORK_LATENCY_MS, self.network.latency_s),
+            (keys::NETWORK_LOSS, self.network.loss),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ScenarioError::new(
@@ -244,7 +256,7 @@ impl Scenario {
         }
         if self.network.loss > 1.0 {
             return Err(ScenarioError::new(
-                "network.loss",
+                keys::NETWORK_LOSS,
                 "is a probability: at most 1",
             ));
         }
@@ -289,8 +301,8 @@ impl Scenario {
             .check()
             .map_err(|(field, msg)| ScenarioError::new(format!("avoidance.{field}"), msg))?;
         for (field, value) in [
-            ("avoidance.reform_error_m", av.reform_error_m),
-            ("avoidance.goal_tolerance_m", av.goal_tolerance_m),
+            (keys::AVOIDANCE_REFORM_ERROR_M, av.reform_error_m),
+            (keys::AVOIDANCE_GOAL_TOLERANCE_M, av.goal_tolerance_m),
         ] {
             if !(value.is_finite() && value > 0.0) {
                 return Err(ScenarioError::new(
@@ -302,7 +314,7 @@ impl Scenario {
         if let Some(f) = &av.field {
             if !(f.clear_radius_m.is_finite() && f.clear_radius_m >= 0.0) {
                 return Err(ScenarioError::new(
-                    "field.clear_radius_m",
+                    keys::FIELD_CLEAR_RADIUS_M,
                     format!("must be a non-negative number, got {}", f.clear_radius_m),
                 ));
             }
@@ -358,16 +370,16 @@ impl Scenario {
         if let skein_formation::TriggerMode::Periodic { rate_hz } = t.mode {
             if !(rate_hz > 0.0 && rate_hz.is_finite()) {
                 return Err(ScenarioError::new(
-                    "controller.periodic_rate_hz",
+                    keys::CONTROLLER_PERIODIC_RATE_HZ,
                     format!("must be positive, got {rate_hz}"),
                 ));
             }
         }
         for (field, value) in [
-            ("controller.trigger_floor", t.floor),
-            ("controller.min_dwell_s", t.min_dwell_s),
-            ("controller.max_interval_s", t.max_interval_s),
-            ("controller.clip_ratio", t.clip_ratio),
+            (keys::CONTROLLER_TRIGGER_FLOOR, t.floor),
+            (keys::CONTROLLER_MIN_DWELL_S, t.min_dwell_s),
+            (keys::CONTROLLER_MAX_INTERVAL_S, t.max_interval_s),
+            (keys::CONTROLLER_CLIP_RATIO, t.clip_ratio),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ScenarioError::new(
@@ -378,7 +390,7 @@ impl Scenario {
         }
         if t.max_interval_s < t.min_dwell_s {
             return Err(ScenarioError::new(
-                "controller.max_interval_s",
+                keys::CONTROLLER_MAX_INTERVAL_S,
                 "must be at least controller.min_dwell_s",
             ));
         }
@@ -400,9 +412,9 @@ impl Scenario {
             let zeta = design.min_damping_with_lag(&lag);
             if let Some(zeta) = zeta.filter(|z| *z < MIN_DAMPING) {
                 let field = if f.choose.q_weight {
-                    "controller.eta1"
+                    keys::CONTROLLER_ETA1
                 } else {
-                    "controller.q_weight"
+                    keys::CONTROLLER_Q_WEIGHT
                 };
                 let bw = inner_loop_bandwidth_radps(&self.vehicle);
                 return Err(ScenarioError::new(
@@ -429,7 +441,7 @@ impl Scenario {
             let ratio = bw / design.gains.observer_omega_radps;
             if ratio < OBSERVER_SEPARATION_MARGIN {
                 return Err(ScenarioError::new(
-                    "controller.observer_omega_rad_s",
+                    keys::CONTROLLER_OBSERVER_OMEGA_RAD_S,
                     format!(
                         "{} rad/s against the {:.2} rad/s inner loop of the {} vehicle: ratio {:.2}, below the margin {OBSERVER_SEPARATION_MARGIN} for observer_input = \"commanded\" (docs/robustness.md); lower it, use observer_input = \"realised\", or set allow_fast_design = true",
                         design.gains.observer_omega_radps,
@@ -442,7 +454,7 @@ impl Scenario {
         }
         if !design.gain_condition_holds() && !f.allow_low_gain {
             return Err(ScenarioError::new(
-                "controller.eta1",
+                keys::CONTROLLER_ETA1,
                 format!(
                     "η1 = {} is below the sufficient condition 1/(2 min Re λ(M)) = {:.3}; raise it or set allow_low_gain = true",
                     f.gains.eta1,
@@ -453,7 +465,7 @@ impl Scenario {
         let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
         if f.gains.observer_omega_radps > OBSERVER_MAX_NYQUIST_FRACTION * nyquist {
             return Err(ScenarioError::new(
-                "controller.observer_omega_rad_s",
+                keys::CONTROLLER_OBSERVER_OMEGA_RAD_S,
                 "too fast for sim.control_rate_hz",
             ));
         }
@@ -466,8 +478,8 @@ impl Scenario {
         skein_net::AttackSchedule::new(&a.model, self.duration_s)
             .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
         for (field, value) in [
-            ("attack.detection_margin_s", a.detection_margin_s),
-            ("attack.recovery_bound_m", a.recovery_bound_m),
+            (keys::ATTACK_DETECTION_MARGIN_S, a.detection_margin_s),
+            (keys::ATTACK_RECOVERY_BOUND_M, a.recovery_bound_m),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(ScenarioError::new(
@@ -492,7 +504,7 @@ impl Scenario {
         }
         if !(a.neighbour_timeout_s.is_finite() && a.neighbour_timeout_s >= 0.0) {
             return Err(ScenarioError::new(
-                "attack.neighbour_timeout_s",
+                keys::ATTACK_NEIGHBOUR_TIMEOUT_S,
                 "must be a non-negative number",
             ));
         }
@@ -500,7 +512,7 @@ impl Scenario {
             for l in links {
                 if !self.network.links.contains(l) {
                     return Err(ScenarioError::new(
-                        "attack.links",
+                        keys::ATTACK_LINKS,
                         format!("[{}, {}] is not a network link", l[0], l[1]),
                     ));
                 }
@@ -515,14 +527,14 @@ impl Scenario {
         let c = &self.controller;
         if !(c.observer_bandwidth_radps > 0.0 && c.observer_bandwidth_radps.is_finite()) {
             return Err(ScenarioError::new(
-                "controller.observer_bandwidth_radps",
+                keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS,
                 "must be positive",
             ));
         }
         let nyquist = std::f64::consts::PI * s.control_rate_hz as f64;
         if c.observer_bandwidth_radps > OBSERVER_MAX_NYQUIST_FRACTION * nyquist {
             return Err(ScenarioError::new(
-                "controller.observer_bandwidth_radps",
+                keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS,
                 format!(
                     "{} rad/s is too fast for sim.control_rate_hz = {}",
                     c.observer_bandwidth_radps, s.control_rate_hz
@@ -531,15 +543,21 @@ impl Scenario {
         }
         let g = &c.pid;
         for (field, value) in [
-            ("controller.pos_p_xy_per_s", g.pos_p_xy_per_s),
-            ("controller.pos_p_z_per_s", g.pos_p_z_per_s),
-            ("controller.vel_p_xy_per_s", g.vel_p_xy_per_s),
-            ("controller.vel_p_z_per_s", g.vel_p_z_per_s),
-            ("controller.vel_i_xy_per_s2", g.vel_i_xy_per_s2),
-            ("controller.vel_i_z_per_s2", g.vel_i_z_per_s2),
-            ("controller.max_correction_xy_mps", g.max_correction_xy_mps),
-            ("controller.max_correction_z_mps", g.max_correction_z_mps),
-            ("controller.max_integral_mps2", g.max_integral_mps2),
+            (keys::CONTROLLER_POS_P_XY_PER_S, g.pos_p_xy_per_s),
+            (keys::CONTROLLER_POS_P_Z_PER_S, g.pos_p_z_per_s),
+            (keys::CONTROLLER_VEL_P_XY_PER_S, g.vel_p_xy_per_s),
+            (keys::CONTROLLER_VEL_P_Z_PER_S, g.vel_p_z_per_s),
+            (keys::CONTROLLER_VEL_I_XY_PER_S2, g.vel_i_xy_per_s2),
+            (keys::CONTROLLER_VEL_I_Z_PER_S2, g.vel_i_z_per_s2),
+            (
+                keys::CONTROLLER_MAX_CORRECTION_XY_MPS,
+                g.max_correction_xy_mps,
+            ),
+            (
+                keys::CONTROLLER_MAX_CORRECTION_Z_MPS,
+                g.max_correction_z_mps,
+            ),
+            (keys::CONTROLLER_MAX_INTEGRAL_MPS2, g.max_integral_mps2),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(ScenarioError::new(
