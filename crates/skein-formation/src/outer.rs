@@ -176,42 +176,42 @@ pub enum AnyOuterLoop {
     Formation(FormationAgent),
 }
 
-impl AnyOuterLoop {
-    fn as_dyn(&self) -> &dyn OuterLoop {
-        match self {
-            AnyOuterLoop::Pid(l) => l,
-            AnyOuterLoop::LeaderFollower(l) => l,
-            AnyOuterLoop::Formation(l) => l,
+/// Static dispatch to the variant's own implementation (inlined where the
+/// compiler sees fit; one match per call).
+macro_rules! dispatch {
+    ($self:expr, $l:ident => $e:expr) => {
+        match $self {
+            AnyOuterLoop::Pid($l) => $e,
+            AnyOuterLoop::LeaderFollower($l) => $e,
+            AnyOuterLoop::Formation($l) => $e,
         }
-    }
-
-    fn as_dyn_mut(&mut self) -> &mut dyn OuterLoop {
-        match self {
-            AnyOuterLoop::Pid(l) => l,
-            AnyOuterLoop::LeaderFollower(l) => l,
-            AnyOuterLoop::Formation(l) => l,
-        }
-    }
+    };
 }
 
 impl OuterLoop for AnyOuterLoop {
+    #[inline]
     fn step(&mut self, input: &OuterInput<'_>, shape: &mut Shaper<'_>) -> OuterOutput {
-        self.as_dyn_mut().step(input, shape)
+        dispatch!(self, l => OuterLoop::step(l, input, shape))
     }
+    #[inline]
     fn receive(&mut self, msg: &StateMessage) {
-        self.as_dyn_mut().receive(msg)
+        dispatch!(self, l => OuterLoop::receive(l, msg))
     }
+    #[inline]
     fn velocity_estimate(&self) -> Option<Vector3<f64>> {
-        self.as_dyn().velocity_estimate()
+        dispatch!(self, l => OuterLoop::velocity_estimate(l))
     }
+    #[inline]
     fn is_denied(&self) -> bool {
-        self.as_dyn().is_denied()
+        dispatch!(self, l => OuterLoop::is_denied(l))
     }
+    #[inline]
     fn has_lost_leader(&self) -> bool {
-        self.as_dyn().has_lost_leader()
+        dispatch!(self, l => OuterLoop::has_lost_leader(l))
     }
+    #[inline]
     fn event_state(&self) -> Option<EventState> {
-        self.as_dyn().event_state()
+        dispatch!(self, l => OuterLoop::event_state(l))
     }
 }
 
