@@ -117,12 +117,22 @@ impl Series {
     }
 }
 
-/// One transmission (events.csv).
-#[derive(Debug, Clone, PartialEq)]
+/// What a transmission was (events.csv's `kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EventKind {
+    /// A trigger instant: the sender updated its held control.
+    Trigger,
+    /// The event rule's monitoring message between triggers.
+    Monitor,
+}
+
+/// One transmission (events.csv; the receivers and losses are not plotted).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct Event {
     pub t_s: f64,
     pub sender: u32,
-    pub kind: String,
+    pub kind: EventKind,
 }
 
 /// Everything a figure may need from one run.
@@ -192,19 +202,11 @@ impl Run {
             .collect();
         let mut events = Vec::new();
         if let Ok(text) = std::fs::read_to_string(dir.join("events.csv")) {
-            for line in text.lines().skip(1) {
-                let cells: Vec<&str> = line.split(',').collect();
-                if cells.len() < 3 {
-                    continue;
-                }
-                if let (Ok(t_s), Ok(sender)) = (cells[0].parse(), cells[1].parse()) {
-                    events.push(Event {
-                        t_s,
-                        sender,
-                        kind: cells[2].to_string(),
-                    });
-                }
-            }
+            // A cut last line (a killed run) does not parse and is left out.
+            let mut reader = csv::ReaderBuilder::new()
+                .flexible(true)
+                .from_reader(text.as_bytes());
+            events.extend(reader.deserialize::<Event>().filter_map(Result::ok));
         }
         let summary_path = dir.join("summary.json");
         let summary: serde_json::Value =
@@ -237,5 +239,58 @@ impl Run {
             scenario_text,
             attack_windows_s,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADER: &str = "t_s,uav,x_m,y_m,z_m,vx_mps,roll_rad,pitch_rad,yaw_rad,p_radps,roll_cmd_rad,pitch_cmd_rad,yaw_cmd_rad,ref_x_m,ref_y_m,ref_z_m,formation_error_m,energy_j";
+
+    #[test]
+    fn a_run_directory_reads_into_typed_rows_events_and_status() {
+        let dir = std::env::temp_dir().join(format!("skein-plot-data-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let row = |t: f64, uav: u32| format!("{t},{uav},1,2,3,0,0,0,0,nan,0,0,0,1,2,3,0.5,{t}");
+        std::fs::write(
+            dir.join("trajectory.csv"),
+            format!(
+                "{HEADER}\n{}\n{}\n{}\n3,1,9",
+                row(0.0, 1),
+                row(0.0, 2),
+                row(1.0, 1)
+            ),
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("events.csv"),
+            "t_s,sender,kind,receivers,lost\n0,1,trigger,2,\n0.5,2,monitor,1,\n1,1,trig",
+        )
+        .unwrap();
+        std::fs::write(
+            dir.join("summary.json"),
+            r#"{"scenario": "typed", "status": "collision"}"#,
+        )
+        .unwrap();
+        let run = Run::load(&dir).unwrap();
+        assert_eq!(run.status, Outcome::Collision);
+        assert_eq!(
+            run.uavs[&1].col(Column::T),
+            &[0.0, 1.0],
+            "the cut row is left out"
+        );
+        assert_eq!(run.uavs[&2].col(Column::Z), &[3.0]);
+        assert!(run.uavs[&1].col(Column::RollRate)[0].is_nan());
+        assert_eq!(
+            run.events
+                .iter()
+                .map(|e| (e.sender, e.kind))
+                .collect::<Vec<_>>(),
+            vec![(1, EventKind::Trigger), (2, EventKind::Monitor)]
+        );
+        std::fs::write(dir.join("summary.json"), r#"{"status": "finished"}"#).unwrap();
+        assert!(Run::load(&dir).is_err(), "an unknown status is an error");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
