@@ -31,6 +31,7 @@ use skein_vehicle::inner::{attitude_step_response, InnerLoop, ROLL_PITCH_STEP, Y
 use skein_vehicle::plant::{QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 use skein_vehicle::position::PositionPid;
+use skein_vehicle::VehicleParams;
 
 /// The outer loops command at most this many g up or down. ±0.8 g keeps the
 /// collective thrust between 0.2 and 1.8 times hover: the rotors stay above idle
@@ -58,6 +59,8 @@ pub fn inner_loop_lag_s(v: &skein_vehicle::VehicleParams) -> f64 {
 /// What every UAV's construction reads.
 struct BuildContext<'a> {
     scenario: &'a Scenario,
+    /// The nominal vehicle with the scenario's model errors applied (built once).
+    true_vehicle: &'a VehicleParams,
     formation: Option<&'a (Graph, FormationDesign)>,
     attack: &'a AttackSchedule,
     step_test: Option<AttitudeStepTest>,
@@ -72,11 +75,13 @@ impl Simulation {
         let control_dt_s = 1.0 / s.control_rate_hz as f64;
         let attack = AttackSchedule::new(&scenario.attack.model, scenario.duration_s)
             .map_err(|e| ScenarioError::new("attack", e.to_string()))?;
+        let true_vehicle = scenario.true_vehicle();
         let cx = BuildContext {
             scenario: &scenario,
+            true_vehicle: &true_vehicle,
             formation: formation_parts.as_ref(),
             attack: &attack,
-            step_test: attitude_step_test(&scenario)?,
+            step_test: attitude_step_test(&scenario, &true_vehicle)?,
             control_dt_s,
         };
         let uavs = (scenario.uavs.iter().enumerate())
@@ -102,7 +107,7 @@ impl Simulation {
         Ok(Self {
             checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
             map,
-            body_radius_m: scenario.true_vehicle().body_radius_m,
+            body_radius_m: true_vehicle.body_radius_m,
             broadphase: Broadphase::default(),
             goal_m: scenario.goal_m(),
             fleet: Fleet::whole(uavs.len()),
@@ -122,16 +127,18 @@ impl Simulation {
 }
 
 /// The attitude loop's step response on the true vehicle (quadrotor plant only).
-fn attitude_step_test(scenario: &Scenario) -> Result<Option<AttitudeStepTest>, ScenarioError> {
+fn attitude_step_test(
+    scenario: &Scenario,
+    true_vehicle: &VehicleParams,
+) -> Result<Option<AttitudeStepTest>, ScenarioError> {
     let s = &scenario.sim;
     if s.plant != PlantKind::Quadrotor {
         return Ok(None);
     }
-    let true_vehicle = scenario.true_vehicle();
     let run = |target| {
         attitude_step_response(
             &scenario.vehicle,
-            &true_vehicle,
+            true_vehicle,
             s.gravity_mps2,
             target,
             s.plant_rate_hz,
@@ -202,7 +209,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
     let g = s.gravity_mps2;
     let inner = InnerLoop::new(&scenario.vehicle, g)
         .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
-    let airframe = build_airframe(scenario, u)?;
+    let airframe = build_airframe(scenario, cx.true_vehicle, u)?;
     let disturbances = build_disturbances(scenario, index, cx.control_dt_s)?;
     let outer = build_outer_loop(cx, index, u, &inner)?;
     let mut metrics = UavMetrics::new(u.id, s.settle_s, cx.control_dt_s, cx.step_test);
@@ -211,7 +218,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
             .with_communication()
             .with_faults(cx.attack.last_end_s(), scenario.attack.recovery_bound_m);
     }
-    let true_vehicle = scenario.true_vehicle();
+    let true_vehicle = cx.true_vehicle;
     let rotor0 = match &airframe {
         Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
         Airframe::PointMass { .. } | Airframe::External { .. } => [f64::NAN; 4],
@@ -255,9 +262,12 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
 
 /// The true vehicle's airframe at rest at the UAV's start; one that starts above the
 /// ground starts in hover there.
-fn build_airframe(scenario: &Scenario, u: &UavSpec) -> Result<Airframe, ScenarioError> {
+fn build_airframe(
+    scenario: &Scenario,
+    true_vehicle: &VehicleParams,
+    u: &UavSpec,
+) -> Result<Airframe, ScenarioError> {
     let g = scenario.sim.gravity_mps2;
-    let true_vehicle = scenario.true_vehicle();
     Ok(match scenario.sim.plant {
         PlantKind::Quadrotor => {
             let w0 = if u.start_m.z > 0.0 {
@@ -266,7 +276,7 @@ fn build_airframe(scenario: &Scenario, u: &UavSpec) -> Result<Airframe, Scenario
                 true_vehicle.rotor_speed_min_radps
             };
             Airframe::Quadrotor {
-                plant: QuadrotorPlant::new(true_vehicle, g)
+                plant: QuadrotorPlant::new(true_vehicle.clone(), g)
                     .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
                 state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
             }
