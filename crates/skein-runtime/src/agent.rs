@@ -162,6 +162,10 @@ struct Vehicle {
     failsafe: skein_mavlink::bridge::Failsafe,
     /// The UAV's slot offset from the leader (for the failsafe's slot distance).
     offset_m: nalgebra::Vector3<f64>,
+    /// Plant ticks per second, per setpoint, and before the start-up requests.
+    plant_hz: u64,
+    setpoint_div: u64,
+    start_tick: u64,
 }
 
 /// The agent's side of the Zenoh network: its publisher, and the frames of its
@@ -324,11 +328,15 @@ fn open_vehicle(opts: &AgentOptions) -> Result<Option<Vehicle>> {
     };
     let link = skein_mavlink::bridge::AutopilotLink::open(&v.address, v.signing, origin)
         .with_context(|| format!("MAVLink vehicle {}", v.address))?;
+    let plant_hz = opts.scenario.sim.plant_rate_hz as u64;
     Ok(Some(Vehicle {
         options: v.clone(),
         link,
         failsafe: skein_mavlink::bridge::Failsafe::new(v.failsafe),
         offset_m: u.offset_m,
+        plant_hz,
+        setpoint_div: (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64,
+        start_tick: plant_hz / 5,
     }))
 }
 
@@ -470,11 +478,7 @@ fn drive_vehicle(
     vehicle_state: Option<&(skein_sim::ExternalState, f64)>,
     report: &mut AgentReport,
 ) {
-    let plant_hz = sim.scenario().sim.plant_rate_hz as u64;
-    let setpoint_div = (plant_hz as f64 / v.options.setpoint_rate_hz)
-        .round()
-        .max(1.0) as u64;
-    let start_tick = plant_hz / 5;
+    let (plant_hz, setpoint_div, start_tick) = (v.plant_hz, v.setpoint_div, v.start_tick);
     let (link, failsafe, o) = (&mut v.link, &mut v.failsafe, &v.options);
     let t = sim.time_s();
     if tick.is_multiple_of(plant_hz) {
