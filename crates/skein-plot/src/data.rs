@@ -94,26 +94,25 @@ impl Column {
     }
 }
 
-/// One UAV's logged rows, and each plotted column as a contiguous series.
+/// One UAV's plotted columns, each a contiguous series over time.
 #[derive(Debug, Clone, Default)]
 pub struct Series {
-    pub rows: Vec<TrajectoryRecord>,
+    /// Indexed by `Column as usize` (the order of [`Column::ALL`]).
     columns: Vec<Vec<f64>>,
 }
 
 impl Series {
-    fn new(rows: Vec<TrajectoryRecord>) -> Self {
+    fn new(rows: &[TrajectoryRecord]) -> Self {
         let columns = Column::ALL
             .iter()
             .map(|c| rows.iter().map(|r| c.of(r)).collect())
             .collect();
-        Self { rows, columns }
+        Self { columns }
     }
 
     /// The column over time.
     pub fn col(&self, c: Column) -> &[f64] {
-        let k = Column::ALL.iter().position(|x| *x == c).expect("in ALL");
-        self.columns.get(k).map_or(&[], Vec::as_slice)
+        self.columns.get(c as usize).map_or(&[], Vec::as_slice)
     }
 }
 
@@ -198,7 +197,7 @@ impl Run {
         }
         let uavs: BTreeMap<u32, Series> = rows
             .into_iter()
-            .map(|(id, r)| (id, Series::new(r)))
+            .map(|(id, r)| (id, Series::new(&r)))
             .collect();
         let mut events = Vec::new();
         if let Ok(text) = std::fs::read_to_string(dir.join("events.csv")) {
@@ -275,6 +274,9 @@ mod tests {
         .unwrap();
         let run = Run::load(&dir).unwrap();
         assert_eq!(run.status, Outcome::Collision);
+        for (k, c) in Column::ALL.iter().enumerate() {
+            assert_eq!(*c as usize, k, "Column::ALL is in declaration order");
+        }
         assert_eq!(
             run.uavs[&1].col(Column::T),
             &[0.0, 1.0],
