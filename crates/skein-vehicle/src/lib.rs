@@ -3,6 +3,7 @@
 //! - [`params`]: vehicle constants with units and sources, and the presets.
 //! - [`rotor`]: rotor geometry, the allocation of Eq 7 and the saturating mixer.
 //! - [`plant`]: the Newton–Euler quadrotor of Eqs 5–8, integrated with RK4.
+//! - [`batch`]: the same plant stepped for many vehicles at once (SIMD, bit-identical).
 //! - [`point_mass`]: the paper's analysis model, a double integrator per axis (exact ZOH).
 //! - [`actuation`]: the acceleration the inner loop realises from a command (its designed lag).
 //! - [`inner`]: acceleration command → thrust and attitude, and the attitude controller.
@@ -13,6 +14,7 @@
 
 pub mod actuation;
 pub mod atmosphere;
+pub mod batch;
 pub mod energy;
 pub mod estimator;
 pub mod inner;

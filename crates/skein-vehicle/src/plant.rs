@@ -19,7 +19,7 @@ const N: usize = 17;
 type Packed = SVector<f64, N>;
 
 /// The full state of one quadrotor.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct QuadState {
     pub position_m: Vector3<f64>,
     pub velocity_mps: Vector3<f64>,
@@ -131,6 +131,15 @@ impl QuadrotorPlant {
         &self.params
     }
 
+    pub fn gravity_mps2(&self) -> f64 {
+        self.gravity_mps2
+    }
+
+    /// The rotors in the allocation's order (positions and spins).
+    pub fn rotors(&self) -> &[Rotor; 4] {
+        &self.rotors
+    }
+
     fn motor_rate(&self, speed: f64, cmd: f64) -> f64 {
         let p = &self.params;
         let target = cmd.clamp(
@@ -204,12 +213,13 @@ impl QuadrotorPlant {
         };
         let x1 = rk4_step(f, 0.0, &s.pack(), dt_s);
         let mut next = QuadState::unpack(&x1);
-        let contact = self.ground(&mut next);
+        let contact = self.ground_contact(&mut next);
         (next, contact)
     }
 
-    /// A flat ground at z = 0 with a landing gear that keeps the vehicle level.
-    fn ground(&self, s: &mut QuadState) -> GroundContact {
+    /// A flat ground at z = 0 with a landing gear that keeps the vehicle level:
+    /// applied to the state after each step.
+    pub fn ground_contact(&self, s: &mut QuadState) -> GroundContact {
         if s.position_m.z > 0.0 {
             return GroundContact::Airborne;
         }

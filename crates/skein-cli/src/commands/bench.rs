@@ -5,6 +5,7 @@ use anyhow::Result;
 use nalgebra::Vector3;
 use skein_math::STANDARD_GRAVITY_MPS2 as G;
 use skein_sim::{NullRecorder, Scenario, Simulation};
+use skein_vehicle::batch::{Kernel, QuadBatch};
 use skein_vehicle::plant::{PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::Preset;
 use std::hint::black_box;
@@ -80,6 +81,36 @@ fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
+/// Vehicle steps per second of the batched plant ([`QuadBatch`], `n` vehicles at
+/// hover on `kernel`), the same model as [`plant_rate`].
+fn batched_plant_rate(seconds: f64, preset: Preset, n: usize, kernel: Kernel) -> Result<f64> {
+    let params = preset.params();
+    let plant = QuadrotorPlant::new(params.clone(), G)?;
+    let w = params.hover_rotor_speed_radps(G);
+    let input = PlantInput {
+        rotor_speed_cmd_radps: [w; 4],
+        ..Default::default()
+    };
+    let starts: Vec<QuadState> = (0..n)
+        .map(|i| QuadState::at_rest(Vector3::new(i as f64, 0.0, 10.0), 0.0, w))
+        .collect();
+    let mut batch = QuadBatch::new(plant, &starts).with_kernel(kernel);
+    for i in 0..n {
+        batch.set_input(i, &input);
+    }
+    let rounds = (10_000 / n).max(1);
+    let mut steps = 0u64;
+    let t0 = Instant::now();
+    while t0.elapsed().as_secs_f64() < seconds {
+        for _ in 0..rounds {
+            batch.step(black_box(0.001));
+        }
+        steps += (rounds * n) as u64;
+    }
+    black_box(batch.state(0));
+    Ok(steps as f64 / t0.elapsed().as_secs_f64())
+}
+
 /// Agent steps per second of the whole stack (plant, inner loops, estimator,
 /// controller, disturbances, metrics, log rows built but discarded).
 fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
@@ -111,6 +142,17 @@ pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
     let (full, one_run_s) = full_stack_rate(seconds, &scenario)?;
     let plant_again = plant_rate(seconds, scenario.vehicle_preset)?;
     let plant = plant.max(plant_again);
+    for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
+        for n in [8, 1024] {
+            let r = batched_plant_rate(seconds, scenario.vehicle_preset, n, kernel)?;
+            println!(
+                "batched {:>8} n={n:<5} {:>12.0} steps/s  ×{:.2}",
+                kernel.name(),
+                r,
+                r / plant
+            );
+        }
+    }
     println!("scenario            {}", scenario.name);
     println!(
         "plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors)",

@@ -25,6 +25,7 @@ use skein_vehicle::actuation::ActuationLag;
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
 };
+use skein_vehicle::batch::BatchPlant;
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::estimator::ExtendedStateObserver;
 use skein_vehicle::inner::{attitude_step_response, InnerLoop, ROLL_PITCH_STEP, YAW_STEP};
@@ -104,7 +105,13 @@ impl Simulation {
         };
         let formation = formation_parts
             .map(|(graph, design)| formation_runtime(&scenario, graph, &design, &attack));
+        // Every quadrotor flies the true vehicle: one batched plant steps them all.
+        let batch = uavs.iter().find_map(|a| match &a.airframe {
+            Airframe::Quadrotor { plant, .. } => Some(BatchPlant::new(plant.clone())),
+            _ => None,
+        });
         Ok(Self {
+            batch,
             checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
             map,
             body_radius_m: true_vehicle.body_radius_m,

@@ -37,6 +37,8 @@ use nalgebra::Vector3;
 use skein_avoid::ObstacleMap;
 use skein_formation::{Graph, StateMessage};
 use skein_net::SimNetwork;
+use skein_vehicle::batch::{BatchPlant, InputBlock, Kernel, StateBlock, LANES};
+use skein_vehicle::plant::{GroundContact, PlantInput, QuadState};
 use uav::Uav;
 
 /// A running simulation of one scenario.
@@ -50,6 +52,9 @@ pub struct Simulation {
     /// How early the leader's acceleration is fed forward (inner-loop lag).
     feedforward_lead_s: f64,
     parallel_min_uavs: usize,
+    /// The quadrotors' plant, stepped in blocks of `LANES` UAVs (None: no
+    /// quadrotors, or the single-vehicle plant asked for).
+    batch: Option<BatchPlant>,
     /// UAVs the leader could not reach at some time (radio outages), in order seen.
     unreachable: Vec<u32>,
     warnings: Vec<String>,
@@ -118,6 +123,18 @@ impl Simulation {
     pub fn with_parallel_threshold(mut self, n: usize) -> Self {
         self.parallel_min_uavs = n.max(1);
         self
+    }
+
+    /// Steps the quadrotors one by one through the single-vehicle plant instead of
+    /// in blocks (the reference the batched plant is held to; results are the same).
+    pub fn with_single_plant(mut self) -> Self {
+        self.batch = None;
+        self
+    }
+
+    /// Which SIMD kernel steps the plants (None: the single-vehicle plant).
+    pub fn plant_kernel(&self) -> Option<Kernel> {
+        self.batch.as_ref().map(BatchPlant::kernel)
     }
 
     pub fn time_s(&self) -> f64 {
@@ -208,25 +225,29 @@ impl Simulation {
     }
 
     /// Each UAV's step touches only its own state, so the parallel and the
-    /// sequential paths give identical results; failures are taken in UAV order.
+    /// sequential paths, and the batched and the single plant, give identical
+    /// results; failures are taken in UAV order.
     fn step_plants(&mut self, dt: f64, inner_tick: bool, t_next: f64) -> Option<RunStatus> {
         use rayon::prelude::*;
+        // One UAV: nothing to batch.
+        let batch = self.batch.as_ref().filter(|_| self.uavs.len() > 1);
+        let step = |uavs: &mut [Uav]| match batch {
+            Some(b) => uavs
+                .chunks_mut(LANES)
+                .map(|block| step_block(b, block, dt, inner_tick, t_next))
+                .fold(None, Option::or),
+            None => uavs
+                .iter_mut()
+                .map(|a| a.step_plant(dt, inner_tick, t_next))
+                .fold(None, Option::or),
+        };
         if self.uavs.len() >= self.parallel_min_uavs {
             self.uavs
-                .par_iter_mut()
-                .map(|a| a.step_plant(dt, inner_tick, t_next))
-                .collect::<Vec<_>>()
-                .into_iter()
-                .flatten()
-                .next()
+                .par_chunks_mut(PARALLEL_CHUNK_UAVS)
+                .map(step)
+                .reduce(|| None, Option::or)
         } else {
-            let mut first = None;
-            for a in &mut self.uavs {
-                if let Some(f) = a.step_plant(dt, inner_tick, t_next) {
-                    first.get_or_insert(f);
-                }
-            }
-            first
+            step(&mut self.uavs)
         }
     }
 
@@ -236,6 +257,59 @@ impl Simulation {
         }
         Ok(())
     }
+}
+
+/// UAVs per unit of parallel work (a multiple of the plant's block).
+const PARALLEL_CHUNK_UAVS: usize = 16 * LANES;
+
+/// One block of UAVs through the batched plant: inner loops and inputs per UAV,
+/// one plant step for the block, then each UAV's state taken and checked. A UAV
+/// that is not a quadrotor steps on its own.
+fn step_block(
+    plant: &BatchPlant,
+    uavs: &mut [Uav],
+    dt: f64,
+    inner_tick: bool,
+    t_next: f64,
+) -> Option<RunStatus> {
+    let mut states = [QuadState::default(); LANES];
+    let mut inputs = [PlantInput::default(); LANES];
+    let mut lane_of = [usize::MAX; LANES];
+    let mut n = 0;
+    let mut first = None;
+    for (i, a) in uavs.iter_mut().enumerate() {
+        match a.quadrotor_input(inner_tick) {
+            Some((s, u)) => {
+                (states[n], inputs[n], lane_of[i]) = (s, u, n);
+                n += 1;
+            }
+            None => first = first.or(a.step_plant(dt, inner_tick, t_next)),
+        }
+    }
+    let mut contacts = [GroundContact::Airborne; LANES];
+    match n {
+        0 => return first,
+        // A block of one costs more than the single plant (same result).
+        1 => (states[0], contacts[0]) = plant.plant().step(&states[0], &inputs[0], dt),
+        _ => {
+            let mut block = StateBlock::gather(&states[..n]);
+            plant.step(
+                &mut block,
+                &InputBlock::gather(&inputs[..n]),
+                dt,
+                &mut contacts,
+            );
+            for (lane, s) in states.iter_mut().enumerate().take(n) {
+                *s = block.get(lane);
+            }
+        }
+    }
+    for (i, a) in uavs.iter_mut().enumerate() {
+        if let Some(&lane) = lane_of.get(i).filter(|&&l| l < n) {
+            first = first.or(a.finish_quadrotor_step(states[lane], contacts[lane], dt, t_next));
+        }
+    }
+    first
 }
 
 /// How often per simulated second [`Simulation::run`] calls its progress callback.

@@ -224,6 +224,16 @@ pub fn check_quadrotor(
     }
     // Assumption (7): |φ| < π/2, |θ| < π/2. Body z pointing below the horizon means
     // |roll| or |pitch| reached 90°; pitch is read directly from the Euler angles.
+    //
+    // Far inside the limits (rotation matrix entries r22 > 0.1, |r20| < 0.9: roll
+    // under 85°, pitch under 65°, body z up) no angle is needed; only near them
+    // are the Euler angles (an asin and two atan2) computed, with the same result.
+    let q = s.world_from_body.quaternion();
+    let r22 = 1.0 - 2.0 * (q.i * q.i + q.j * q.j);
+    let r20 = 2.0 * (q.i * q.k - q.w * q.j);
+    if r22 > 0.1 && r20.abs() < 0.9 {
+        return None;
+    }
     let e = s.euler();
     let body_z_up = (s.world_from_body * Vector3::z()).z;
     let limit = std::f64::consts::FRAC_PI_2 - 1e-6;
@@ -260,6 +270,39 @@ pub fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> CollisionWi
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn the_attitude_check_without_angles_decides_as_the_euler_check() {
+        // The check as it was, on Euler angles for every state.
+        let by_euler = |s: &QuadState| {
+            let e = s.euler();
+            let up = (s.world_from_body * Vector3::z()).z;
+            let limit = std::f64::consts::FRAC_PI_2 - 1e-6;
+            up <= 0.0 || e.roll_rad.abs() >= limit || e.pitch_rad.abs() >= limit
+        };
+        let mut s = QuadState::at_rest(Vector3::new(0.0, 0.0, 5.0), 0.0, 500.0);
+        let (mut inside, mut outside) = (0, 0);
+        for i in -72..=72 {
+            for j in -36..=36 {
+                for yaw in [-2.0, 0.0, 0.7, 3.1] {
+                    let (roll, pitch) = (
+                        i as f64 * 2.5f64.to_radians(),
+                        j as f64 * 2.5f64.to_radians(),
+                    );
+                    s.world_from_body = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+                    let fails = check_quadrotor(1, 0.0, &s, GroundContact::Airborne).is_some();
+                    assert_eq!(fails, by_euler(&s), "roll {roll} pitch {pitch} yaw {yaw}");
+                    if fails {
+                        outside += 1
+                    } else {
+                        inside += 1
+                    }
+                }
+            }
+        }
+        assert!(inside > 1000 && outside > 1000, "{inside} {outside}");
+    }
 
     #[test]
     fn outcomes_keep_their_summary_names_both_ways() {

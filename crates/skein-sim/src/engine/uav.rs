@@ -13,7 +13,7 @@ use skein_traj::ReferenceSample;
 use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNoise};
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
-use skein_vehicle::plant::{PlantInput, QuadState, QuadrotorPlant};
+use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 
 // One value per UAV, built once and never moved in the hot loop: the size difference
@@ -220,6 +220,32 @@ impl AvoidTrack {
     }
 }
 
+/// The attitude loop's rotor commands when it is due (`inner_tick`), and the
+/// plant input of this step.
+fn quadrotor_input(
+    inner: &InnerLoop,
+    cmd: &mut Command,
+    disturbances: &Disturbances,
+    state: &QuadState,
+    inner_tick: bool,
+) -> PlantInput {
+    if inner_tick {
+        cmd.rotor_radps = inner
+            .rotor_commands(
+                &cmd.setpoint,
+                &state.world_from_body,
+                &state.body_rates_radps,
+                &state.rotor_speeds_radps,
+            )
+            .rotor_speed_cmd_radps;
+    }
+    PlantInput {
+        rotor_speed_cmd_radps: cmd.rotor_radps,
+        wind_world_mps: disturbances.wind(),
+        accel_disturbance_mps2: disturbances.accel_mps2(),
+    }
+}
+
 /// One UAV: airframe, inner and outer loop, disturbances, navigation, energy and
 /// what the engine measures about it.
 #[derive(Debug, Clone)]
@@ -260,26 +286,12 @@ impl Uav {
         let cmd = &mut self.command;
         match &mut self.airframe {
             Airframe::Quadrotor { plant, state } => {
-                if inner_tick {
-                    cmd.rotor_radps = self
-                        .inner
-                        .rotor_commands(
-                            &cmd.setpoint,
-                            &state.world_from_body,
-                            &state.body_rates_radps,
-                            &state.rotor_speeds_radps,
-                        )
-                        .rotor_speed_cmd_radps;
-                }
-                let input = PlantInput {
-                    rotor_speed_cmd_radps: cmd.rotor_radps,
-                    wind_world_mps: wind,
-                    accel_disturbance_mps2: dist,
-                };
+                let input =
+                    quadrotor_input(&self.inner, cmd, &self.disturbances, state, inner_tick);
                 let (next, contact) = plant.step(state, &input, dt);
                 *state = next;
-                self.energy.add_flight(&state.rotor_speeds_radps, dt);
-                check_quadrotor(self.id, t_next, state, contact)
+                self.energy.add_flight(&next.rotor_speeds_radps, dt);
+                check_quadrotor(self.id, t_next, &next, contact)
             }
             Airframe::PointMass { plant, state } => {
                 let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
@@ -296,6 +308,39 @@ impl Uav {
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
             }
         }
+    }
+
+    /// A quadrotor's side of the plant step before the plant: the attitude loop's
+    /// rotor commands when it is due, and the state and input the plant steps
+    /// from. None for the other airframes.
+    pub(super) fn quadrotor_input(&mut self, inner_tick: bool) -> Option<(QuadState, PlantInput)> {
+        let Airframe::Quadrotor { state, .. } = &self.airframe else {
+            return None;
+        };
+        let input = quadrotor_input(
+            &self.inner,
+            &mut self.command,
+            &self.disturbances,
+            state,
+            inner_tick,
+        );
+        Some((*state, input))
+    }
+
+    /// A quadrotor's side of the plant step after the plant (single or batched):
+    /// the new state taken, energy metered, the state checked.
+    pub(super) fn finish_quadrotor_step(
+        &mut self,
+        next: QuadState,
+        contact: GroundContact,
+        dt: f64,
+        t_next: f64,
+    ) -> Option<RunStatus> {
+        if let Airframe::Quadrotor { state, .. } = &mut self.airframe {
+            *state = next;
+        }
+        self.energy.add_flight(&next.rotor_speeds_radps, dt);
+        check_quadrotor(self.id, t_next, &next, contact)
     }
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
