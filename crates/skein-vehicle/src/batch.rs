@@ -53,7 +53,22 @@ impl Default for InputBlock {
     }
 }
 
+impl Default for StateBlock {
+    fn default() -> Self {
+        Self::splat(&QuadState::default())
+    }
+}
+
 impl StateBlock {
+    /// Lanes `n..` set to a copy of lane 0 (padding for a partly filled block).
+    pub fn fill_from_lane0(&mut self, n: usize) {
+        for row in &mut self.x {
+            for l in n..LANES {
+                row[l] = row[0];
+            }
+        }
+    }
+
     /// Lane `l` holding `states[l]`; lanes past the end hold `states[0]`.
     /// `states` has 1 to `LANES` entries.
     pub fn gather(states: &[QuadState]) -> Self {

@@ -124,7 +124,12 @@ impl Simulation {
         let r = self.body_radius_m;
         let mut failure = None;
         let obstacles = self.map.obstacles();
-        for (i, list) in self.broadphase.obstacles.iter().enumerate() {
+        let near_obstacles = if obstacles.is_empty() {
+            &[][..]
+        } else {
+            &self.broadphase.obstacles[..]
+        };
+        for (i, list) in near_obstacles.iter().enumerate() {
             let a = &mut self.uavs[i];
             let p = a.airframe.position();
             for &k in list {

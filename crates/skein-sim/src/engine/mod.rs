@@ -38,7 +38,7 @@ use skein_avoid::ObstacleMap;
 use skein_formation::{Graph, StateMessage};
 use skein_net::SimNetwork;
 use skein_vehicle::batch::{BatchPlant, InputBlock, Kernel, StateBlock, LANES};
-use skein_vehicle::plant::{GroundContact, PlantInput, QuadState};
+use skein_vehicle::plant::GroundContact;
 use uav::Uav;
 
 /// A running simulation of one scenario.
@@ -272,41 +272,37 @@ fn step_block(
     inner_tick: bool,
     t_next: f64,
 ) -> Option<RunStatus> {
-    let mut states = [QuadState::default(); LANES];
-    let mut inputs = [PlantInput::default(); LANES];
+    let mut states = StateBlock::default();
+    let mut inputs = InputBlock::default();
     let mut lane_of = [usize::MAX; LANES];
     let mut n = 0;
     let mut first = None;
     for (i, a) in uavs.iter_mut().enumerate() {
-        match a.quadrotor_input(inner_tick) {
-            Some((s, u)) => {
-                (states[n], inputs[n], lane_of[i]) = (s, u, n);
-                n += 1;
-            }
-            None => first = first.or(a.step_plant(dt, inner_tick, t_next)),
+        if a.load_lane(inner_tick, &mut states, &mut inputs, n) {
+            lane_of[i] = n;
+            n += 1;
+        } else {
+            first = first.or(a.step_plant(dt, inner_tick, t_next));
         }
     }
     let mut contacts = [GroundContact::Airborne; LANES];
     match n {
         0 => return first,
         // A block of one costs more than the single plant (same result).
-        1 => (states[0], contacts[0]) = plant.plant().step(&states[0], &inputs[0], dt),
+        1 => {
+            let (next, contact) = plant.plant().step(&states.get(0), &inputs.get(0), dt);
+            states.set(0, &next);
+            contacts[0] = contact;
+        }
         _ => {
-            let mut block = StateBlock::gather(&states[..n]);
-            plant.step(
-                &mut block,
-                &InputBlock::gather(&inputs[..n]),
-                dt,
-                &mut contacts,
-            );
-            for (lane, s) in states.iter_mut().enumerate().take(n) {
-                *s = block.get(lane);
-            }
+            // Unused lanes step a copy of lane 0: finite, never read.
+            states.fill_from_lane0(n);
+            plant.step(&mut states, &inputs, dt, &mut contacts);
         }
     }
-    for (i, a) in uavs.iter_mut().enumerate() {
-        if let Some(&lane) = lane_of.get(i).filter(|&&l| l < n) {
-            first = first.or(a.finish_quadrotor_step(states[lane], contacts[lane], dt, t_next));
+    for (a, &lane) in uavs.iter_mut().zip(&lane_of) {
+        if lane < n {
+            first = first.or(a.finish_quadrotor_step(&states, lane, contacts[lane], dt, t_next));
         }
     }
     first

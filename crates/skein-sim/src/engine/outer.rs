@@ -14,14 +14,22 @@ use skein_avoid::{AvoidanceMethod, Kinematics, ObstacleMap};
 use skein_formation::{OuterInput, OuterLoop, OuterOutput};
 use skein_traj::ReferenceSample;
 
-/// Everything one UAV's control step reads or writes besides the UAV itself.
-struct ControlContext<'a> {
+/// What every UAV's outer loop reads at a control step (shared, read-only: the
+/// outer loops of a large formation run in parallel on it).
+struct OuterContext<'a> {
     t_s: f64,
     dt_s: f64,
     leader: ReferenceSample,
     leader_ahead: ReferenceSample,
-    vertical_limit_mps2: f64,
     map: &'a ObstacleMap,
+}
+
+/// Everything one UAV's control step reads or writes besides the UAV itself and
+/// its outer loop's step.
+struct ControlContext<'a> {
+    t_s: f64,
+    dt_s: f64,
+    vertical_limit_mps2: f64,
     formation: Option<&'a mut FormationRuntime>,
     fleet: &'a mut Fleet,
     pending_events: &'a mut Vec<EventRow>,
@@ -39,22 +47,43 @@ impl Simulation {
             a.measured_position_m = a.disturbances.measure(a.airframe.position());
         }
         let (kin, sensed) = self.sense_others();
-        let mut cx = ControlContext {
+        let shared = OuterContext {
             t_s: t,
             dt_s: self.clock.control_dt_s,
             leader,
             leader_ahead,
+            map: &self.map,
+        };
+        // 1. The outer loops of the UAVs flown by the scenario's controller: each
+        //    reads only its own UAV and the shared context, so in parallel for a
+        //    large formation (same results: nothing is sent until step 2).
+        let step = |(a, sensed_here): (&mut Uav, &Vec<usize>)| {
+            (a.link.mode == VehicleMode::Auto).then(|| {
+                let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+                prepare_uav(&shared, a);
+                step_outer_loop(&shared, a, &others)
+            })
+        };
+        let outs: Vec<Option<OuterOutput>> = if self.uavs.len() >= self.parallel_min_uavs {
+            use rayon::prelude::*;
+            self.uavs.par_iter_mut().zip(&sensed).map(step).collect()
+        } else {
+            self.uavs.iter_mut().zip(&sensed).map(step).collect()
+        };
+        // 2. In UAV order: judges, broadcasts sent, vehicle links' commands, and the
+        //    inner loops' setpoints.
+        let mut cx = ControlContext {
+            t_s: t,
+            dt_s: self.clock.control_dt_s,
             vertical_limit_mps2: super::build::VERTICAL_ACCEL_LIMIT_G
                 * self.scenario.sim.gravity_mps2,
-            map: &self.map,
             formation: self.formation.as_mut(),
             fleet: &mut self.fleet,
             pending_events: &mut self.pending_events,
             mode_changes: &mut self.mode_changes,
         };
-        for (position, (a, sensed_here)) in self.uavs.iter_mut().zip(&sensed).enumerate() {
-            let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
-            control_uav(&mut cx, position, a, &others);
+        for (position, (a, out)) in self.uavs.iter_mut().zip(outs).enumerate() {
+            finish_control(&mut cx, &shared, position, a, out);
         }
         self.check_h1();
         self.check_reachability(t);
@@ -109,28 +138,41 @@ impl Simulation {
 /// A head-on pair: both vehicles brake for each other.
 const HEAD_ON_BRAKERS: f64 = 2.0;
 
-/// One UAV's control step: its slot, its command (from its outer loop or its
-/// vehicle link), its broadcast, and its inner loop's setpoint.
-fn control_uav(cx: &mut ControlContext<'_>, position: usize, a: &mut Uav, others: &[Kinematics]) {
-    let (t, dt) = (cx.t_s, cx.dt_s);
+/// The start of one UAV's control step: its slot now.
+fn prepare_uav(cx: &OuterContext<'_>, a: &mut Uav) {
     a.reference = ReferenceSample {
         position_m: cx.leader.position_m + a.offset_m,
         ..cx.leader
     };
     a.triggered_now = false;
     a.command.yaw_rad = a.reference.yaw_rad;
-    let velocity_est = if a.link.mode != VehicleMode::Auto {
-        // A vehicle link flies it: offboard setpoints, hold or land, on the
-        // autopilot's navigation solution.
-        let (accel, yaw) = linked_command(a, t, dt, cx.vertical_limit_mps2, cx.mode_changes);
-        a.command.accel_mps2 = accel;
-        a.command.yaw_rad = yaw;
-        a.airframe.velocity()
-    } else {
-        let out = step_outer_loop(cx, a, others);
-        let node = cx.fleet.node(position);
-        record_outer_output(cx, a, node, &out);
-        out.velocity_estimate_mps
+}
+
+/// The rest of one UAV's control step, given its outer loop's output (None: a
+/// vehicle link flies it): what is judged and sent, and its inner loop's setpoint.
+fn finish_control(
+    cx: &mut ControlContext<'_>,
+    shared: &OuterContext<'_>,
+    position: usize,
+    a: &mut Uav,
+    out: Option<OuterOutput>,
+) {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    let velocity_est = match out {
+        Some(out) => {
+            let node = cx.fleet.node(position);
+            record_outer_output(cx, a, node, &out);
+            out.velocity_estimate_mps
+        }
+        None => {
+            // A vehicle link flies it: offboard setpoints, hold or land, on the
+            // autopilot's navigation solution.
+            prepare_uav(shared, a);
+            let (accel, yaw) = linked_command(a, t, dt, cx.vertical_limit_mps2, cx.mode_changes);
+            a.command.accel_mps2 = accel;
+            a.command.yaw_rad = yaw;
+            a.airframe.velocity()
+        }
     };
     a.apply_command(dt, &velocity_est);
 }
@@ -139,7 +181,7 @@ fn control_uav(cx: &mut ControlContext<'_>, position: usize, a: &mut Uav, others
 /// flies on the vehicle's navigation solution (the measured position; the velocity
 /// an autopilot's estimator provides, here the true one), not on the outer loop's
 /// observer, whose model lags the realised acceleration in hard manoeuvres.
-fn step_outer_loop(cx: &ControlContext<'_>, a: &mut Uav, others: &[Kinematics]) -> OuterOutput {
+fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) -> OuterOutput {
     let (t, dt) = (cx.t_s, cx.dt_s);
     let nav = Kinematics {
         position_m: a.measured_position_m,

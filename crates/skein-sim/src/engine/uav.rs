@@ -11,6 +11,7 @@ use skein_avoid::{AvoidanceOutput, Avoider};
 use skein_formation::AnyOuterLoop;
 use skein_traj::ReferenceSample;
 use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNoise};
+use skein_vehicle::batch::{InputBlock, StateBlock};
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
@@ -312,10 +313,17 @@ impl Uav {
 
     /// A quadrotor's side of the plant step before the plant: the attitude loop's
     /// rotor commands when it is due, and the state and input the plant steps
-    /// from. None for the other airframes.
-    pub(super) fn quadrotor_input(&mut self, inner_tick: bool) -> Option<(QuadState, PlantInput)> {
+    /// from written to `lane` of the blocks. False (nothing written) for the other
+    /// airframes.
+    pub(super) fn load_lane(
+        &mut self,
+        inner_tick: bool,
+        states: &mut StateBlock,
+        inputs: &mut InputBlock,
+        lane: usize,
+    ) -> bool {
         let Airframe::Quadrotor { state, .. } = &self.airframe else {
-            return None;
+            return false;
         };
         let input = quadrotor_input(
             &self.inner,
@@ -324,23 +332,27 @@ impl Uav {
             state,
             inner_tick,
         );
-        Some((*state, input))
+        states.set(lane, state);
+        inputs.set(lane, &input);
+        true
     }
 
-    /// A quadrotor's side of the plant step after the plant (single or batched):
-    /// the new state taken, energy metered, the state checked.
+    /// A quadrotor's side of the plant step after the batched plant: the new state
+    /// taken from `lane`, energy metered, the state checked.
     pub(super) fn finish_quadrotor_step(
         &mut self,
-        next: QuadState,
+        states: &StateBlock,
+        lane: usize,
         contact: GroundContact,
         dt: f64,
         t_next: f64,
     ) -> Option<RunStatus> {
-        if let Airframe::Quadrotor { state, .. } = &mut self.airframe {
-            *state = next;
-        }
-        self.energy.add_flight(&next.rotor_speeds_radps, dt);
-        check_quadrotor(self.id, t_next, &next, contact)
+        let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
+            return None;
+        };
+        *state = states.get(lane);
+        self.energy.add_flight(&state.rotor_speeds_radps, dt);
+        check_quadrotor(self.id, t_next, state, contact)
     }
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
