@@ -11,7 +11,7 @@ pub mod scenario;
 pub mod sensor;
 pub mod vehicle_link;
 
-pub use engine::{CollisionWith, DivergedBecause, Outcome, RunStatus, Simulation};
+pub use engine::{run_together, CollisionWith, DivergedBecause, Outcome, RunStatus, Simulation};
 pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, UavSummary};
 pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
 pub use scenario::{

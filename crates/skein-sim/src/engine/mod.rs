@@ -15,6 +15,7 @@
 //! a distributed formation (its messages in and out through the caller) or a real
 //! vehicle. The clock and the order of the phases are here.
 
+mod batch;
 mod build;
 mod judge;
 mod link;
@@ -24,6 +25,7 @@ mod report;
 pub mod status;
 mod uav;
 
+pub use batch::run_together;
 pub use build::inner_loop_lag_s;
 pub use status::{CollisionWith, DivergedBecause, Outcome, RunStatus};
 
@@ -37,8 +39,7 @@ use nalgebra::Vector3;
 use skein_avoid::ObstacleMap;
 use skein_formation::{Graph, StateMessage};
 use skein_net::SimNetwork;
-use skein_vehicle::batch::{BatchPlant, InputBlock, Kernel, StateBlock, LANES};
-use skein_vehicle::plant::GroundContact;
+use skein_vehicle::batch::{BatchPlant, Kernel};
 use uav::Uav;
 
 /// A running simulation of one scenario.
@@ -86,6 +87,13 @@ struct Clock {
 impl Clock {
     fn time_s(&self) -> f64 {
         self.tick as f64 * self.dt_s
+    }
+
+    /// This tick's plant step: its length, whether the attitude loop runs, and the
+    /// time it ends at.
+    fn plant_phase(&self) -> (f64, bool, f64) {
+        let inner_tick = self.tick.is_multiple_of(self.inner_div);
+        (self.dt_s, inner_tick, (self.tick + 1) as f64 * self.dt_s)
     }
 }
 
@@ -162,6 +170,17 @@ impl Simulation {
     /// Runs one plant tick (with whatever loops are due) and returns whether the run
     /// goes on.
     pub fn step<R: Recorder>(&mut self, recorder: &mut R) -> Result<bool, R::Error> {
+        if !self.before_plants(recorder)? {
+            return Ok(false);
+        }
+        let (dt, inner_tick, t_next) = self.clock.plant_phase();
+        let failure = self.step_plants(dt, inner_tick, t_next);
+        self.after_plants(failure, recorder)
+    }
+
+    /// The tick up to the plant phase: the control phase and its log when due.
+    /// False when the run is over (the final sample taken at t = duration).
+    fn before_plants<R: Recorder>(&mut self, recorder: &mut R) -> Result<bool, R::Error> {
         if self.is_finished() {
             return Ok(false);
         }
@@ -179,7 +198,26 @@ impl Simulation {
             self.flush_events(recorder)?;
             self.metrics_and_log(recorder, tick.is_multiple_of(self.clock.log_div))?;
         }
-        self.plant_step();
+        Ok(true)
+    }
+
+    /// The tick after the plant phase (whose first failure is `failure`): true
+    /// geometry judged, the clock advanced, the state that ended the run logged.
+    fn after_plants<R: Recorder>(
+        &mut self,
+        failure: Option<RunStatus>,
+        recorder: &mut R,
+    ) -> Result<bool, R::Error> {
+        let (_, _, t_next) = self.clock.plant_phase();
+        if let Some(status) = failure {
+            self.status.get_or_insert(status);
+        }
+        if self.checks_geometry && self.status.is_none() {
+            if let Some(status) = self.geometry_check(t_next) {
+                self.status = Some(status);
+            }
+        }
+        self.clock.tick += 1;
         if self.is_finished() {
             // Log the state that ended the run.
             self.metrics_and_log(recorder, true)?;
@@ -207,105 +245,12 @@ impl Simulation {
         Ok(self.summary())
     }
 
-    /// The plant phase: every plant advanced by one step, the results checked, then
-    /// true geometry judged.
-    fn plant_step(&mut self) {
-        let c = self.clock;
-        let inner_tick = c.tick.is_multiple_of(c.inner_div);
-        let t_next = (c.tick + 1) as f64 * c.dt_s;
-        if let Some(status) = self.step_plants(c.dt_s, inner_tick, t_next) {
-            self.status.get_or_insert(status);
-        }
-        if self.checks_geometry && self.status.is_none() {
-            if let Some(status) = self.geometry_check(t_next) {
-                self.status = Some(status);
-            }
-        }
-        self.clock.tick += 1;
-    }
-
-    /// Each UAV's step touches only its own state, so the parallel and the
-    /// sequential paths, and the batched and the single plant, give identical
-    /// results; failures are taken in UAV order.
-    fn step_plants(&mut self, dt: f64, inner_tick: bool, t_next: f64) -> Option<RunStatus> {
-        use rayon::prelude::*;
-        // One UAV: nothing to batch.
-        let batch = self.batch.as_ref().filter(|_| self.uavs.len() > 1);
-        let step = |uavs: &mut [Uav]| match batch {
-            Some(b) => uavs
-                .chunks_mut(LANES)
-                .map(|block| step_block(b, block, dt, inner_tick, t_next))
-                .fold(None, Option::or),
-            None => uavs
-                .iter_mut()
-                .map(|a| a.step_plant(dt, inner_tick, t_next))
-                .fold(None, Option::or),
-        };
-        if self.uavs.len() >= self.parallel_min_uavs {
-            self.uavs
-                .par_chunks_mut(PARALLEL_CHUNK_UAVS)
-                .map(step)
-                .reduce(|| None, Option::or)
-        } else {
-            step(&mut self.uavs)
-        }
-    }
-
     fn flush_events<R: Recorder>(&mut self, recorder: &mut R) -> Result<(), R::Error> {
         for e in self.pending_events.drain(..) {
             recorder.event(&e)?;
         }
         Ok(())
     }
-}
-
-/// UAVs per unit of parallel work (a multiple of the plant's block).
-const PARALLEL_CHUNK_UAVS: usize = 16 * LANES;
-
-/// One block of UAVs through the batched plant: inner loops and inputs per UAV,
-/// one plant step for the block, then each UAV's state taken and checked. A UAV
-/// that is not a quadrotor steps on its own.
-fn step_block(
-    plant: &BatchPlant,
-    uavs: &mut [Uav],
-    dt: f64,
-    inner_tick: bool,
-    t_next: f64,
-) -> Option<RunStatus> {
-    let mut states = StateBlock::default();
-    let mut inputs = InputBlock::default();
-    let mut lane_of = [usize::MAX; LANES];
-    let mut n = 0;
-    let mut first = None;
-    for (i, a) in uavs.iter_mut().enumerate() {
-        if a.load_lane(inner_tick, &mut states, &mut inputs, n) {
-            lane_of[i] = n;
-            n += 1;
-        } else {
-            first = first.or(a.step_plant(dt, inner_tick, t_next));
-        }
-    }
-    let mut contacts = [GroundContact::Airborne; LANES];
-    match n {
-        0 => return first,
-        // A block of one costs more than the single plant (same result).
-        1 => {
-            let (next, contact) = plant.plant().step(&states.get(0), &inputs.get(0), dt);
-            states.set(0, &next);
-            contacts[0] = contact;
-        }
-        _ => {
-            // Unused lanes step a copy of lane 0: finite, never read.
-            states.fill_from_lane0(n);
-            plant.step(&mut states, &inputs, dt, &mut contacts);
-        }
-    }
-    for (a, &lane) in uavs.iter_mut().zip(&lane_of) {
-        if lane < n {
-            first = first.or(a.finish_quadrotor_step(&states, lane, contacts[lane], dt, t_next));
-        }
-    }
-    first
 }
 
 /// How often per simulated second [`Simulation::run`] calls its progress callback.

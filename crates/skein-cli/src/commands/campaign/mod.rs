@@ -17,7 +17,7 @@ use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use serde_json::json;
-use skein_sim::{NullRecorder, Scenario, Simulation};
+use skein_sim::{Scenario, Simulation};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -132,6 +132,15 @@ pub struct CampaignPlan {
     pub shard: Option<Shard>,
 }
 
+/// Seeds per batch run side by side: enough UAVs to fill a few plant blocks,
+/// but no fewer batches than threads while the campaign has runs for them.
+fn seeds_per_batch(uavs_per_run: usize, runs: usize) -> usize {
+    const UAVS_PER_BATCH: usize = 4 * skein_vehicle::batch::LANES;
+    let fill = UAVS_PER_BATCH.div_ceil(uavs_per_run.max(1));
+    let spread = runs.div_ceil(rayon::current_num_threads().max(1));
+    fill.min(spread).max(1)
+}
+
 /// Runs the campaign (or this process's shard of it).
 pub fn campaign(
     path: &Path,
@@ -181,37 +190,59 @@ pub fn campaign(
         bar
     };
     let started = std::time::Instant::now();
-    let rows: Vec<Result<Row>> = mine
+    // Seeds of one grid point run side by side in batches, their quadrotors
+    // stepped in shared SIMD blocks (skein_sim::run_together: the same summaries
+    // as alone); the batches run in parallel on all cores.
+    let per_batch = seeds_per_batch(base.uavs.len(), mine.len());
+    let batches: Vec<&[u64]> = mine
+        .chunk_by(|a, b| a / count == b / count)
+        .flat_map(|same_point| same_point.chunks(per_batch))
+        .collect();
+    let rows: Vec<Result<Vec<Row>>> = batches
         .par_iter()
-        .map(|&index| {
-            let group = (index / count) as usize;
-            let seed = first + index % count;
-            let mut s = base.clone();
-            s.seed = seed;
-            for (v, x) in plan.vary.iter().zip(&groups[group]) {
-                let knob = KNOBS
-                    .iter()
-                    .find(|k| k.name == v.name)
-                    .expect("checked when parsed");
-                (knob.set)(&mut s, *x);
-            }
-            let mut sim = Simulation::new(s).map_err(|e| {
-                anyhow::anyhow!(
-                    "run {index} (seed {seed}): field `{}`: {}",
-                    e.field,
-                    e.message
-                )
-            })?;
-            let Ok(summary) = sim.run(&mut NullRecorder, |_| true);
-            bar.inc(1);
-            Ok(Row::of(index, group, seed, &summary))
+        .map(|indices| {
+            let group = (indices[0] / count) as usize;
+            let mut sims = indices
+                .iter()
+                .map(|&index| {
+                    let seed = first + index % count;
+                    let mut s = base.clone();
+                    s.seed = seed;
+                    for (v, x) in plan.vary.iter().zip(&groups[group]) {
+                        let knob = KNOBS
+                            .iter()
+                            .find(|k| k.name == v.name)
+                            .expect("checked when parsed");
+                        (knob.set)(&mut s, *x);
+                    }
+                    Simulation::new(s).map_err(|e| {
+                        anyhow::anyhow!(
+                            "run {index} (seed {seed}): field `{}`: {}",
+                            e.field,
+                            e.message
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let summaries = skein_sim::run_together(&mut sims);
+            bar.inc(indices.len() as u64);
+            Ok(indices
+                .iter()
+                .zip(&summaries)
+                .map(|(&index, summary)| Row::of(index, group, first + index % count, summary))
+                .collect())
         })
         .collect();
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
     // Values go through their CSV text once, so that these aggregates are exactly
     // those a merge of shards computes from the files.
-    let rows: Vec<Row> = rows.into_iter().collect::<Result<_>>()?;
+    let rows: Vec<Row> = rows
+        .into_iter()
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .flatten()
+        .collect();
     let rows = parse_rows(&plan, &csv_text(&plan, &rows)?, &out.join("runs.csv"))?;
     let doc = write_outputs(&out, &plan, &rows)?;
     println!(

@@ -1,0 +1,337 @@
+//! The plant phase in blocks: the quadrotors of a tick, gathered [`LANES`] at a
+//! time into the batched plant ([`skein_vehicle::batch`]), whether they belong to
+//! one simulation (a formation) or to several run side by side
+//! ([`run_together`], a campaign's seeds). The batched plant gives the single
+//! plant's numbers bit for bit, so neither the grouping nor the thread count
+//! changes a result.
+
+use super::status::RunStatus;
+use super::uav::Uav;
+use super::Simulation;
+use crate::metrics::Summary;
+use crate::record::NullRecorder;
+use skein_vehicle::batch::{BatchPlant, InputBlock, StateBlock, LANES};
+use skein_vehicle::plant::GroundContact;
+
+/// UAVs per unit of parallel work (a multiple of the plant's block).
+const PARALLEL_CHUNK_UAVS: usize = 16 * LANES;
+
+/// Up to [`LANES`] UAVs stepped as one block; `None` entries are empty lanes.
+type Lanes<'a> = [Option<&'a mut Uav>; LANES];
+
+/// What the plant step found wrong with each lane's UAV.
+type LaneFailures = [Option<RunStatus>; LANES];
+
+/// One tick's plant step, shared by every UAV of the block.
+#[derive(Debug, Clone, Copy)]
+struct PlantTick {
+    dt_s: f64,
+    inner_tick: bool,
+    t_next_s: f64,
+}
+
+impl Simulation {
+    /// The plant phase: every UAV's plant advanced by one step and checked.
+    /// Each UAV's step touches only its own state, so the parallel and the
+    /// sequential paths, and the batched and the single plant, give identical
+    /// results; the first failure in UAV order is returned.
+    pub(super) fn step_plants(
+        &mut self,
+        dt_s: f64,
+        inner_tick: bool,
+        t_next_s: f64,
+    ) -> Option<RunStatus> {
+        use rayon::prelude::*;
+        let tick = PlantTick {
+            dt_s,
+            inner_tick,
+            t_next_s,
+        };
+        // One UAV: nothing to batch.
+        let batch = self.batch.as_ref().filter(|_| self.uavs.len() > 1);
+        let step = |uavs: &mut [Uav]| match batch {
+            Some(plant) => uavs
+                .chunks_mut(LANES)
+                .map(|chunk| {
+                    let mut lanes: Lanes<'_> = Default::default();
+                    for (lane, a) in lanes.iter_mut().zip(chunk) {
+                        *lane = Some(a);
+                    }
+                    step_block(plant, &mut lanes, tick)
+                        .into_iter()
+                        .fold(None, Option::or)
+                })
+                .fold(None, Option::or),
+            None => uavs
+                .iter_mut()
+                .map(|a| a.step_plant(dt_s, inner_tick, t_next_s))
+                .fold(None, Option::or),
+        };
+        if self.uavs.len() >= self.parallel_min_uavs {
+            self.uavs
+                .par_chunks_mut(PARALLEL_CHUNK_UAVS)
+                .map(step)
+                .reduce(|| None, Option::or)
+        } else {
+            step(&mut self.uavs)
+        }
+    }
+}
+
+/// One block of UAVs through the batched plant: inner loops and inputs per UAV,
+/// one plant step for the block, then each UAV's state taken and checked. A UAV
+/// that is not a quadrotor steps on its own.
+fn step_block(plant: &BatchPlant, lanes: &mut Lanes<'_>, tick: PlantTick) -> LaneFailures {
+    let PlantTick {
+        dt_s,
+        inner_tick,
+        t_next_s,
+    } = tick;
+    let mut states = StateBlock::default();
+    let mut inputs = InputBlock::default();
+    let mut slot_of = [usize::MAX; LANES];
+    let mut n = 0;
+    let mut failures: LaneFailures = Default::default();
+    for (lane, a) in lanes.iter_mut().enumerate() {
+        let Some(a) = a else { continue };
+        if a.load_lane(inner_tick, &mut states, &mut inputs, n) {
+            slot_of[lane] = n;
+            n += 1;
+        } else {
+            failures[lane] = a.step_plant(dt_s, inner_tick, t_next_s);
+        }
+    }
+    let mut contacts = [GroundContact::Airborne; LANES];
+    match n {
+        0 => return failures,
+        // A block of one costs more than the single plant (same result).
+        1 => {
+            let (next, contact) = plant.plant().step(&states.get(0), &inputs.get(0), dt_s);
+            states.set(0, &next);
+            contacts[0] = contact;
+        }
+        _ => {
+            // Unused lanes step a copy of lane 0: finite, never read.
+            states.fill_from_lane0(n);
+            plant.step(&mut states, &inputs, dt_s, &mut contacts);
+        }
+    }
+    for (lane, a) in lanes.iter_mut().enumerate() {
+        let slot = slot_of[lane];
+        if let (Some(a), true) = (a, slot < n) {
+            failures[lane] = a.finish_quadrotor_step(&states, slot, contacts[slot], dt_s, t_next_s);
+        }
+    }
+    failures
+}
+
+/// Whether `sims` can share plant blocks: every one steps quadrotors of the same
+/// airframe on the same clock.
+fn can_share_blocks(sims: &[Simulation]) -> bool {
+    let Some((first, plant)) = sims.first().and_then(|s| Some((s, s.batch.as_ref()?))) else {
+        return false;
+    };
+    sims.iter().all(|s| {
+        s.batch
+            .as_ref()
+            .is_some_and(|b| b.plant().params() == plant.plant().params())
+            && s.clock.dt_s == first.clock.dt_s
+            && s.clock.inner_div == first.clock.inner_div
+            && s.clock.tick == first.clock.tick
+    })
+}
+
+/// Runs simulations side by side to their ends, tick by tick, the quadrotors of
+/// all of them stepped in shared blocks of the batched plant, and returns their
+/// summaries in order. Meant for a campaign's seeds of one scenario: each summary
+/// is the one [`Simulation::run`] gives for that simulation alone (tested), and
+/// simulations that cannot share blocks (another airframe or clock) simply run
+/// one after another.
+pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
+    let plant = match sims.first().and_then(|s| s.batch.clone()) {
+        Some(plant) if can_share_blocks(sims) => plant,
+        _ => {
+            return sims
+                .iter_mut()
+                .map(|s| {
+                    let Ok(summary) = s.run(&mut NullRecorder, |_| true);
+                    summary
+                })
+                .collect()
+        }
+    };
+    let mut stepping = vec![false; sims.len()];
+    let mut failures: Vec<Option<RunStatus>> = vec![None; sims.len()];
+    loop {
+        let mut any = false;
+        for (sim, on) in sims.iter_mut().zip(&mut stepping) {
+            let Ok(more) = sim.before_plants(&mut NullRecorder);
+            *on = more;
+            any |= more;
+        }
+        if !any {
+            break;
+        }
+        // Every stepping simulation is on the same tick (they started together
+        // and each advances one tick per round), so one plant tick for all.
+        let first_on = stepping.iter().position(|&on| on).unwrap_or(0);
+        let (dt_s, inner_tick, t_next_s) = sims[first_on].clock.plant_phase();
+        let tick = PlantTick {
+            dt_s,
+            inner_tick,
+            t_next_s,
+        };
+        let mut lanes: Lanes<'_> = Default::default();
+        let mut owner = [0usize; LANES];
+        let mut filled = 0;
+        let all = sims
+            .iter_mut()
+            .zip(&stepping)
+            .enumerate()
+            .filter(|(_, (_, &on))| on)
+            .flat_map(|(k, (sim, _))| sim.uavs.iter_mut().map(move |a| (k, a)));
+        for (k, a) in all {
+            lanes[filled] = Some(a);
+            owner[filled] = k;
+            filled += 1;
+            if filled == LANES {
+                take_failures(&mut failures, &owner, step_block(&plant, &mut lanes, tick));
+                lanes = Default::default();
+                filled = 0;
+            }
+        }
+        if filled > 0 {
+            take_failures(&mut failures, &owner, step_block(&plant, &mut lanes, tick));
+        }
+        for ((sim, &on), failure) in sims.iter_mut().zip(&stepping).zip(&mut failures) {
+            if on {
+                let Ok(_) = sim.after_plants(failure.take(), &mut NullRecorder);
+            }
+        }
+    }
+    sims.iter().map(Simulation::summary).collect()
+}
+
+/// Each lane's failure kept for its simulation, the first in UAV order.
+fn take_failures(failures: &mut [Option<RunStatus>], owner: &[usize; LANES], block: LaneFailures) {
+    for (lane, f) in block.into_iter().enumerate() {
+        if let Some(f) = f {
+            failures[owner[lane]].get_or_insert(f);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{ControllerKind, ControllerSpec, Scenario, SimConfig, UavSpec};
+    use nalgebra::Vector3;
+    use skein_traj::Trajectory;
+    use skein_vehicle::Preset;
+
+    /// A noisy, gusty three-UAV formation (so that seeds differ), flown by `kind`.
+    fn trio(seed: u64, kind: ControllerKind) -> Scenario {
+        let vehicle = Preset::Iris.params();
+        let mut controller = ControllerSpec::default_for(&vehicle);
+        controller.kind = kind;
+        let uav = |id: u32, y_m: f64, leader_gain: f64| UavSpec {
+            id,
+            start_m: Vector3::new(0.0, y_m, 2.0),
+            offset_m: Vector3::new(0.0, y_m, 0.0),
+            start_yaw_rad: 0.0,
+            leader_gain,
+        };
+        let mut s = Scenario {
+            name: "together".into(),
+            duration_s: 3.0,
+            seed,
+            sim: SimConfig::default(),
+            vehicle_preset: Preset::Iris,
+            controller,
+            vehicle,
+            leader: Trajectory::hover(Vector3::new(0.0, 0.0, 2.5), 0.0),
+            uavs: vec![uav(1, -1.5, 1.0), uav(2, 0.0, 0.0), uav(3, 1.5, 0.0)],
+            disturbance: Default::default(),
+            network: Default::default(),
+            attack: Default::default(),
+            avoidance: Default::default(),
+        };
+        s.network.links = vec![[1, 2], [2, 1], [2, 3], [3, 2]];
+        s.controller.formation.allow_low_gain = true;
+        s.disturbance.position_noise_m = 0.02;
+        s.disturbance.accel_noise_mps2 = 0.3;
+        s
+    }
+
+    fn json(summaries: &[Summary]) -> Vec<String> {
+        summaries
+            .iter()
+            .map(|s| serde_json::to_string(s).unwrap())
+            .collect()
+    }
+
+    #[test]
+    fn seeds_run_together_give_the_summaries_they_give_alone() {
+        for kind in [ControllerKind::Formation, ControllerKind::PositionPid] {
+            // Five seeds: 15 UAVs, blocks spanning simulations and a partial last one.
+            let scenarios: Vec<Scenario> = (1..=5).map(|seed| trio(seed, kind)).collect();
+            let alone: Vec<Summary> = scenarios
+                .iter()
+                .map(|s| {
+                    let mut sim = Simulation::new(s.clone()).unwrap().with_single_plant();
+                    sim.run(&mut NullRecorder, |_| true).unwrap()
+                })
+                .collect();
+            let mut sims: Vec<Simulation> = scenarios
+                .iter()
+                .map(|s| Simulation::new(s.clone()).unwrap())
+                .collect();
+            assert!(can_share_blocks(&sims));
+            let together = run_together(&mut sims);
+            assert_eq!(json(&together), json(&alone), "{kind:?}");
+            // The seeds did differ.
+            assert_ne!(json(&alone)[0], json(&alone)[1]);
+        }
+    }
+
+    #[test]
+    fn a_run_that_ends_early_leaves_the_others_running() {
+        let mut scenarios: Vec<Scenario> = (1..=3)
+            .map(|seed| trio(seed, ControllerKind::Formation))
+            .collect();
+        // Seed 2's UAVs 2 and 3 are sent to the same slot: they collide on the way.
+        scenarios[1].uavs[2].offset_m = scenarios[1].uavs[1].offset_m;
+        let alone: Vec<Summary> = scenarios
+            .iter()
+            .map(|s| {
+                let mut sim = Simulation::new(s.clone()).unwrap();
+                sim.run(&mut NullRecorder, |_| true).unwrap()
+            })
+            .collect();
+        assert_eq!(alone[1].status, crate::Outcome::Collision);
+        assert_eq!(alone[0].status, crate::Outcome::Completed);
+        let mut sims: Vec<Simulation> = scenarios
+            .iter()
+            .map(|s| Simulation::new(s.clone()).unwrap())
+            .collect();
+        assert_eq!(json(&run_together(&mut sims)), json(&alone));
+    }
+
+    #[test]
+    fn different_airframes_do_not_share_blocks_and_still_run() {
+        let mut heavy = trio(1, ControllerKind::Formation);
+        heavy.disturbance.mass_scale = 1.1;
+        let sims = vec![
+            Simulation::new(trio(1, ControllerKind::Formation)).unwrap(),
+            Simulation::new(heavy.clone()).unwrap(),
+        ];
+        assert!(!can_share_blocks(&sims));
+        let mut sims = sims;
+        let together = run_together(&mut sims);
+        let mut alone = Simulation::new(heavy).unwrap();
+        assert_eq!(
+            json(&together[1..]),
+            json(&[alone.run(&mut NullRecorder, |_| true).unwrap()])
+        );
+    }
+}
