@@ -132,6 +132,60 @@ pub struct CampaignPlan {
     pub shard: Option<Shard>,
 }
 
+/// Every run of `mine` (campaign indices). Seeds of one grid point run side by side
+/// in batches, their quadrotors stepped in shared SIMD blocks
+/// (skein_sim::run_together: the same summaries as alone); the batches run in
+/// parallel on all cores. Rows come back in the order of `mine`.
+fn run_batches(
+    base: &Scenario,
+    plan: &Plan,
+    groups: &[Vec<f64>],
+    mine: &[u64],
+    bar: &ProgressBar,
+) -> Vec<Result<Vec<Row>>> {
+    let (first, count) = (plan.first_seed, plan.seeds);
+    let per_batch = seeds_per_batch(base.uavs.len(), mine.len());
+    let batches: Vec<&[u64]> = mine
+        .chunk_by(|a, b| a / count == b / count)
+        .flat_map(|same_point| same_point.chunks(per_batch))
+        .collect();
+    batches
+        .par_iter()
+        .map(|indices| {
+            let group = (indices[0] / count) as usize;
+            let mut sims = indices
+                .iter()
+                .map(|&index| {
+                    let seed = first + index % count;
+                    let mut s = base.clone();
+                    s.seed = seed;
+                    for (v, x) in plan.vary.iter().zip(&groups[group]) {
+                        let knob = KNOBS
+                            .iter()
+                            .find(|k| k.name == v.name)
+                            .expect("checked when parsed");
+                        (knob.set)(&mut s, *x);
+                    }
+                    Simulation::new(s).map_err(|e| {
+                        anyhow::anyhow!(
+                            "run {index} (seed {seed}): field `{}`: {}",
+                            e.field,
+                            e.message
+                        )
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let summaries = skein_sim::run_together(&mut sims);
+            bar.inc(indices.len() as u64);
+            Ok(indices
+                .iter()
+                .zip(&summaries)
+                .map(|(&index, summary)| Row::of(index, group, first + index % count, summary))
+                .collect())
+        })
+        .collect()
+}
+
 /// Seeds per batch run side by side: enough UAVs to fill a few plant blocks,
 /// but no fewer batches than threads while the campaign has runs for them.
 fn seeds_per_batch(uavs_per_run: usize, runs: usize) -> usize {
@@ -190,49 +244,7 @@ pub fn campaign(
         bar
     };
     let started = std::time::Instant::now();
-    // Seeds of one grid point run side by side in batches, their quadrotors
-    // stepped in shared SIMD blocks (skein_sim::run_together: the same summaries
-    // as alone); the batches run in parallel on all cores.
-    let per_batch = seeds_per_batch(base.uavs.len(), mine.len());
-    let batches: Vec<&[u64]> = mine
-        .chunk_by(|a, b| a / count == b / count)
-        .flat_map(|same_point| same_point.chunks(per_batch))
-        .collect();
-    let rows: Vec<Result<Vec<Row>>> = batches
-        .par_iter()
-        .map(|indices| {
-            let group = (indices[0] / count) as usize;
-            let mut sims = indices
-                .iter()
-                .map(|&index| {
-                    let seed = first + index % count;
-                    let mut s = base.clone();
-                    s.seed = seed;
-                    for (v, x) in plan.vary.iter().zip(&groups[group]) {
-                        let knob = KNOBS
-                            .iter()
-                            .find(|k| k.name == v.name)
-                            .expect("checked when parsed");
-                        (knob.set)(&mut s, *x);
-                    }
-                    Simulation::new(s).map_err(|e| {
-                        anyhow::anyhow!(
-                            "run {index} (seed {seed}): field `{}`: {}",
-                            e.field,
-                            e.message
-                        )
-                    })
-                })
-                .collect::<Result<Vec<_>>>()?;
-            let summaries = skein_sim::run_together(&mut sims);
-            bar.inc(indices.len() as u64);
-            Ok(indices
-                .iter()
-                .zip(&summaries)
-                .map(|(&index, summary)| Row::of(index, group, first + index % count, summary))
-                .collect())
-        })
-        .collect();
+    let rows = run_batches(base, &plan, &groups, &mine, &bar);
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
     // Values go through their CSV text once, so that these aggregates are exactly

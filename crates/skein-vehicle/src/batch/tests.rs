@@ -1,0 +1,119 @@
+//! The batched plant held to the single plant, bit for bit.
+
+use super::*;
+use crate::params::Preset;
+use proptest::prelude::*;
+use skein_math::STANDARD_GRAVITY_MPS2 as G;
+
+fn state_strategy() -> impl Strategy<Value = QuadState> {
+    (
+        prop::array::uniform3(-50.0..50.0f64),
+        prop::array::uniform3(-10.0..10.0f64),
+        prop::array::uniform4(-1.0..1.0f64),
+        prop::array::uniform3(-6.0..6.0f64),
+        prop::array::uniform4(0.0..1500.0f64),
+    )
+        .prop_map(|(p, v, q, w, r)| QuadState {
+            position_m: Vector3::from(p),
+            velocity_mps: Vector3::from(v),
+            world_from_body: UnitQuaternion::from_quaternion(Quaternion::new(
+                q[0] + 1.5,
+                q[1],
+                q[2],
+                q[3],
+            )),
+            body_rates_radps: Vector3::from(w),
+            rotor_speeds_radps: r,
+        })
+}
+
+fn input_strategy() -> impl Strategy<Value = PlantInput> {
+    (
+        prop::array::uniform4(-100.0..2000.0f64),
+        prop::array::uniform3(-15.0..15.0f64),
+        prop::array::uniform3(-3.0..3.0f64),
+    )
+        .prop_map(|(c, w, a)| PlantInput {
+            rotor_speed_cmd_radps: c,
+            wind_world_mps: Vector3::from(w),
+            accel_disturbance_mps2: Vector3::from(a),
+        })
+}
+
+fn bits(s: &QuadState) -> Vec<u64> {
+    let q = s.world_from_body.quaternion();
+    s.position_m
+        .iter()
+        .chain(s.velocity_mps.iter())
+        .chain([q.w, q.i, q.j, q.k].iter())
+        .chain(s.body_rates_radps.iter())
+        .chain(s.rotor_speeds_radps.iter())
+        .map(|v| v.to_bits())
+        .collect()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Every kernel gives the single plant's state, bit for bit, and its contact.
+    #[test]
+    fn batched_step_is_the_single_step_bit_for_bit(
+        preset in prop::sample::select(Preset::ALL.to_vec()),
+        lanes in prop::collection::vec((state_strategy(), input_strategy()), LANES),
+        dt_s in prop::sample::select(vec![0.0005, 0.001, 0.002, 0.004]),
+    ) {
+        let plant = QuadrotorPlant::new(preset.params(), G).unwrap();
+        for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
+            let batch = BatchPlant::new(plant.clone()).with_kernel(kernel);
+            let mut sb = StateBlock::splat(&lanes[0].0);
+            let mut ub = InputBlock::default();
+            for (l, (s, u)) in lanes.iter().enumerate() {
+                sb.set(l, s);
+                ub.set(l, u);
+            }
+            let mut contacts = [GroundContact::Airborne; LANES];
+            batch.step(&mut sb, &ub, dt_s, &mut contacts);
+            for (l, (s, u)) in lanes.iter().enumerate() {
+                let (want, contact) = plant.step(s, u, dt_s);
+                prop_assert_eq!(bits(&sb.get(l)), bits(&want), "lane {} {:?}", l, kernel);
+                prop_assert_eq!(contacts[l], contact);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_batch_flies_like_its_vehicles_alone_through_ground_contact() {
+    // Mixed vehicles: some hovering, one falling onto the ground, one resting.
+    let plant = QuadrotorPlant::new(Preset::Iris.params(), G).unwrap();
+    let w = plant.params().hover_rotor_speed_radps(G);
+    let mut starts: Vec<QuadState> = (0..11)
+        .map(|i| QuadState::at_rest(Vector3::new(i as f64, 0.0, 5.0), 0.1 * i as f64, w))
+        .collect();
+    starts[3].position_m.z = 0.02;
+    starts[3].velocity_mps.z = -1.0;
+    starts[7].position_m.z = 0.0;
+    let mut batch = QuadBatch::new(plant.clone(), &starts);
+    let mut single = starts.clone();
+    for k in 0..500 {
+        let mut contacts = Vec::new();
+        for (i, s) in single.iter_mut().enumerate() {
+            let input = PlantInput {
+                rotor_speed_cmd_radps: [w * (0.9 + 0.01 * i as f64); 4],
+                wind_world_mps: Vector3::new(1.0, 0.0, 0.0) * (k as f64 * 0.01).sin(),
+                ..Default::default()
+            };
+            batch.set_input(i, &input);
+            let (next, contact) = plant.step(s, &input, 0.001);
+            *s = next;
+            contacts.push(contact);
+        }
+        batch.step(0.001);
+        for (i, s) in single.iter().enumerate() {
+            assert_eq!(bits(&batch.state(i)), bits(s), "vehicle {i} step {k}");
+            assert_eq!(batch.contact(i), contacts[i], "vehicle {i} step {k}");
+        }
+    }
+    assert_eq!(batch.len(), 11);
+    assert_eq!(batch.contact(7), GroundContact::OnGround);
+}
