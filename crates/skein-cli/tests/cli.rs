@@ -261,7 +261,7 @@ fn help_explains_every_subcommand() {
 #[test]
 fn bench_prints_both_rates_and_their_ratio() {
     let out = skein()
-        .args(["bench", "--seconds", "0.2"])
+        .args(["bench", "--seconds", "0.1", "--campaign-seeds", "2"])
         .output()
         .unwrap();
     assert!(out.status.success());
@@ -270,6 +270,31 @@ fn bench_prints_both_rates_and_their_ratio() {
         text.contains("plant-only") && text.contains("full stack") && text.contains("ratio"),
         "{text}"
     );
+    for what in ["plant batched", "campaign", "real time", "10000"] {
+        assert!(text.contains(what), "{what}: {text}");
+    }
+}
+
+#[test]
+fn bench_json_has_every_figure_as_a_rate_and_a_ratio() {
+    let out = skein()
+        .args(["bench", "--seconds", "0.1", "--uavs", "3,17", "--json"])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["scale"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    for (row, n) in rows.iter().zip([3, 17]) {
+        assert_eq!(row["uavs"], n);
+        let batched = row["agent_steps_per_s"].as_f64().unwrap();
+        let single = row["single_plant_agent_steps_per_s"].as_f64().unwrap();
+        let ratio = row["batched_over_single"].as_f64().unwrap();
+        assert!(batched > 0.0 && single > 0.0);
+        assert!((ratio - batched / single).abs() < 1e-9 * ratio);
+        assert!(row["real_time"].as_f64().unwrap() > 0.0);
+    }
+    assert!(v["kernel"].is_string() && v["threads"].as_u64().unwrap() >= 1);
 }
 
 #[test]

@@ -1,11 +1,22 @@
-//! `skein bench`: plant-only and full-stack agent steps per second, measured in one
-//! run so the ratio is meaningful on a shared, noisy machine.
+//! `skein bench`: how fast the simulator is, every figure a rate measured in the
+//! same run as the rate it is compared with, so that the ratios mean something on
+//! a shared, noisy machine (docs/performance.md).
+//!
+//! - the bare plant, single and batched (SIMD blocks), and their ratio;
+//! - the whole stack for one scenario (default: the built-in single-waypoints) and
+//!   its ratio to the bare plant;
+//! - formations of 2 / 1 000 / 10 000 UAVs (`--uavs`): agent-steps per second, ×
+//!   real time, batched plant against the single plant, peak memory;
+//! - a campaign's seeds (the built-in pair-hover-self): runs per second with the
+//!   seeds batched side by side against each seed alone.
 
 use anyhow::Result;
 use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::Serialize;
 use skein_math::STANDARD_GRAVITY_MPS2 as G;
 use skein_sim::{NullRecorder, Scenario, Simulation};
-use skein_vehicle::batch::{Kernel, QuadBatch};
+use skein_vehicle::batch::{Kernel, QuadBatch, LANES};
 use skein_vehicle::plant::{PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::Preset;
 use std::hint::black_box;
@@ -37,28 +48,125 @@ pub struct Args {
     /// Scenario for the full-stack measurement [default: the built-in single-waypoints].
     #[arg(long)]
     pub scenario: Option<std::path::PathBuf>,
-    /// Scale test instead: formations of these sizes (comma-separated) on a sparse
-    /// random graph, formation controller, hover.
+    /// Formation sizes for the scale test (comma-separated): hover on a sparse
+    /// random graph, formation controller. With this option only the scale test runs.
     #[arg(long, value_delimiter = ',')]
     pub uavs: Option<Vec<usize>>,
     /// Plant for the scale test.
     #[arg(long, value_enum, default_value_t = PlantArg::Quadrotor)]
     pub plant: PlantArg,
+    /// Seeds per campaign round in the campaign measurement.
+    #[arg(long, default_value_t = 32)]
+    pub campaign_seeds: u64,
+    /// Print the report as JSON (for machines) instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Everything one `skein bench` measured.
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub threads: usize,
+    pub kernel: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant: Option<PlantRates>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub full_stack: Option<FullStack>,
+    pub scale: Vec<ScaleRow>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub campaign: Option<CampaignRates>,
+}
+
+/// The bare Eq 5–8 plant with motors, on one core.
+#[derive(Debug, Serialize)]
+pub struct PlantRates {
+    pub single_steps_per_s: f64,
+    pub batched_steps_per_s: f64,
+    pub batched_over_single: f64,
+    pub lanes: usize,
+}
+
+#[derive(Debug, Serialize)]
+pub struct FullStack {
+    pub scenario: String,
+    pub uavs: usize,
+    pub agent_steps_per_s: f64,
+    pub plant_over_full: f64,
+    pub one_run_s: f64,
+    pub simulated_s: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct ScaleRow {
+    pub uavs: usize,
+    pub links: usize,
+    pub build_s: f64,
+    pub agent_steps_per_s: f64,
+    pub real_time: f64,
+    /// The same formation on the single-vehicle plant (quadrotor only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub single_plant_agent_steps_per_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub batched_over_single: Option<f64>,
+    pub peak_rss_mib: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ended: Option<String>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct CampaignRates {
+    pub scenario: String,
+    pub seeds_per_round: u64,
+    pub runs_per_s_batched: f64,
+    pub runs_per_s_alone: f64,
+    pub batched_over_alone: f64,
 }
 
 impl Args {
     pub fn exec(self) -> Result<ExitCode> {
-        match &self.uavs {
-            None => bench(self.seconds, self.scenario.as_deref()),
-            Some(sizes) => scale(self.seconds, sizes, self.plant.into()),
+        let seconds = self.seconds.clamp(0.1, 600.0);
+        let mut report = Report {
+            threads: rayon::current_num_threads(),
+            kernel: Kernel::detect().name(),
+            plant: None,
+            full_stack: None,
+            scale: Vec::new(),
+            campaign: None,
+        };
+        let sizes = match &self.uavs {
+            Some(sizes) => sizes.clone(),
+            None => {
+                let scenario = match &self.scenario {
+                    Some(p) => skein_io::load_scenario(p)?,
+                    None => skein_io::parse_scenario(
+                        BUILTIN,
+                        Path::new("builtin:single-waypoints.toml"),
+                    )?,
+                };
+                let plant = plant_rates(seconds, scenario.vehicle_preset)?;
+                report.full_stack = Some(full_stack(seconds, &scenario, plant.single_steps_per_s)?);
+                report.plant = Some(plant);
+                report.campaign = Some(campaign_rates(seconds, self.campaign_seeds.max(1))?);
+                vec![2, 1000, 10_000]
+            }
+        };
+        for &n in &sizes {
+            report.scale.push(scale_row(seconds, n, self.plant.into())?);
         }
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        } else {
+            print_report(&report);
+        }
+        Ok(ExitCode::SUCCESS)
     }
 }
 
 const BUILTIN: &str = include_str!("../../../../scenarios/single-waypoints.toml");
+const CAMPAIGN: &str = include_str!("../../../../scenarios/pair-hover-self.toml");
 
-/// Steps per second of the bare Eq 8 plant (RK4 + motors) at hover.
-fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
+/// The hover input and a state of `preset`'s plant.
+fn hover(preset: Preset) -> Result<(QuadrotorPlant, PlantInput, QuadState)> {
     let params = preset.params();
     let plant = QuadrotorPlant::new(params.clone(), G)?;
     let w = params.hover_rotor_speed_radps(G);
@@ -66,7 +174,16 @@ fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
         rotor_speed_cmd_radps: [w; 4],
         ..Default::default()
     };
-    let start = QuadState::at_rest(Vector3::new(0.0, 0.0, 10.0), 0.0, w);
+    Ok((
+        plant,
+        input,
+        QuadState::at_rest(Vector3::new(0.0, 0.0, 10.0), 0.0, w),
+    ))
+}
+
+/// Steps per second of the bare single plant (RK4 + motors) at hover.
+fn single_plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
+    let (plant, input, start) = hover(preset)?;
     let mut state = start;
     let mut steps = 0u64;
     let t0 = Instant::now();
@@ -81,39 +198,47 @@ fn plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
-/// Vehicle steps per second of the batched plant ([`QuadBatch`], `n` vehicles at
-/// hover on `kernel`), the same model as [`plant_rate`].
-fn batched_plant_rate(seconds: f64, preset: Preset, n: usize, kernel: Kernel) -> Result<f64> {
-    let params = preset.params();
-    let plant = QuadrotorPlant::new(params.clone(), G)?;
-    let w = params.hover_rotor_speed_radps(G);
-    let input = PlantInput {
-        rotor_speed_cmd_radps: [w; 4],
-        ..Default::default()
-    };
-    let starts: Vec<QuadState> = (0..n)
-        .map(|i| QuadState::at_rest(Vector3::new(i as f64, 0.0, 10.0), 0.0, w))
-        .collect();
-    let mut batch = QuadBatch::new(plant, &starts).with_kernel(kernel);
+/// Vehicle steps per second of the batched plant ([`QuadBatch`], 1 024 vehicles
+/// at hover), the same model as [`single_plant_rate`].
+fn batched_plant_rate(seconds: f64, preset: Preset) -> Result<f64> {
+    let (plant, input, start) = hover(preset)?;
+    let n = 1024;
+    let mut batch = QuadBatch::new(plant, &vec![start; n]);
     for i in 0..n {
         batch.set_input(i, &input);
     }
-    let rounds = (10_000 / n).max(1);
     let mut steps = 0u64;
     let t0 = Instant::now();
     while t0.elapsed().as_secs_f64() < seconds {
-        for _ in 0..rounds {
+        for _ in 0..10 {
             batch.step(black_box(0.001));
         }
-        steps += (rounds * n) as u64;
+        steps += 10 * n as u64;
     }
     black_box(batch.state(0));
     Ok(steps as f64 / t0.elapsed().as_secs_f64())
 }
 
+/// Single and batched plant, each measured twice (alternating) and the best kept.
+fn plant_rates(seconds: f64, preset: Preset) -> Result<PlantRates> {
+    let half = seconds / 2.0;
+    let mut single: f64 = 0.0;
+    let mut batched: f64 = 0.0;
+    for _ in 0..2 {
+        single = single.max(single_plant_rate(half, preset)?);
+        batched = batched.max(batched_plant_rate(half, preset)?);
+    }
+    Ok(PlantRates {
+        single_steps_per_s: single,
+        batched_steps_per_s: batched,
+        batched_over_single: batched / single,
+        lanes: LANES,
+    })
+}
+
 /// Agent steps per second of the whole stack (plant, inner loops, estimator,
 /// controller, disturbances, metrics, log rows built but discarded).
-fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
+fn full_stack(seconds: f64, scenario: &Scenario, plant_steps_per_s: f64) -> Result<FullStack> {
     let mut agent_steps = 0u64;
     let mut stepping_s = 0.0;
     let mut one_run_s = f64::INFINITY;
@@ -128,43 +253,59 @@ fn full_stack_rate(seconds: f64, scenario: &Scenario) -> Result<(f64, f64)> {
         one_run_s = one_run_s.min(r0.elapsed().as_secs_f64());
         agent_steps += summary.plant_steps * summary.uavs.len() as u64;
     }
-    Ok((agent_steps as f64 / stepping_s, one_run_s))
+    let rate = agent_steps as f64 / stepping_s;
+    Ok(FullStack {
+        scenario: scenario.name.clone(),
+        uavs: scenario.uavs.len(),
+        agent_steps_per_s: rate,
+        plant_over_full: plant_steps_per_s / rate,
+        one_run_s,
+        simulated_s: scenario.duration_s,
+    })
 }
 
-/// Plant-only against full-stack steps per second, in one run.
-pub fn bench(seconds: f64, scenario_path: Option<&Path>) -> Result<ExitCode> {
-    let scenario = match scenario_path {
-        Some(p) => skein_io::load_scenario(p)?,
-        None => skein_io::parse_scenario(BUILTIN, Path::new("builtin:single-waypoints.toml"))?,
+/// Runs per second of a campaign round of `seeds` seeds on all cores: batched
+/// side by side (as `skein sweep` runs them) and each seed alone.
+fn campaign_rates(seconds: f64, seeds: u64) -> Result<CampaignRates> {
+    let base = skein_io::parse_scenario(CAMPAIGN, Path::new("builtin:pair-hover-self.toml"))?;
+    let sims = |single: bool| -> Result<Vec<Simulation>> {
+        (1..=seeds)
+            .map(|seed| {
+                let mut s = base.clone();
+                s.seed = seed;
+                let sim = Simulation::new(s).map_err(|e| anyhow::anyhow!("{e}"))?;
+                Ok(if single { sim.with_single_plant() } else { sim })
+            })
+            .collect()
     };
-    let seconds = seconds.clamp(0.1, 60.0);
-    let plant = plant_rate(seconds, scenario.vehicle_preset)?;
-    let (full, one_run_s) = full_stack_rate(seconds, &scenario)?;
-    let plant_again = plant_rate(seconds, scenario.vehicle_preset)?;
-    let plant = plant.max(plant_again);
-    for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
-        for n in [8, 1024] {
-            let r = batched_plant_rate(seconds, scenario.vehicle_preset, n, kernel)?;
-            println!(
-                "batched {:>8} n={n:<5} {:>12.0} steps/s  ×{:.2}",
-                kernel.name(),
-                r,
-                r / plant
-            );
+    let per_batch = (4 * LANES).div_ceil(base.uavs.len()).max(1);
+    let rate = |batched: bool| -> Result<f64> {
+        let (mut runs, t0) = (0u64, Instant::now());
+        while runs == 0 || t0.elapsed().as_secs_f64() < seconds / 2.0 {
+            let mut round = sims(!batched)?;
+            if batched {
+                round.par_chunks_mut(per_batch).for_each(|b| {
+                    black_box(skein_sim::run_together(b));
+                });
+            } else {
+                round.par_iter_mut().for_each(|s| {
+                    let Ok(summary) = s.run(&mut NullRecorder, |_| true);
+                    black_box(summary);
+                });
+            }
+            runs += seeds;
         }
-    }
-    println!("scenario            {}", scenario.name);
-    println!(
-        "plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors)",
-        plant
-    );
-    println!("full stack          {:>12.0} agent-steps/s", full);
-    println!("ratio plant/full    {:>12.2}", plant / full);
-    println!(
-        "one run             {:>12.3} s  ({} s simulated)",
-        one_run_s, scenario.duration_s
-    );
-    Ok(ExitCode::SUCCESS)
+        Ok(runs as f64 / t0.elapsed().as_secs_f64())
+    };
+    let alone = rate(false)?;
+    let batched = rate(true)?;
+    Ok(CampaignRates {
+        scenario: base.name.clone(),
+        seeds_per_round: seeds,
+        runs_per_s_batched: batched,
+        runs_per_s_alone: alone,
+        batched_over_alone: batched / alone,
+    })
 }
 
 /// A hover formation of `n` UAVs on a grid, airborne, on a sparse random graph
@@ -197,51 +338,117 @@ fn peak_rss_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
-/// Builds and steps formations of each size; prints build time, rate and memory.
-pub fn scale(seconds: f64, sizes: &[usize], plant: skein_sim::PlantKind) -> Result<ExitCode> {
-    let seconds = seconds.clamp(0.1, 600.0);
-    println!(
-        "{:>7} {:>7} {:>12} {:>16} {:>14} {:>14}",
-        "uavs", "links", "build [s]", "agent-steps/s", "real time ×", "peak RSS [MiB]"
-    );
-    for &n in sizes {
-        if n == 0 {
-            anyhow::bail!("--uavs: sizes must be positive");
-        }
-        let scenario = scale_scenario(n, plant)?;
-        let t0 = Instant::now();
-        let mut sim = Simulation::new(scenario).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let build_s = t0.elapsed().as_secs_f64();
-        let links = sim.summary().formation.map_or(0, |f| f.links);
-        let t1 = Instant::now();
-        let mut ticks = 0u64;
-        while t1.elapsed().as_secs_f64() < seconds {
-            for _ in 0..100 {
-                let Ok(more) = sim.step(&mut NullRecorder);
-                if !more {
-                    break;
-                }
-                ticks += 1;
-            }
-            if sim.is_finished() {
+/// Ticks per second of `sim` stepped for about `seconds`.
+fn tick_rate(sim: &mut Simulation, seconds: f64) -> f64 {
+    let t1 = Instant::now();
+    let mut ticks = 0u64;
+    while t1.elapsed().as_secs_f64() < seconds && !sim.is_finished() {
+        for _ in 0..100 {
+            let Ok(more) = sim.step(&mut NullRecorder);
+            if !more {
                 break;
             }
-        }
-        let wall = t1.elapsed().as_secs_f64();
-        let rate = ticks as f64 * n as f64 / wall;
-        let realtime = ticks as f64 / sim.scenario().sim.plant_rate_hz as f64 / wall;
-        println!(
-            "{:>7} {:>7} {:>12.2} {:>16.0} {:>14.2} {:>14}",
-            n,
-            links,
-            build_s,
-            rate,
-            realtime,
-            peak_rss_mib().map_or_else(|| "?".to_string(), |m| format!("{m:.0}"))
-        );
-        if let Some(status) = sim.status() {
-            println!("        (run ended: {})", status.name());
+            ticks += 1;
         }
     }
-    Ok(ExitCode::SUCCESS)
+    ticks as f64 / t1.elapsed().as_secs_f64()
+}
+
+/// A formation of `n` UAVs built and stepped, batched and (for the quadrotor)
+/// on the single plant, the two measurements alternated.
+fn scale_row(seconds: f64, n: usize, plant: skein_sim::PlantKind) -> Result<ScaleRow> {
+    if n == 0 {
+        anyhow::bail!("--uavs: sizes must be positive");
+    }
+    let scenario = scale_scenario(n, plant)?;
+    let t0 = Instant::now();
+    let mut sim = Simulation::new(scenario).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let build_s = t0.elapsed().as_secs_f64();
+    let links = sim.summary().formation.map_or(0, |f| f.links);
+    let plant_hz = sim.scenario().sim.plant_rate_hz as f64;
+    let quadrotor = sim.plant_kernel().is_some() && n > 1;
+    let (mut batched_tps, mut single_tps) = (0.0f64, 0.0f64);
+    for _ in 0..2 {
+        sim.set_single_plant(false);
+        batched_tps = batched_tps.max(tick_rate(&mut sim, seconds / 4.0));
+        if quadrotor {
+            sim.set_single_plant(true);
+            single_tps = single_tps.max(tick_rate(&mut sim, seconds / 4.0));
+        }
+    }
+    Ok(ScaleRow {
+        uavs: n,
+        links,
+        build_s,
+        agent_steps_per_s: batched_tps * n as f64,
+        real_time: batched_tps / plant_hz,
+        single_plant_agent_steps_per_s: quadrotor.then_some(single_tps * n as f64),
+        batched_over_single: quadrotor.then_some(batched_tps / single_tps),
+        peak_rss_mib: peak_rss_mib(),
+        ended: sim.status().map(|s| s.name().to_string()),
+    })
+}
+
+fn print_report(r: &Report) {
+    println!("threads {}, plant kernel {}", r.threads, r.kernel);
+    if let Some(p) = &r.plant {
+        println!(
+            "plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors, one core)",
+            p.single_steps_per_s
+        );
+        println!(
+            "plant batched       {:>12.0} steps/s   ({} lanes per block; ratio batched/single {:.2})",
+            p.batched_steps_per_s, p.lanes, p.batched_over_single
+        );
+    }
+    if let Some(f) = &r.full_stack {
+        println!("scenario            {} ({} UAV)", f.scenario, f.uavs);
+        println!(
+            "full stack          {:>12.0} agent-steps/s",
+            f.agent_steps_per_s
+        );
+        println!("ratio plant/full    {:>12.2}", f.plant_over_full);
+        println!(
+            "one run             {:>12.3} s  ({} s simulated)",
+            f.one_run_s, f.simulated_s
+        );
+    }
+    if let Some(c) = &r.campaign {
+        println!(
+            "campaign            {:>12.1} runs/s batched, {:.1} alone (ratio {:.2}; {}, {} seeds a round)",
+            c.runs_per_s_batched, c.runs_per_s_alone, c.batched_over_alone, c.scenario, c.seeds_per_round
+        );
+    }
+    if r.scale.is_empty() {
+        return;
+    }
+    println!(
+        "{:>7} {:>7} {:>10} {:>15} {:>12} {:>15} {:>10} {:>10}",
+        "uavs",
+        "links",
+        "build [s]",
+        "agent-steps/s",
+        "real time ×",
+        "single plant",
+        "batched/1",
+        "RSS [MiB]"
+    );
+    for s in &r.scale {
+        println!(
+            "{:>7} {:>7} {:>10.2} {:>15.0} {:>12.2} {:>15} {:>10} {:>10}",
+            s.uavs,
+            s.links,
+            s.build_s,
+            s.agent_steps_per_s,
+            s.real_time,
+            s.single_plant_agent_steps_per_s
+                .map_or("-".into(), |v| format!("{v:.0}")),
+            s.batched_over_single
+                .map_or("-".into(), |v| format!("{v:.2}")),
+            s.peak_rss_mib.map_or("?".into(), |m| format!("{m:.0}")),
+        );
+        if let Some(ended) = &s.ended {
+            println!("        (run ended: {ended})");
+        }
+    }
 }

@@ -48,7 +48,7 @@ impl Simulation {
             t_next_s,
         };
         // One UAV: nothing to batch.
-        let batch = self.batch.as_ref().filter(|_| self.uavs.len() > 1);
+        let batch = (self.batch.as_ref()).filter(|_| !self.single_plant && self.uavs.len() > 1);
         let step = |uavs: &mut [Uav]| match batch {
             Some(plant) => uavs
                 .chunks_mut(LANES)
@@ -128,12 +128,11 @@ fn step_block(plant: &BatchPlant, lanes: &mut Lanes<'_>, tick: PlantTick) -> Lan
 /// Whether `sims` can share plant blocks: every one steps quadrotors of the same
 /// airframe on the same clock.
 fn can_share_blocks(sims: &[Simulation]) -> bool {
-    let Some((first, plant)) = sims.first().and_then(|s| Some((s, s.batch.as_ref()?))) else {
+    let Some((first, plant)) = sims.first().and_then(|s| Some((s, s.batched_plant()?))) else {
         return false;
     };
     sims.iter().all(|s| {
-        s.batch
-            .as_ref()
+        s.batched_plant()
             .is_some_and(|b| b.plant().params() == plant.plant().params())
             && s.clock.dt_s == first.clock.dt_s
             && s.clock.inner_div == first.clock.inner_div
@@ -148,7 +147,7 @@ fn can_share_blocks(sims: &[Simulation]) -> bool {
 /// simulations that cannot share blocks (another airframe or clock) simply run
 /// one after another.
 pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
-    let plant = match sims.first().and_then(|s| s.batch.clone()) {
+    let plant = match sims.first().and_then(|s| s.batched_plant().cloned()) {
         Some(plant) if can_share_blocks(sims) => plant,
         _ => {
             return sims

@@ -112,6 +112,7 @@ impl Simulation {
         });
         Ok(Self {
             batch,
+            single_plant: false,
             checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
             map,
             body_radius_m: true_vehicle.body_radius_m,

@@ -56,6 +56,8 @@ pub struct Simulation {
     /// The quadrotors' plant, stepped in blocks of `LANES` UAVs (None: no
     /// quadrotors, or the single-vehicle plant asked for).
     batch: Option<BatchPlant>,
+    /// Step the quadrotors through the single-vehicle plant instead.
+    single_plant: bool,
     /// UAVs the leader could not reach at some time (radio outages), in order seen.
     unreachable: Vec<u32>,
     warnings: Vec<String>,
@@ -136,13 +138,24 @@ impl Simulation {
     /// Steps the quadrotors one by one through the single-vehicle plant instead of
     /// in blocks (the reference the batched plant is held to; results are the same).
     pub fn with_single_plant(mut self) -> Self {
-        self.batch = None;
+        self.set_single_plant(true);
         self
+    }
+
+    /// [`Self::with_single_plant`] on a running simulation, and back (results do
+    /// not depend on it).
+    pub fn set_single_plant(&mut self, single: bool) {
+        self.single_plant = single;
     }
 
     /// Which SIMD kernel steps the plants (None: the single-vehicle plant).
     pub fn plant_kernel(&self) -> Option<Kernel> {
-        self.batch.as_ref().map(BatchPlant::kernel)
+        self.batched_plant().map(BatchPlant::kernel)
+    }
+
+    /// The batched plant, when the quadrotors are stepped through it.
+    fn batched_plant(&self) -> Option<&BatchPlant> {
+        self.batch.as_ref().filter(|_| !self.single_plant)
     }
 
     pub fn time_s(&self) -> f64 {
