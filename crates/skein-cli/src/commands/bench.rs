@@ -58,6 +58,10 @@ pub struct Args {
     /// Seeds per campaign round in the campaign measurement.
     #[arg(long, default_value_t = 32)]
     pub campaign_seeds: u64,
+    /// Scale test: skip the single-plant comparison (for profiling the engine as
+    /// it runs).
+    #[arg(long)]
+    pub batched_only: bool,
     /// Print the report as JSON (for machines) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -151,7 +155,12 @@ impl Args {
             }
         };
         for &n in &sizes {
-            report.scale.push(scale_row(seconds, n, self.plant.into())?);
+            report.scale.push(scale_row(
+                seconds,
+                n,
+                self.plant.into(),
+                !self.batched_only,
+            )?);
         }
         if self.json {
             println!("{}", serde_json::to_string_pretty(&report)?);
@@ -356,7 +365,12 @@ fn tick_rate(sim: &mut Simulation, seconds: f64) -> f64 {
 
 /// A formation of `n` UAVs built and stepped, batched and (for the quadrotor)
 /// on the single plant, the two measurements alternated.
-fn scale_row(seconds: f64, n: usize, plant: skein_sim::PlantKind) -> Result<ScaleRow> {
+fn scale_row(
+    seconds: f64,
+    n: usize,
+    plant: skein_sim::PlantKind,
+    compare: bool,
+) -> Result<ScaleRow> {
     if n == 0 {
         anyhow::bail!("--uavs: sizes must be positive");
     }
@@ -366,7 +380,7 @@ fn scale_row(seconds: f64, n: usize, plant: skein_sim::PlantKind) -> Result<Scal
     let build_s = t0.elapsed().as_secs_f64();
     let links = sim.summary().formation.map_or(0, |f| f.links);
     let plant_hz = sim.scenario().sim.plant_rate_hz as f64;
-    let quadrotor = sim.plant_kernel().is_some() && n > 1;
+    let quadrotor = compare && sim.plant_kernel().is_some() && n > 1;
     let (mut batched_tps, mut single_tps) = (0.0f64, 0.0f64);
     for _ in 0..2 {
         sim.set_single_plant(false);
