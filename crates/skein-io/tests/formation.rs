@@ -216,7 +216,7 @@ fn a_low_gain_is_refused_unless_allowed() {
 }
 
 #[test]
-fn parallel_stepping_gives_the_same_run_as_sequential() {
+fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
     let mut text = String::from(
         "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\nallow_fast_design = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n",
     );
@@ -229,18 +229,24 @@ fn parallel_stepping_gives_the_same_run_as_sequential() {
         ));
     }
     let scenario = parse_scenario(&text, Path::new("par.toml")).unwrap();
-    let run_with = |threshold: usize| {
+    let run_with = |threshold: usize, single_plant: bool| {
         let mut sim = Simulation::new(scenario.clone())
             .unwrap()
             .with_parallel_threshold(threshold);
+        sim.set_single_plant(single_plant);
         let mut rec = MemoryRecorder::default();
         let Ok(summary) = sim.run(&mut rec, |_| true);
         (summary, rec.rows, rec.events)
     };
-    let (s_par, rows_par, ev_par) = run_with(1);
-    let (s_seq, rows_seq, ev_seq) = run_with(usize::MAX);
+    let (s_par, rows_par, ev_par) = run_with(1, false);
+    let (s_seq, rows_seq, ev_seq) = run_with(usize::MAX, false);
     assert_eq!(s_par, s_seq);
     assert_eq!(rows_par, rows_seq);
     assert_eq!(ev_par, ev_seq);
+    // The batched plant against the single one, sequentially: the same run.
+    let (s_one, rows_one, ev_one) = run_with(usize::MAX, true);
+    assert_eq!(s_one, s_seq);
+    assert_eq!(rows_one, rows_seq);
+    assert_eq!(ev_one, ev_seq);
     assert!(!rows_par.is_empty() && !ev_par.is_empty());
 }

@@ -64,14 +64,16 @@ impl Simulation {
                 step_outer_loop(&shared, a, &others)
             })
         };
-        let outs: Vec<Option<OuterOutput>> = if self.uavs.len() >= self.parallel_min_uavs {
+        let parallel = self.uavs.len() >= self.parallel_min_uavs;
+        let outs: Vec<Option<OuterOutput>> = if parallel {
             use rayon::prelude::*;
             self.uavs.par_iter_mut().zip(&sensed).map(step).collect()
         } else {
             self.uavs.iter_mut().zip(&sensed).map(step).collect()
         };
-        // 2. In UAV order: judges, broadcasts sent, vehicle links' commands, and the
-        //    inner loops' setpoints.
+        // 2. In UAV order: judges, broadcasts sent, vehicle links' commands; and
+        //    3. the inner loops' side of the command (again per UAV alone, so in
+        //    parallel for a large formation, after the sends).
         let mut cx = ControlContext {
             t_s: t,
             dt_s: self.clock.control_dt_s,
@@ -82,8 +84,16 @@ impl Simulation {
             pending_events: &mut self.pending_events,
             mode_changes: &mut self.mode_changes,
         };
-        for (position, (a, out)) in self.uavs.iter_mut().zip(outs).enumerate() {
-            finish_control(&mut cx, &shared, position, a, out);
+        let dt = cx.dt_s;
+        let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
+            .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
+            .collect();
+        let apply = |(a, v): (&mut Uav, &Vector3<f64>)| a.apply_command(dt, v);
+        if parallel {
+            use rayon::prelude::*;
+            self.uavs.par_iter_mut().zip(&velocities).for_each(apply);
+        } else {
+            self.uavs.iter_mut().zip(&velocities).for_each(apply);
         }
         self.check_h1();
         self.check_reachability(t);
@@ -149,16 +159,17 @@ fn prepare_uav(cx: &OuterContext<'_>, a: &mut Uav) {
 }
 
 /// The rest of one UAV's control step, given its outer loop's output (None: a
-/// vehicle link flies it): what is judged and sent, and its inner loop's setpoint.
+/// vehicle link flies it): what is judged and sent. Returns the velocity estimate
+/// its inner loop is to use.
 fn finish_control(
     cx: &mut ControlContext<'_>,
     shared: &OuterContext<'_>,
     position: usize,
     a: &mut Uav,
     out: Option<OuterOutput>,
-) {
+) -> Vector3<f64> {
     let (t, dt) = (cx.t_s, cx.dt_s);
-    let velocity_est = match out {
+    match out {
         Some(out) => {
             let node = cx.fleet.node(position);
             record_outer_output(cx, a, node, &out);
@@ -173,8 +184,7 @@ fn finish_control(
             a.command.yaw_rad = yaw;
             a.airframe.velocity()
         }
-    };
-    a.apply_command(dt, &velocity_est);
+    }
 }
 
 /// The scenario's outer loop of `a`, its command shaped by its avoider. The avoider

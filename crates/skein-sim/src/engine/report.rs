@@ -23,44 +23,30 @@ impl Simulation {
             .formation
             .as_ref()
             .is_some_and(|f| f.network.attack().is_attacked(t));
-        let av = &self.scenario.avoidance;
-        let track_goal = av.reported();
-        for a in &mut self.uavs {
-            let p = a.airframe.position();
-            let error = (p - leader.position_m - a.offset_m).norm();
-            if track_goal {
-                let tr = &mut a.track;
-                tr.above_reform_now = error > av.reform_error_m;
-                if tr.above_reform_now {
-                    tr.last_above_reform_s = Some(t);
-                }
-                tr.goal_error_m = (p - self.goal_m - a.offset_m).norm();
-                if tr.goal_error_m < av.goal_tolerance_m && tr.goal_time_s.is_none() {
-                    tr.goal_time_s = Some(t);
-                }
+        let cx = ObserveContext {
+            t_s: t,
+            leader_position_m: leader.position_m,
+            goal_m: self.goal_m,
+            attacked,
+            log,
+            avoidance: &self.scenario.avoidance,
+        };
+        if self.uavs.len() >= self.parallel_min_uavs {
+            // Each UAV's metrics in parallel; the rows go to the recorder in order.
+            use rayon::prelude::*;
+            let rows: Vec<Option<TrajectoryRow>> = self
+                .uavs
+                .par_iter_mut()
+                .map(|a| observe_uav(&cx, a))
+                .collect();
+            for row in rows.iter().flatten() {
+                recorder.record(row)?;
             }
-            let q = a.airframe.attitude();
-            let e = EulerZyx::from_quaternion(&q);
-            let cmd = EulerZyx::from_quaternion(&a.command.setpoint.world_from_body);
-            let body_z = q * Vector3::z();
-            let sample = MetricSample {
-                t_s: t,
-                formation_error_m: error,
-                roll_pitch_error_rad: match a.airframe {
-                    Airframe::Quadrotor { .. } => Some(
-                        wrap_angle_rad(e.roll_rad - cmd.roll_rad)
-                            .abs()
-                            .max(wrap_angle_rad(e.pitch_rad - cmd.pitch_rad).abs()),
-                    ),
-                    Airframe::PointMass { .. } | Airframe::External { .. } => None,
-                },
-                yaw_error_rad: wrap_angle_rad(e.yaw_rad - a.reference.yaw_rad),
-                tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
-            };
-            a.metrics.observe(&sample);
-            a.metrics.observe_attack(t, error, attacked);
-            if log && a.logged {
-                recorder.record(&trajectory_row(a, t, p, &e, &cmd, error))?;
+        } else {
+            for a in &mut self.uavs {
+                if let Some(row) = observe_uav(&cx, a) {
+                    recorder.record(&row)?;
+                }
             }
         }
         Ok(())
@@ -236,6 +222,55 @@ impl Simulation {
 }
 
 /// One trajectory row of `a` at `t`.
+/// What every UAV's metric sample reads at a control step.
+struct ObserveContext<'a> {
+    t_s: f64,
+    leader_position_m: Vector3<f64>,
+    goal_m: Vector3<f64>,
+    attacked: bool,
+    log: bool,
+    avoidance: &'a crate::scenario::AvoidanceSpec,
+}
+
+/// One UAV's metric sample observed, and its trajectory row when it is logged now.
+fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
+    let (t, av) = (cx.t_s, cx.avoidance);
+    let p = a.airframe.position();
+    let error = (p - cx.leader_position_m - a.offset_m).norm();
+    if av.reported() {
+        let tr = &mut a.track;
+        tr.above_reform_now = error > av.reform_error_m;
+        if tr.above_reform_now {
+            tr.last_above_reform_s = Some(t);
+        }
+        tr.goal_error_m = (p - cx.goal_m - a.offset_m).norm();
+        if tr.goal_error_m < av.goal_tolerance_m && tr.goal_time_s.is_none() {
+            tr.goal_time_s = Some(t);
+        }
+    }
+    let q = a.airframe.attitude();
+    let e = EulerZyx::from_quaternion(&q);
+    let cmd = EulerZyx::from_quaternion(&a.command.setpoint.world_from_body);
+    let body_z = q * Vector3::z();
+    let sample = MetricSample {
+        t_s: t,
+        formation_error_m: error,
+        roll_pitch_error_rad: match a.airframe {
+            Airframe::Quadrotor { .. } => Some(
+                wrap_angle_rad(e.roll_rad - cmd.roll_rad)
+                    .abs()
+                    .max(wrap_angle_rad(e.pitch_rad - cmd.pitch_rad).abs()),
+            ),
+            Airframe::PointMass { .. } | Airframe::External { .. } => None,
+        },
+        yaw_error_rad: wrap_angle_rad(e.yaw_rad - a.reference.yaw_rad),
+        tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
+    };
+    a.metrics.observe(&sample);
+    a.metrics.observe_attack(t, error, cx.attacked);
+    (cx.log && a.logged).then(|| trajectory_row(a, t, p, &e, &cmd, error))
+}
+
 fn trajectory_row(
     a: &Uav,
     t: f64,
