@@ -190,11 +190,7 @@ impl QuadrotorPlant {
         let body_rates_dot = (torque - w_b.cross(&angular_momentum)).component_div(&self.inertia);
 
         let q = s.world_from_body;
-        let thrust_world = q * Vector3::new(0.0, 0.0, thrust);
-        let air_relative = s.velocity_mps - input.wind_world_mps;
-        let force = thrust_world - self.drag.component_mul(&air_relative)
-            + Vector3::new(0.0, 0.0, -p.mass_kg * self.gravity_mps2);
-        let accel = force / p.mass_kg + input.accel_disturbance_mps2;
+        let accel = self.translational(s, input, thrust);
         let q_dot = q.quaternion() * Quaternion::from_imag(w_b) * 0.5;
         QuadDerivative {
             velocity_mps: s.velocity_mps,
@@ -203,6 +199,28 @@ impl QuadrotorPlant {
             body_rates_dot_radps2: body_rates_dot,
             rotor_accel_radps2: rotor_accel,
         }
+    }
+
+    /// The acceleration of the centre of mass alone (the `accel_mps2` of
+    /// [`Self::derivative`], the same numbers, without the rotational rows).
+    pub fn acceleration(&self, s: &QuadState, input: &PlantInput) -> Vector3<f64> {
+        let b = self.params.thrust_coeff_n_per_radps2;
+        let mut thrust = 0.0;
+        for w in s.rotor_speeds_radps {
+            thrust += b * w * w;
+        }
+        self.translational(s, input, thrust)
+    }
+
+    /// Eq 8's translational rows for collective thrust `thrust`: thrust along body
+    /// z, drag against the air, weight, and the disturbance.
+    fn translational(&self, s: &QuadState, input: &PlantInput, thrust: f64) -> Vector3<f64> {
+        let p = &self.params;
+        let thrust_world = s.world_from_body * Vector3::new(0.0, 0.0, thrust);
+        let air_relative = s.velocity_mps - input.wind_world_mps;
+        let force = thrust_world - self.drag.component_mul(&air_relative)
+            + Vector3::new(0.0, 0.0, -p.mass_kg * self.gravity_mps2);
+        force / p.mass_kg + input.accel_disturbance_mps2
     }
 
     /// One RK4 step of `dt_s`, followed by renormalisation and the ground contact.
@@ -321,6 +339,29 @@ mod tests {
                 s.position_m
             );
             assert!(s.body_rates_radps.norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_acceleration_alone_is_the_derivatives_bit_for_bit() {
+        let p = plant(Preset::M300);
+        for k in 0..200 {
+            let x = k as f64;
+            let s = QuadState {
+                position_m: Vector3::new(x.sin(), x.cos(), 3.0),
+                velocity_mps: Vector3::new(0.3 * x.cos(), -0.2 * x.sin(), 0.1),
+                world_from_body: UnitQuaternion::from_euler_angles(0.4 * x.sin(), 0.3 * x.cos(), x),
+                body_rates_radps: Vector3::new(0.1, -0.2, 0.3),
+                rotor_speeds_radps: [300.0 + x, 310.0, 305.0 - x, 320.0],
+            };
+            let input = PlantInput {
+                rotor_speed_cmd_radps: [400.0; 4],
+                wind_world_mps: Vector3::new(2.0 * x.cos(), 1.0, 0.0),
+                accel_disturbance_mps2: Vector3::new(0.0, 0.1 * x.sin(), 0.0),
+            };
+            let a = p.acceleration(&s, &input);
+            let d = p.derivative(&s, &input).accel_mps2;
+            assert_eq!(a.map(f64::to_bits), d.map(f64::to_bits), "{k}");
         }
     }
 

@@ -370,7 +370,7 @@ impl Uav {
         let g = Vector3::new(0.0, 0.0, self.inner.gravity_mps2());
         match &self.airframe {
             Airframe::Quadrotor { plant, state } if state.position_m.z > 0.0 => {
-                let accel = plant.derivative(state, &input).accel_mps2;
+                let accel = plant.acceleration(state, &input);
                 let body_z = state.world_from_body * Vector3::z();
                 Some((
                     self.inner.delivered_thrust_n(&state.rotor_speeds_radps),
