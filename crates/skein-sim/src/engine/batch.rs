@@ -223,38 +223,14 @@ fn take_failures(failures: &mut [Option<RunStatus>], owner: &[usize; LANES], blo
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{ControllerKind, ControllerSpec, Scenario, SimConfig, UavSpec};
-    use nalgebra::Vector3;
-    use skein_traj::Trajectory;
-    use skein_vehicle::Preset;
+    use crate::scenario::{ControllerKind, Scenario};
 
     /// A noisy, gusty three-UAV formation (so that seeds differ), flown by `kind`.
     fn trio(seed: u64, kind: ControllerKind) -> Scenario {
-        let vehicle = Preset::Iris.params();
-        let mut controller = ControllerSpec::default_for(&vehicle);
-        controller.kind = kind;
-        let uav = |id: u32, y_m: f64, leader_gain: f64| UavSpec {
-            id,
-            start_m: Vector3::new(0.0, y_m, 2.0),
-            offset_m: Vector3::new(0.0, y_m, 0.0),
-            start_yaw_rad: 0.0,
-            leader_gain,
-        };
-        let mut s = Scenario {
-            name: "together".into(),
-            duration_s: 3.0,
-            seed,
-            sim: SimConfig::default(),
-            vehicle_preset: Preset::Iris,
-            controller,
-            vehicle,
-            leader: Trajectory::hover(Vector3::new(0.0, 0.0, 2.5), 0.0),
-            uavs: vec![uav(1, -1.5, 1.0), uav(2, 0.0, 0.0), uav(3, 1.5, 0.0)],
-            disturbance: Default::default(),
-            network: Default::default(),
-            attack: Default::default(),
-            avoidance: Default::default(),
-        };
+        let mut s = super::super::hover_line(kind, &[-1.5, 0.0, 1.5], 2.5);
+        s.name = "together".into();
+        s.duration_s = 3.0;
+        s.seed = seed;
         s.network.links = vec![[1, 2], [2, 1], [2, 3], [3, 2]];
         s.controller.formation.allow_low_gain = true;
         s.disturbance.position_noise_m = 0.02;

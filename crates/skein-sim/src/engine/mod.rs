@@ -269,41 +269,51 @@ impl Simulation {
 /// How often per simulated second [`Simulation::run`] calls its progress callback.
 const PROGRESS_CALLS_PER_SIMULATED_S: u64 = 20;
 
+/// A test formation: iris UAVs at 2 m on the y axis at `ys_m` (UAV 1 hears the
+/// leader), holding those offsets around a leader hovering at `leader_z_m`, flown
+/// by `kind`, 2 s, seed 7, no links.
+#[cfg(test)]
+fn hover_line(kind: crate::scenario::ControllerKind, ys_m: &[f64], leader_z_m: f64) -> Scenario {
+    use crate::scenario::{ControllerSpec, SimConfig, UavSpec};
+    use skein_vehicle::Preset;
+    let vehicle = Preset::Iris.params();
+    let mut controller = ControllerSpec::default_for(&vehicle);
+    controller.kind = kind;
+    let uavs = (ys_m.iter().enumerate())
+        .map(|(k, &y_m)| UavSpec {
+            id: k as u32 + 1,
+            start_m: Vector3::new(0.0, y_m, 2.0),
+            offset_m: Vector3::new(0.0, y_m, 0.0),
+            start_yaw_rad: 0.0,
+            leader_gain: if k == 0 { 1.0 } else { 0.0 },
+        })
+        .collect();
+    Scenario {
+        name: "engine-test".into(),
+        duration_s: 2.0,
+        seed: 7,
+        sim: SimConfig::default(),
+        vehicle_preset: Preset::Iris,
+        controller,
+        vehicle,
+        leader: skein_traj::Trajectory::hover(Vector3::new(0.0, 0.0, leader_z_m), 0.0),
+        uavs,
+        disturbance: Default::default(),
+        network: Default::default(),
+        attack: Default::default(),
+        avoidance: Default::default(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::record::{MemoryRecorder, NullRecorder};
-    use crate::scenario::{ControllerKind, ControllerSpec, SimConfig, UavSpec};
-    use skein_traj::Trajectory;
-    use skein_vehicle::Preset;
+    use crate::scenario::ControllerKind;
 
     /// A hovering pair on a two-way link, flown by `kind`.
     fn pair(kind: ControllerKind) -> Scenario {
-        let vehicle = Preset::Iris.params();
-        let mut controller = ControllerSpec::default_for(&vehicle);
-        controller.kind = kind;
-        let uav = |id: u32, y_m: f64, leader_gain: f64| UavSpec {
-            id,
-            start_m: Vector3::new(0.0, y_m, 2.0),
-            offset_m: Vector3::new(0.0, y_m, 0.0),
-            start_yaw_rad: 0.0,
-            leader_gain,
-        };
-        let mut scenario = Scenario {
-            name: "engine-test".into(),
-            duration_s: 2.0,
-            seed: 7,
-            sim: SimConfig::default(),
-            vehicle_preset: Preset::Iris,
-            controller,
-            vehicle,
-            leader: Trajectory::hover(Vector3::new(0.0, 0.0, 2.0), 0.0),
-            uavs: vec![uav(1, -1.0, 1.0), uav(2, 1.0, 0.0)],
-            disturbance: Default::default(),
-            network: Default::default(),
-            attack: Default::default(),
-            avoidance: Default::default(),
-        };
+        let mut scenario = hover_line(kind, &[-1.0, 1.0], 2.0);
         scenario.network.links = vec![[1, 2], [2, 1]];
         scenario
     }
