@@ -3,8 +3,9 @@
 //! Vehicles are grouped in blocks of [`LANES`]; inside a block every state component
 //! is one array across the vehicles (structure of arrays), so each arithmetic step of
 //! the model is one vector instruction over the block. The kernel is written once,
-//! on plain `[f64; LANES]` arrays, and compiled twice: for the machine's baseline
-//! and, chosen at run time, for AVX-512 or AVX2 where the processor has them.
+//! on plain `[f64; LANES]` arrays, and compiled three times: for the target's
+//! baseline and for AVX2 and AVX-512, the widest the processor has chosen at run
+//! time ([`Kernel::detect`]).
 //!
 //! **Same numbers as the single-vehicle plant.** The kernel performs exactly the
 //! floating-point operations of [`QuadrotorPlant::step`], in the same order (the
@@ -218,9 +219,10 @@ impl BatchPlant {
         &self.plant
     }
 
-    /// One RK4 step of `dt_s` for the `live` first lanes of a block (the rest are
-    /// stepped too and must hold finite states; their contacts are not reported),
-    /// then renormalisation and the ground contact, as [`QuadrotorPlant::step`].
+    /// One RK4 step of `dt_s` for every lane of a block, then renormalisation and
+    /// the ground contact, as [`QuadrotorPlant::step`] gives them lane by lane.
+    /// Lanes not in use are stepped too: give them a finite state (a copy of a
+    /// used lane, [`StateBlock::fill_from_lane0`]) and ignore their results.
     pub fn step(
         &self,
         state: &mut StateBlock,
