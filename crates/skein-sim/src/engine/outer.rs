@@ -54,26 +54,6 @@ impl Simulation {
             leader_ahead,
             map: &self.map,
         };
-        // 1. The outer loops of the UAVs flown by the scenario's controller: each
-        //    reads only its own UAV and the shared context, so in parallel for a
-        //    large formation (same results: nothing is sent until step 2).
-        let step = |(a, sensed_here): (&mut Uav, &Vec<usize>)| {
-            (a.link.mode == VehicleMode::Auto).then(|| {
-                let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
-                prepare_uav(&shared, a);
-                step_outer_loop(&shared, a, &others)
-            })
-        };
-        let parallel = self.uavs.len() >= self.parallel_min_uavs;
-        let outs: Vec<Option<OuterOutput>> = if parallel {
-            use rayon::prelude::*;
-            self.uavs.par_iter_mut().zip(&sensed).map(step).collect()
-        } else {
-            self.uavs.iter_mut().zip(&sensed).map(step).collect()
-        };
-        // 2. In UAV order: judges, broadcasts sent, vehicle links' commands; and
-        //    3. the inner loops' side of the command (again per UAV alone, so in
-        //    parallel for a large formation, after the sends).
         let mut cx = ControlContext {
             t_s: t,
             dt_s: self.clock.control_dt_s,
@@ -85,15 +65,34 @@ impl Simulation {
             mode_changes: &mut self.mode_changes,
         };
         let dt = cx.dt_s;
-        let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
-            .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
-            .collect();
-        let apply = |(a, v): (&mut Uav, &Vector3<f64>)| a.apply_command(dt, v);
-        if parallel {
-            use rayon::prelude::*;
-            self.uavs.par_iter_mut().zip(&velocities).for_each(apply);
+        // One UAV's outer loop reads only its own UAV and the shared context, and
+        // nothing it sends is delivered before the next control step; its inner
+        // loops' side of the command touches only itself.
+        let outer = |(a, sensed_here): (&mut Uav, &Vec<usize>)| {
+            (a.link.mode == VehicleMode::Auto).then(|| {
+                let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+                prepare_uav(&shared, a);
+                step_outer_loop(&shared, a, &others)
+            })
+        };
+        if self.uavs.len() < self.parallel_min_uavs {
+            // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
+            for (position, (a, sensed_here)) in self.uavs.iter_mut().zip(&sensed).enumerate() {
+                let out = outer((&mut *a, sensed_here));
+                let v = finish_control(&mut cx, &shared, position, a, out);
+                a.apply_command(dt, &v);
+            }
         } else {
-            self.uavs.iter_mut().zip(&velocities).for_each(apply);
+            // A large formation in three phases: 1. the outer loops in parallel;
+            // 2. in UAV order, judges, broadcasts sent, vehicle links' commands;
+            // 3. the inner loops' side in parallel. The same results as UAV by UAV.
+            use rayon::prelude::*;
+            let outs: Vec<Option<OuterOutput>> =
+                self.uavs.par_iter_mut().zip(&sensed).map(outer).collect();
+            let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
+                .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
+                .collect();
+            (self.uavs.par_iter_mut().zip(&velocities)).for_each(|(a, v)| a.apply_command(dt, v));
         }
         self.check_h1();
         self.check_reachability(t);
