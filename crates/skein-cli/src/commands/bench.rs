@@ -287,7 +287,8 @@ fn campaign_rates(seconds: f64, seeds: u64) -> Result<CampaignRates> {
             })
             .collect()
     };
-    let per_batch = (4 * LANES).div_ceil(base.uavs.len()).max(1);
+    // Batches as `skein sweep` makes them.
+    let per_batch = super::campaign::seeds_per_batch(base.uavs.len(), seeds as usize);
     let rate = |batched: bool| -> Result<f64> {
         let (mut runs, t0) = (0u64, Instant::now());
         while runs == 0 || t0.elapsed().as_secs_f64() < seconds / 2.0 {

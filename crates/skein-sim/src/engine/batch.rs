@@ -22,12 +22,18 @@ type Lanes<'a> = [Option<&'a mut Uav>; LANES];
 /// What the plant step found wrong with each lane's UAV.
 type LaneFailures = [Option<RunStatus>; LANES];
 
-/// One tick's plant step, shared by every UAV of the block.
+/// One tick's plant step, shared by every UAV: its length, whether the attitude
+/// loop runs, and the time it ends at.
 #[derive(Debug, Clone, Copy)]
-struct PlantTick {
-    dt_s: f64,
-    inner_tick: bool,
-    t_next_s: f64,
+pub(super) struct PlantTick {
+    pub(super) dt_s: f64,
+    pub(super) inner_tick: bool,
+    pub(super) t_next_s: f64,
+}
+
+/// The batched plant of a simulation, unless it was asked to step the single one.
+pub(super) fn in_use(batch: &Option<BatchPlant>, single_plant: bool) -> Option<&BatchPlant> {
+    batch.as_ref().filter(|_| !single_plant)
 }
 
 impl Simulation {
@@ -35,20 +41,15 @@ impl Simulation {
     /// Each UAV's step touches only its own state, so the parallel and the
     /// sequential paths, and the batched and the single plant, give identical
     /// results; the first failure in UAV order is returned.
-    pub(super) fn step_plants(
-        &mut self,
-        dt_s: f64,
-        inner_tick: bool,
-        t_next_s: f64,
-    ) -> Option<RunStatus> {
+    pub(super) fn step_plants(&mut self, tick: PlantTick) -> Option<RunStatus> {
         use rayon::prelude::*;
-        let tick = PlantTick {
+        let PlantTick {
             dt_s,
             inner_tick,
             t_next_s,
-        };
+        } = tick;
         // One UAV: nothing to batch.
-        let batch = (self.batch.as_ref()).filter(|_| !self.single_plant && self.uavs.len() > 1);
+        let batch = in_use(&self.batch, self.single_plant).filter(|_| self.uavs.len() > 1);
         let step = |uavs: &mut [Uav]| match batch {
             Some(plant) => uavs
                 .chunks_mut(LANES)
@@ -174,12 +175,7 @@ pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
         // Every stepping simulation is on the same tick (they started together
         // and each advances one tick per round), so one plant tick for all.
         let first_on = stepping.iter().position(|&on| on).unwrap_or(0);
-        let (dt_s, inner_tick, t_next_s) = sims[first_on].clock.plant_phase();
-        let tick = PlantTick {
-            dt_s,
-            inner_tick,
-            t_next_s,
-        };
+        let tick = sims[first_on].clock.plant_phase();
         let mut lanes: Lanes<'_> = Default::default();
         let mut owner = [0usize; LANES];
         let mut filled = 0;

@@ -91,11 +91,13 @@ impl Clock {
         self.tick as f64 * self.dt_s
     }
 
-    /// This tick's plant step: its length, whether the attitude loop runs, and the
-    /// time it ends at.
-    fn plant_phase(&self) -> (f64, bool, f64) {
-        let inner_tick = self.tick.is_multiple_of(self.inner_div);
-        (self.dt_s, inner_tick, (self.tick + 1) as f64 * self.dt_s)
+    /// This tick's plant step.
+    fn plant_phase(&self) -> batch::PlantTick {
+        batch::PlantTick {
+            dt_s: self.dt_s,
+            inner_tick: self.tick.is_multiple_of(self.inner_div),
+            t_next_s: (self.tick + 1) as f64 * self.dt_s,
+        }
     }
 }
 
@@ -155,7 +157,7 @@ impl Simulation {
 
     /// The batched plant, when the quadrotors are stepped through it.
     fn batched_plant(&self) -> Option<&BatchPlant> {
-        self.batch.as_ref().filter(|_| !self.single_plant)
+        batch::in_use(&self.batch, self.single_plant)
     }
 
     pub fn time_s(&self) -> f64 {
@@ -186,8 +188,7 @@ impl Simulation {
         if !self.before_plants(recorder)? {
             return Ok(false);
         }
-        let (dt, inner_tick, t_next) = self.clock.plant_phase();
-        let failure = self.step_plants(dt, inner_tick, t_next);
+        let failure = self.step_plants(self.clock.plant_phase());
         self.after_plants(failure, recorder)
     }
 
@@ -221,7 +222,7 @@ impl Simulation {
         failure: Option<RunStatus>,
         recorder: &mut R,
     ) -> Result<bool, R::Error> {
-        let (_, _, t_next) = self.clock.plant_phase();
+        let t_next = self.clock.plant_phase().t_next_s;
         if let Some(status) = failure {
             self.status.get_or_insert(status);
         }

@@ -290,9 +290,7 @@ impl Uav {
                 let input =
                     quadrotor_input(&self.inner, cmd, &self.disturbances, state, inner_tick);
                 let (next, contact) = plant.step(state, &input, dt);
-                *state = next;
-                self.energy.add_flight(&next.rotor_speeds_radps, dt);
-                check_quadrotor(self.id, t_next, &next, contact)
+                self.take_quadrotor_state(next, contact, dt, t_next)
             }
             Airframe::PointMass { plant, state } => {
                 let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
@@ -338,7 +336,7 @@ impl Uav {
     }
 
     /// A quadrotor's side of the plant step after the batched plant: the new state
-    /// taken from `lane`, energy metered, the state checked.
+    /// taken from `lane`.
     pub(super) fn finish_quadrotor_step(
         &mut self,
         states: &StateBlock,
@@ -347,12 +345,24 @@ impl Uav {
         dt: f64,
         t_next: f64,
     ) -> Option<RunStatus> {
+        self.take_quadrotor_state(states.get(lane), contact, dt, t_next)
+    }
+
+    /// A quadrotor's plant step done (by the single or the batched plant): the new
+    /// state taken, energy metered, the state checked.
+    fn take_quadrotor_state(
+        &mut self,
+        next: QuadState,
+        contact: GroundContact,
+        dt: f64,
+        t_next: f64,
+    ) -> Option<RunStatus> {
         let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
             return None;
         };
-        *state = states.get(lane);
-        self.energy.add_flight(&state.rotor_speeds_radps, dt);
-        check_quadrotor(self.id, t_next, state, contact)
+        *state = next;
+        self.energy.add_flight(&next.rotor_speeds_radps, dt);
+        check_quadrotor(self.id, t_next, &next, contact)
     }
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust

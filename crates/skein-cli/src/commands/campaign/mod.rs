@@ -188,7 +188,7 @@ fn run_batches(
 
 /// Seeds per batch run side by side: enough UAVs to fill a few plant blocks,
 /// but no fewer batches than threads while the campaign has runs for them.
-fn seeds_per_batch(uavs_per_run: usize, runs: usize) -> usize {
+pub(crate) fn seeds_per_batch(uavs_per_run: usize, runs: usize) -> usize {
     const UAVS_PER_BATCH: usize = 4 * skein_vehicle::batch::LANES;
     let fill = UAVS_PER_BATCH.div_ceil(uavs_per_run.max(1));
     let spread = runs.div_ceil(rayon::current_num_threads().max(1));
