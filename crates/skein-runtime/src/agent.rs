@@ -497,7 +497,12 @@ fn drive_vehicle(
         if o.arm && !link.vehicle_armed() {
             link.request(VehicleRequest::Arm(true));
         }
-        if o.offboard && link.vehicle_mode() != Some(skein_sim::VehicleMode::Offboard) {
+        // A setpoint first: an autopilot drops (PX4: denies) offboard
+        // without a setpoint stream.
+        if o.offboard
+            && link.setpoints_sent > 0
+            && link.vehicle_mode() != Some(skein_sim::VehicleMode::Offboard)
+        {
             link.request(VehicleRequest::Mode(skein_sim::VehicleMode::Offboard));
         }
     }
