@@ -212,6 +212,12 @@ impl FormationAgent {
         true
     }
 
+    /// The newest message taken from each in-neighbour so far, in neighbour order
+    /// (what this UAV knows of the others).
+    pub fn latest_received(&self) -> Vec<StateMessage> {
+        self.neighbours.iter().filter_map(|n| n.latest).collect()
+    }
+
     /// Current δ̂ = X̂ − X_0 − q.
     pub fn delta_hat(&self) -> Vector6<f64> {
         self.delta_hat

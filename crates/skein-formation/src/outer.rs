@@ -94,6 +94,12 @@ pub trait OuterLoop {
     fn event_state(&self) -> Option<EventState> {
         None
     }
+
+    /// The newest message received from each in-neighbour, in the order of its
+    /// neighbour list (empty for laws that do not listen).
+    fn latest_received(&self) -> Vec<StateMessage> {
+        Vec::new()
+    }
 }
 
 /// The conventional position controller: an extended-state observer on the measured
@@ -213,6 +219,9 @@ impl OuterLoop for AnyOuterLoop {
     fn event_state(&self) -> Option<EventState> {
         dispatch!(self, l => OuterLoop::event_state(l))
     }
+    fn latest_received(&self) -> Vec<StateMessage> {
+        dispatch!(self, l => OuterLoop::latest_received(l))
+    }
 }
 
 impl OuterLoop for FormationAgent {
@@ -257,6 +266,10 @@ impl OuterLoop for FormationAgent {
 
     fn receive(&mut self, msg: &StateMessage) {
         FormationAgent::receive(self, msg);
+    }
+
+    fn latest_received(&self) -> Vec<StateMessage> {
+        FormationAgent::latest_received(self)
     }
 
     fn velocity_estimate(&self) -> Option<Vector3<f64>> {

@@ -5,7 +5,10 @@
 pub mod output;
 pub mod scenario_file;
 
-pub use output::{write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS, TRAJECTORY_COLUMNS};
+pub use output::{
+    trajectory_values, write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS,
+    TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN_COUNT,
+};
 pub use scenario_file::{load_scenario, parse_scenario};
 
 use std::path::PathBuf;

@@ -8,8 +8,11 @@ use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// How many columns trajectory.csv has.
+pub const TRAJECTORY_COLUMN_COUNT: usize = 39;
+
 /// Columns of trajectory.csv, one row per UAV per logged instant (long format).
-pub const TRAJECTORY_COLUMNS: &[&str] = &[
+pub const TRAJECTORY_COLUMNS: &[&str; TRAJECTORY_COLUMN_COUNT] = &[
     "t_s",
     "uav",
     "x_m",
@@ -153,6 +156,64 @@ impl CsvTrajectoryWriter {
     }
 }
 
+/// A row's values in the order of [`TRAJECTORY_COLUMNS`] (the UAV id as a number).
+pub fn trajectory_values(r: &TrajectoryRow) -> [f64; TRAJECTORY_COLUMN_COUNT] {
+    let (p, v, w, cmd) = (
+        r.position_m,
+        r.velocity_mps,
+        r.body_rates_radps,
+        r.accel_cmd_mps2,
+    );
+    let (rp, rv, m, wind) = (
+        r.ref_position_m,
+        r.ref_velocity_mps,
+        r.measured_position_m,
+        r.wind_mps,
+    );
+    let s = r.rotor_speeds_radps;
+    [
+        r.t_s,
+        f64::from(r.uav),
+        p.x,
+        p.y,
+        p.z,
+        v.x,
+        v.y,
+        v.z,
+        r.roll_rad,
+        r.pitch_rad,
+        r.yaw_rad,
+        w.x,
+        w.y,
+        w.z,
+        s[0],
+        s[1],
+        s[2],
+        s[3],
+        cmd.x,
+        cmd.y,
+        cmd.z,
+        r.roll_cmd_rad,
+        r.pitch_cmd_rad,
+        r.yaw_cmd_rad,
+        r.thrust_cmd_n,
+        rp.x,
+        rp.y,
+        rp.z,
+        rv.x,
+        rv.y,
+        rv.z,
+        m.x,
+        m.y,
+        m.z,
+        r.formation_error_m,
+        wind.x,
+        wind.y,
+        wind.z,
+        r.energy_j,
+    ]
+}
+
 fn push(buf: &mut String, v: f64) {
     buf.push(',');
     if v.is_nan() {
@@ -170,41 +231,9 @@ impl Recorder for CsvTrajectoryWriter {
         let b = &mut self.trajectory.buffer;
         let _ = write!(b, "{}", r.t_s);
         let _ = write!(b, ",{}", r.uav);
-        for v in r.position_m.iter().chain(r.velocity_mps.iter()) {
+        for v in &trajectory_values(r)[2..] {
             push(b, *v);
         }
-        for v in [r.roll_rad, r.pitch_rad, r.yaw_rad] {
-            push(b, v);
-        }
-        for v in r
-            .body_rates_radps
-            .iter()
-            .chain(r.rotor_speeds_radps.iter())
-            .chain(r.accel_cmd_mps2.iter())
-        {
-            push(b, *v);
-        }
-        for v in [
-            r.roll_cmd_rad,
-            r.pitch_cmd_rad,
-            r.yaw_cmd_rad,
-            r.thrust_cmd_n,
-        ] {
-            push(b, v);
-        }
-        for v in r
-            .ref_position_m
-            .iter()
-            .chain(r.ref_velocity_mps.iter())
-            .chain(r.measured_position_m.iter())
-        {
-            push(b, *v);
-        }
-        push(b, r.formation_error_m);
-        for v in r.wind_mps.iter() {
-            push(b, *v);
-        }
-        push(b, r.energy_j);
         self.trajectory.end_row()
     }
 

@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use skein_io::load_scenario;
+use skein_sim::{Scenario, ScenarioError};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -20,12 +21,21 @@ impl Args {
 /// Prints the design of the scenario at `path`; exit 2 when the design is refused.
 pub fn design(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
-    let graph = scenario
-        .graph()
+    let json = design_json(&scenario)
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
-    let d = scenario
-        .formation_design()
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    println!("{}", serde_json::to_string_pretty(&json)?);
+    if let Err(e) = scenario.validate() {
+        eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
+        return Ok(ExitCode::from(2));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The formation design of `scenario` as `skein design` prints it (`refused`
+/// says why `skein run` would refuse it); an error when there is no design.
+pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioError> {
+    let graph = scenario.graph()?;
+    let d = scenario.formation_design()?;
     // The vehicle's inner loop against the consensus loop's fastest mode
     // (docs/robustness.md); a design below the margin is refused as `skein run`
     // would refuse it, after its numbers are printed.
@@ -70,10 +80,5 @@ pub fn design(path: &Path) -> Result<ExitCode> {
         "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
         "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
     });
-    println!("{}", serde_json::to_string_pretty(&json)?);
-    if let Some(e) = refused {
-        eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
-        return Ok(ExitCode::from(2));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(json)
 }

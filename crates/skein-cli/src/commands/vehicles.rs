@@ -13,60 +13,132 @@ impl Args {
     }
 }
 
-/// Prints every preset (what docs/vehicles.md is generated from).
-pub fn vehicles() {
-    for preset in skein_vehicle::Preset::ALL {
-        let params = preset.params();
-        println!("{} — {}", preset.name(), preset.description());
-        println!("  reference: {}", preset.reference());
-        let values = params.numeric_fields();
-        for src in preset.sources() {
-            let value = if src.field == "frame" {
+/// One constant of a preset: its value as printed, its unit and its source.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Constant {
+    pub field: &'static str,
+    /// The number (None for a name, such as the frame).
+    pub value: Option<f64>,
+    /// As `skein vehicles` prints it.
+    pub text: String,
+    pub unit: &'static str,
+    pub source: &'static str,
+}
+
+/// A preset as `skein vehicles` prints it (and `skein.vehicles()` returns it).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PresetTable {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub reference: &'static str,
+    pub constants: Vec<Constant>,
+    /// The energy model's constants (docs/energy.md).
+    pub energy: Vec<Constant>,
+    pub model_hover_power_w: f64,
+    pub rotor_shaft_hover_power_w: f64,
+    pub published_hover_power_w: f64,
+}
+
+/// Every preset with its constants.
+pub fn preset_tables() -> Vec<PresetTable> {
+    skein_vehicle::Preset::ALL
+        .iter()
+        .map(|&p| preset_table(p))
+        .collect()
+}
+
+fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
+    let params = preset.params();
+    let values = params.numeric_fields();
+    let constants = preset
+        .sources()
+        .iter()
+        .map(|src| {
+            let value = values
+                .iter()
+                .find(|(n, _)| *n == src.field)
+                .map(|(_, v)| *v);
+            let text = if src.field == "frame" {
                 params.frame.name().to_string()
             } else {
-                values
-                    .iter()
-                    .find(|(n, _)| *n == src.field)
-                    .map_or_else(String::new, |(_, v)| format!("{v}"))
+                value.map_or_else(String::new, |v| format!("{v}"))
             };
+            Constant {
+                field: src.field,
+                value: if src.field == "frame" { None } else { value },
+                text,
+                unit: src.unit,
+                source: src.source,
+            }
+        })
+        .collect();
+    let e = skein_vehicle::energy::EnergyParams::for_preset(preset);
+    let values = [
+        ("motor_efficiency", e.motor_efficiency),
+        ("esc_efficiency", e.esc_efficiency),
+        ("avionics_power_w", e.avionics_power_w),
+        ("radio_tx_j_per_message", e.radio_tx_j_per_message),
+        ("radio_rx_j_per_message", e.radio_rx_j_per_message),
+        ("battery_capacity_wh", e.battery_capacity_wh),
+        ("published_hover_power_w", e.published_hover_power_w),
+    ];
+    let energy = skein_vehicle::energy::EnergyParams::sources(preset)
+        .iter()
+        .map(|src| {
+            let value = values
+                .iter()
+                .find(|(n, _)| *n == src.field)
+                .map(|(_, v)| *v);
+            Constant {
+                field: src.field,
+                value,
+                text: value.map_or_else(String::new, |v| {
+                    format!("{v:.6}")
+                        .trim_end_matches('0')
+                        .trim_end_matches('.')
+                        .to_string()
+                }),
+                unit: src.unit,
+                source: src.source,
+            }
+        })
+        .collect();
+    let g = skein_math::STANDARD_GRAVITY_MPS2;
+    PresetTable {
+        name: preset.name(),
+        description: preset.description(),
+        reference: preset.reference(),
+        constants,
+        energy,
+        model_hover_power_w: e.hover_power_w(&params, g),
+        rotor_shaft_hover_power_w: 4.0
+            * params.torque_coeff_nm_per_radps2
+            * params.hover_rotor_speed_radps(g).powi(3),
+        published_hover_power_w: e.published_hover_power_w,
+    }
+}
+
+/// Prints every preset (what docs/vehicles.md is generated from).
+pub fn vehicles() {
+    for t in preset_tables() {
+        println!("{} — {}", t.name, t.description);
+        println!("  reference: {}", t.reference);
+        for c in &t.constants {
             println!(
                 "  {:<28} {:>12} {:<13} {}",
-                src.field, value, src.unit, src.source
+                c.field, c.text, c.unit, c.source
             );
         }
-        let e = skein_vehicle::energy::EnergyParams::for_preset(preset);
-        let values = [
-            ("motor_efficiency", e.motor_efficiency),
-            ("esc_efficiency", e.esc_efficiency),
-            ("avionics_power_w", e.avionics_power_w),
-            ("radio_tx_j_per_message", e.radio_tx_j_per_message),
-            ("radio_rx_j_per_message", e.radio_rx_j_per_message),
-            ("battery_capacity_wh", e.battery_capacity_wh),
-            ("published_hover_power_w", e.published_hover_power_w),
-        ];
         println!("  energy (docs/energy.md):");
-        for src in skein_vehicle::energy::EnergyParams::sources(preset) {
-            let value =
-                values
-                    .iter()
-                    .find(|(n, _)| *n == src.field)
-                    .map_or_else(String::new, |(_, v)| {
-                        format!("{v:.6}")
-                            .trim_end_matches('0')
-                            .trim_end_matches('.')
-                            .to_string()
-                    });
+        for c in &t.energy {
             println!(
                 "  {:<28} {:>12} {:<13} {}",
-                src.field, value, src.unit, src.source
+                c.field, c.text, c.unit, c.source
             );
         }
-        let g = skein_math::STANDARD_GRAVITY_MPS2;
         println!(
             "  model hover power: {:.0} W electrical ({:.0} W at the rotor shafts); published for the class: {:.0} W",
-            e.hover_power_w(&params, g),
-            4.0 * params.torque_coeff_nm_per_radps2 * params.hover_rotor_speed_radps(g).powi(3),
-            e.published_hover_power_w
+            t.model_hover_power_w, t.rotor_shaft_hover_power_w, t.published_hover_power_w
         );
         println!();
     }

@@ -265,6 +265,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
         denied: false,
         metrics,
         track: AvoidTrack::new(),
+        policy_accel_mps2: None,
     })
 }
 

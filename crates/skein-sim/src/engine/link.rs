@@ -9,6 +9,7 @@ use crate::vehicle_link::{
 };
 use nalgebra::Vector3;
 use skein_formation::outer::landing_command;
+use skein_formation::{OuterLoop, StateMessage};
 use skein_math::rotation::EulerZyx;
 use skein_traj::ReferenceSample;
 use skein_vehicle::position::PositionPid;
@@ -175,6 +176,34 @@ impl super::Simulation {
             }
             None => false,
         }
+    }
+
+    /// An outside policy flies UAV `uav` (a learning environment, a notebook): from
+    /// the next control step its world-frame acceleration command (ENU, m/s²) takes
+    /// the place of the outer loop's, through the same inner loops. The outer loop
+    /// still runs: its observer (which takes the difference for a disturbance), its
+    /// trigger and its messages to the neighbours go on as in the scenario. The
+    /// command is held until replaced; `None` hands the UAV back. `false` if there
+    /// is no such UAV or the command is not finite.
+    pub fn set_policy_command(&mut self, uav: u32, accel_mps2: Option<Vector3<f64>>) -> bool {
+        if accel_mps2.is_some_and(|a| !a.iter().all(|x| x.is_finite())) {
+            return false;
+        }
+        match self.uavs.iter_mut().find(|a| a.id == uav) {
+            Some(a) => {
+                a.policy_accel_mps2 = accel_mps2;
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The newest message UAV `uav` has received from each of its in-neighbours
+    /// (what the paper's agent knows of the others); empty for laws that do not
+    /// listen. `None` if there is no such UAV.
+    pub fn latest_received(&self, uav: u32) -> Option<Vec<StateMessage>> {
+        let a = self.uavs.iter().find(|a| a.id == uav)?;
+        Some(a.outer.latest_received())
     }
 
     /// The mode changes since the last call.

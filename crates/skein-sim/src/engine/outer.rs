@@ -172,6 +172,9 @@ fn finish_control(
         Some(out) => {
             let node = cx.fleet.node(position);
             record_outer_output(cx, a, node, &out);
+            if let Some(accel) = a.policy_accel_mps2 {
+                a.command.accel_mps2 = accel;
+            }
             out.velocity_estimate_mps
         }
         None => {

@@ -52,6 +52,23 @@ impl Simulation {
         Ok(())
     }
 
+    /// Every UAV's state now, as the trajectory log would have it (logged or not);
+    /// takes no metric sample.
+    pub fn snapshot(&self) -> Vec<TrajectoryRow> {
+        let t = self.time_s();
+        let leader = self.scenario.leader.sample(t);
+        self.uavs
+            .iter()
+            .map(|a| {
+                let p = a.airframe.position();
+                let error = (p - leader.position_m - a.offset_m).norm();
+                let e = EulerZyx::from_quaternion(&a.airframe.attitude());
+                let cmd = EulerZyx::from_quaternion(&a.command.setpoint.world_from_body);
+                trajectory_row(a, t, p, &e, &cmd, error)
+            })
+            .collect()
+    }
+
     /// The summary as of now (complete once the run is finished).
     pub fn summary(&self) -> Summary {
         let status = self.status.clone().unwrap_or(RunStatus::Completed);

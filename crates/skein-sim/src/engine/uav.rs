@@ -272,6 +272,9 @@ pub(super) struct Uav {
     pub(super) denied: bool,
     pub(super) metrics: UavMetrics,
     pub(super) track: AvoidTrack,
+    /// An outside policy's acceleration command, in place of the outer loop's
+    /// (which still observes, triggers and sends): [`super::Simulation::set_policy_command`].
+    pub(super) policy_accel_mps2: Option<Vector3<f64>>,
 }
 
 impl Uav {

@@ -108,6 +108,28 @@ pub struct Vary {
     pub values: Vec<f64>,
 }
 
+impl Vary {
+    /// `name` takes each of `values` in turn; an error names the known parameters.
+    pub fn new(name: &str, values: Vec<f64>) -> Result<Self, String> {
+        if !KNOBS.iter().any(|k| k.name == name) {
+            let known = KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ");
+            return Err(format!("unknown parameter {name:?}; known: {known}"));
+        }
+        if values.is_empty() || !values.iter().all(|v| v.is_finite()) {
+            return Err(format!("{name}: needs at least one value, all finite"));
+        }
+        Ok(Vary {
+            name: name.to_string(),
+            values,
+        })
+    }
+
+    /// The names of the parameters a campaign can vary.
+    pub fn names() -> Vec<&'static str> {
+        KNOBS.iter().map(|k| k.name).collect()
+    }
+}
+
 impl std::str::FromStr for Vary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

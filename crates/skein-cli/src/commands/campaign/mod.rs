@@ -195,7 +195,7 @@ pub(crate) fn seeds_per_batch(uavs_per_run: usize, runs: usize) -> usize {
     fill.min(spread).max(1)
 }
 
-/// Runs the campaign (or this process's shard of it).
+/// Runs the campaign (or this process's shard of it) and prints what it found.
 pub fn campaign(
     path: &Path,
     base: &Scenario,
@@ -203,6 +203,59 @@ pub fn campaign(
     out: Option<PathBuf>,
     quiet: bool,
 ) -> Result<ExitCode> {
+    let shard = what.shard;
+    let done = run_campaign(path, base, what, out, quiet)?;
+    let doc = &done.aggregate;
+    println!(
+        "{}: {} runs{} in {:.1} s on {} threads ({:.1} runs/s): {} completed, {} collisions{}",
+        base.name,
+        done.runs,
+        shard.map_or(String::new(), |s| format!(
+            " (shard {}/{})",
+            s.index, s.count
+        )),
+        done.wall_s,
+        rayon::current_num_threads(),
+        done.runs as f64 / done.wall_s.max(1e-9),
+        doc["completed"],
+        doc["collisions"],
+        match doc["success_rate"].as_f64() {
+            Some(r) => format!(
+                ", success {}/{} ({:.1} %)",
+                doc["successes"],
+                doc["success_judged"],
+                100.0 * r
+            ),
+            None => String::new(),
+        }
+    );
+    print_table(doc);
+    println!(
+        "wrote {}, aggregate.csv, aggregate.json and campaign.json",
+        done.out.join("runs.csv").display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// What a campaign produced: aggregate.json's document, the runs made, their
+/// wall time and the directory its files are in.
+pub struct CampaignDone {
+    pub aggregate: serde_json::Value,
+    pub runs: usize,
+    pub wall_s: f64,
+    pub out: PathBuf,
+}
+
+/// Runs the campaign (or this process's shard of it) into `out` (default
+/// out/<name>-campaign[-shardKofN]): runs.csv, aggregate.csv, aggregate.json and
+/// campaign.json. Prints nothing.
+pub fn run_campaign(
+    path: &Path,
+    base: &Scenario,
+    what: CampaignPlan,
+    out: Option<PathBuf>,
+    quiet: bool,
+) -> Result<CampaignDone> {
     let CampaignPlan {
         first_seed: first,
         count,
@@ -256,27 +309,13 @@ pub fn campaign(
         .flatten()
         .collect();
     let rows = parse_rows(&plan, &csv_text(&plan, &rows)?, &out.join("runs.csv"))?;
-    let doc = write_outputs(&out, &plan, &rows)?;
-    println!(
-        "{}: {} runs{} in {wall_s:.1} s on {} threads ({:.1} runs/s): {} completed, {} collisions{}",
-        base.name,
-        rows.len(),
-        shard.map_or(String::new(), |s| format!(" (shard {}/{})", s.index, s.count)),
-        rayon::current_num_threads(),
-        rows.len() as f64 / wall_s.max(1e-9),
-        doc["completed"],
-        doc["collisions"],
-        match doc["success_rate"].as_f64() {
-            Some(r) => format!(", success {}/{} ({:.1} %)", doc["successes"], doc["success_judged"], 100.0 * r),
-            None => String::new(),
-        }
-    );
-    print_table(&doc);
-    println!(
-        "wrote {}, aggregate.csv, aggregate.json and campaign.json",
-        out.join("runs.csv").display()
-    );
-    Ok(ExitCode::SUCCESS)
+    let aggregate = write_outputs(&out, &plan, &rows)?;
+    Ok(CampaignDone {
+        aggregate,
+        runs: rows.len(),
+        wall_s,
+        out,
+    })
 }
 
 /// `skein merge --out OUT SHARD_DIR…`.
