@@ -163,6 +163,20 @@ impl Simulation {
         self.member_links(Graph::neighbours)
     }
 
+    /// The in-neighbours of UAV `uav` (whose messages it listens to), in the
+    /// order of [`Self::latest_received`]'s search; empty without a formation
+    /// graph or for an unknown UAV.
+    pub fn sources_of(&self, uav: u32) -> Vec<u32> {
+        let Some(f) = self.formation.as_ref() else {
+            return Vec::new();
+        };
+        let ids = f.graph.ids();
+        ids.iter()
+            .position(|&id| id == uav)
+            .map(|k| f.graph.neighbours(k).iter().map(|&j| ids[j]).collect())
+            .unwrap_or_default()
+    }
+
     /// Member mode: the UAVs that listen to this one.
     pub fn member_receivers(&self) -> Vec<u32> {
         self.member_links(Graph::receivers)
