@@ -121,7 +121,9 @@ class Scenario:
         d = self.to_dict()
         for key, value in {**(overrides or {}), **kw}.items():
             _set_dotted(d, key, value)
-        return Scenario.from_dict(d, origin=f"{self.origin} (with overrides)")
+        suffix = " (with overrides)"
+        origin = self.origin if self.origin.endswith(suffix) else self.origin + suffix
+        return Scenario.from_dict(d, origin=origin)
 
     @property
     def name(self) -> str:

@@ -425,7 +425,9 @@ impl Stepper {
                 "UAV {uav}: the acceleration command must be finite, got {accel_mps2:?}"
             )))
         } else {
-            Err(PyValueError::new_err(format!("no UAV {uav} in this scenario")))
+            Err(PyValueError::new_err(format!(
+                "no UAV {uav} in this scenario"
+            )))
         }
     }
 

@@ -183,7 +183,8 @@ impl super::Simulation {
     /// the place of the outer loop's, through the same inner loops. The outer loop
     /// still runs: its observer (which takes the difference for a disturbance), its
     /// trigger and its messages to the neighbours go on as in the scenario. The
-    /// command is held until replaced; `None` hands the UAV back. `false` if there
+    /// command is held until replaced; `None` hands the UAV back. On the ground
+    /// only its vertical part is flown, until the UAV is airborne. `false` if there
     /// is no such UAV or the command is not finite.
     pub fn set_policy_command(&mut self, uav: u32, accel_mps2: Option<Vector3<f64>>) -> bool {
         if accel_mps2.is_some_and(|a| !a.iter().all(|x| x.is_finite())) {
@@ -235,4 +236,81 @@ impl super::Simulation {
 
 /// A vehicle reports itself airborne above this height (m): clear of the ground
 /// contact model's compression and of sensor noise at rest.
-const AIRBORNE_ABOVE_M: f64 = 0.02;
+pub(super) const AIRBORNE_ABOVE_M: f64 = 0.02;
+
+#[cfg(test)]
+mod tests {
+    use super::super::hover_line;
+    use crate::record::MemoryRecorder;
+    use crate::scenario::ControllerKind;
+    use crate::Simulation;
+    use nalgebra::Vector3;
+
+    fn pair() -> Simulation {
+        let mut s = hover_line(ControllerKind::Formation, &[-1.0, 1.0], 2.0);
+        s.network.links = vec![[1, 2], [2, 1]];
+        Simulation::new(s).unwrap()
+    }
+
+    #[test]
+    fn a_policy_flies_its_uav_while_the_uav_goes_on_sending() {
+        let mut sim = pair();
+        // Climb at 1 m/s² from the hover at 2 m.
+        assert!(sim.set_policy_command(2, Some(Vector3::new(0.0, 0.0, 1.0))));
+        let mut rec = MemoryRecorder::default();
+        while sim.time_s() < 1.5 {
+            sim.step(&mut rec).unwrap();
+        }
+        let z = |sim: &Simulation, uav: u32| {
+            sim.snapshot()
+                .iter()
+                .find(|r| r.uav == uav)
+                .unwrap()
+                .position_m
+                .z
+        };
+        // ½·1·1.5² ≈ 1.1 m up, less the inner loop's lag; UAV 1, tied to the
+        // leader and to UAV 2's messages, rises by much less.
+        let (z1, z2) = (z(&sim, 1) - 2.0, z(&sim, 2) - 2.0);
+        assert!((0.6..1.2).contains(&z2), "{z2}");
+        assert!(z1 > 0.02 && z1 < 0.5 * z2, "{z1}");
+        let logged = rec.rows.iter().rfind(|r| r.uav == 2).unwrap();
+        assert_eq!(logged.accel_cmd_mps2, Vector3::new(0.0, 0.0, 1.0));
+        // Its observer, trigger and messages went on: UAV 1 hears it.
+        assert!(rec.events.iter().filter(|e| e.sender == 2).count() > 1);
+        let heard = sim.latest_received(1).unwrap();
+        assert_eq!(heard.len(), 1);
+        assert_eq!(heard[0].sender, 2);
+        assert!(heard[0].delta_hat[2] > 0.3, "{:?}", heard[0].delta_hat);
+        assert_eq!(sim.sources_of(1), vec![2]);
+        // Handed back, the formation law brings it down again.
+        assert!(sim.set_policy_command(2, None));
+        while sim.time_s() < 2.0 {
+            sim.step(&mut rec).unwrap();
+        }
+        assert_ne!(
+            rec.rows
+                .iter()
+                .rfind(|r| r.uav == 2)
+                .unwrap()
+                .accel_cmd_mps2,
+            Vector3::new(0.0, 0.0, 1.0)
+        );
+    }
+
+    #[test]
+    fn a_policy_command_for_no_uav_or_not_finite_is_refused() {
+        let mut sim = pair();
+        assert!(!sim.set_policy_command(9, Some(Vector3::zeros())));
+        assert!(!sim.set_policy_command(1, Some(Vector3::new(f64::NAN, 0.0, 0.0))));
+        assert!(sim.latest_received(9).is_none());
+        assert!(sim.sources_of(9).is_empty());
+    }
+
+    #[test]
+    fn on_the_ground_a_policy_command_is_flown_vertical_only() {
+        let policy = |z_m| super::super::outer::policy_command(Vector3::new(3.0, -2.0, 1.0), z_m);
+        assert_eq!(policy(0.0), Vector3::new(0.0, 0.0, 1.0));
+        assert_eq!(policy(0.5), Vector3::new(3.0, -2.0, 1.0));
+    }
+}
