@@ -55,16 +55,19 @@ state = sim.state()
 print(f"t = {sim.time_s:.1f} s: altitudes {state['position_m'][:, 2].round(2)} m, "
       f"rotor speeds of UAV 1 {state['rotor_speeds_radps'][0].round(0)} rad/s")
 
-# 5. The environment loop: a proportional policy on the observation's slot error
-#    (not a trained one; what a learner's loop looks like).
+# 5. The environment loop: a hand-written PID policy on the observation's slot
+#    error and velocity (not a trained one; what a learner's loop looks like).
 import skein.gym  # noqa: E402
 
-env = skein.gym.make("skein/Formation-v0", episode_s=20.0)
+env = skein.gym.make("skein/Formation-v0", episode_s=30.0)
 obs, info = env.reset(seed=0)
-total = 0.0
+total, integral = 0.0, np.zeros(3)
 while True:
-    slot_error_m, velocity_mps = obs[0:3], obs[3:6]
-    action = np.clip(-(0.8 * slot_error_m + 1.2 * velocity_mps) / 4.0, -1, 1)
+    slot_error_m, velocity_mps = obs[0:3].astype(float), obs[3:6].astype(float)
+    if info["t_s"] > 5.0:  # integrate once off the ground and near the slot
+        integral += slot_error_m * env.unwrapped.action_period_s
+    accel_mps2 = -(0.8 * slot_error_m + 1.2 * velocity_mps + 0.15 * integral)
+    action = np.clip(accel_mps2 / env.unwrapped.max_accel_mps2, -1, 1)
     obs, reward, terminated, truncated, info = env.step(action)
     total += reward
     if terminated or truncated:

@@ -201,6 +201,8 @@ class FormationEnv(gymnasium.Env):
         s = _scenario(scenario)
         self.uav = s.uav_ids[-1] if uav is None else int(uav)
         self._flight = _Flight(s, [self.uav], action_period_s, max_accel_mps2, episode_s)
+        #: Seconds each action is held; m/s² of acceleration an action of 1 asks for.
+        self.action_period_s, self.max_accel_mps2 = action_period_s, float(max_accel_mps2)
         self.render_mode = render_mode
         self.observation_space = self._flight.obs_space(self.uav)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
@@ -248,6 +250,7 @@ if ParallelEnv is not None:
                      action_period_s: float = 0.02, max_accel_mps2: float = 4.0,
                      episode_s: Optional[float] = None, render_mode: Optional[str] = None):
             self._flight = _Flight(scenario, uavs, action_period_s, max_accel_mps2, episode_s)
+            self.action_period_s, self.max_accel_mps2 = action_period_s, float(max_accel_mps2)
             self.render_mode = render_mode
             self._ids = {f"uav{u}": u for u in self._flight.policy_uavs}
             self.possible_agents = list(self._ids)

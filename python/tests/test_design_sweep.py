@@ -26,7 +26,7 @@ def test_design_without_a_formation_controller_names_the_field():
         skein.design(scenario_path("hover-yaw.toml"))
 
 
-def test_a_twenty_seed_sweep_over_eta1(tmp_path):
+def test_a_twenty_seed_sweep_over_eta1_is_skein_sweep(tmp_path, skein_cli):
     s = skein.Scenario.load(PAIR).with_(duration_s=50.0, **{"sim.settle_s": 30.0})
     agg = skein.sweep(s, seeds=20, vary={"eta1": [1.5, 2.5]}, out=tmp_path / "c")
     assert agg["runs"] == 40
@@ -34,7 +34,16 @@ def test_a_twenty_seed_sweep_over_eta1(tmp_path):
     rows = (tmp_path / "c" / "runs.csv").read_text().splitlines()
     assert len(rows) == 41
     # The same campaign again gives the same document (seeded, deterministic).
-    assert skein.sweep(s, seeds=20, vary={"eta1": [1.5, 2.5]}) == agg
+    assert skein.sweep(s, seeds=20, vary={"eta1": (1.5, 2.5, 2)}) == agg
+    # And the command line's campaign on the same file writes the same bytes.
+    (tmp_path / "s.toml").write_text(s.to_toml())
+    subprocess.run(
+        [skein_cli, "sweep", str(tmp_path / "s.toml"), "--seeds", "20", "--vary", "eta1=1.5:2.5:2",
+         "--out", str(tmp_path / "cli"), "--quiet"],
+        check=True, capture_output=True,
+    )
+    for f in ("runs.csv", "aggregate.json", "aggregate.csv"):
+        assert (tmp_path / "c" / f).read_bytes() == (tmp_path / "cli" / f).read_bytes(), f
 
 
 def test_sweep_refuses_an_unknown_parameter_by_listing_the_known():

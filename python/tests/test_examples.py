@@ -18,7 +18,7 @@ def test_the_walkthrough_runs_and_its_policy_reaches_the_slot(tmp_path):
     assert (tmp_path / "formation_error.png").stat().st_size > 10_000
     assert out.count("8/8 completed") == 3
     final = float(out.rsplit("final formation error", 1)[1].split()[0])
-    assert final < 0.5, out
+    assert final < 0.1, out
 
 
 def test_the_overhead_script_measures_every_way(skein_cli):
