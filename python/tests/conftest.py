@@ -19,7 +19,7 @@ def scenarios() -> Path:
     return SCENARIOS
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def skein_cli() -> str:
     """The `skein` binary: $SKEIN_CLI, else target/{release,debug}/skein, else PATH.
     .ci/run sets SKEIN_CLI, so CI never skips."""

@@ -4,7 +4,7 @@
 
 use clap::{Parser, Subcommand};
 use skein_cli::commands::{
-    bench, campaign, compare, design, plots, run, runtime, sweep, validate, vehicles,
+    bench, campaign, compare, design, export, plots, run, runtime, sweep, validate, vehicles,
 };
 use std::process::ExitCode;
 
@@ -49,6 +49,10 @@ enum Command {
     Compare(compare::Args),
     /// List the vehicle presets with every constant, its unit and its source.
     Vehicles(vehicles::Args),
+    /// Write finished runs (skein run, skein compare, skein launch directories) as
+    /// MCAP files with ROS 2 messages, for Foxglove, PlotJuggler, Rerun and ros2
+    /// bag (docs/logs.md).
+    Export(export::Args),
     /// One UAV as its own real-time process over Zenoh (`skein agent SCENARIO --uav
     /// ID --key FILE ...`; provided by the skein-runtime executable, docs/runtime.md).
     #[command(disable_help_flag = true)]
@@ -76,6 +80,7 @@ fn main() -> ExitCode {
         Command::Merge(a) => a.exec(),
         Command::Compare(a) => a.exec(),
         Command::Vehicles(a) => a.exec(),
+        Command::Export(a) => a.exec(),
         Command::Agent(a) => runtime::forward("agent", &a.args),
         Command::Launch(a) => runtime::forward("launch", &a.args),
         Command::Serve(a) => runtime::forward("serve", &a.args),

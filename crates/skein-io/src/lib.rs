@@ -2,11 +2,13 @@
 //! errors that name the file and the field), run outputs out (a streamed
 //! `trajectory.csv`, an atomically written `summary.json`).
 
+pub mod input;
 pub mod output;
 pub mod scenario_file;
 
+pub use input::{read_events, read_trajectory};
 pub use output::{
-    trajectory_values, write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS,
+    summary_text, trajectory_values, write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS,
     TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN_COUNT,
 };
 pub use scenario_file::{load_scenario, parse_scenario};

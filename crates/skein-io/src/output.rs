@@ -260,6 +260,13 @@ impl Recorder for CsvTrajectoryWriter {
     }
 }
 
+/// summary.json's text.
+pub fn summary_text(summary: &Summary) -> Result<String, serde_json::Error> {
+    let mut text = serde_json::to_string_pretty(summary)?;
+    text.push('\n');
+    Ok(text)
+}
+
 /// Writes summary.json through a temporary file and a rename, so readers never see
 /// a half-written summary.
 pub fn write_summary_atomic(path: &Path, summary: &Summary) -> Result<(), IoError> {
@@ -267,9 +274,7 @@ pub fn write_summary_atomic(path: &Path, summary: &Summary) -> Result<(), IoErro
         path: path.to_path_buf(),
         source,
     };
-    let mut text =
-        serde_json::to_string_pretty(summary).map_err(|e| err(std::io::Error::other(e)))?;
-    text.push('\n');
+    let text = summary_text(summary).map_err(|e| err(std::io::Error::other(e)))?;
     let tmp = path.with_extension("json.tmp");
     {
         let mut f = File::create(&tmp).map_err(err)?;

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod campaign;
 pub mod compare;
 pub mod design;
+pub mod export;
 pub mod plots;
 pub mod run;
 pub mod runtime;

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
-use skein_sim::{Outcome, Scenario, Simulation, Summary};
+use skein_sim::{EventRow, Outcome, Recorder, Scenario, Simulation, Summary, TrajectoryRow};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -34,8 +34,11 @@ pub struct Args {
     /// udpin:127.0.0.1:PORT+i (default PORT 14540), for ground stations and
     /// scripts to watch and take over (`skein serve`; docs/mavlink.md).
     #[arg(long, value_name = "PORT", num_args = 0..=1, default_missing_value = "14540",
-          conflicts_with_all = ["seed", "plots"])]
+          conflicts_with_all = ["seed", "plots", "mcap"])]
     pub mavlink: Option<u16>,
+    /// Also write DIR/run.mcap: the run as a ROS 2 bag in MCAP (docs/logs.md).
+    #[arg(long)]
+    pub mcap: bool,
 }
 
 impl Args {
@@ -53,7 +56,15 @@ impl Args {
             }
             return super::runtime::forward("serve", &args);
         }
-        let (summary, elapsed, out) = run_file(&self.scenario, self.out, self.seed, self.quiet)?;
+        let (summary, elapsed, out) = run_file_with(
+            &self.scenario,
+            self.out,
+            self.seed,
+            Outputs {
+                quiet: self.quiet,
+                mcap: self.mcap,
+            },
+        )?;
         if !self.quiet {
             print_summary(&summary, elapsed, &out);
         }
@@ -82,6 +93,25 @@ pub fn run_file(
     seed: Option<u64>,
     quiet: bool,
 ) -> Result<(Summary, f64, PathBuf)> {
+    run_file_with(path, out, seed, Outputs { quiet, mcap: false })
+}
+
+/// What a run shows and writes besides its CSV files and summary.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Outputs {
+    /// No progress bar.
+    pub quiet: bool,
+    /// Also DIR/run.mcap (a ROS 2 bag).
+    pub mcap: bool,
+}
+
+/// [`run_file`] with the choice of outputs.
+pub fn run_file_with(
+    path: &Path,
+    out: Option<PathBuf>,
+    seed: Option<u64>,
+    outputs: Outputs,
+) -> Result<(Summary, f64, PathBuf)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
     let mut scenario = skein_io::parse_scenario(&text, path)?;
@@ -93,8 +123,14 @@ pub fn run_file(
         .with_context(|| format!("{}: cannot create output directory", out.display()))?;
     std::fs::write(out.join("scenario.toml"), &text)
         .with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
+    let mcap = if outputs.mcap {
+        let cx = skein_mcap::LogContext::of(&scenario, &text, env!("CARGO_PKG_VERSION"));
+        Some(super::export::create_log(&out.join("run.mcap"), &cx)?)
+    } else {
+        None
+    };
     let sim = simulation(scenario, path)?;
-    let (summary, elapsed) = execute(sim, &out, quiet)?;
+    let (summary, elapsed) = execute_with(sim, &out, outputs.quiet, mcap)?;
     Ok((summary, elapsed, out))
 }
 
@@ -107,7 +143,52 @@ pub fn simulation(scenario: Scenario, path: &Path) -> Result<Simulation> {
 /// Runs `sim` to the end with a progress bar, streaming trajectory.csv and events.csv
 /// into `out` and writing summary.json there (also when a write fails or the run is
 /// interrupted by Ctrl-C or SIGTERM). Returns the summary and the wall time.
-pub fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary, f64)> {
+pub fn execute(sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary, f64)> {
+    execute_with(sim, out, quiet, None)
+}
+
+/// The CSV files and, when given, an MCAP log, from one run.
+struct Tee {
+    csv: CsvTrajectoryWriter,
+    mcap: Option<super::export::FileLog>,
+}
+
+impl Recorder for Tee {
+    type Error = anyhow::Error;
+    fn record(&mut self, row: &TrajectoryRow) -> Result<()> {
+        self.csv.record(row)?;
+        if let Some(m) = self.mcap.as_mut() {
+            m.record(row)?;
+        }
+        Ok(())
+    }
+    fn event(&mut self, event: &EventRow) -> Result<()> {
+        self.csv.event(event)?;
+        if let Some(m) = self.mcap.as_mut() {
+            m.event(event)?;
+        }
+        Ok(())
+    }
+}
+
+impl Tee {
+    /// Finishes the files; the MCAP log ends with the summary.
+    fn finish(self, summary: &Summary) -> Result<()> {
+        self.csv.finish()?;
+        if let Some(m) = self.mcap {
+            m.finish(&skein_io::summary_text(summary)?, summary.simulated_s)?;
+        }
+        Ok(())
+    }
+}
+
+/// [`execute`], also streaming into the MCAP log `mcap` (DIR/run.mcap).
+pub fn execute_with(
+    mut sim: Simulation,
+    out: &Path,
+    quiet: bool,
+    mcap: Option<super::export::FileLog>,
+) -> Result<(Summary, f64)> {
     let duration = sim.scenario().duration_s;
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden())
@@ -122,10 +203,13 @@ pub fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary,
         bar
     };
     let summary_path = out.join("summary.json");
-    let mut writer = CsvTrajectoryWriter::create_with_events(
-        &out.join("trajectory.csv"),
-        &out.join("events.csv"),
-    )?;
+    let mut writer = Tee {
+        csv: CsvTrajectoryWriter::create_with_events(
+            &out.join("trajectory.csv"),
+            &out.join("events.csv"),
+        )?,
+        mcap,
+    };
     let stop = stop_flag();
     let wall = Instant::now();
     let result = sim.run(&mut writer, |t| {
@@ -136,7 +220,7 @@ pub fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary,
     let elapsed = wall.elapsed().as_secs_f64();
     let summary = match result {
         Ok(summary) => {
-            writer.finish()?;
+            writer.finish(&summary)?;
             summary
         }
         Err(e) => {
@@ -144,9 +228,9 @@ pub fn execute(mut sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary,
             let mut summary = sim.summary();
             summary.status = Outcome::Aborted;
             summary.status_detail = Some(e.to_string());
-            let _ = writer.finish();
+            let _ = writer.finish(&summary);
             write_summary_atomic(&summary_path, &summary)?;
-            return Err(e.into());
+            return Err(e);
         }
     };
     write_summary_atomic(&summary_path, &summary)?;
