@@ -197,3 +197,16 @@ def test_export_of_a_directory_of_runs_writes_one_file_per_run(skein_cli, tmp_pa
 def test_export_errors_name_the_directory(skein_cli, tmp_path):
     r = subprocess.run([skein_cli, "export", str(tmp_path), "--mcap"], capture_output=True, text=True)
     assert r.returncode != 0 and str(tmp_path) in r.stderr and "no run directory" in r.stderr
+
+
+def test_the_foxglove_layout_names_only_topics_a_pair_run_has(field_run):
+    _, path = field_run
+    topics, *_ = decode_all(path)
+    layout = json.loads((ROOT / "docs/foxglove/skein-pair-layout.json").read_text())
+    named = set(layout["configById"]["3D!skein"]["topics"])
+    for panel in layout["configById"].values():
+        for p in panel.get("paths", []):
+            named.add(p["value"].split(".")[0])
+        if "topicPath" in panel:
+            named.add(panel["topicPath"].split(".")[0])
+    assert named <= set(topics), named - set(topics)
