@@ -4,6 +4,7 @@
 //! acceleration fed forward, and its triggering rule. Pure: time, measurements and
 //! messages come in as arguments; commands and messages go out as values.
 
+pub use crate::denial::DenialEstimator;
 use crate::design::FormationDesign;
 use crate::message::{MessageKind, StateMessage};
 use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, TriggerMode};
@@ -51,31 +52,6 @@ pub struct AgentConfig {
     /// it is heard again; a UAV without the leader and without live neighbours has
     /// lost the leader and holds its position.
     pub neighbour_timeout_s: f64,
-}
-
-/// The estimator of Eqs 22–23 and its alternatives (switched in by Eq 11's τ).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DenialEstimator {
-    /// Propagate only the missing data — neighbours' last δ̂ with e^{As} — keep the
-    /// own estimate live and update the control every step (control notes' repair).
-    Predictive,
-    /// Eqs 22–23 as printed: ẑ' = A ẑ from the last z, U = η2 K2 ẑ (η2 = η1, K2 = K1).
-    Paper,
-    /// Keep the last held control.
-    Hold,
-    /// No feedback while denied (feed-forward and disturbance cancellation only).
-    Zero,
-}
-
-impl DenialEstimator {
-    pub fn name(self) -> &'static str {
-        match self {
-            DenialEstimator::Predictive => "predictive",
-            DenialEstimator::Paper => "paper",
-            DenialEstimator::Hold => "hold",
-            DenialEstimator::Zero => "zero",
-        }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

@@ -12,6 +12,7 @@
 //! simulator, a network runtime or a flight computer feed it the same way.
 
 pub mod agent;
+pub mod denial;
 pub mod design;
 pub mod floquet;
 pub mod graph;
