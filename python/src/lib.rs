@@ -506,6 +506,7 @@ fn sweep(
                     count: seeds,
                     vary,
                     shard: None,
+                    resume: false,
                 },
                 Some(out),
                 true,

@@ -206,3 +206,121 @@ fn compare_tabulates_energy_and_messages_per_controller() {
     assert!(csv.starts_with("controller,uav,status,energy_j,"));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `skein sweep pair-forest --seeds 12 --quiet --out DIR [extra…]`.
+fn forest_campaign(dir: &std::path::Path, extra: &[&str]) -> std::process::Child {
+    skein()
+        .args(["sweep"])
+        .arg(scenario("pair-forest.toml"))
+        .args(["--seeds", "12", "--quiet", "--out"])
+        .arg(dir)
+        .args(extra)
+        .env("RAYON_NUM_THREADS", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+const CAMPAIGN_FILES: [&str; 4] = [
+    "runs.csv",
+    "aggregate.csv",
+    "aggregate.json",
+    "campaign.json",
+];
+
+#[test]
+fn a_killed_campaign_resumes_with_the_runs_it_has_and_the_same_bytes() {
+    let full = temp_dir("resume-full");
+    assert!(forest_campaign(&full, &[]).wait().unwrap().success());
+    // A campaign killed (SIGKILL) once its journal holds a few runs.
+    let killed = temp_dir("resume-killed");
+    let mut child = forest_campaign(&killed, &[]);
+    let journal = killed.join("runs.journal.csv");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count()) < 4 {
+        assert!(std::time::Instant::now() < deadline, "no runs journaled");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!killed.join("runs.csv").exists());
+    let kept = std::fs::read_to_string(&journal).unwrap().lines().count() - 1;
+    // Resumed: only the missing runs are run, and the files are the full campaign's.
+    let out = forest_campaign(&killed, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in CAMPAIGN_FILES {
+        assert_eq!(
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(killed.join(f)).unwrap(),
+            "{f} (after {kept} runs kept)"
+        );
+    }
+    assert!(
+        !journal.exists(),
+        "the journal goes once runs.csv is written"
+    );
+    // Resuming a finished campaign runs nothing and changes nothing.
+    assert!(forest_campaign(&killed, &["--resume"])
+        .wait()
+        .unwrap()
+        .success());
+    assert_eq!(
+        std::fs::read(full.join("runs.csv")).unwrap(),
+        std::fs::read(killed.join("runs.csv")).unwrap()
+    );
+    std::fs::remove_dir_all(&full).unwrap();
+    std::fs::remove_dir_all(&killed).unwrap();
+}
+
+#[test]
+fn a_cut_last_journal_line_is_run_again_and_another_campaign_is_refused() {
+    let full = temp_dir("resume-cut-full");
+    assert!(forest_campaign(&full, &[]).wait().unwrap().success());
+    let cut = temp_dir("resume-cut");
+    std::fs::create_dir_all(&cut).unwrap();
+    std::fs::copy(full.join("campaign.json"), cut.join("campaign.json")).unwrap();
+    // Five whole runs and half of the sixth, as a kill inside a write leaves it.
+    let runs = std::fs::read_to_string(full.join("runs.csv")).unwrap();
+    let lines: Vec<&str> = runs.lines().collect();
+    let mut journal = lines[..6].join("\n") + "\n";
+    journal.push_str(&lines[6][..lines[6].len() / 2]);
+    std::fs::write(cut.join("runs.journal.csv"), journal).unwrap();
+    let out = forest_campaign(&cut, &["--resume"])
+        .wait_with_output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in CAMPAIGN_FILES {
+        assert_eq!(
+            std::fs::read(full.join(f)).unwrap(),
+            std::fs::read(cut.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    // A different campaign in the same directory is refused, naming the file.
+    let other = skein()
+        .args(["sweep"])
+        .arg(scenario("pair-forest.toml"))
+        .args(["--seeds", "5", "--quiet", "--resume", "--out"])
+        .arg(&cut)
+        .output()
+        .unwrap();
+    assert!(!other.status.success());
+    let err = String::from_utf8_lossy(&other.stderr);
+    assert!(
+        err.contains("campaign.json") && err.contains("another campaign"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&full).unwrap();
+    std::fs::remove_dir_all(&cut).unwrap();
+}

@@ -35,6 +35,10 @@ pub struct Args {
     /// combine the shards with `skein merge`.
     #[arg(long)]
     pub shard: Option<super::campaign::Shard>,
+    /// Campaign: keep the runs OUT already has (from a killed or lost run of the
+    /// same campaign) and run only the missing ones; the same final files.
+    #[arg(long)]
+    pub resume: bool,
     /// Output directory [default: out/<scenario name>-sweep or -campaign].
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -58,6 +62,7 @@ impl Args {
                 count,
                 vary: self.vary,
                 shard: self.shard,
+                resume: self.resume,
             },
             self.out,
             self.quiet,

@@ -22,6 +22,7 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+mod journal;
 mod knobs;
 mod table;
 
@@ -29,7 +30,7 @@ use knobs::KNOBS;
 pub use knobs::{Shard, Vary};
 use table::{aggregate, csv_text, parse_rows, print_table, Row};
 
-fn atomic_write(path: &Path, text: &str) -> Result<()> {
+pub(super) fn atomic_write(path: &Path, text: &str) -> Result<()> {
     let tmp = path.with_extension("tmp");
     std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
     std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
@@ -37,7 +38,7 @@ fn atomic_write(path: &Path, text: &str) -> Result<()> {
 
 /// What a campaign is: enough to rebuild its list of runs, and to check shards.
 #[derive(Debug, Clone, PartialEq)]
-struct Plan {
+pub(super) struct Plan {
     scenario: String,
     first_seed: u64,
     seeds: u64,
@@ -68,7 +69,7 @@ impl Plan {
         self.groups().len() as u64 * self.seeds
     }
 
-    fn to_json(&self) -> serde_json::Value {
+    pub(super) fn to_json(&self) -> serde_json::Value {
         json!({
             "scenario": self.scenario,
             "first_seed": self.first_seed,
@@ -130,6 +131,9 @@ pub struct CampaignPlan {
     pub count: u64,
     pub vary: Vec<Vary>,
     pub shard: Option<Shard>,
+    /// Keep the runs OUT already has (its runs.journal.csv, or a finished
+    /// runs.csv) and run only the others.
+    pub resume: bool,
 }
 
 /// Every run of `mine` (campaign indices). Seeds of one grid point run side by side
@@ -142,6 +146,7 @@ fn run_batches(
     groups: &[Vec<f64>],
     mine: &[u64],
     bar: &ProgressBar,
+    journal: &journal::Journal,
 ) -> Vec<Result<Vec<Row>>> {
     let (first, count) = (plan.first_seed, plan.seeds);
     let per_batch = seeds_per_batch(base.uavs.len(), mine.len());
@@ -177,11 +182,13 @@ fn run_batches(
                 .collect::<Result<Vec<_>>>()?;
             let summaries = skein_sim::run_together(&mut sims);
             bar.inc(indices.len() as u64);
-            Ok(indices
+            let rows: Vec<Row> = indices
                 .iter()
                 .zip(&summaries)
                 .map(|(&index, summary)| Row::of(index, group, first + index % count, summary))
-                .collect())
+                .collect();
+            journal.append(plan, &rows)?;
+            Ok(rows)
         })
         .collect()
 }
@@ -207,16 +214,21 @@ pub fn campaign(
     let done = run_campaign(path, base, what, out, quiet)?;
     let doc = &done.aggregate;
     println!(
-        "{}: {} runs{} in {:.1} s on {} threads ({:.1} runs/s): {} completed, {} collisions{}",
+        "{}: {} runs{}{} in {:.1} s on {} threads ({:.1} runs/s): {} completed, {} collisions{}",
         base.name,
         done.runs,
         shard.map_or(String::new(), |s| format!(
             " (shard {}/{})",
             s.index, s.count
         )),
+        if done.ran < done.runs {
+            format!(" ({} resumed, {} run now)", done.runs - done.ran, done.ran)
+        } else {
+            String::new()
+        },
         done.wall_s,
         rayon::current_num_threads(),
-        done.runs as f64 / done.wall_s.max(1e-9),
+        done.ran as f64 / done.wall_s.max(1e-9),
         doc["completed"],
         doc["collisions"],
         match doc["success_rate"].as_f64() {
@@ -242,6 +254,8 @@ pub fn campaign(
 pub struct CampaignDone {
     pub aggregate: serde_json::Value,
     pub runs: usize,
+    /// Of them, the runs made now (fewer than `runs` on a resume).
+    pub ran: usize,
     pub wall_s: f64,
     pub out: PathBuf,
 }
@@ -261,6 +275,7 @@ pub fn run_campaign(
         count,
         vary,
         shard,
+        resume,
     } = what;
     if count == 0 {
         anyhow::bail!("--seeds must be at least 1");
@@ -281,8 +296,10 @@ pub fn run_campaign(
         PathBuf::from("out").join(format!("{}-campaign{tag}", base.name))
     });
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
+    let (journal, done) = journal::Journal::open(&out, &plan, resume)?;
     let mine: Vec<u64> = (0..plan.total_runs())
         .filter(|i| shard.is_none_or(|s| i % s.count == s.index))
+        .filter(|i| done.binary_search_by_key(i, |r| r.index).is_err())
         .collect();
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::with_draw_target(Some(mine.len() as u64), ProgressDrawTarget::hidden())
@@ -297,22 +314,27 @@ pub fn run_campaign(
         bar
     };
     let started = std::time::Instant::now();
-    let rows = run_batches(base, &plan, &groups, &mine, &bar);
+    let rows = run_batches(base, &plan, &groups, &mine, &bar, &journal);
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
     // Values go through their CSV text once, so that these aggregates are exactly
     // those a merge of shards computes from the files.
-    let rows: Vec<Row> = rows
+    let ran = mine.len();
+    let mut rows: Vec<Row> = rows
         .into_iter()
         .collect::<Result<Vec<_>>>()?
         .into_iter()
         .flatten()
+        .chain(done)
         .collect();
+    rows.sort_by_key(|r| r.index);
     let rows = parse_rows(&plan, &csv_text(&plan, &rows)?, &out.join("runs.csv"))?;
     let aggregate = write_outputs(&out, &plan, &rows)?;
+    journal.remove();
     Ok(CampaignDone {
         aggregate,
         runs: rows.len(),
+        ran,
         wall_s,
         out,
     })
