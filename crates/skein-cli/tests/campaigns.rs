@@ -222,12 +222,21 @@ fn forest_campaign(dir: &std::path::Path, extra: &[&str]) -> std::process::Child
         .unwrap()
 }
 
-const CAMPAIGN_FILES: [&str; 4] = [
-    "runs.csv",
-    "aggregate.csv",
-    "aggregate.json",
-    "campaign.json",
-];
+/// The campaign in `b` has the same files, byte for byte, as the one in `a`.
+fn assert_same_campaign(a: &std::path::Path, b: &std::path::Path, what: &str) {
+    for f in [
+        "runs.csv",
+        "aggregate.csv",
+        "aggregate.json",
+        "campaign.json",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f} ({what})"
+        );
+    }
+}
 
 #[test]
 fn a_killed_campaign_resumes_with_the_runs_it_has_and_the_same_bytes() {
@@ -255,13 +264,7 @@ fn a_killed_campaign_resumes_with_the_runs_it_has_and_the_same_bytes() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for f in CAMPAIGN_FILES {
-        assert_eq!(
-            std::fs::read(full.join(f)).unwrap(),
-            std::fs::read(killed.join(f)).unwrap(),
-            "{f} (after {kept} runs kept)"
-        );
-    }
+    assert_same_campaign(&full, &killed, &format!("after {kept} runs kept"));
     assert!(
         !journal.exists(),
         "the journal goes once runs.csv is written"
@@ -300,13 +303,7 @@ fn a_cut_last_journal_line_is_run_again_and_another_campaign_is_refused() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    for f in CAMPAIGN_FILES {
-        assert_eq!(
-            std::fs::read(full.join(f)).unwrap(),
-            std::fs::read(cut.join(f)).unwrap(),
-            "{f}"
-        );
-    }
+    assert_same_campaign(&full, &cut, "a cut last line");
     // A different campaign in the same directory is refused, naming the file.
     let other = skein()
         .args(["sweep"])

@@ -47,6 +47,11 @@ pub fn preset_tables() -> Vec<PresetTable> {
         .collect()
 }
 
+/// The value named `field` in a preset's (name, value) list.
+fn lookup(values: &[(&str, f64)], field: &str) -> Option<f64> {
+    values.iter().find(|(n, _)| *n == field).map(|(_, v)| *v)
+}
+
 fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
     let params = preset.params();
     let values = params.numeric_fields();
@@ -54,10 +59,7 @@ fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
         .sources()
         .iter()
         .map(|src| {
-            let value = values
-                .iter()
-                .find(|(n, _)| *n == src.field)
-                .map(|(_, v)| *v);
+            let value = lookup(&values, src.field);
             let text = if src.field == "frame" {
                 params.frame.name().to_string()
             } else {
@@ -85,10 +87,7 @@ fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
     let energy = skein_vehicle::energy::EnergyParams::sources(preset)
         .iter()
         .map(|src| {
-            let value = values
-                .iter()
-                .find(|(n, _)| *n == src.field)
-                .map(|(_, v)| *v);
+            let value = lookup(&values, src.field);
             Constant {
                 field: src.field,
                 value,
