@@ -4,7 +4,8 @@ of a 5-UAV ring in its own Linux network namespace with its own address
 (10.77.0.<ID>/24), the namespaces joined by veth pairs to a bridge in a sixth
 one, every host's link shaped with `tc netem` (delay 5 ms ± 2 ms, 5 % loss), the
 agents talking Zenoh over TCP between the namespaces. No fault is injected in
-software. Runs:
+software. Where the kernel has no netem (no delay can be added), the 5 % loss is
+made by its packet filter (`iptables -m statistic`) and the run says so. Runs:
 
   steady     the formation for --duration s; its steady-state error per UAV and
              the latency the agents measured (it must show the netem delay);
@@ -74,10 +75,15 @@ def setup():
         if r.returncode != 0:
             shaped = False
             print(f"SKIPPED netem shaping: `tc qdisc add … netem` failed ({r.stderr.strip()}); "
-                  "this kernel has no sch_netem. The hosts run unshaped.", flush=True)
+                  "this kernel has no sch_netem: no added delay. The 5 % loss is made by the "
+                  "kernel's packet filter instead (iptables statistic).", flush=True)
             break
-    # The hosts reach each other (one ping from 1 to 5).
-    sh("ip", "netns", "exec", ns(1), "ping", "-c", "1", "-W", "2", "10.77.0.5")
+    if not shaped:
+        for i in UAVS:
+            sh("ip", "netns", "exec", ns(i), "iptables", "-A", "OUTPUT", "-o", f"skn{i}", "-m", "statistic",
+               "--mode", "random", "--probability", "0.05", "-j", "DROP")
+    # The hosts reach each other (pings from 1 to 5; one may be lost).
+    sh("ip", "netns", "exec", ns(1), "ping", "-c", "3", "-W", "2", "10.77.0.5")
     return shaped
 
 
