@@ -12,9 +12,12 @@ pub struct Args {
     pub args: Vec<String>,
 }
 
-/// `skein agent` and `skein launch` run the skein-runtime executable, which holds
-/// the Zenoh dependency so that this one builds without it (ARCHITECTURE.md). It is
-/// looked for next to this executable, then on the PATH.
+/// `skein agent`, `skein launch` and `skein serve` run the skein-runtime
+/// executable, which holds the Zenoh dependency so that this one builds without
+/// it (ARCHITECTURE.md). It is looked for next to this executable, then on the
+/// PATH. On Unix this process becomes it (exec): a signal a supervisor sends to
+/// this PID (SIGTERM, SIGINT, SIGHUP) reaches the runtime, which stops cleanly,
+/// and the exit status is the runtime's own.
 pub fn forward(command: &str, args: &[String]) -> Result<ExitCode> {
     let name = format!("skein-runtime{}", std::env::consts::EXE_SUFFIX);
     let beside = std::env::current_exe()
@@ -22,19 +25,27 @@ pub fn forward(command: &str, args: &[String]) -> Result<ExitCode> {
         .and_then(|p| p.parent().map(|d| d.join(&name)))
         .filter(|p| p.is_file());
     let exe = beside.unwrap_or_else(|| PathBuf::from(&name));
-    let status = std::process::Command::new(&exe)
-        .arg(command)
-        .args(args)
-        .status()
-        .map_err(|e| {
-            anyhow::anyhow!(
-                "`skein {command}` needs the skein-runtime executable ({e}); build it with \
-                 `cargo build --release -p skein-runtime` (it lands next to `skein`) or install \
-                 it with `cargo install --path crates/skein-runtime`"
-            )
-        })?;
-    Ok(match status.code() {
-        Some(c) => ExitCode::from(u8::try_from(c).unwrap_or(2)),
-        None => ExitCode::from(2),
-    })
+    let mut cmd = std::process::Command::new(&exe);
+    cmd.arg(command).args(args);
+    let missing = |e: std::io::Error| {
+        anyhow::anyhow!(
+            "`skein {command}` needs the skein-runtime executable ({e}); build it with \
+             `cargo build --release -p skein-runtime` (it lands next to `skein`) or install \
+             it with `cargo install --path crates/skein-runtime`"
+        )
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::CommandExt;
+        // Returns only if the exec failed.
+        Err(missing(cmd.exec()))
+    }
+    #[cfg(not(unix))]
+    {
+        let status = cmd.status().map_err(missing)?;
+        Ok(match status.code() {
+            Some(c) => ExitCode::from(u8::try_from(c).unwrap_or(2)),
+            None => ExitCode::from(2),
+        })
+    }
 }
