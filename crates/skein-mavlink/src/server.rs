@@ -2,7 +2,8 @@
 //! own system id (its UAV id) and its own connection, sends HEARTBEAT, SYS_STATUS
 //! (the energy model's battery), LOCAL_POSITION_NED, ATTITUDE and
 //! GLOBAL_POSITION_INT, and takes the commands a ground station or the bridge
-//! sends: arm/disarm, mode changes (PX4 custom modes), land, loiter, and
+//! sends: arm/disarm, mode changes (PX4 custom modes; offboard refused, as PX4
+//! refuses it, without a setpoint in the last 0.5 s), land, loiter, and
 //! SET_POSITION_TARGET_LOCAL_NED offboard setpoints.
 
 use crate::frames::GeoOrigin;
@@ -224,6 +225,14 @@ fn handle(link: &mut VehicleLink, sim: &mut Simulation, inc: Incoming) {
                         link.armed = false;
                         MavResult::MAV_RESULT_ACCEPTED
                     }
+                }
+                VehicleRequest::Mode(skein_sim::VehicleMode::Offboard)
+                    if !sim
+                        .offboard_setpoint_age_s(link.uav)
+                        .is_some_and(|age| age <= skein_sim::vehicle_link::OFFBOARD_TIMEOUT_S) =>
+                {
+                    // As PX4: no offboard without a setpoint stream.
+                    MavResult::MAV_RESULT_DENIED
                 }
                 VehicleRequest::Mode(mode) => {
                     let reason = format!("MAVLink command from system {from}");

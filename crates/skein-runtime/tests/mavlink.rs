@@ -294,6 +294,7 @@ fn pymavlink_sees_every_vehicle_and_moves_one() {
     let moved = r["moved_north_m"].as_f64().unwrap();
     assert!(moved > 2.0, "{r}");
     assert_eq!(r["ack"], 0, "MAV_RESULT_ACCEPTED: {r}");
+    assert_eq!(r["ack_without_setpoints"], 2, "MAV_RESULT_DENIED: {r}");
     assert_eq!(
         r["modes_while_streaming"],
         serde_json::json!(["OFFBOARD"]),

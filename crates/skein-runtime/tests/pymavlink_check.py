@@ -50,6 +50,13 @@ for link in links:
         "relative_alt_m": pos.relative_alt / 1000.0,
     })
 
+# Vehicle 2, which has had no setpoint: OFFBOARD is refused, as PX4 refuses it.
+w = links[1]
+drain(w)
+w.mav.command_long_send(w.target_system, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE, 0,
+                        mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0, 0, 0)
+refused = wait(w, "COMMAND_ACK", fresh=False)
+
 # Vehicle 1: OFFBOARD (PX4 wants setpoints first), then 1 m/s north for 4 s.
 v = links[0]
 start = wait(v, "LOCAL_POSITION_NED")
@@ -85,6 +92,7 @@ print(json.dumps({
     "systems": systems,
     "vehicles": vehicles,
     "ack": ack.result,
+    "ack_without_setpoints": refused.result,
     "moved_north_m": now.x - start.x,
     "modes_while_streaming": sorted(modes_seen),
     "mode_after_stop": mode(after),

@@ -207,6 +207,13 @@ impl super::Simulation {
         Some(a.outer.latest_received())
     }
 
+    /// Seconds since UAV `uav`'s last offboard setpoint (None: none yet, or no such
+    /// UAV). An autopilot refuses offboard without a fresh one (PX4 does).
+    pub fn offboard_setpoint_age_s(&self, uav: u32) -> Option<f64> {
+        let a = self.uavs.iter().find(|a| a.id == uav)?;
+        a.link.offboard.map(|(at, _)| self.time_s() - at)
+    }
+
     /// The mode changes since the last call.
     pub fn take_mode_changes(&mut self) -> Vec<ModeChange> {
         std::mem::take(&mut self.mode_changes)
