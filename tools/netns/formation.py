@@ -78,12 +78,21 @@ def setup():
                   "this kernel has no sch_netem: no added delay. The 5 % loss is made by the "
                   "kernel's packet filter instead (iptables statistic).", flush=True)
             break
-    if not shaped:
+    if not shaped and shutil.which("iptables") is None and shutil.which("apt-get"):
+        print("installing iptables (Debian) for the packet-filter loss", flush=True)
+        subprocess.run(["apt-get", "update", "-qq"], check=False)
+        subprocess.run(["apt-get", "install", "-y", "-qq", "iptables"], check=False,
+                       env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"}, stdout=subprocess.DEVNULL)
+    if not shaped and shutil.which("iptables") is None:
+        print("SKIPPED the 5 % loss too: neither netem nor iptables is available; the hosts run unshaped.",
+              flush=True)
+    elif not shaped:
         for i in UAVS:
             sh("ip", "netns", "exec", ns(i), "iptables", "-A", "OUTPUT", "-o", f"skn{i}", "-m", "statistic",
                "--mode", "random", "--probability", "0.05", "-j", "DROP")
     # The hosts reach each other (pings from 1 to 5; one may be lost).
-    sh("ip", "netns", "exec", ns(1), "ping", "-c", "3", "-W", "2", "10.77.0.5")
+    if shutil.which("ping"):
+        sh("ip", "netns", "exec", ns(1), "ping", "-c", "3", "-W", "2", "10.77.0.5")
     return shaped
 
 
