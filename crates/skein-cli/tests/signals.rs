@@ -51,13 +51,18 @@ fn sigterm_to_skein_serve_stops_the_runtime_and_frees_its_ports() {
         return;
     }
     let out = temp_dir("sigterm-serve");
-    let base = 25540;
+    // PX4 SITL's layout: each vehicle binds offboard base + 40 + i and ground
+    // station gcs + 4020 + i.
+    let (base, gcs) = (25540, 25550);
+    let bound = [base + 40, base + 41, gcs + 4020, gcs + 4021];
     let mut child = skein()
         .args(["serve"])
         .arg(scenario("pair-hover-self.toml"))
         .args([
             "--base-port",
             &base.to_string(),
+            "--gcs-port",
+            &gcs.to_string(),
             "--mode",
             "hold",
             "--duration",
@@ -70,7 +75,7 @@ fn sigterm_to_skein_serve_stops_the_runtime_and_frees_its_ports() {
         .spawn()
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
-    while udp_port_free(base) || udp_port_free(base + 1) {
+    while bound.iter().any(|p| udp_port_free(*p)) {
         assert!(
             Instant::now() < deadline,
             "skein serve never bound its ports"
@@ -84,7 +89,7 @@ fn sigterm_to_skein_serve_stops_the_runtime_and_frees_its_ports() {
     let status = wait_for_exit(&mut child, Duration::from_secs(10));
     // It exited (not killed by the signal): serve ends a stop request normally.
     assert_eq!(status.code(), Some(0), "{status:?}");
-    assert!(udp_port_free(base) && udp_port_free(base + 1));
+    assert!(bound.iter().all(|p| udp_port_free(*p)));
     let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
     assert!(summary.contains("\"interrupted\""), "{summary}");
     assert!(

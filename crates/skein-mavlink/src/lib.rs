@@ -9,3 +9,4 @@ pub mod frames;
 pub mod link;
 pub mod messages;
 pub mod server;
+pub mod udp;

@@ -16,10 +16,14 @@ use skein_sim::{ExternalState, OffboardSetpoint, VehicleMode, VehicleTelemetry};
 
 /// PX4's main modes (custom_mode bits 16–23) and AUTO sub-modes (bits 24–31).
 pub mod px4 {
+    pub const MAIN_ALTCTL: u32 = 2;
+    pub const MAIN_POSCTL: u32 = 3;
     pub const MAIN_AUTO: u32 = 4;
     pub const MAIN_OFFBOARD: u32 = 6;
+    pub const AUTO_TAKEOFF: u32 = 2;
     pub const AUTO_LOITER: u32 = 3;
     pub const AUTO_MISSION: u32 = 4;
+    pub const AUTO_RTL: u32 = 5;
     pub const AUTO_LAND: u32 = 6;
 
     pub fn custom_mode(main: u32, sub: u32) -> u32 {
@@ -28,7 +32,9 @@ pub mod px4 {
 }
 
 /// The PX4 custom mode that stands for a Skein vehicle mode: the scenario's own
-/// controller shows as AUTO.MISSION, hold as AUTO.LOITER, land as AUTO.LAND.
+/// controller shows as AUTO.MISSION (its plan is its mission), as does an
+/// uploaded mission; hold as AUTO.LOITER, land as AUTO.LAND, take-off as
+/// AUTO.TAKEOFF, return as AUTO.RTL.
 pub fn px4_custom_mode(mode: VehicleMode) -> u32 {
     use px4::*;
     match mode {
@@ -36,10 +42,14 @@ pub fn px4_custom_mode(mode: VehicleMode) -> u32 {
         VehicleMode::Hold => custom_mode(MAIN_AUTO, AUTO_LOITER),
         VehicleMode::Offboard => custom_mode(MAIN_OFFBOARD, 0),
         VehicleMode::Land => custom_mode(MAIN_AUTO, AUTO_LAND),
+        VehicleMode::Takeoff => custom_mode(MAIN_AUTO, AUTO_TAKEOFF),
+        VehicleMode::Mission => custom_mode(MAIN_AUTO, AUTO_MISSION),
+        VehicleMode::ReturnToLaunch => custom_mode(MAIN_AUTO, AUTO_RTL),
     }
 }
 
-/// The Skein vehicle mode of a PX4 main and sub mode, if it has one.
+/// The Skein vehicle mode of a PX4 main and sub mode, if it has one
+/// (AUTO.MISSION: `Auto`; a simulated vehicle flies its uploaded mission then).
 pub fn mode_of_px4(main: u32, sub: u32) -> Option<VehicleMode> {
     use px4::*;
     match (main, sub) {
@@ -47,6 +57,8 @@ pub fn mode_of_px4(main: u32, sub: u32) -> Option<VehicleMode> {
         (MAIN_AUTO, AUTO_LOITER) => Some(VehicleMode::Hold),
         (MAIN_AUTO, AUTO_LAND) => Some(VehicleMode::Land),
         (MAIN_AUTO, AUTO_MISSION) => Some(VehicleMode::Auto),
+        (MAIN_AUTO, AUTO_TAKEOFF) => Some(VehicleMode::Takeoff),
+        (MAIN_AUTO, AUTO_RTL) => Some(VehicleMode::ReturnToLaunch),
         _ => None,
     }
 }
@@ -145,12 +157,26 @@ pub fn global_position_int(t: &VehicleTelemetry, geo: &GeoOrigin) -> GLOBAL_POSI
 }
 
 /// SYS_STATUS with the energy model's battery: remaining charge in percent and a
-/// pack voltage from a linear LiPo curve, `cells` × (3.5 V + 0.7 V · charge).
+/// pack voltage from a linear LiPo curve, `cells` × (3.5 V + 0.7 V · charge); the
+/// sensors and controllers a PX4 quadrotor reports, all present, enabled and
+/// healthy (the simulation has no sensor faults), pre-arm checks passed.
 pub fn sys_status(t: &VehicleTelemetry, cells: u32) -> SYS_STATUS_DATA {
+    use MavSysStatusSensor as S;
     let soc = t.battery_remaining.clamp(0.0, 1.0);
-    let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
-        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
-        | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS;
+    let sensors = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+        | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+        | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        | S::MAV_SYS_STATUS_SENSOR_GPS
+        | S::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        | S::MAV_SYS_STATUS_SENSOR_YAW_POSITION
+        | S::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+        | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        | S::MAV_SYS_STATUS_AHRS
+        | S::MAV_SYS_STATUS_SENSOR_BATTERY
+        | S::MAV_SYS_STATUS_PREARM_CHECK;
     SYS_STATUS_DATA {
         onboard_control_sensors_present: sensors,
         onboard_control_sensors_enabled: sensors,
@@ -221,38 +247,60 @@ pub fn accel_setpoint(
 /// Why a setpoint was not taken.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SetpointError {
-    #[error("coordinate frame {0:?}: only MAV_FRAME_LOCAL_NED is supported")]
+    #[error(
+        "coordinate frame {0:?}: MAV_FRAME_LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED and BODY_FRD are supported"
+    )]
     Frame(MavFrame),
-    #[error("position setpoints are not supported (set the position-ignore bits of type_mask)")]
-    Position,
     #[error("force setpoints (FORCE_SET) are not supported")]
     Force,
     #[error("the setpoint holds a NaN or an infinity")]
     NonFinite,
-    #[error("nothing to follow: velocity and acceleration are both ignored")]
+    #[error("nothing to follow: position, velocity and acceleration are all ignored")]
     Empty,
 }
 
-/// A SET_POSITION_TARGET_LOCAL_NED as an offboard setpoint in Skein's frame.
+/// Where the vehicle is when a setpoint comes: what the relative frames are
+/// relative to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetpointContext {
+    /// The vehicle's position in Skein's world.
+    pub position_m: Vector3<f64>,
+    /// The vehicle's heading in Skein's world (ENU yaw).
+    pub yaw_rad: f64,
+    /// The local NED frame's origin in Skein's world.
+    pub origin_m: Vector3<f64>,
+}
+
+/// A SET_POSITION_TARGET_LOCAL_NED as an offboard setpoint in Skein's world, as
+/// PX4 reads the frames: LOCAL_NED (position from the local origin), LOCAL_OFFSET_NED
+/// (position from where the vehicle is; vectors in NED), BODY_NED, BODY_OFFSET_NED
+/// and BODY_FRD (position from where the vehicle is and every vector in the
+/// vehicle's heading frame: x forward, y right, z down). BODY_NED and
+/// BODY_OFFSET_NED are deprecated but MAVSDK and MAVROS users still send them.
+#[allow(deprecated)]
 pub fn parse_setpoint(
     m: &SET_POSITION_TARGET_LOCAL_NED_DATA,
+    at: &SetpointContext,
 ) -> Result<OffboardSetpoint, SetpointError> {
     use PositionTargetTypemask as T;
-    if m.coordinate_frame != MavFrame::MAV_FRAME_LOCAL_NED {
-        return Err(SetpointError::Frame(m.coordinate_frame));
-    }
+    let heading = match m.coordinate_frame {
+        MavFrame::MAV_FRAME_LOCAL_NED | MavFrame::MAV_FRAME_LOCAL_OFFSET_NED => None,
+        MavFrame::MAV_FRAME_BODY_NED
+        | MavFrame::MAV_FRAME_BODY_OFFSET_NED
+        | MavFrame::MAV_FRAME_BODY_FRD => Some(yaw_ned_from_enu(at.yaw_rad)),
+        other => return Err(SetpointError::Frame(other)),
+    };
     let mask = m.type_mask;
     let ignores = |bits: T| mask.contains(bits);
-    if !ignores(
-        T::POSITION_TARGET_TYPEMASK_X_IGNORE
-            | T::POSITION_TARGET_TYPEMASK_Y_IGNORE
-            | T::POSITION_TARGET_TYPEMASK_Z_IGNORE,
-    ) {
-        return Err(SetpointError::Position);
-    }
     if ignores(T::POSITION_TARGET_TYPEMASK_FORCE_SET) {
         return Err(SetpointError::Force);
     }
+    // A vector of the message in NED: rotated from the heading frame where the
+    // frame is the body's.
+    let ned = |v: Vector3<f64>| match heading {
+        Some(yaw) => nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * v,
+        None => v,
+    };
     let vector = |x: f32, y: f32, z: f32, bits: T| -> Result<Option<Vector3<f64>>, SetpointError> {
         if ignores(bits) {
             return Ok(None);
@@ -261,8 +309,20 @@ pub fn parse_setpoint(
         if !v.iter().all(|c| c.is_finite()) {
             return Err(SetpointError::NonFinite);
         }
-        Ok(Some(enu_from_ned(&v)))
+        Ok(Some(enu_from_ned(&ned(v))))
     };
+    let position = vector(
+        m.x,
+        m.y,
+        m.z,
+        T::POSITION_TARGET_TYPEMASK_X_IGNORE
+            | T::POSITION_TARGET_TYPEMASK_Y_IGNORE
+            | T::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+    )?
+    .map(|p| match m.coordinate_frame {
+        MavFrame::MAV_FRAME_LOCAL_NED => p + at.origin_m,
+        _ => p + at.position_m,
+    });
     let velocity = vector(
         m.vx,
         m.vy,
@@ -279,7 +339,7 @@ pub fn parse_setpoint(
             | T::POSITION_TARGET_TYPEMASK_AY_IGNORE
             | T::POSITION_TARGET_TYPEMASK_AZ_IGNORE,
     )?;
-    if velocity.is_none() && accel.is_none() {
+    if position.is_none() && velocity.is_none() && accel.is_none() {
         return Err(SetpointError::Empty);
     }
     let yaw = if ignores(T::POSITION_TARGET_TYPEMASK_YAW_IGNORE) {
@@ -290,6 +350,7 @@ pub fn parse_setpoint(
         return Err(SetpointError::NonFinite);
     };
     Ok(OffboardSetpoint {
+        position_m: position,
         accel_mps2: accel,
         velocity_mps: velocity,
         yaw_rad: yaw,
@@ -394,24 +455,52 @@ mod tests {
     fn accel_setpoints_round_trip_and_bad_ones_are_refused() {
         let a = Vector3::new(0.5, -1.0, 2.0);
         let m = accel_setpoint(1.0, &a, 0.3, 2, 1);
-        let sp = parse_setpoint(&m).unwrap();
+        let at = SetpointContext {
+            position_m: Vector3::new(10.0, 20.0, 5.0),
+            // Facing north in Skein: heading 0 in NED.
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+            origin_m: Vector3::new(1.0, 2.0, 0.0),
+        };
+        let sp = parse_setpoint(&m, &at).unwrap();
         assert!((sp.accel_mps2.unwrap() - a).norm() < 1e-6);
         assert_eq!(sp.velocity_mps, None);
+        assert_eq!(sp.position_m, None);
         assert!((sp.yaw_rad.unwrap() - 0.3).abs() < 1e-6);
+        // A position in the local frame: from the local origin.
         let mut p = m.clone();
-        p.type_mask = PositionTargetTypemask::empty();
-        assert_eq!(parse_setpoint(&p), Err(SetpointError::Position));
+        p.type_mask = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE;
+        (p.x, p.y, p.z) = (3.0, 4.0, -5.0);
+        let sp = parse_setpoint(&p, &at).unwrap();
+        assert!((sp.position_m.unwrap() - Vector3::new(5.0, 5.0, 5.0)).norm() < 1e-9);
+        // From where it is.
+        p.coordinate_frame = MavFrame::MAV_FRAME_LOCAL_OFFSET_NED;
+        let sp = parse_setpoint(&p, &at).unwrap();
+        assert!((sp.position_m.unwrap() - Vector3::new(14.0, 23.0, 10.0)).norm() < 1e-9);
+        // Body frame, facing north: forward is north, right is east.
+        let mut b = m.clone();
+        b.coordinate_frame = MavFrame::MAV_FRAME_BODY_NED;
+        b.type_mask = PositionTargetTypemask::from_bits_truncate(0b0000_1101_1100_0111);
+        (b.vx, b.vy, b.vz) = (1.0, 2.0, -0.5);
+        let sp = parse_setpoint(&b, &at).unwrap();
+        assert!((sp.velocity_mps.unwrap() - Vector3::new(2.0, 1.0, 0.5)).norm() < 1e-6);
+        // Facing east: forward is east, right is south.
+        let east = SetpointContext { yaw_rad: 0.0, ..at };
+        let sp = parse_setpoint(&b, &east).unwrap();
+        assert!((sp.velocity_mps.unwrap() - Vector3::new(1.0, -2.0, 0.5)).norm() < 1e-6);
         let mut f = m.clone();
-        f.coordinate_frame = MavFrame::MAV_FRAME_BODY_FRD;
-        assert!(matches!(parse_setpoint(&f), Err(SetpointError::Frame(_))));
+        f.coordinate_frame = MavFrame::MAV_FRAME_GLOBAL;
+        assert!(matches!(
+            parse_setpoint(&f, &at),
+            Err(SetpointError::Frame(_))
+        ));
         let mut n = m.clone();
         n.afx = f32::NAN;
-        assert_eq!(parse_setpoint(&n), Err(SetpointError::NonFinite));
+        assert_eq!(parse_setpoint(&n, &at), Err(SetpointError::NonFinite));
         let mut e = m.clone();
         e.type_mask |= PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
             | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
             | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE;
-        assert_eq!(parse_setpoint(&e), Err(SetpointError::Empty));
+        assert_eq!(parse_setpoint(&e, &at), Err(SetpointError::Empty));
     }
 
     proptest::proptest! {
@@ -434,8 +523,13 @@ mod tests {
                     .unwrap_or(MavFrame::MAV_FRAME_LOCAL_NED),
                 ..Default::default()
             };
-            if let Ok(sp) = parse_setpoint(&m) {
-                for x in sp.accel_mps2.iter().chain(sp.velocity_mps.iter()).flat_map(|v| v.iter()) {
+            let at = SetpointContext {
+                position_m: Vector3::zeros(),
+                yaw_rad: 0.3,
+                origin_m: Vector3::zeros(),
+            };
+            if let Ok(sp) = parse_setpoint(&m, &at) {
+                for x in sp.accel_mps2.iter().chain(sp.velocity_mps.iter()).chain(sp.position_m.iter()).flat_map(|v| v.iter()) {
                     proptest::prop_assert!(x.is_finite());
                 }
                 proptest::prop_assert!(sp.yaw_rad.is_none_or(f64::is_finite));

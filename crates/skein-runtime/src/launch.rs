@@ -134,8 +134,8 @@ const GIVE_UP_FRACTION: f64 = 0.01;
 const SUPERVISE_PERIOD: Duration = Duration::from_millis(20);
 /// Frames still in flight to the monitor after the last agent ended.
 const MONITOR_DRAIN: Duration = Duration::from_millis(300);
-/// The simulated vehicles' telemetry rate with --mavlink (Hz), PX4 SITL's default
-/// for the offboard stream.
+/// The simulated vehicles' pose rate (LOCAL_POSITION_NED, ATTITUDE) with
+/// --mavlink (Hz): the rate the agents' telemetry timeout was tuned for.
 const VEHICLE_TELEMETRY_RATE_HZ: f64 = 50.0;
 /// The simulated vehicles' battery (cells), the Iris's 3S.
 const VEHICLE_BATTERY_CELLS: u32 = 3;
@@ -406,13 +406,20 @@ fn start_vehicles(
     let options = skein_mavlink::server::ServerOptions {
         endpoints: vehicle_ports
             .iter()
-            .map(|p| format!("udpin:127.0.0.1:{p}"))
+            .map(|p| {
+                vec![skein_mavlink::server::Endpoint {
+                    bind: std::net::SocketAddr::from(([127, 0, 0, 1], *p)),
+                    remote: None,
+                    streams: skein_mavlink::server::StreamSet::Onboard,
+                }]
+            })
             .collect(),
         geo: skein_mavlink::frames::GeoOrigin::default(),
         local_origin: skein_mavlink::server::LocalOrigin::Start,
-        telemetry_rate_hz: VEHICLE_TELEMETRY_RATE_HZ,
+        pose_rate_hz: Some(VEHICLE_TELEMETRY_RATE_HZ),
         signing: None,
         battery_cells: VEHICLE_BATTERY_CELLS,
+        params: Vec::new(),
     };
     std::thread::spawn(move || {
         crate::vehicles::serve(sc, skein_sim::VehicleMode::Hold, options, epoch, &out, stop)

@@ -81,16 +81,32 @@ struct AgentArgs {
 #[derive(clap::Args)]
 struct ServeArgs {
     scenario: PathBuf,
+    /// `px4`: PX4 multi-vehicle SITL's ports, UAV i (0-based) sending its
+    /// offboard stream to HOST:BASE_PORT+i and its ground-station stream to
+    /// HOST:GCS_PORT, serving every client that answers; `udpin`: UAV i listens
+    /// on HOST:BASE_PORT+i and serves whoever writes to it.
+    #[arg(long, value_enum, default_value_t = LinksArg::Px4)]
+    links: LinksArg,
     #[arg(long, default_value = "127.0.0.1")]
     host: String,
     #[arg(long, default_value_t = 14540)]
     base_port: u16,
+    /// The ground-station port of `--links px4` (QGroundControl, MAVProxy).
+    #[arg(long, default_value_t = 14550)]
+    gcs_port: u16,
     /// `auto`: the UAVs fly their scenario controllers until a link takes one
-    /// over; `hold`: they hold where they start until a link commands them.
+    /// over; `hold`: they hold where they start (on the ground: disarmed, as
+    /// PX4 SITL boots) until a link commands them.
     #[arg(long, value_enum, default_value_t = ServeMode::Auto)]
     mode: ServeMode,
-    #[arg(long, default_value_t = 50.0)]
-    telemetry_rate: f64,
+    /// The rate of LOCAL_POSITION_NED, ATTITUDE and ATTITUDE_QUATERNION on the
+    /// offboard links [Hz] (default PX4's: 30, 100, 50).
+    #[arg(long)]
+    telemetry_rate: Option<f64>,
+    /// A PX4 parameter the vehicles start with (`NAME=VALUE`, repeatable; see
+    /// docs/mavlink.md for the ones they honour).
+    #[arg(long = "param", value_parser = parse_param)]
+    params: Vec<(String, f32)>,
     /// MAVLink 2 signing key file (64 hexadecimal digits).
     #[arg(long)]
     mavlink_signing_key: Option<PathBuf>,
@@ -146,6 +162,23 @@ struct LaunchArgs {
 enum ServeMode {
     Auto,
     Hold,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum LinksArg {
+    Px4,
+    Udpin,
+}
+
+fn parse_param(s: &str) -> Result<(String, f32), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("{s}: a parameter is NAME=VALUE"))?;
+    let value: f32 = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s}: {value} is not a number"))?;
+    Ok((name.trim().to_string(), value))
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -354,10 +387,13 @@ fn agent_command(args: AgentArgs) -> Result<ExitCode> {
 fn serve_command(args: ServeArgs) -> Result<ExitCode> {
     let ServeArgs {
         scenario,
+        links,
         host,
         base_port,
+        gcs_port,
         mode,
         telemetry_rate,
+        params,
         mavlink_signing_key,
         out,
         duration,
@@ -365,17 +401,34 @@ fn serve_command(args: ServeArgs) -> Result<ExitCode> {
     } = args;
     let sc = load_for_runtime(&scenario, duration, settle)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-serve", sc.name)));
-    let endpoints = skein_runtime::vehicles::endpoints(&sc, &host, base_port);
-    for (u, e) in sc.uavs.iter().zip(&endpoints) {
-        eprintln!("UAV {} (MAVLink system {}): {e}", u.id, u.id);
+    let layout = match links {
+        LinksArg::Px4 => skein_runtime::vehicles::Links::Px4 { gcs_port },
+        LinksArg::Udpin => skein_runtime::vehicles::Links::Udpin,
+    };
+    let endpoints = skein_runtime::vehicles::endpoints(&sc, layout, &host, base_port)?;
+    for (u, links) in sc.uavs.iter().zip(&endpoints) {
+        let described: Vec<String> = links
+            .iter()
+            .map(|e| match e.remote {
+                Some(r) => format!("{} → {r} ({:?})", e.bind, e.streams),
+                None => format!("listening on {} ({:?})", e.bind, e.streams),
+            })
+            .collect();
+        eprintln!(
+            "UAV {} (MAVLink system {}): {}",
+            u.id,
+            u.id,
+            described.join("; ")
+        );
     }
     let options = skein_mavlink::server::ServerOptions {
         endpoints,
         geo: skein_mavlink::frames::GeoOrigin::default(),
         local_origin: skein_mavlink::server::LocalOrigin::Start,
-        telemetry_rate_hz: telemetry_rate,
+        pose_rate_hz: telemetry_rate,
         signing: signing(&mavlink_signing_key)?,
         battery_cells: 3,
+        params,
     };
     let mode = match mode {
         ServeMode::Auto => skein_sim::VehicleMode::Auto,

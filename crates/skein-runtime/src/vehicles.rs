@@ -5,7 +5,7 @@
 use crate::stats::LoopTiming;
 use anyhow::{anyhow, Context, Result};
 use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
-use skein_mavlink::server::{ServerOptions, VehicleServer};
+use skein_mavlink::server::{Endpoint, ServerOptions, StreamSet, VehicleServer};
 use skein_sim::{Scenario, Simulation, VehicleMode};
 use std::io::Write as _;
 use std::path::Path;
@@ -13,10 +13,37 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// The endpoint of each UAV when they are numbered from `base_port` on `host`.
-pub fn endpoints(scenario: &Scenario, host: &str, base_port: u16) -> Vec<String> {
+/// How `skein serve` lays out the vehicles' links.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Links {
+    /// PX4 multi-vehicle SITL's: UAV i (0-based, in scenario order) sends its
+    /// offboard stream to `host:base_port + i` and its ground-station stream to
+    /// `host:gcs_port` (see [`Endpoint::px4_sitl`]).
+    Px4 { gcs_port: u16 },
+    /// Each UAV listens on `host:base_port + i` and serves whoever writes.
+    Udpin,
+}
+
+/// Each UAV's links.
+pub fn endpoints(
+    scenario: &Scenario,
+    links: Links,
+    host: &str,
+    base_port: u16,
+) -> Result<Vec<Vec<Endpoint>>> {
     (0..scenario.uavs.len())
-        .map(|i| format!("udpin:{host}:{}", base_port as usize + i))
+        .map(|i| match links {
+            Links::Px4 { gcs_port } => {
+                Endpoint::px4_sitl(i, host, base_port, gcs_port).map_err(|e| anyhow!(e))
+            }
+            Links::Udpin => {
+                let port = u16::try_from(base_port as usize + i)
+                    .map_err(|_| anyhow!("UAV {}: port beyond 65535", i + 1))?;
+                Endpoint::parse(&format!("udpin:{host}:{port}"), StreamSet::Onboard)
+                    .map(|e| vec![e])
+                    .map_err(|e| anyhow!(e))
+            }
+        })
         .collect()
 }
 
@@ -37,7 +64,7 @@ pub fn serve(
     let mut sim = Simulation::new(scenario)
         .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?
         .with_mode(mode);
-    let mut server = VehicleServer::new(&sim, options).map_err(|e| anyhow!(e))?;
+    let mut server = VehicleServer::new(&mut sim, options).map_err(|e| anyhow!(e))?;
     let mut writer = CsvTrajectoryWriter::create_with_events(
         &out.join("trajectory.csv"),
         &out.join("events.csv"),
@@ -87,7 +114,8 @@ pub fn serve(
             serde_json::json!({
                 "uav": uav, "received": c.received, "sent": c.sent, "setpoints": c.setpoints,
                 "setpoints_refused": c.setpoints_refused, "setpoints_disarmed": c.setpoints_disarmed,
-                "commands": c.commands,
+                "commands": c.commands, "commands_refused": c.commands_refused,
+                "peers": c.peers,
             })
         })
         .collect();

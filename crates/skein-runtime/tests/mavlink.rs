@@ -50,7 +50,14 @@ fn serve(file: &str, base: u16, mode: &str, out: &Path, duration: f64) -> Child 
     Command::new(exe())
         .arg("serve")
         .arg(scenario(file))
-        .args(["--base-port", &base.to_string(), "--mode", mode])
+        .args([
+            "--links",
+            "udpin",
+            "--base-port",
+            &base.to_string(),
+            "--mode",
+            mode,
+        ])
         .arg("--out")
         .arg(out)
         .args([

@@ -20,7 +20,8 @@ pub use scenario::{
     UavSpec,
 };
 pub use vehicle_link::{
-    ExternalState, ModeChange, OffboardSetpoint, VehicleCommand, VehicleMode, VehicleTelemetry,
+    AutopilotParams, ExternalState, MissionItem, MissionProgress, ModeChange, OffboardSetpoint,
+    VehicleCommand, VehicleMode, VehicleTelemetry,
 };
 
 /// Version of the scenario format and of summary.json.

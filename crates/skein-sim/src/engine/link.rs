@@ -1,18 +1,28 @@
 //! A UAV a vehicle link flies (a ground station or script over MAVLink): the
-//! autopilot modes hold, land and offboard, taken over from the scenario's
-//! controller and handed back (`Auto`).
+//! autopilot's state (mode, setpoints, home, mission, parameters), taken over
+//! from the scenario's controller and handed back (`Auto`). What it commands in
+//! each mode is in [`super::autopilot`].
 
 use super::uav::{Airframe, Uav};
 use crate::vehicle_link::{
-    ModeChange, OffboardSetpoint, VehicleMode, VehicleTelemetry, OFFBOARD_TIMEOUT_S,
-    SETPOINT_VELOCITY_GAIN_PER_S, SETPOINT_VELOCITY_INTEGRAL_PER_S2, VELOCITY_INTEGRAL_MAX_M,
+    AutopilotParams, MissionItem, MissionProgress, ModeChange, OffboardSetpoint, VehicleMode,
+    VehicleTelemetry, SETPOINT_VELOCITY_INTEGRAL_PER_S2, VELOCITY_INTEGRAL_MAX_M,
 };
 use nalgebra::Vector3;
-use skein_formation::outer::landing_command;
 use skein_formation::{OuterLoop, StateMessage};
 use skein_math::rotation::EulerZyx;
-use skein_traj::ReferenceSample;
 use skein_vehicle::position::PositionPid;
+
+/// Where a return to launch is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum ReturnPhase {
+    /// Up to the return height where it is.
+    Climb,
+    /// Home at the return height.
+    Home,
+    /// Down at home.
+    Land,
+}
 
 /// The autopilot's side of one UAV.
 #[derive(Debug, Clone)]
@@ -25,6 +35,23 @@ pub(super) struct LinkState {
     pub(super) hold_pid: PositionPid,
     /// Integral of the offboard velocity error (the autopilot's velocity PI).
     pub(super) velocity_integral_mps: Vector3<f64>,
+    pub(super) params: AutopilotParams,
+    /// Where a return goes (PX4 sets it at arming); the start position at first.
+    pub(super) home_m: Vector3<f64>,
+    pub(super) mission: Vec<MissionItem>,
+    pub(super) mission_current: usize,
+    pub(super) mission_reached: Vec<usize>,
+    /// The mission's speed since its last change-speed item.
+    pub(super) mission_speed_mps: Option<f64>,
+    /// When the current waypoint came within its acceptance radius.
+    pub(super) arrived_at_s: Option<f64>,
+    /// Where the current mission item (or the return) started.
+    pub(super) leg_from_m: Vector3<f64>,
+    /// A take-off's end point; a return's height (its z).
+    pub(super) target_m: Vector3<f64>,
+    pub(super) return_phase: ReturnPhase,
+    /// The height of the next take-off (None: the take-off altitude parameter).
+    pub(super) takeoff_height_m: Option<f64>,
 }
 
 impl LinkState {
@@ -36,83 +63,19 @@ impl LinkState {
             hold_yaw_rad: yaw_rad,
             hold_pid,
             velocity_integral_mps: Vector3::zeros(),
+            params: AutopilotParams::default(),
+            home_m: at_m,
+            mission: Vec::new(),
+            mission_current: 0,
+            mission_reached: Vec::new(),
+            mission_speed_mps: None,
+            arrived_at_s: None,
+            leg_from_m: at_m,
+            target_m: at_m,
+            return_phase: ReturnPhase::Climb,
+            takeoff_height_m: None,
         }
     }
-}
-
-/// The acceleration and heading of a UAV a vehicle link flies (mode not `Auto`).
-pub(super) fn linked_command(
-    a: &mut Uav,
-    t_s: f64,
-    dt_s: f64,
-    vertical_limit_mps2: f64,
-    changes: &mut Vec<ModeChange>,
-) -> (Vector3<f64>, f64) {
-    let p = a.measured_position_m;
-    let v = a.airframe.velocity();
-    if a.link.mode == VehicleMode::Offboard {
-        match a.link.offboard {
-            Some((at, sp)) if t_s - at <= OFFBOARD_TIMEOUT_S => {
-                return offboard_command(a, &sp, &v, dt_s, vertical_limit_mps2);
-            }
-            _ => {
-                let reason = match a.link.offboard {
-                    None => "offboard without a setpoint".to_string(),
-                    Some((at, _)) => {
-                        format!(
-                            "offboard setpoints stopped ({:.2} s since the last)",
-                            t_s - at
-                        )
-                    }
-                };
-                change_mode(a, t_s, VehicleMode::Hold, reason, changes);
-            }
-        }
-    }
-    let l = &mut a.link;
-    let accel = match l.mode {
-        VehicleMode::Land => {
-            landing_command(&p, &v, &Vector3::new(l.hold_at_m.x, l.hold_at_m.y, 0.0))
-        }
-        _ => {
-            let hold = ReferenceSample {
-                position_m: l.hold_at_m,
-                yaw_rad: l.hold_yaw_rad,
-                ..ReferenceSample::default()
-            };
-            l.hold_pid.update(dt_s, &p, &v, &hold)
-        }
-    };
-    (accel, l.hold_yaw_rad)
-}
-
-/// A fresh offboard setpoint: its acceleration plus the velocity PI on its
-/// velocity, within the vehicle's envelope.
-fn offboard_command(
-    a: &mut Uav,
-    sp: &OffboardSetpoint,
-    v: &Vector3<f64>,
-    dt_s: f64,
-    vertical_limit_mps2: f64,
-) -> (Vector3<f64>, f64) {
-    let l = &mut a.link;
-    let mut accel = sp.accel_mps2.unwrap_or_else(Vector3::zeros);
-    if let Some(vs) = sp.velocity_mps {
-        let e = vs - v;
-        let i = (l.velocity_integral_mps + e * dt_s)
-            .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
-        l.velocity_integral_mps = i;
-        accel += e * SETPOINT_VELOCITY_GAIN_PER_S + i * SETPOINT_VELOCITY_INTEGRAL_PER_S2;
-    }
-    if let Some(yaw) = sp.yaw_rad {
-        l.hold_yaw_rad = yaw;
-    }
-    let accel = skein_vehicle::position::saturate_accel(
-        accel,
-        a.inner.max_horizontal_accel_mps2(),
-        vertical_limit_mps2,
-    );
-    (accel, l.hold_yaw_rad)
 }
 
 /// Switches `a` to `to`; entering hold or land fixes where.
@@ -131,9 +94,26 @@ pub(super) fn change_mode(
     // weight of a heavier vehicle).
     a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
         .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
-    if matches!(to, VehicleMode::Hold | VehicleMode::Land) {
-        a.link.hold_at_m = a.airframe.position();
+    let here = a.airframe.position();
+    if to != VehicleMode::Offboard {
+        a.link.hold_at_m = here;
         a.link.hold_yaw_rad = EulerZyx::from_quaternion(&a.airframe.attitude()).yaw_rad;
+    }
+    let l = &mut a.link;
+    l.leg_from_m = here;
+    l.arrived_at_s = None;
+    match to {
+        VehicleMode::Takeoff => {
+            let height = l.takeoff_height_m.take();
+            let height = height.unwrap_or(l.home_m.z + l.params.takeoff_altitude_m);
+            l.target_m = Vector3::new(here.x, here.y, height);
+        }
+        VehicleMode::ReturnToLaunch => {
+            l.return_phase = ReturnPhase::Climb;
+            let height = (l.home_m.z + l.params.return_altitude_m).max(here.z);
+            l.target_m = Vector3::new(here.x, here.y, height);
+        }
+        _ => {}
     }
     changes.push(ModeChange {
         t_s,
@@ -214,6 +194,117 @@ impl super::Simulation {
         a.link.offboard.map(|(at, _)| self.time_s() - at)
     }
 
+    /// Takes off to `height_m` above the ground (None: home's height plus the
+    /// take-off altitude parameter), then holds. `false` if there is no such UAV.
+    pub fn take_off(&mut self, uav: u32, height_m: Option<f64>, reason: &str) -> bool {
+        let t = self.time_s();
+        let Some(a) = self.uavs.iter_mut().find(|a| a.id == uav) else {
+            return false;
+        };
+        a.link.takeoff_height_m = height_m.filter(|h| h.is_finite());
+        if a.link.mode == VehicleMode::Takeoff {
+            // A new height for the take-off under way.
+            a.link.mode = VehicleMode::Hold;
+        }
+        change_mode(
+            a,
+            t,
+            VehicleMode::Takeoff,
+            reason.into(),
+            &mut self.mode_changes,
+        );
+        true
+    }
+
+    /// Replaces UAV `uav`'s mission (flown from its first item in `Mission`).
+    /// `false` if there is no such UAV.
+    pub fn set_mission(&mut self, uav: u32, items: Vec<MissionItem>) -> bool {
+        self.link_mut(uav).map(|l| {
+            l.mission = items;
+            l.mission_current = 0;
+            l.mission_reached.clear();
+            l.mission_speed_mps = None;
+            l.arrived_at_s = None;
+        })
+    }
+
+    /// Makes item `seq` the current one. `false` if there is no such UAV or item.
+    pub fn set_mission_current(&mut self, uav: u32, seq: usize) -> bool {
+        let here = self.telemetry(uav).map(|t| t.position_m);
+        match (self.link_mut_inner(uav), here) {
+            (Some(l), Some(p)) if seq < l.mission.len() => {
+                l.mission_current = seq;
+                l.arrived_at_s = None;
+                l.leg_from_m = p;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// UAV `uav`'s mission: its items, the current one.
+    pub fn mission(&self, uav: u32) -> Option<(&[MissionItem], MissionProgress)> {
+        let l = &self.uavs.iter().find(|a| a.id == uav)?.link;
+        Some((
+            &l.mission,
+            MissionProgress {
+                current: l.mission_current,
+                count: l.mission.len(),
+            },
+        ))
+    }
+
+    /// The mission items UAV `uav` has reached since the last call, oldest first.
+    pub fn take_mission_reached(&mut self, uav: u32) -> Vec<usize> {
+        self.link_mut_inner(uav)
+            .map(|l| std::mem::take(&mut l.mission_reached))
+            .unwrap_or_default()
+    }
+
+    /// UAV `uav`'s autopilot settings.
+    pub fn autopilot_params(&self, uav: u32) -> Option<AutopilotParams> {
+        Some(self.uavs.iter().find(|a| a.id == uav)?.link.params)
+    }
+
+    /// Sets UAV `uav`'s autopilot settings; refused (naming the field) if one is
+    /// not finite or a speed not positive, or if there is no such UAV.
+    pub fn set_autopilot_params(
+        &mut self,
+        uav: u32,
+        params: AutopilotParams,
+    ) -> Result<(), String> {
+        params
+            .check()
+            .map_err(|f| format!("UAV {uav}: autopilot parameter {f}"))?;
+        let l = self
+            .link_mut_inner(uav)
+            .ok_or_else(|| format!("no UAV {uav}"))?;
+        l.params = params;
+        Ok(())
+    }
+
+    /// Where UAV `uav` returns to.
+    pub fn home_m(&self, uav: u32) -> Option<Vector3<f64>> {
+        Some(self.uavs.iter().find(|a| a.id == uav)?.link.home_m)
+    }
+
+    /// Sets UAV `uav`'s home (an autopilot sets it where it arms). `false` if
+    /// there is no such UAV.
+    pub fn set_home(&mut self, uav: u32, home_m: Vector3<f64>) -> bool {
+        self.link_mut(uav).map(|l| l.home_m = home_m)
+    }
+
+    fn link_mut_inner(&mut self, uav: u32) -> Option<&mut LinkState> {
+        self.uavs
+            .iter_mut()
+            .find(|a| a.id == uav)
+            .map(|a| &mut a.link)
+    }
+
+    fn link_mut(&mut self, uav: u32) -> LinkEdit<'_> {
+        LinkEdit(self.link_mut_inner(uav))
+    }
+
     /// The mode changes since the last call.
     pub fn take_mode_changes(&mut self) -> Vec<ModeChange> {
         std::mem::take(&mut self.mode_changes)
@@ -238,6 +329,15 @@ impl super::Simulation {
             energy_j: a.energy.meter.total_j(),
             airborne: a.airframe.position().z > AIRBORNE_ABOVE_M,
         })
+    }
+}
+
+/// A UAV's link state to change, if there is such a UAV.
+struct LinkEdit<'a>(Option<&'a mut LinkState>);
+
+impl LinkEdit<'_> {
+    fn map(self, f: impl FnOnce(&mut LinkState)) -> bool {
+        self.0.map(f).is_some()
     }
 }
 

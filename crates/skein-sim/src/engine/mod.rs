@@ -15,6 +15,7 @@
 //! a distributed formation (its messages in and out through the caller) or a real
 //! vehicle. The clock and the order of the phases are here.
 
+mod autopilot;
 mod batch;
 mod build;
 mod judge;

@@ -2,7 +2,7 @@
 //! [`OuterLoop::step`] per UAV (or its vehicle link's command), broadcasts sent, the
 //! inner loops' setpoints set; then the judges run.
 
-use super::link::linked_command;
+use super::autopilot::linked_command;
 use super::member::Fleet;
 use super::uav::Uav;
 use super::{FormationRuntime, Simulation};
