@@ -237,6 +237,9 @@ fn command(
         ..Default::default()
     });
     v.send(li, &ack);
+    for (li, m) in std::mem::take(&mut v.after_ack) {
+        v.send(li, &m);
+    }
 }
 
 fn run_command(
@@ -356,7 +359,7 @@ fn run_command(
                 interval_us: interval,
                 message_id: id as u16,
             });
-            v.send(li, &m);
+            v.after_ack.push((li, m));
             MAV_RESULT_ACCEPTED
         }
         MavCmd::MAV_CMD_REQUEST_MESSAGE => send_requested(v, li, sim, c.p[0] as u32, cx),
@@ -456,7 +459,7 @@ fn send_requested(
     };
     match streams::build(id, &snap) {
         Some(m) => {
-            v.send(li, &m);
+            v.after_ack.push((li, m));
             MavResult::MAV_RESULT_ACCEPTED
         }
         None => MavResult::MAV_RESULT_UNSUPPORTED,
@@ -466,6 +469,9 @@ fn send_requested(
 fn send_mission_current(v: &mut Vehicle, sim: &Simulation, cx: &Context<'_>) {
     for li in 0..v.links.len() {
         send_requested(v, li, sim, 42, cx);
+    }
+    for (li, m) in std::mem::take(&mut v.after_ack) {
+        v.send(li, &m);
     }
 }
 

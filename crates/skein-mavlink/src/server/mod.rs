@@ -169,6 +169,8 @@ struct Vehicle {
     mission: mission::MissionStore,
     counters: LinkCounters,
     statustext: Vec<(MavSeverity, String)>,
+    /// What a command asked for, sent after its COMMAND_ACK (as PX4 orders them).
+    after_ack: Vec<(usize, MavMessage)>,
 }
 
 /// The simulation's UAVs on MAVLink. Step it with [`VehicleServer::tick`] at the
@@ -236,6 +238,7 @@ impl VehicleServer {
                 mission: mission::MissionStore::default(),
                 counters: LinkCounters::default(),
                 statustext: Vec::new(),
+                after_ack: Vec::new(),
             });
         }
         Ok(Self {
@@ -435,8 +438,8 @@ fn supervise(v: &mut Vehicle, sim: &Simulation, now_s: f64) {
     let (Some(t), Some(p)) = (sim.telemetry(v.uav), sim.autopilot_params(v.uav)) else {
         return;
     };
-    if t.airborne && !v.armed {
-        // Flying: armed, whoever armed it (the scenario's own controller in auto).
+    if t.airborne && !v.armed && t.mode == VehicleMode::Auto {
+        // Flying its scenario's controller: armed by it.
         v.armed = true;
         v.armed_at_s = now_s;
     }
