@@ -117,8 +117,8 @@ fn members_fly_external_vehicles_to_formation() {
                 id,
                 OffboardSetpoint {
                     accel_mps2: Some(c.accel_mps2),
-                    velocity_mps: None,
                     yaw_rad: Some(c.yaw_rad),
+                    ..Default::default()
                 },
             );
         }

@@ -452,6 +452,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(deprecated)] // BODY_NED: what clients still send
     fn accel_setpoints_round_trip_and_bad_ones_are_refused() {
         let a = Vector3::new(0.5, -1.0, 2.0);
         let m = accel_setpoint(1.0, &a, 0.3, 2, 1);

@@ -159,10 +159,8 @@ pub(super) fn handle(
             let ack = mission::ack(from, MavMissionResult::MAV_MISSION_ACCEPTED, m.mission_type);
             v.send(li, &ack);
         }
-        MavMessage::MISSION_SET_CURRENT(m) => {
-            if sim.set_mission_current(v.uav, m.seq as usize) {
-                send_mission_current(v, sim, cx);
-            }
+        MavMessage::MISSION_SET_CURRENT(m) if sim.set_mission_current(v.uav, m.seq as usize) => {
+            send_mission_current(v, sim, cx);
         }
         MavMessage::TIMESYNC(m) if m.tc1 == 0 => {
             let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {

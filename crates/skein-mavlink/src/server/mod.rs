@@ -465,5 +465,8 @@ fn supervise(v: &mut Vehicle, sim: &Simulation, now_s: f64) {
 
 /// The incoming message's sender, for replies: (system, component).
 fn partner(inc: &Incoming) -> (u8, u8) {
-    (inc.header.system_id as u8, inc.header.component_id as u8)
+    (
+        u8::try_from(inc.header.system_id).unwrap_or(0),
+        inc.header.component_id,
+    )
 }
