@@ -57,8 +57,12 @@ w.mav.command_long_send(w.target_system, 1, mavutil.mavlink.MAV_CMD_DO_SET_MODE,
                         mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0, 0, 0, 0, 0)
 refused = wait(w, "COMMAND_ACK", fresh=False)
 
-# Vehicle 1: OFFBOARD (PX4 wants setpoints first), then 1 m/s north for 4 s.
+# Vehicle 1: OFFBOARD (PX4 wants setpoints first), then 1 m/s north for 4 s,
+# from a steady hover: taken over in the middle of its scenario's hard climb,
+# the velocity loop spends its first seconds on the climb's transient.
 v = links[0]
+wait(v, "LOCAL_POSITION_NED", 30.0,
+     lambda m: abs(m.vz) < 0.3 and abs(m.vx) < 0.5 and abs(m.vy) < 0.5 and m.z < -5.0)
 start = wait(v, "LOCAL_POSITION_NED")
 mask = 0b1101_1100_0111  # ignore position, acceleration, yaw, yaw rate (not FORCE_SET)
 def setpoint():
