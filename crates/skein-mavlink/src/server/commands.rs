@@ -4,19 +4,12 @@
 //! addressed to the sender.
 
 use super::mission::Step;
-use super::{mission, params, partner, streams, Vehicle};
-use crate::frames::GeoOrigin;
+use super::{mission, params, partner, streams, ServerOptions, Vehicle};
 use crate::link::Incoming;
 use crate::messages::{mode_of_px4, parse_setpoint, px4, SetpointContext};
 use mavlink::dialects::common::*;
 use skein_math::rotation::EulerZyx;
 use skein_sim::{Simulation, VehicleMode};
-
-pub(super) struct Context<'a> {
-    pub geo: &'a GeoOrigin,
-    pub battery_cells: u32,
-    pub now_s: f64,
-}
 
 /// A COMMAND_LONG or COMMAND_INT, as one: seven parameters (COMMAND_INT's x and y
 /// as degrees where its frame is global) and the frame (LONG: none).
@@ -57,13 +50,13 @@ pub(super) fn handle(
     li: usize,
     sim: &mut Simulation,
     inc: Incoming,
-    cx: &Context<'_>,
+    options: &ServerOptions,
 ) {
     let from = partner(&inc);
     match &inc.message {
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(m) => setpoint(v, sim, m),
-        MavMessage::COMMAND_LONG(c) => command(v, li, sim, from, &Command::long(c), cx),
-        MavMessage::COMMAND_INT(c) => command(v, li, sim, from, &Command::int(c), cx),
+        MavMessage::COMMAND_LONG(c) => command(v, li, sim, from, &Command::long(c), options),
+        MavMessage::COMMAND_INT(c) => command(v, li, sim, from, &Command::int(c), options),
         MavMessage::SET_MODE(m) => {
             // The deprecated message: as DO_SET_MODE, without an answer.
             let main = (m.custom_mode >> 16) & 0xff;
@@ -121,9 +114,9 @@ pub(super) fn handle(
                 v.send(li, &MavMessage::PARAM_VALUE(p));
             }
         }
-        MavMessage::MISSION_COUNT(m) => mission_count(v, li, sim, from, m, cx),
-        MavMessage::MISSION_ITEM_INT(m) => mission_item(v, li, sim, m.clone(), cx),
-        MavMessage::MISSION_ITEM(m) => mission_item(v, li, sim, mission::int_of_float(m), cx),
+        MavMessage::MISSION_COUNT(m) => mission_count(v, li, sim, from, m),
+        MavMessage::MISSION_ITEM_INT(m) => mission_item(v, li, sim, m.clone(), options),
+        MavMessage::MISSION_ITEM(m) => mission_item(v, li, sim, mission::int_of_float(m), options),
         MavMessage::MISSION_REQUEST_LIST(m) => {
             let count = if m.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION {
                 v.mission.items.len() as u16
@@ -153,18 +146,17 @@ pub(super) fn handle(
             if m.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION
                 || m.mission_type == MavMissionType::MAV_MISSION_TYPE_ALL
             {
-                v.mission.items.clear();
-                sim.set_mission(v.uav, Vec::new());
+                clear_mission(v, sim);
             }
             let ack = mission::ack(from, MavMissionResult::MAV_MISSION_ACCEPTED, m.mission_type);
             v.send(li, &ack);
         }
         MavMessage::MISSION_SET_CURRENT(m) if sim.set_mission_current(v.uav, m.seq as usize) => {
-            send_mission_current(v, sim, cx);
+            send_mission_current(v, sim, options);
         }
         MavMessage::TIMESYNC(m) if m.tc1 == 0 => {
             let reply = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                tc1: (cx.now_s * 1e9) as i64,
+                tc1: (sim.time_s() * 1e9) as i64,
                 ts1: m.ts1,
                 target_system: from.0,
                 target_component: from.1,
@@ -217,10 +209,10 @@ fn command(
     sim: &mut Simulation,
     from: (u8, u8),
     c: &Command,
-    cx: &Context<'_>,
+    options: &ServerOptions,
 ) {
     v.counters.commands += 1;
-    let result = run_command(v, li, sim, from, c, cx);
+    let result = run_command(v, li, sim, from, c, options);
     if result != MavResult::MAV_RESULT_ACCEPTED {
         *v.counters
             .commands_refused
@@ -235,9 +227,7 @@ fn command(
         ..Default::default()
     });
     v.send(li, &ack);
-    for (li, m) in std::mem::take(&mut v.after_ack) {
-        v.send(li, &m);
-    }
+    v.flush_after_ack();
 }
 
 fn run_command(
@@ -246,7 +236,7 @@ fn run_command(
     sim: &mut Simulation,
     from: (u8, u8),
     c: &Command,
-    cx: &Context<'_>,
+    options: &ServerOptions,
 ) -> MavResult {
     use MavResult::*;
     let Some(t) = sim.telemetry(v.uav) else {
@@ -257,7 +247,7 @@ fn run_command(
         MavCmd::MAV_CMD_COMPONENT_ARM_DISARM if c.p[0] > 0.5 => {
             if !v.armed {
                 v.armed = true;
-                v.armed_at_s = cx.now_s;
+                v.armed_at_s = sim.time_s();
                 v.flew_since_arming = t.airborne;
                 v.on_ground_since_s = None;
                 // PX4 sets home where it arms.
@@ -287,7 +277,7 @@ fn run_command(
                 return MAV_RESULT_DENIED;
             }
             // param7: the altitude above mean sea level (NaN: MIS_TAKEOFF_ALT).
-            let height = c.p[6].is_finite().then(|| c.p[6] - cx.geo.alt_m);
+            let height = c.p[6].is_finite().then(|| c.p[6] - options.geo.alt_m);
             sim.take_off(v.uav, height, &reason);
             MAV_RESULT_ACCEPTED
         }
@@ -318,7 +308,7 @@ fn run_command(
         }
         MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => {
             if sim.set_mission_current(v.uav, c.p[0].max(0.0) as usize) {
-                send_mission_current(v, sim, cx);
+                send_mission_current(v, sim, options);
                 MAV_RESULT_ACCEPTED
             } else {
                 MAV_RESULT_DENIED
@@ -336,7 +326,7 @@ fn run_command(
             let home = if c.p[0] > 0.5 {
                 t.position_m
             } else if c.p[4].is_finite() && c.p[5].is_finite() && c.p[6].is_finite() {
-                cx.geo.local_enu(c.p[4], c.p[5], c.p[6])
+                options.geo.local_enu(c.p[4], c.p[5], c.p[6])
             } else {
                 return MAV_RESULT_DENIED;
             };
@@ -360,9 +350,9 @@ fn run_command(
             v.after_ack.push((li, m));
             MAV_RESULT_ACCEPTED
         }
-        MavCmd::MAV_CMD_REQUEST_MESSAGE => send_requested(v, li, sim, c.p[0] as u32, cx),
-        MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => send_requested(v, li, sim, 148, cx),
-        MavCmd::MAV_CMD_GET_HOME_POSITION => send_requested(v, li, sim, 242, cx),
+        MavCmd::MAV_CMD_REQUEST_MESSAGE => send_requested(v, li, sim, c.p[0] as u32, options),
+        MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => send_requested(v, li, sim, 148, options),
+        MavCmd::MAV_CMD_GET_HOME_POSITION => send_requested(v, li, sim, 242, options),
         _ => MAV_RESULT_UNSUPPORTED,
     }
 }
@@ -410,13 +400,7 @@ fn set_mode(v: &mut Vehicle, sim: &mut Simulation, c: &Command, from: (u8, u8)) 
             }
         }
         VehicleMode::Offboard => {
-            let fresh = sim.offboard_setpoint_age_s(v.uav).is_some_and(|age| {
-                age <= sim
-                    .autopilot_params(v.uav)
-                    .map_or(skein_sim::vehicle_link::OFFBOARD_TIMEOUT_S, |p| {
-                        p.offboard_loss_timeout_s
-                    })
-            });
+            let fresh = sim.offboard_setpoint_fresh(v.uav);
             if !fresh {
                 // As PX4: no offboard without a setpoint stream.
                 v.say(
@@ -438,24 +422,12 @@ fn send_requested(
     li: usize,
     sim: &Simulation,
     id: u32,
-    cx: &Context<'_>,
+    options: &ServerOptions,
 ) -> MavResult {
     let Some(t) = sim.telemetry(v.uav) else {
         return MavResult::MAV_RESULT_FAILED;
     };
-    let home_m = sim.home_m(v.uav).unwrap_or(v.origin_m);
-    let snap = streams::Snapshot {
-        t: &t,
-        geo: cx.geo,
-        origin_m: v.origin_m,
-        home_m,
-        armed: v.armed,
-        landed: super::landed_state(&t, v.armed),
-        battery_cells: cx.battery_cells,
-        mission: sim.mission(v.uav).map(|m| m.1).unwrap_or_default(),
-        system_id: v.system_id,
-    };
-    match streams::build(id, &snap) {
+    match streams::build(id, &v.snapshot(&t, sim, options)) {
         Some(m) => {
             v.after_ack.push((li, m));
             MavResult::MAV_RESULT_ACCEPTED
@@ -464,13 +436,17 @@ fn send_requested(
     }
 }
 
-fn send_mission_current(v: &mut Vehicle, sim: &Simulation, cx: &Context<'_>) {
+fn send_mission_current(v: &mut Vehicle, sim: &Simulation, options: &ServerOptions) {
     for li in 0..v.links.len() {
-        send_requested(v, li, sim, 42, cx);
+        send_requested(v, li, sim, 42, options);
     }
-    for (li, m) in std::mem::take(&mut v.after_ack) {
-        v.send(li, &m);
-    }
+    v.flush_after_ack();
+}
+
+/// No mission, as uploaded or as flown.
+fn clear_mission(v: &mut Vehicle, sim: &mut Simulation) {
+    v.mission.items.clear();
+    sim.set_mission(v.uav, Vec::new());
 }
 
 fn mission_count(
@@ -479,7 +455,6 @@ fn mission_count(
     sim: &mut Simulation,
     from: (u8, u8),
     m: &MISSION_COUNT_DATA,
-    cx: &Context<'_>,
 ) {
     if m.mission_type != MavMissionType::MAV_MISSION_TYPE_MISSION {
         let ack = mission::ack(
@@ -491,8 +466,7 @@ fn mission_count(
         return;
     }
     if m.count == 0 {
-        v.mission.items.clear();
-        sim.set_mission(v.uav, Vec::new());
+        clear_mission(v, sim);
         let ack = mission::ack(from, MavMissionResult::MAV_MISSION_ACCEPTED, m.mission_type);
         v.send(li, &ack);
         return;
@@ -507,7 +481,7 @@ fn mission_count(
             "New mission while flying one",
         );
     }
-    let request = v.mission.begin(m.count, li, from, cx.now_s);
+    let request = v.mission.begin(m.count, li, from, sim.time_s());
     v.send(li, &request);
 }
 
@@ -516,14 +490,14 @@ fn mission_item(
     li: usize,
     sim: &mut Simulation,
     item: MISSION_ITEM_INT_DATA,
-    cx: &Context<'_>,
+    options: &ServerOptions,
 ) {
     if !v.mission.uploading_on(li) || item.mission_type != MavMissionType::MAV_MISSION_TYPE_MISSION
     {
         return;
     }
     let home = sim.home_m(v.uav).unwrap_or(v.origin_m);
-    match v.mission.item(item, cx.now_s, cx.geo, &home) {
+    match v.mission.item(item, sim.time_s(), &options.geo, &home) {
         Some(Step::Reply(m)) => v.send(li, &m),
         Some(Step::Refused(ack, why)) => {
             v.say(
@@ -535,7 +509,7 @@ fn mission_item(
         Some(Step::Finished(flown, ack)) => {
             sim.set_mission(v.uav, flown);
             v.send(li, &ack);
-            send_mission_current(v, sim, cx);
+            send_mission_current(v, sim, options);
         }
         None => {}
     }

@@ -179,7 +179,6 @@ pub struct VehicleServer {
     vehicles: Vec<Vehicle>,
     options: ServerOptions,
     tick: u64,
-    plant_hz: f64,
     mode_log: Vec<ModeChange>,
 }
 
@@ -245,18 +244,8 @@ impl VehicleServer {
             vehicles,
             options,
             tick: 0,
-            plant_hz,
             mode_log: Vec::new(),
         })
-    }
-
-    /// The local addresses of UAV `uav`'s links.
-    pub fn local_addrs(&self, uav: u32) -> Vec<SocketAddr> {
-        self.vehicles
-            .iter()
-            .filter(|v| v.uav == uav)
-            .flat_map(|v| v.links.iter().filter_map(|l| l.udp.local_addr().ok()))
-            .collect()
     }
 
     /// Takes in what arrived, then sends what is due. Call once per plant tick,
@@ -287,14 +276,9 @@ impl VehicleServer {
                     l.udp.learn(d.from);
                 }
             }
-            let cx = commands::Context {
-                geo: &self.options.geo,
-                battery_cells: self.options.battery_cells,
-                now_s: now,
-            };
             let v = &mut self.vehicles[to];
             v.counters.received += 1;
-            commands::handle(v, li.min(v.links.len() - 1), sim, d.incoming, &cx);
+            commands::handle(v, li.min(v.links.len() - 1), sim, d.incoming, &self.options);
         }
         for v in &mut self.vehicles {
             if let Some((li, m)) = v.mission.overdue(now) {
@@ -330,11 +314,6 @@ impl VehicleServer {
             })
             .collect()
     }
-
-    /// The plant rate the server was built for (Hz).
-    pub fn plant_rate_hz(&self) -> f64 {
-        self.plant_hz
-    }
 }
 
 impl Vehicle {
@@ -349,6 +328,13 @@ impl Vehicle {
     fn send_all(&mut self, m: &MavMessage) {
         for li in 0..self.links.len() {
             self.send(li, m);
+        }
+    }
+
+    /// Sends what a command asked for, after its COMMAND_ACK.
+    fn flush_after_ack(&mut self) {
+        for (li, m) in std::mem::take(&mut self.after_ack) {
+            self.send(li, &m);
         }
     }
 
@@ -378,6 +364,11 @@ impl Vehicle {
     /// Sends what is due: status texts, mission items reached, the streams.
     fn stream(&mut self, sim: &mut Simulation, options: &ServerOptions, tick: u64) {
         let reached = sim.take_mission_reached(self.uav);
+        let due: Vec<Vec<u32>> = self.links.iter_mut().map(|l| l.streams.due(tick)).collect();
+        if reached.is_empty() && self.statustext.is_empty() && due.iter().all(Vec::is_empty) {
+            // Nothing due this tick (most of them at 1 kHz).
+            return;
+        }
         let Some(t) = sim.telemetry(self.uav) else {
             return;
         };
@@ -403,9 +394,9 @@ impl Vehicle {
                     }
                 }
             }
-            for (li, l) in self.links.iter_mut().enumerate() {
-                for id in l.streams.due(tick) {
-                    if let Some(m) = streams::build(id, &snap) {
+            for (li, ids) in due.iter().enumerate() {
+                for id in ids {
+                    if let Some(m) = streams::build(*id, &snap) {
                         out.push((li, m));
                     }
                 }

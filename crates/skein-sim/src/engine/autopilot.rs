@@ -88,14 +88,14 @@ fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
     let params = a.link.params;
     match a.link.mode {
         VehicleMode::Auto | VehicleMode::Hold => Guidance::Hold,
-        VehicleMode::Offboard => match a.link.offboard {
-            Some((at, sp)) if t_s - at <= params.offboard_loss_timeout_s => {
+        VehicleMode::Offboard => match a.link.fresh_offboard(t_s) {
+            Some(sp) => {
                 if let Some(yaw) = sp.yaw_rad {
                     a.link.hold_yaw_rad = yaw;
                 }
                 offboard_guidance(&params, &p, &sp)
             }
-            _ => {
+            None => {
                 let reason = match a.link.offboard {
                     None => "offboard without a setpoint".to_string(),
                     Some((at, _)) => format!(
@@ -127,7 +127,7 @@ fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
             Guidance::Velocity(climb_velocity(&params, &p, &target), zero())
         }
         VehicleMode::Mission => mission_guidance(a, t_s, changes),
-        VehicleMode::ReturnToLaunch => return_guidance(a, t_s),
+        VehicleMode::ReturnToLaunch => return_guidance(a),
     }
 }
 
@@ -211,18 +211,17 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
             return Guidance::Hold;
         };
         let speed = l.mission_speed_mps.unwrap_or(params.cruise_speed_mps);
-        let done = match item {
+        // Each arm returns what to fly while its item is not done; falling
+        // through, the item is reached.
+        match item {
             MissionItem::ChangeSpeed { speed_mps } => {
                 if speed_mps.is_finite() && speed_mps > 0.0 {
                     l.mission_speed_mps = Some(speed_mps);
                 }
-                true
             }
             MissionItem::Takeoff { altitude_m } => {
                 let target = Vector3::new(l.leg_from_m.x, l.leg_from_m.y, altitude_m);
-                if (altitude_m - p.z).abs() < TAKEOFF_DONE_WITHIN_M {
-                    true
-                } else {
+                if (altitude_m - p.z).abs() >= TAKEOFF_DONE_WITHIN_M {
                     return Guidance::Velocity(climb_velocity(&params, &p, &target), zero());
                 }
             }
@@ -243,55 +242,44 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
                 if within && l.arrived_at_s.is_none() {
                     l.arrived_at_s = Some(t_s);
                 }
-                match l.arrived_at_s {
-                    Some(at) if t_s - at >= hold_s.max(0.0) => true,
-                    _ => {
-                        return Guidance::Velocity(
-                            goto_velocity(&params, &p, &position_m, speed),
-                            zero(),
-                        )
-                    }
+                if !l.arrived_at_s.is_some_and(|at| t_s - at >= hold_s.max(0.0)) {
+                    let v = goto_velocity(&params, &p, &position_m, speed);
+                    return Guidance::Velocity(v, zero());
                 }
             }
             MissionItem::Land { at_m } => {
                 let spot = at_m.unwrap_or([l.leg_from_m.x, l.leg_from_m.y]);
                 let off = (nalgebra::Vector2::new(spot[0], spot[1]) - p.xy()).norm();
-                if p.z <= AIRBORNE_ABOVE_M && v.norm() < LANDED_BELOW_MPS {
-                    true
-                } else if off > RETURN_DONE_WITHIN_M && p.z > AIRBORNE_ABOVE_M {
-                    // Over the spot first, at the height it is.
-                    let over = Vector3::new(spot[0], spot[1], p.z);
-                    return Guidance::Velocity(goto_velocity(&params, &p, &over, speed), zero());
-                } else {
-                    return Guidance::Velocity(landing_velocity(&params, &p, &spot), zero());
+                let landed = p.z <= AIRBORNE_ABOVE_M && v.norm() < LANDED_BELOW_MPS;
+                if !landed {
+                    let v = if off > RETURN_DONE_WITHIN_M && p.z > AIRBORNE_ABOVE_M {
+                        // Over the spot first, at the height it is.
+                        let over = Vector3::new(spot[0], spot[1], p.z);
+                        goto_velocity(&params, &p, &over, speed)
+                    } else {
+                        landing_velocity(&params, &p, &spot)
+                    };
+                    return Guidance::Velocity(v, zero());
                 }
             }
-            MissionItem::ReturnToLaunch => {
-                let n = l.mission_current;
-                l.mission_reached.push(n);
-                l.mission_current += 1;
-                change_mode(
-                    a,
-                    t_s,
-                    VehicleMode::ReturnToLaunch,
-                    format!("mission item {n}: return to launch"),
-                    changes,
-                );
-                return Guidance::Hold;
-            }
-        };
-        if done {
-            let n = l.mission_current;
-            l.mission_reached.push(n);
-            l.mission_current += 1;
-            l.arrived_at_s = None;
-            l.leg_from_m = p;
-            l.hold_at_m = p;
+            // Reached at once: the return takes over below.
+            MissionItem::ReturnToLaunch => {}
+        }
+        let n = l.mission_current;
+        l.mission_reached.push(n);
+        l.mission_current += 1;
+        l.arrived_at_s = None;
+        l.leg_from_m = p;
+        l.hold_at_m = p;
+        if item == MissionItem::ReturnToLaunch {
+            let reason = format!("mission item {n}: return to launch");
+            change_mode(a, t_s, VehicleMode::ReturnToLaunch, reason, changes);
+            return Guidance::Hold;
         }
     }
 }
 
-fn return_guidance(a: &mut Uav, _t_s: f64) -> Guidance {
+fn return_guidance(a: &mut Uav) -> Guidance {
     let p = a.measured_position_m;
     let params = a.link.params;
     let l = &mut a.link;

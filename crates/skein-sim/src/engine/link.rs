@@ -55,6 +55,13 @@ pub(super) struct LinkState {
 }
 
 impl LinkState {
+    /// The newest offboard setpoint, if not older than the offboard-loss timeout.
+    pub(super) fn fresh_offboard(&self, t_s: f64) -> Option<OffboardSetpoint> {
+        self.offboard
+            .filter(|(at, _)| t_s - at <= self.params.offboard_loss_timeout_s)
+            .map(|(_, sp)| sp)
+    }
+
     pub(super) fn new(hold_pid: PositionPid, at_m: Vector3<f64>, yaw_rad: f64) -> Self {
         Self {
             mode: VehicleMode::Auto,
@@ -187,11 +194,15 @@ impl super::Simulation {
         Some(a.outer.latest_received())
     }
 
-    /// Seconds since UAV `uav`'s last offboard setpoint (None: none yet, or no such
-    /// UAV). An autopilot refuses offboard without a fresh one (PX4 does).
-    pub fn offboard_setpoint_age_s(&self, uav: u32) -> Option<f64> {
-        let a = self.uavs.iter().find(|a| a.id == uav)?;
-        a.link.offboard.map(|(at, _)| self.time_s() - at)
+    /// Has UAV `uav` a fresh offboard setpoint (one within the offboard-loss
+    /// timeout)? An autopilot refuses offboard without one (PX4 does), and drops
+    /// out of offboard when it goes stale. `false` if there is no such UAV.
+    pub fn offboard_setpoint_fresh(&self, uav: u32) -> bool {
+        let t = self.time_s();
+        self.uavs
+            .iter()
+            .find(|a| a.id == uav)
+            .is_some_and(|a| a.link.fresh_offboard(t).is_some())
     }
 
     /// Takes off to `height_m` above the ground (None: home's height plus the
@@ -219,19 +230,21 @@ impl super::Simulation {
     /// Replaces UAV `uav`'s mission (flown from its first item in `Mission`).
     /// `false` if there is no such UAV.
     pub fn set_mission(&mut self, uav: u32, items: Vec<MissionItem>) -> bool {
-        self.link_mut(uav).map(|l| {
-            l.mission = items;
-            l.mission_current = 0;
-            l.mission_reached.clear();
-            l.mission_speed_mps = None;
-            l.arrived_at_s = None;
-        })
+        self.link_mut(uav)
+            .map(|l| {
+                l.mission = items;
+                l.mission_current = 0;
+                l.mission_reached.clear();
+                l.mission_speed_mps = None;
+                l.arrived_at_s = None;
+            })
+            .is_some()
     }
 
     /// Makes item `seq` the current one. `false` if there is no such UAV or item.
     pub fn set_mission_current(&mut self, uav: u32, seq: usize) -> bool {
         let here = self.telemetry(uav).map(|t| t.position_m);
-        match (self.link_mut_inner(uav), here) {
+        match (self.link_mut(uav), here) {
             (Some(l), Some(p)) if seq < l.mission.len() => {
                 l.mission_current = seq;
                 l.arrived_at_s = None;
@@ -256,7 +269,7 @@ impl super::Simulation {
 
     /// The mission items UAV `uav` has reached since the last call, oldest first.
     pub fn take_mission_reached(&mut self, uav: u32) -> Vec<usize> {
-        self.link_mut_inner(uav)
+        self.link_mut(uav)
             .map(|l| std::mem::take(&mut l.mission_reached))
             .unwrap_or_default()
     }
@@ -276,9 +289,7 @@ impl super::Simulation {
         params
             .check()
             .map_err(|f| format!("UAV {uav}: autopilot parameter {f}"))?;
-        let l = self
-            .link_mut_inner(uav)
-            .ok_or_else(|| format!("no UAV {uav}"))?;
+        let l = self.link_mut(uav).ok_or_else(|| format!("no UAV {uav}"))?;
         l.params = params;
         Ok(())
     }
@@ -291,18 +302,14 @@ impl super::Simulation {
     /// Sets UAV `uav`'s home (an autopilot sets it where it arms). `false` if
     /// there is no such UAV.
     pub fn set_home(&mut self, uav: u32, home_m: Vector3<f64>) -> bool {
-        self.link_mut(uav).map(|l| l.home_m = home_m)
+        self.link_mut(uav).map(|l| l.home_m = home_m).is_some()
     }
 
-    fn link_mut_inner(&mut self, uav: u32) -> Option<&mut LinkState> {
+    fn link_mut(&mut self, uav: u32) -> Option<&mut LinkState> {
         self.uavs
             .iter_mut()
             .find(|a| a.id == uav)
             .map(|a| &mut a.link)
-    }
-
-    fn link_mut(&mut self, uav: u32) -> LinkEdit<'_> {
-        LinkEdit(self.link_mut_inner(uav))
     }
 
     /// The mode changes since the last call.
@@ -329,15 +336,6 @@ impl super::Simulation {
             energy_j: a.energy.meter.total_j(),
             airborne: a.airframe.position().z > AIRBORNE_ABOVE_M,
         })
-    }
-}
-
-/// A UAV's link state to change, if there is such a UAV.
-struct LinkEdit<'a>(Option<&'a mut LinkState>);
-
-impl LinkEdit<'_> {
-    fn map(self, f: impl FnOnce(&mut LinkState)) -> bool {
-        self.0.map(f).is_some()
     }
 }
 
