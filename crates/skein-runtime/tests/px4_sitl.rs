@@ -44,9 +44,13 @@ fn serve(base: u16, gcs: u16, out: &Path, params: &[&str]) -> Child {
     cmd.spawn().unwrap()
 }
 
-/// Runs `args` to completion within `limit`, or fails with what it printed.
+/// Runs `cmd` to completion within `limit`; past it, kills its whole process
+/// group (MAVSDK-Python's mavsdk_server child too, which would otherwise hold
+/// its gRPC port for the next example).
 fn run_within(mut cmd: Command, limit: Duration) -> Output {
+    use std::os::unix::process::CommandExt;
     let child = cmd
+        .process_group(0)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -60,7 +64,9 @@ fn run_within(mut cmd: Command, limit: Duration) -> Output {
                 return;
             }
         }
-        let _ = Command::new("kill").arg(pid.to_string()).status();
+        let _ = Command::new("kill")
+            .args(["--", &format!("-{pid}")])
+            .status();
     });
     let out = child.wait_with_output().unwrap();
     let _ = watchdog.join();
