@@ -29,8 +29,14 @@ const LANDED_BELOW_MPS: f64 = 0.3;
 enum Guidance {
     /// The position PID on the hold point.
     Hold,
-    /// The velocity loop on this target, with this acceleration feed-forward.
+    /// The velocity loop on this target, with this acceleration feed-forward
+    /// (an offboard setpoint).
     Velocity(Vector3<f64>, Vector3<f64>),
+    /// The velocity loop on the autopilot's own target (take-off, mission,
+    /// return, land), its proportional part on half the target: the response
+    /// to a step is then first order, 1/(1 + s), so it never passes the target
+    /// and the speed limits hold.
+    Navigate(Vector3<f64>),
     /// This acceleration as it is (an offboard acceleration setpoint alone).
     Acceleration(Vector3<f64>),
 }
@@ -54,6 +60,8 @@ pub(super) fn linked_command(
         }
     }
     let v = a.airframe.velocity();
+    let height_m = a.airframe.position().z;
+    let on_ground = height_m <= AIRBORNE_ABOVE_M;
     let accel = match guidance {
         Guidance::Hold => {
             let p = a.measured_position_m;
@@ -66,22 +74,49 @@ pub(super) fn linked_command(
             l.hold_pid.update(dt_s, &p, &v, &hold)
         }
         Guidance::Velocity(target, feed_forward) => {
-            let l = &mut a.link;
-            let e = target - v;
-            let i = (l.velocity_integral_mps + e * dt_s)
-                .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
-            l.velocity_integral_mps = i;
-            feed_forward + e * SETPOINT_VELOCITY_GAIN_PER_S + i * SETPOINT_VELOCITY_INTEGRAL_PER_S2
+            feed_forward + velocity_loop(&mut a.link, &target, &target, &v, dt_s, on_ground)
+        }
+        Guidance::Navigate(target) => {
+            let proportional = target * NAVIGATE_SETPOINT_WEIGHT;
+            velocity_loop(&mut a.link, &proportional, &target, &v, dt_s, on_ground)
         }
         Guidance::Acceleration(accel) => accel,
     };
     let accel = skein_vehicle::position::saturate_accel(
-        accel,
+        super::outer::level_on_the_ground(accel, height_m),
         a.inner.max_horizontal_accel_mps2(),
         vertical_limit_mps2,
     );
     (accel, a.link.hold_yaw_rad)
 }
+
+/// The autopilot's velocity PI: the proportional part on `proportional_target`
+/// minus the velocity, the integral on `target` minus the velocity (on the
+/// ground, where only the vertical command is flown, the vertical error only).
+fn velocity_loop(
+    l: &mut super::link::LinkState,
+    proportional_target: &Vector3<f64>,
+    target: &Vector3<f64>,
+    v: &Vector3<f64>,
+    dt_s: f64,
+    on_ground: bool,
+) -> Vector3<f64> {
+    let mut e = target - v;
+    if on_ground {
+        e.x = 0.0;
+        e.y = 0.0;
+    }
+    let i = (l.velocity_integral_mps + e * dt_s)
+        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+    l.velocity_integral_mps = i;
+    (proportional_target - v) * SETPOINT_VELOCITY_GAIN_PER_S + i * SETPOINT_VELOCITY_INTEGRAL_PER_S2
+}
+
+/// The weight of the target in the proportional part of [`Guidance::Navigate`]:
+/// with the loop's gains (2 /s, 1 /s² on a vehicle that integrates the
+/// acceleration) the closed loop is (2b·s + 1)/(s + 1)², which b = ½ makes
+/// 1/(s + 1) (b = 1 overshoots a step by 14 %).
+const NAVIGATE_SETPOINT_WEIGHT: f64 = 0.5;
 
 fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
     let p = a.measured_position_m;
@@ -109,7 +144,7 @@ fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
         },
         VehicleMode::Land => {
             let spot = a.link.hold_at_m.xy();
-            Guidance::Velocity(landing_velocity(&params, &p, &[spot.x, spot.y]), zero())
+            Guidance::Navigate(landing_velocity(&params, &p, &[spot.x, spot.y]))
         }
         VehicleMode::Takeoff => {
             let target = a.link.target_m;
@@ -124,7 +159,7 @@ fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
                 a.link.hold_at_m = target;
                 return Guidance::Hold;
             }
-            Guidance::Velocity(climb_velocity(&params, &p, &target), zero())
+            Guidance::Navigate(climb_velocity(&params, &p, &target))
         }
         VehicleMode::Mission => mission_guidance(a, t_s, changes),
         VehicleMode::ReturnToLaunch => return_guidance(a),
@@ -222,7 +257,7 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
             MissionItem::Takeoff { altitude_m } => {
                 let target = Vector3::new(l.leg_from_m.x, l.leg_from_m.y, altitude_m);
                 if (altitude_m - p.z).abs() >= TAKEOFF_DONE_WITHIN_M {
-                    return Guidance::Velocity(climb_velocity(&params, &p, &target), zero());
+                    return Guidance::Navigate(climb_velocity(&params, &p, &target));
                 }
             }
             MissionItem::Waypoint {
@@ -244,7 +279,7 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
                 }
                 if !l.arrived_at_s.is_some_and(|at| t_s - at >= hold_s.max(0.0)) {
                     let v = goto_velocity(&params, &p, &position_m, speed);
-                    return Guidance::Velocity(v, zero());
+                    return Guidance::Navigate(v);
                 }
             }
             MissionItem::Land { at_m } => {
@@ -259,7 +294,7 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
                     } else {
                         landing_velocity(&params, &p, &spot)
                     };
-                    return Guidance::Velocity(v, zero());
+                    return Guidance::Navigate(v);
                 }
             }
             // Reached at once: the return takes over below.
@@ -292,7 +327,7 @@ fn return_guidance(a: &mut Uav) -> Guidance {
                     l.return_phase = ReturnPhase::Home;
                     continue;
                 }
-                return Guidance::Velocity(climb_velocity(&params, &p, &target), zero());
+                return Guidance::Navigate(climb_velocity(&params, &p, &target));
             }
             ReturnPhase::Home => {
                 let target = Vector3::new(home.x, home.y, l.target_m.z);
@@ -301,7 +336,7 @@ fn return_guidance(a: &mut Uav) -> Guidance {
                     continue;
                 }
                 let speed = params.cruise_speed_mps;
-                return Guidance::Velocity(goto_velocity(&params, &p, &target, speed), zero());
+                return Guidance::Navigate(goto_velocity(&params, &p, &target, speed));
             }
             ReturnPhase::Land => {
                 l.hold_at_m = Vector3::new(home.x, home.y, p.z);

@@ -414,7 +414,8 @@ mod tests {
 
     #[test]
     fn on_the_ground_a_policy_command_is_flown_vertical_only() {
-        let policy = |z_m| super::super::outer::policy_command(Vector3::new(3.0, -2.0, 1.0), z_m);
+        let policy =
+            |z_m| super::super::outer::level_on_the_ground(Vector3::new(3.0, -2.0, 1.0), z_m);
         assert_eq!(policy(0.0), Vector3::new(0.0, 0.0, 1.0));
         assert_eq!(policy(0.5), Vector3::new(3.0, -2.0, 1.0));
     }

@@ -16,6 +16,8 @@
 //! vehicle. The clock and the order of the phases are here.
 
 mod autopilot;
+#[cfg(test)]
+mod autopilot_tests;
 mod batch;
 mod build;
 mod judge;

@@ -1,0 +1,192 @@
+//! The autopilot of a linked UAV, on the quadrotor plant of every preset:
+//! take-off, PX4's two-stage landing, a mission that ends in a return, offboard
+//! freshness.
+
+use crate::record::NullRecorder;
+use crate::scenario::ControllerKind;
+use crate::vehicle_link::{AutopilotParams, MissionItem, VehicleMode};
+use crate::Simulation;
+use nalgebra::Vector3;
+use skein_vehicle::Preset;
+
+/// One `preset` vehicle on the ground at (0, 0), holding (a vehicle a link flies).
+fn on_the_ground(preset: Preset, duration_s: f64) -> Simulation {
+    let mut s = super::hover_line(ControllerKind::PositionPid, &[0.0], 2.0);
+    s.vehicle_preset = preset;
+    s.vehicle = preset.params();
+    s.controller = crate::scenario::ControllerSpec::default_for(&s.vehicle);
+    s.controller.kind = ControllerKind::PositionPid;
+    s.uavs[0].start_m = Vector3::zeros();
+    s.duration_s = duration_s;
+    Simulation::new(s).unwrap().with_mode(VehicleMode::Hold)
+}
+
+fn run_until(sim: &mut Simulation, t_s: f64, mut each: impl FnMut(&Simulation)) {
+    while sim.time_s() < t_s {
+        assert!(
+            sim.step(&mut NullRecorder).unwrap(),
+            "ended at {}",
+            sim.time_s()
+        );
+        each(sim);
+    }
+}
+
+#[test]
+fn the_landing_speed_has_px4s_two_stages() {
+    let p = AutopilotParams::default();
+    assert_eq!(p.landing_descent_mps(20.0), p.max_descent_mps);
+    assert_eq!(p.landing_descent_mps(10.0), p.max_descent_mps);
+    assert_eq!(p.landing_descent_mps(2.0), p.land_speed_mps);
+    let mid = p.landing_descent_mps(7.5);
+    assert!((mid - 0.5 * (p.max_descent_mps + p.land_speed_mps)).abs() < 1e-12);
+    assert!(p.check().is_ok());
+    let bad = AutopilotParams {
+        land_speed_mps: 0.0,
+        ..p
+    };
+    assert_eq!(bad.check(), Err("land_speed_mps"));
+}
+
+#[test]
+fn a_take_off_climbs_to_its_height_holds_and_a_landing_touches_down_slowly() {
+    for preset in Preset::ALL {
+        take_off_and_land(preset);
+    }
+}
+
+fn take_off_and_land(preset: Preset) {
+    let mut sim = on_the_ground(preset, 70.0);
+    let mut params = sim.autopilot_params(1).unwrap();
+    params.takeoff_altitude_m = 20.0;
+    sim.set_autopilot_params(1, params).unwrap();
+    assert!(sim.take_off(1, None, "test"));
+    let mut climb_max: f64 = 0.0;
+    run_until(&mut sim, 25.0, |s| {
+        climb_max = climb_max.max(s.telemetry(1).unwrap().velocity_mps.z)
+    });
+    let t = sim.telemetry(1).unwrap();
+    assert_eq!(t.mode, VehicleMode::Hold);
+    assert!(
+        (t.position_m.z - 20.0).abs() < 0.3,
+        "{preset:?}: {}",
+        t.position_m.z
+    );
+    assert!(
+        t.position_m.xy().norm() < 0.3,
+        "{preset:?}: {}",
+        t.position_m
+    );
+    // MPC_TKO_SPEED 1.5 m/s, reached and not passed.
+    assert!(
+        climb_max > 1.4 && climb_max < 1.55,
+        "{preset:?}: {climb_max}"
+    );
+    eprintln!("{preset:?}: take-off climb at most {climb_max:.2} m/s");
+    let changes = sim.take_mode_changes();
+    assert_eq!(changes.last().unwrap().reason, "take-off altitude reached");
+    // Land: fast above 10 m, the land speed below 5 m.
+    assert!(sim.set_mode(1, VehicleMode::Land, "test"));
+    let (mut high, mut low): (f64, f64) = (0.0, 0.0);
+    run_until(&mut sim, 60.0, |s| {
+        let t = s.telemetry(1).unwrap();
+        if t.position_m.z > 10.5 {
+            high = high.max(-t.velocity_mps.z);
+        } else if t.position_m.z < 4.0 {
+            low = low.max(-t.velocity_mps.z);
+        }
+    });
+    eprintln!("{preset:?}: landing at most {high:.2} m/s above 10.5 m, {low:.2} m/s below 4 m");
+    // MPC_Z_VEL_MAX_DN 1.5 m/s up high, MPC_LAND_SPEED 0.7 m/s low.
+    assert!(high > 1.4 && high < 1.55, "{preset:?}: {high}");
+    assert!(low > 0.5 && low < 0.85, "{preset:?}: {low}");
+    assert!(!sim.telemetry(1).unwrap().airborne, "{preset:?}");
+}
+
+#[test]
+fn a_mission_flies_its_items_in_order_and_its_return_lands_home() {
+    for preset in Preset::ALL {
+        fly_mission(preset);
+    }
+}
+
+fn fly_mission(preset: Preset) {
+    let mut sim = on_the_ground(preset, 90.0);
+    let mut params = sim.autopilot_params(1).unwrap();
+    params.return_altitude_m = 8.0;
+    params.acceptance_radius_m = 1.0;
+    sim.set_autopilot_params(1, params).unwrap();
+    sim.set_home(1, Vector3::zeros());
+    let wp = |x: f64, y: f64| MissionItem::Waypoint {
+        position_m: Vector3::new(x, y, 5.0),
+        acceptance_radius_m: None,
+        hold_s: 0.0,
+        yaw_rad: None,
+    };
+    let items = vec![
+        MissionItem::Takeoff { altitude_m: 5.0 },
+        MissionItem::ChangeSpeed { speed_mps: 3.0 },
+        wp(10.0, 0.0),
+        wp(10.0, 10.0),
+        MissionItem::ReturnToLaunch,
+    ];
+    assert!(sim.set_mission(1, items));
+    assert!(sim.set_mode(1, VehicleMode::Mission, "test"));
+    let mut reached = Vec::new();
+    let mut top: f64 = 0.0;
+    let mut fastest: f64 = 0.0;
+    run_until(&mut sim, 80.0, |s| {
+        let t = s.telemetry(1).unwrap();
+        top = top.max(t.position_m.z);
+        if t.mode == VehicleMode::Mission {
+            fastest = fastest.max(t.velocity_mps.xy().norm());
+        }
+    });
+    reached.extend(sim.take_mission_reached(1));
+    assert_eq!(reached, vec![0, 1, 2, 3, 4], "{preset:?}");
+    let (_, progress) = sim.mission(1).unwrap();
+    assert_eq!((progress.current, progress.count), (5, 5));
+    let t = sim.telemetry(1).unwrap();
+    assert_eq!(t.mode, VehicleMode::ReturnToLaunch, "{preset:?}");
+    // The return climbed to RTL_RETURN_ALT, and landed home.
+    assert!((top - 8.0).abs() < 0.5, "{preset:?}: {top}");
+    let home = t.position_m.xy().norm();
+    assert!(!t.airborne && home < 0.5, "{preset:?}: {}", t.position_m);
+    // The change-speed item held the legs to 3 m/s.
+    assert!(fastest > 2.5 && fastest < 3.05, "{preset:?}: {fastest}");
+    eprintln!("{preset:?}: mission top {top:.2} m, fastest leg {fastest:.2} m/s, landed {home:.3} m from home");
+}
+
+#[test]
+fn offboard_is_fresh_only_within_the_loss_timeout() {
+    let mut sim = on_the_ground(Preset::Iris, 10.0);
+    assert!(!sim.offboard_setpoint_fresh(1));
+    sim.set_offboard_setpoint(1, Default::default());
+    assert!(sim.offboard_setpoint_fresh(1));
+    let timeout = sim.autopilot_params(1).unwrap().offboard_loss_timeout_s;
+    run_until(&mut sim, timeout + 0.01, |_| {});
+    assert!(!sim.offboard_setpoint_fresh(1));
+    assert!(!sim.offboard_setpoint_fresh(9));
+}
+
+/// A mission whose first item is a waypoint up and away, started on the ground
+/// (MAVSDK's mission example does this): the vehicle lifts off level, then
+/// flies to it. (Tilted against the ground contact, it never left it.)
+#[test]
+fn a_mission_from_the_ground_to_a_waypoint_up_and_away_gets_there() {
+    for preset in Preset::ALL {
+        let mut sim = on_the_ground(preset, 40.0);
+        let items = vec![MissionItem::Waypoint {
+            position_m: Vector3::new(0.0, 30.0, 25.0),
+            acceptance_radius_m: Some(1.0),
+            hold_s: 0.0,
+            yaw_rad: None,
+        }];
+        assert!(sim.set_mission(1, items));
+        assert!(sim.set_mode(1, VehicleMode::Mission, "test"));
+        run_until(&mut sim, 35.0, |_| {});
+        assert_eq!(sim.take_mission_reached(1), vec![0], "{preset:?}");
+        let p = sim.telemetry(1).unwrap().position_m;
+        assert!((p - Vector3::new(0.0, 30.0, 25.0)).norm() < 1.0, "{preset:?}: {p}");
+    }
+}
