@@ -187,6 +187,9 @@ fn a_mission_from_the_ground_to_a_waypoint_up_and_away_gets_there() {
         run_until(&mut sim, 35.0, |_| {});
         assert_eq!(sim.take_mission_reached(1), vec![0], "{preset:?}");
         let p = sim.telemetry(1).unwrap().position_m;
-        assert!((p - Vector3::new(0.0, 30.0, 25.0)).norm() < 1.0, "{preset:?}: {p}");
+        assert!(
+            (p - Vector3::new(0.0, 30.0, 25.0)).norm() < 1.0,
+            "{preset:?}: {p}"
+        );
     }
 }
