@@ -1,12 +1,14 @@
 //! The link through which a Skein controller flies a real vehicle: telemetry in
 //! (LOCAL_POSITION_NED and ATTITUDE), acceleration setpoints out
-//! (SET_POSITION_TARGET_LOCAL_NED), heartbeats, commands when asked, and the
-//! failsafe that stops commanding when something is wrong.
+//! (SET_POSITION_TARGET_LOCAL_NED), heartbeats, commands when asked, the
+//! autopilot's identity and home (AUTOPILOT_VERSION, HOME_POSITION) when it
+//! offers them, and the failsafe that stops commanding when something is wrong.
 
+use crate::identity::{self, AutopilotIdentity, HomeReport};
 use crate::link::{header, open, Connection, Incoming, Signing};
 use crate::messages::{self, external_state, VehicleRequest};
 use mavlink::dialects::common::{
-    MavMessage, ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
+    MavAutopilot, MavMessage, ATTITUDE_DATA, HEARTBEAT_DATA, LOCAL_POSITION_NED_DATA,
 };
 use mavlink::MavConnection;
 use nalgebra::Vector3;
@@ -18,6 +20,11 @@ use std::time::Instant;
 /// The system id the bridge speaks as (a companion computer's usual id is the
 /// vehicle's; MAVSDK uses 245, QGroundControl 255). Component 1.
 pub const BRIDGE_SYSTEM_ID: u8 = 245;
+
+/// How many times the bridge asks for AUTOPILOT_VERSION, and for HOME_POSITION
+/// (again after the vehicle arms, which sets home), before taking no answer as
+/// "not offered". Once per [`AutopilotLink::ask_identity`] call.
+pub const IDENTITY_REQUESTS: u32 = 5;
 
 /// A vehicle's autopilot, as the bridge sees it.
 pub struct AutopilotLink {
@@ -31,6 +38,15 @@ pub struct AutopilotLink {
     pub vehicle_system: Option<u8>,
     pub received: u64,
     pub setpoints_sent: u64,
+    /// AUTOPILOT_VERSION, once it came.
+    pub identity: Option<AutopilotIdentity>,
+    /// The latest HOME_POSITION (streamed or asked for).
+    pub home: Option<HomeReport>,
+    version_asked: u32,
+    home_asked: u32,
+    /// No HOME_POSITION since the start or since the vehicle armed.
+    home_wanted: bool,
+    armed_seen: bool,
 }
 
 impl AutopilotLink {
@@ -52,6 +68,12 @@ impl AutopilotLink {
             vehicle_system: None,
             received: 0,
             setpoints_sent: 0,
+            identity: None,
+            home: None,
+            version_asked: 0,
+            home_asked: 0,
+            home_wanted: true,
+            armed_seen: false,
         };
         // A `udpout` link has to speak first for a `udpin` autopilot to answer.
         link.send_heartbeat();
@@ -72,8 +94,55 @@ impl AutopilotLink {
                     self.vehicle_system = self.vehicle_system.or(system);
                     self.heartbeat = Some((inc.at, m));
                 }
+                MavMessage::AUTOPILOT_VERSION(m) if self.is_vehicle(system) => {
+                    let family = self
+                        .heartbeat
+                        .as_ref()
+                        .map_or(MavAutopilot::MAV_AUTOPILOT_GENERIC, |(_, hb)| hb.autopilot);
+                    self.identity = Some(identity::autopilot_identity(family, &m));
+                }
+                MavMessage::HOME_POSITION(m) if self.is_vehicle(system) => {
+                    self.home = Some(identity::home_in_world(&m, &self.origin_m));
+                    self.home_wanted = false;
+                }
                 _ => {}
             }
+        }
+        // Home is set at arming: ask again once the vehicle is armed (keeping
+        // the one before until the new one comes).
+        if self.vehicle_armed() && !self.armed_seen {
+            self.armed_seen = true;
+            self.home_asked = 0;
+            self.home_wanted = true;
+        }
+    }
+
+    /// Whether a message from `system` is the vehicle's (the first heartbeat
+    /// named it; before that nothing is).
+    fn is_vehicle(&self, system: Option<u8>) -> bool {
+        self.vehicle_system.is_some() && system == self.vehicle_system
+    }
+
+    /// Asks for what has not come yet: AUTOPILOT_VERSION and HOME_POSITION, each
+    /// at most [`IDENTITY_REQUESTS`] times (counted per call: call it once a
+    /// second). Nothing before the vehicle's first heartbeat.
+    pub fn ask_identity(&mut self) {
+        let Some(target) = self.vehicle_system else {
+            return;
+        };
+        let ask = |id: u32| {
+            let c = identity::request_message(target, id);
+            let _ = self
+                .conn
+                .send(&header(BRIDGE_SYSTEM_ID), &MavMessage::COMMAND_LONG(c));
+        };
+        if self.identity.is_none() && self.version_asked < IDENTITY_REQUESTS {
+            self.version_asked += 1;
+            ask(identity::AUTOPILOT_VERSION_ID);
+        }
+        if self.home_wanted && self.home_asked < IDENTITY_REQUESTS {
+            self.home_asked += 1;
+            ask(identity::HOME_POSITION_ID);
         }
     }
 

@@ -6,6 +6,7 @@
 
 pub mod bridge;
 pub mod frames;
+pub mod identity;
 pub mod link;
 pub mod messages;
 pub mod server;

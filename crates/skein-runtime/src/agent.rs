@@ -82,6 +82,17 @@ pub struct VehicleLinkReport {
     pub failsafes: Vec<FailsafeEvent>,
     /// The autopilot's mode at the end, as its heartbeat said.
     pub final_mode: Option<String>,
+    /// Its AUTOPILOT_VERSION, if it offered one.
+    #[serde(default)]
+    pub autopilot: Option<skein_mavlink::identity::AutopilotIdentity>,
+    /// Its latest HOME_POSITION, if it offered one (asked again after arming).
+    #[serde(default)]
+    pub home: Option<skein_mavlink::identity::HomeReport>,
+    /// What the bridge found wrong with what the autopilot said about itself
+    /// (also printed): no SET_POSITION_TARGET_LOCAL_NED capability, a home far
+    /// from the UAV's start in the scenario.
+    #[serde(default)]
+    pub warnings: Vec<String>,
 }
 
 /// A frame as it came off the network, stamped on arrival.
@@ -162,6 +173,11 @@ struct Vehicle {
     failsafe: skein_mavlink::bridge::Failsafe,
     /// The UAV's slot offset from the leader (for the failsafe's slot distance).
     offset_m: nalgebra::Vector3<f64>,
+    /// Where the UAV starts in the scenario (home should be there).
+    start_m: nalgebra::Vector3<f64>,
+    /// Identity checked, home warned about (each once).
+    identity_checked: bool,
+    home_warned: bool,
     /// Plant ticks per second, per setpoint, and before the start-up requests.
     plant_hz: u64,
     setpoint_div: u64,
@@ -300,6 +316,8 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         r.messages_received = v.link.received;
         r.setpoints_sent = v.link.setpoints_sent;
         r.final_mode = v.link.vehicle_mode().map(|m| m.name().to_string());
+        r.autopilot = v.link.identity.clone();
+        r.home = v.link.home.clone();
     }
     let summary = sim.summary();
     report.status = summary.status;
@@ -334,6 +352,9 @@ fn open_vehicle(opts: &AgentOptions) -> Result<Option<Vehicle>> {
         link,
         failsafe: skein_mavlink::bridge::Failsafe::new(v.failsafe),
         offset_m: u.offset_m,
+        start_m: u.start_m,
+        identity_checked: false,
+        home_warned: false,
         plant_hz,
         setpoint_div: (plant_hz as f64 / v.setpoint_rate_hz).round().max(1.0) as u64,
         start_tick: plant_hz / 5,
@@ -478,11 +499,15 @@ fn drive_vehicle(
     vehicle_state: Option<&(skein_sim::ExternalState, f64)>,
     report: &mut AgentReport,
 ) {
+    if tick.is_multiple_of(v.plant_hz) {
+        check_identity(v, sim.member_uav().unwrap_or_default(), report);
+    }
     let (plant_hz, setpoint_div, start_tick) = (v.plant_hz, v.setpoint_div, v.start_tick);
     let (link, failsafe, o) = (&mut v.link, &mut v.failsafe, &v.options);
     let t = sim.time_s();
     if tick.is_multiple_of(plant_hz) {
         link.send_heartbeat();
+        link.ask_identity();
         if failsafe.tripped().is_some() && link.vehicle_mode() != Some(o.failsafe.action.mode()) {
             link.request(VehicleRequest::Mode(o.failsafe.action.mode()));
         }
@@ -531,6 +556,29 @@ fn drive_vehicle(
     }
     if failsafe.tripped().is_none() && vehicle_state.is_some() {
         link.send_setpoint(&cmd);
+    }
+}
+
+/// Looks at what the autopilot said about itself, once each: whether it takes
+/// the setpoints the bridge sends, whether its home is at the UAV's start.
+fn check_identity(v: &mut Vehicle, uav: u32, report: &mut AgentReport) {
+    use skein_mavlink::identity::{capability_warning, home_warning};
+    let mut warnings = Vec::new();
+    if let (false, Some(id)) = (v.identity_checked, v.link.identity.as_ref()) {
+        v.identity_checked = true;
+        warnings.extend(capability_warning(id));
+    }
+    if let (false, Some(home)) = (v.home_warned, v.link.home.as_ref()) {
+        if let Some(w) = home_warning(home, &v.start_m) {
+            v.home_warned = true;
+            warnings.push(w);
+        }
+    }
+    for w in warnings {
+        eprintln!("UAV {uav}: warning: {w}");
+        if let Some(r) = report.vehicle.as_mut() {
+            r.warnings.push(w);
+        }
     }
 }
 

@@ -309,3 +309,104 @@ fn pymavlink_sees_every_vehicle_and_moves_one() {
     );
     assert_eq!(r["mode_after_stop"], "LOITER", "{r}");
 }
+
+/// The agent command lines docs/mavlink.md gives for flying `skein serve` on PX4
+/// SITL's layout (vehicle i sends to BASE+i; the bridge listens there, `udpin`),
+/// both agents on one Zenoh network and one epoch; the bridge reads each
+/// vehicle's AUTOPILOT_VERSION and HOME_POSITION.
+#[test]
+fn agents_fly_serve_on_the_px4_layout_and_read_its_identity_and_home() {
+    let _g = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let out = out_dir("mavlink-px4-layout");
+    let (base, gcs) = (36540u16, 36550u16);
+    let (duration, settle) = (30.0, 15.0);
+    let mut vehicles = Command::new(exe())
+        .arg("serve")
+        .arg(scenario("pair-hover-self.toml"))
+        .args(["--mode", "hold", "--base-port", &base.to_string()])
+        .args(["--gcs-port", &gcs.to_string()])
+        .args(["--duration", &(duration + 15.0).to_string()])
+        .arg("--out")
+        .arg(out.join("vehicles"))
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let key = out.join("formation.key");
+    std::fs::write(&key, "42".repeat(32)).unwrap();
+    let zenoh = format!(
+        "tcp/127.0.0.1:{}",
+        skein_runtime::network::free_loopback_port().unwrap()
+    );
+    let epoch = skein_runtime::agent::unix_now_ns() + 3_000_000_000;
+    let agents: Vec<Child> = [(1u32, "--listen"), (2, "--connect")]
+        .into_iter()
+        .map(|(uav, role)| {
+            Command::new(exe())
+                .arg("agent")
+                .arg(scenario("pair-hover-self.toml"))
+                .args(["--uav", &uav.to_string()])
+                .arg("--key")
+                .arg(&key)
+                .arg("--out")
+                .arg(out.join(format!("uav-{uav}")))
+                .args([role, &zenoh, "--epoch-unix-ns", &epoch.to_string()])
+                .args(["--duration", &duration.to_string()])
+                .args(["--settle", &settle.to_string()])
+                .args([
+                    "--vehicle",
+                    &format!("mavlink:udpin:127.0.0.1:{}", base + uav as u16 - 1),
+                    "--arm",
+                    "--offboard",
+                ])
+                .stderr(Stdio::null())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for mut a in agents {
+        assert!(a.wait().unwrap().success());
+    }
+    let _ = Command::new("kill")
+        .args(["-TERM", &vehicles.id().to_string()])
+        .status();
+    let _ = vehicles.wait();
+
+    let sc = load_for_runtime(&scenario("pair-hover-self.toml"), None, None).unwrap();
+    for u in &sc.uavs {
+        let r = read_json(&out.join(format!("uav-{}/runtime.json", u.id)));
+        let v = &r["vehicle"];
+        assert_eq!(v["failsafes"], serde_json::json!([]), "{v}");
+        assert_eq!(v["final_mode"], "offboard", "{v}");
+        assert_eq!(v["warnings"], serde_json::json!([]), "{v}");
+        let id = &v["autopilot"];
+        assert_eq!(id["autopilot"], "px4", "{id}");
+        assert_eq!(
+            id["flight_sw_version"],
+            format!("{} official", env!("CARGO_PKG_VERSION"))
+        );
+        assert_eq!(id["flight_custom_version"], "skein");
+        assert_eq!(id["uid"], u.id);
+        assert_eq!(id["takes_local_ned_setpoints"], true);
+        assert!(
+            id["capabilities"]
+                .as_array()
+                .unwrap()
+                .contains(&"MISSION_INT".into()),
+            "{id}"
+        );
+        // Home: set where the vehicle armed, on the ground at its start.
+        let home = &v["home"]["position_m"];
+        let at = |k: usize| home[k].as_f64().unwrap();
+        let off = ((at(0) - u.start_m.x).powi(2) + (at(1) - u.start_m.y).powi(2)).sqrt();
+        eprintln!("UAV {}: home {home} ({off:.3} m from its start)", u.id);
+        assert!(off < 0.1 && at(2).abs() < 0.1, "{home}");
+        let lat = v["home"]["latitude_deg"].as_f64().unwrap();
+        assert!((lat - 47.397742).abs() < 1e-4, "{lat}");
+        // And it flew: the formation as the agent saw it.
+        let s = read_json(&out.join(format!("uav-{}/summary.json", u.id)));
+        assert_eq!(s["status"], "completed", "{}", s["status_detail"]);
+        let err = s["uavs"][0]["formation_error_final_m"].as_f64().unwrap();
+        eprintln!("UAV {}: final formation error {err:.4} m", u.id);
+        assert!(err < 0.1, "{s}");
+    }
+}

@@ -370,5 +370,10 @@ mod tests {
             parts.next().unwrap().parse::<u32>().unwrap()
         );
         assert_eq!(v & 0xff, 255);
+        // As the bridge reads it back.
+        assert_eq!(
+            crate::identity::version_string(v),
+            format!("{} official", env!("CARGO_PKG_VERSION"))
+        );
     }
 }
