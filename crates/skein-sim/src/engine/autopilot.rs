@@ -59,6 +59,7 @@ pub(super) fn linked_command(
             break;
         }
     }
+    hand_over_to_the_mass_estimate(a);
     let v = a.airframe.velocity();
     let height_m = a.airframe.position().z;
     let on_ground = height_m <= AIRBORNE_ABOVE_M;
@@ -88,6 +89,31 @@ pub(super) fn linked_command(
         vertical_limit_mps2,
     );
     (accel, a.link.hold_yaw_rad)
+}
+
+/// As PX4 does when its hover-thrust estimate changes
+/// (`PositionControl::updateHoverThrust`): the velocity integral gives up what
+/// the inner loop's mass estimate has taken over, so the thrust for the same
+/// command stays where it was. Without it, the integral that had made up for a
+/// heavier vehicle and the estimate that then learns the same mass add up: a
+/// take-off at +20 % mass climbed at 1.68–1.71 m/s for MPC_TKO_SPEED 1.5.
+fn hand_over_to_the_mass_estimate(a: &mut Uav) {
+    let mass_kg = a.inner.mass_estimate_kg();
+    let l = &mut a.link;
+    if let Some(before_kg) = l.integral_mass_kg.filter(|m| *m > 0.0 && mass_kg > 0.0) {
+        // Thrust ∝ m (a + g): keep m (a + g) as the mass estimate moves.
+        let specific_mps2 = a.command.accel_mps2 + Vector3::new(0.0, 0.0, a.inner.gravity_mps2());
+        let shift = specific_mps2 * (before_kg / mass_kg - 1.0) / SETPOINT_VELOCITY_INTEGRAL_PER_S2;
+        for k in 0..3 {
+            let i = l.velocity_integral_mps[k];
+            // Only what the integral holds is handed over: toward zero, not past it.
+            if i * shift[k] < 0.0 {
+                let moved = i + shift[k];
+                l.velocity_integral_mps[k] = if moved * i < 0.0 { 0.0 } else { moved };
+            }
+        }
+    }
+    l.integral_mass_kg = Some(mass_kg);
 }
 
 /// The autopilot's velocity PI: the proportional part on `proportional_target`
@@ -305,7 +331,13 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
         l.mission_current += 1;
         l.arrived_at_s = None;
         l.leg_from_m = p;
-        l.hold_at_m = p;
+        // What to hold if the mission ends here: the item's own point (PX4
+        // loiters at the last waypoint, not where its acceptance radius was met).
+        l.hold_at_m = match item {
+            MissionItem::Waypoint { position_m, .. } => position_m,
+            MissionItem::Takeoff { altitude_m } => Vector3::new(p.x, p.y, altitude_m),
+            _ => p,
+        };
         if item == MissionItem::ReturnToLaunch {
             let reason = format!("mission item {n}: return to launch");
             change_mode(a, t_s, VehicleMode::ReturnToLaunch, reason, changes);

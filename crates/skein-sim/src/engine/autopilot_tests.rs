@@ -184,12 +184,146 @@ fn a_mission_from_the_ground_to_a_waypoint_up_and_away_gets_there() {
         }];
         assert!(sim.set_mission(1, items));
         assert!(sim.set_mode(1, VehicleMode::Mission, "test"));
-        run_until(&mut sim, 35.0, |_| {});
+        run_until(&mut sim, 38.0, |_| {});
         assert_eq!(sim.take_mission_reached(1), vec![0], "{preset:?}");
+        // The mission over, it holds at the waypoint (not where it came within
+        // the acceptance radius: 0.98–0.99 m short, before).
         let p = sim.telemetry(1).unwrap().position_m;
-        assert!(
-            (p - Vector3::new(0.0, 30.0, 25.0)).norm() < 1.0,
-            "{preset:?}: {p}"
-        );
+        let off = (p - Vector3::new(0.0, 30.0, 25.0)).norm();
+        eprintln!("{preset:?}: the mission over, {off:.3} m from its last waypoint");
+        assert!(off < 0.1, "{preset:?}: {p}");
+    }
+}
+
+/// One model error of the grid the autopilot is flown over.
+#[derive(Debug, Clone, Copy)]
+struct ModelError {
+    mass_scale: f64,
+    inertia_scale: f64,
+    wind_east_mps: f64,
+    noise: bool,
+}
+
+fn model_errors() -> Vec<ModelError> {
+    let mut grid = Vec::new();
+    for mass_scale in [0.8, 1.2] {
+        for inertia_scale in [0.8, 1.2] {
+            for wind_east_mps in [0.0, 5.0] {
+                grid.push(ModelError {
+                    mass_scale,
+                    inertia_scale,
+                    wind_east_mps,
+                    noise: wind_east_mps > 0.0,
+                });
+            }
+        }
+    }
+    grid
+}
+
+fn on_the_ground_with(preset: Preset, duration_s: f64, e: ModelError) -> Simulation {
+    let mut s = on_the_ground(preset, duration_s).scenario().clone();
+    s.disturbance.mass_scale = e.mass_scale;
+    s.disturbance.inertia_scale = e.inertia_scale;
+    s.disturbance.wind_mps = Vector3::new(e.wind_east_mps, 0.0, 0.0);
+    if e.noise {
+        s.disturbance.accel_noise_mps2 = 0.05;
+        s.disturbance.position_noise_m = 0.01;
+        s.disturbance.position_latency_ms = 20.0;
+    }
+    Simulation::new(s).unwrap().with_mode(VehicleMode::Hold)
+}
+
+/// Every preset over mass and inertia ±20 % (the controller knows the nominal
+/// values), with and without a 5 m/s wind, sensor noise and 20 ms of position
+/// latency: a take-off to 12 m and a landing, then a mission (take-off,
+/// 3 m/s, a waypoint held 10 s, return at 8 m). Worst measured: climb 1.59 m/s
+/// (M300 at −20 % mass; 1.50–1.51 at +20 %, which climbed at 1.68–1.71 before
+/// the integral handed over to the mass estimate), hold 9 mm, the last landing
+/// stage 0.74 m/s, landed 46 mm off, a 3.02 m/s leg, held 63 mm from the
+/// waypoint, the return's last stage 0.71 m/s, landed 53 mm from home.
+#[test]
+fn the_autopilot_holds_its_limits_under_model_errors() {
+    for preset in Preset::ALL {
+        for e in model_errors() {
+            let what = format!("{preset:?} {e:?}");
+            let mut sim = on_the_ground_with(preset, 100.0, e);
+            let mut params = sim.autopilot_params(1).unwrap();
+            params.takeoff_altitude_m = 12.0;
+            sim.set_autopilot_params(1, params).unwrap();
+            assert!(sim.take_off(1, None, "test"));
+            let mut climb: f64 = 0.0;
+            run_until(&mut sim, 20.0, |s| {
+                climb = climb.max(s.telemetry(1).unwrap().velocity_mps.z)
+            });
+            let t = sim.telemetry(1).unwrap();
+            let hold_err = (t.position_m - Vector3::new(0.0, 0.0, 12.0)).norm();
+            assert!(sim.set_mode(1, VehicleMode::Land, "test"));
+            let mut low: f64 = 0.0;
+            run_until(&mut sim, 45.0, |s| {
+                let t = s.telemetry(1).unwrap();
+                if t.position_m.z < 4.0 && t.airborne {
+                    low = low.max(-t.velocity_mps.z);
+                }
+            });
+            let t = sim.telemetry(1).unwrap();
+            let landed_off = t.position_m.xy().norm();
+            eprintln!(
+                "{what}: climb {climb:.2} m/s, hold {hold_err:.3} m off, last stage {low:.2} m/s, landed {landed_off:.3} m off"
+            );
+            // MPC_TKO_SPEED 1.5: within 10 % on a lighter vehicle, at it on a
+            // heavier one.
+            let climb_limit = if e.mass_scale > 1.0 { 1.55 } else { 1.65 };
+            assert!(climb > 1.4 && climb < climb_limit, "{what}: climb {climb}");
+            assert!(hold_err < 0.05, "{what}: hold {hold_err}");
+            assert!(low > 0.5 && low < 0.85, "{what}: last stage {low}");
+            assert!(!t.airborne && landed_off < 0.1, "{what}: {}", t.position_m);
+
+            let mut sim = on_the_ground_with(preset, 100.0, e);
+            let mut params = sim.autopilot_params(1).unwrap();
+            params.return_altitude_m = 8.0;
+            sim.set_autopilot_params(1, params).unwrap();
+            let waypoint = Vector3::new(20.0, 10.0, 8.0);
+            let items = vec![
+                MissionItem::Takeoff { altitude_m: 5.0 },
+                MissionItem::ChangeSpeed { speed_mps: 3.0 },
+                MissionItem::Waypoint {
+                    position_m: waypoint,
+                    acceptance_radius_m: Some(1.0),
+                    hold_s: 10.0,
+                    yaw_rad: None,
+                },
+                MissionItem::ReturnToLaunch,
+            ];
+            assert!(sim.set_mission(1, items));
+            assert!(sim.set_mode(1, VehicleMode::Mission, "test"));
+            let (mut fastest, mut held_off, mut return_low): (f64, f64, f64) = (0.0, 0.0, 0.0);
+            run_until(&mut sim, 80.0, |s| {
+                let t = s.telemetry(1).unwrap();
+                if t.mode == VehicleMode::Mission {
+                    fastest = fastest.max(t.velocity_mps.xy().norm());
+                    if s.mission(1).unwrap().1.current == 2 {
+                        // Where the waypoint's hold leaves it.
+                        held_off = (t.position_m - waypoint).norm();
+                    }
+                }
+                if t.mode == VehicleMode::ReturnToLaunch && t.airborne && t.position_m.z < 4.0 {
+                    return_low = return_low.max(-t.velocity_mps.z);
+                }
+            });
+            assert_eq!(sim.take_mission_reached(1), vec![0, 1, 2, 3], "{what}");
+            let t = sim.telemetry(1).unwrap();
+            let home_off = t.position_m.xy().norm();
+            eprintln!(
+                "    mission: fastest leg {fastest:.2} m/s, held {held_off:.3} m off the waypoint, the return's last stage {return_low:.2} m/s, landed {home_off:.3} m from home"
+            );
+            assert!(fastest > 2.5 && fastest < 3.1, "{what}: leg {fastest}");
+            assert!(held_off < 0.1, "{what}: held {held_off}");
+            assert!(
+                return_low > 0.5 && return_low < 0.85,
+                "{what}: {return_low}"
+            );
+            assert!(!t.airborne && home_off < 0.1, "{what}: {}", t.position_m);
+        }
     }
 }

@@ -35,6 +35,9 @@ pub(super) struct LinkState {
     pub(super) hold_pid: PositionPid,
     /// Integral of the offboard velocity error (the autopilot's velocity PI).
     pub(super) velocity_integral_mps: Vector3<f64>,
+    /// The inner loop's mass estimate the integral was last squared with (see
+    /// `autopilot::hand_over_to_the_mass_estimate`); None until the first command.
+    pub(super) integral_mass_kg: Option<f64>,
     pub(super) params: AutopilotParams,
     /// Where a return goes (PX4 sets it at arming); the start position at first.
     pub(super) home_m: Vector3<f64>,
@@ -70,6 +73,7 @@ impl LinkState {
             hold_yaw_rad: yaw_rad,
             hold_pid,
             velocity_integral_mps: Vector3::zeros(),
+            integral_mass_kg: None,
             params: AutopilotParams::default(),
             home_m: at_m,
             mission: Vec::new(),
@@ -101,6 +105,7 @@ pub(super) fn change_mode(
     // weight of a heavier vehicle).
     a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
         .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+    a.link.integral_mass_kg = None;
     let here = a.airframe.position();
     if to != VehicleMode::Offboard {
         a.link.hold_at_m = here;
