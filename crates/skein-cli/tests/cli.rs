@@ -537,3 +537,35 @@ fn agent_and_launch_say_how_to_get_the_runtime_when_it_is_missing() {
         );
     }
 }
+
+/// `skein … | head`: a reader that goes away stops the report, not the command
+/// (it panicked on the broken pipe, before it had written its files).
+#[test]
+fn a_closed_stdout_does_not_stop_a_command() {
+    let dir = temp_dir("closed-stdout");
+    for args in [
+        vec!["vehicles".to_string()],
+        vec![
+            "run".into(),
+            scenario("single-waypoints.toml").display().to_string(),
+            "--out".into(),
+            dir.join("out").display().to_string(),
+        ],
+    ] {
+        let mut child = skein()
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The reader is gone before the first line.
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+    let summary = std::fs::read_to_string(dir.join("out/summary.json")).unwrap();
+    assert!(summary.contains("\"completed\""), "{summary}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

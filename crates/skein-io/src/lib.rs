@@ -13,6 +13,20 @@ pub use output::{
 };
 pub use scenario_file::{load_scenario, parse_scenario};
 
+/// `println!` for what a command reports on the terminal: when the reader has
+/// gone away (`skein sweep … | head`), the rest of the report is dropped and the
+/// command goes on to write its files, instead of panicking on the broken pipe.
+#[macro_export]
+macro_rules! say {
+    () => {
+        $crate::say!("")
+    };
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 use std::path::PathBuf;
 
 /// Errors at the file edge. Every variant names the file it concerns.

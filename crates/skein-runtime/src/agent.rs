@@ -367,7 +367,7 @@ fn wait_for_epoch(source: &EpochSource, stop: &Arc<AtomicBool>) -> Result<u64> {
     if let EpochSource::UnixNs(ns) = source {
         return Ok(*ns);
     }
-    println!("ready");
+    skein_io::say!("ready");
     std::io::stdout().flush()?;
     let mut line = String::new();
     std::io::stdin()

@@ -508,16 +508,19 @@ fn print_launch(
     out: &std::path::Path,
 ) {
     let ms = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3} ms", 1e3 * v));
-    println!(
+    skein_io::say!(
         "{}: {} ({} agents, {} s simulated)",
-        r.scenario, summary["status"], r.agents, summary["simulated_s"]
+        r.scenario,
+        summary["status"],
+        r.agents,
+        summary["simulated_s"]
     );
     if let Some(d) = summary["status_detail"].as_str() {
-        println!("  {d}");
+        skein_io::say!("  {d}");
     }
     for e in &r.exits {
         if e.outcome != AgentOutcome::Completed {
-            println!(
+            skein_io::say!(
                 "  UAV {}: {} {}",
                 e.uav,
                 e.outcome,
@@ -527,12 +530,14 @@ fn print_launch(
     }
     let f = &summary["formation"];
     if f.is_object() {
-        println!(
+        skein_io::say!(
             "  formation error (steady state): max {} m, rms {} m; {} transmissions",
-            f["formation_error_ss_max_m"], f["formation_error_ss_rms_m"], f["transmissions_total"]
+            f["formation_error_ss_max_m"],
+            f["formation_error_ss_rms_m"],
+            f["transmissions_total"]
         );
     }
-    println!(
+    skein_io::say!(
         "  control loops: {} ticks, {} deadline misses ({:.4} %); start lateness p99 {}, max {}",
         r.timing.ticks,
         r.timing.deadline_misses,
@@ -540,7 +545,7 @@ fn print_launch(
         ms(r.start_lateness.p99_s),
         ms(r.start_lateness.max_s)
     );
-    println!(
+    skein_io::say!(
         "  message latency: {} messages, p50 {}, p99 {}, max {}",
         r.latency.count,
         ms(r.latency.p50_s),
@@ -549,6 +554,6 @@ fn print_launch(
     );
     let wire: u64 = r.wire.values().map(|w| w.accepted).sum();
     let published: u64 = r.published.values().sum();
-    println!("  frames published {published}, seen on the wire by the monitor {wire}");
-    println!("  outputs in {}", out.display());
+    skein_io::say!("  frames published {published}, seen on the wire by the monitor {wire}");
+    skein_io::say!("  outputs in {}", out.display());
 }

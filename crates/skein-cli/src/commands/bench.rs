@@ -163,7 +163,7 @@ impl Args {
             )?);
         }
         if self.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            skein_io::say!("{}", serde_json::to_string_pretty(&report)?);
         } else {
             print_report(&report);
         }
@@ -405,31 +405,32 @@ fn scale_row(
 }
 
 fn print_report(r: &Report) {
-    println!("threads {}, plant kernel {}", r.threads, r.kernel);
+    skein_io::say!("threads {}, plant kernel {}", r.threads, r.kernel);
     if let Some(p) = &r.plant {
-        println!(
+        skein_io::say!(
             "plant-only          {:>12.0} steps/s   (RK4 step of Eqs 5–8 with motors, one core)",
             p.single_steps_per_s
         );
-        println!(
+        skein_io::say!(
             "plant batched       {:>12.0} steps/s   ({} lanes per block; ratio batched/single {:.2})",
             p.batched_steps_per_s, p.lanes, p.batched_over_single
         );
     }
     if let Some(f) = &r.full_stack {
-        println!("scenario            {} ({} UAV)", f.scenario, f.uavs);
-        println!(
+        skein_io::say!("scenario            {} ({} UAV)", f.scenario, f.uavs);
+        skein_io::say!(
             "full stack          {:>12.0} agent-steps/s",
             f.agent_steps_per_s
         );
-        println!("ratio plant/full    {:>12.2}", f.plant_over_full);
-        println!(
+        skein_io::say!("ratio plant/full    {:>12.2}", f.plant_over_full);
+        skein_io::say!(
             "one run             {:>12.3} s  ({} s simulated)",
-            f.one_run_s, f.simulated_s
+            f.one_run_s,
+            f.simulated_s
         );
     }
     if let Some(c) = &r.campaign {
-        println!(
+        skein_io::say!(
             "campaign            {:>12.1} runs/s batched, {:.1} alone (ratio {:.2}; {}, {} seeds a round)",
             c.runs_per_s_batched, c.runs_per_s_alone, c.batched_over_alone, c.scenario, c.seeds_per_round
         );
@@ -437,7 +438,7 @@ fn print_report(r: &Report) {
     if r.scale.is_empty() {
         return;
     }
-    println!(
+    skein_io::say!(
         "{:>7} {:>7} {:>10} {:>15} {:>12} {:>15} {:>10} {:>10}",
         "uavs",
         "links",
@@ -449,7 +450,7 @@ fn print_report(r: &Report) {
         "RSS [MiB]"
     );
     for s in &r.scale {
-        println!(
+        skein_io::say!(
             "{:>7} {:>7} {:>10.2} {:>15.0} {:>12.2} {:>15} {:>10} {:>10}",
             s.uavs,
             s.links,
@@ -463,7 +464,7 @@ fn print_report(r: &Report) {
             s.peak_rss_mib.map_or("?".into(), |m| format!("{m:.0}")),
         );
         if let Some(ended) = &s.ended {
-            println!("        (run ended: {ended})");
+            skein_io::say!("        (run ended: {ended})");
         }
     }
 }

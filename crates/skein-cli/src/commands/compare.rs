@@ -321,8 +321,8 @@ pub fn compare(
     )
     .context("cannot write compare.json")?;
     if !quiet {
-        println!("{md}");
-        println!(
+        skein_io::say!("{md}");
+        skein_io::say!(
             "wrote {}/compare.csv, compare.md, compare.json and one directory per controller",
             out.display()
         );

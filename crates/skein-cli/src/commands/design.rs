@@ -23,7 +23,7 @@ pub fn design(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     let json = design_json(&scenario)
         .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
-    println!("{}", serde_json::to_string_pretty(&json)?);
+    skein_io::say!("{}", serde_json::to_string_pretty(&json)?);
     if let Err(e) = scenario.validate() {
         eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
         return Ok(ExitCode::from(2));

@@ -29,7 +29,7 @@ impl Args {
             bail!("say which format: --mcap [FILE] (the only one so far)");
         };
         for done in export(&self.dir, file.as_deref())? {
-            println!(
+            skein_io::say!(
                 "wrote {} ({} messages, {:.1} MB)",
                 done.path.display(),
                 done.messages,

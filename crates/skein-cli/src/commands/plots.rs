@@ -103,13 +103,13 @@ pub fn plot_dir(dir: &Path) -> Result<Vec<ReportSection>> {
 
 fn list(figures: &[Figure]) {
     for f in figures {
-        println!("  {} ({})", f.svg.display(), f.png.display());
+        skein_io::say!("  {} ({})", f.svg.display(), f.png.display());
     }
 }
 
 pub fn plot(dir: &Path) -> Result<ExitCode> {
     let sections = plot_dir(dir)?;
-    println!("wrote:");
+    skein_io::say!("wrote:");
     for s in &sections {
         list(&s.figures);
     }
@@ -127,7 +127,7 @@ pub fn report(dir: &Path) -> Result<ExitCode> {
         &sections,
         &dir.join("report.html"),
     )?;
-    println!("wrote {}", out.display());
+    skein_io::say!("wrote {}", out.display());
     Ok(ExitCode::SUCCESS)
 }
 
@@ -245,11 +245,11 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
         &sections,
         &out.join("report.html"),
     )?;
-    println!("wrote the paper's figure set to {}:", figdir.display());
+    skein_io::say!("wrote the paper's figure set to {}:", figdir.display());
     for s in &sections {
         list(&s.figures);
     }
-    println!("and {}", report.display());
+    skein_io::say!("and {}", report.display());
     Ok(if ok {
         ExitCode::SUCCESS
     } else {

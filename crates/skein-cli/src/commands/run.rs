@@ -255,15 +255,21 @@ fn fmt_opt(v: Option<f64>, unit: &str) -> String {
 }
 
 pub fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
-    println!(
+    skein_io::say!(
         "{} (seed {}): {} — {:.1} s simulated in {:.2} s on the {} plant, vehicle {}",
-        s.scenario, s.seed, s.status, s.simulated_s, wall_s, s.plant, s.vehicle
+        s.scenario,
+        s.seed,
+        s.status,
+        s.simulated_s,
+        wall_s,
+        s.plant,
+        s.vehicle
     );
     if let Some(detail) = &s.status_detail {
-        println!("  {detail}");
+        skein_io::say!("  {detail}");
     }
     for u in &s.uavs {
-        println!(
+        skein_io::say!(
             "  UAV {}: steady-state error (t ≥ {} s) max {}, rms {}; {}; yaw converged at {}\n         Fig 6 step test: roll/pitch settle {}, yaw settle {}; attitude tracking error (t ≥ {} s) max {}",
             u.id,
             s.settle_s,
@@ -282,7 +288,7 @@ pub fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
         );
     }
     if let Some(f) = &s.formation {
-        println!(
+        skein_io::say!(
             "  formation ({} trigger): steady-state max {}, rms {}; {} messages ({:.1} per UAV per second)",
             f.trigger,
             fmt_opt(f.formation_error_ss_max_m, "m"),
@@ -292,9 +298,9 @@ pub fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
         );
     }
     for w in &s.warnings {
-        println!("  warning: {w}");
+        skein_io::say!("  warning: {w}");
     }
-    println!(
+    skein_io::say!(
         "  wrote {}/trajectory.csv, events.csv and summary.json",
         out.display()
     );

@@ -144,8 +144,8 @@ pub fn sweep(path: &Path, periods: &[f64], out: Option<PathBuf>) -> Result<ExitC
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let mut csv =
         String::from("period_s,estimator,simulated_max_duty,exact_max_duty_double_integrator\n");
-    println!("| period [s] | estimator | simulated max duty ({} plant) | exact max duty (double integrator, Floquet) |", base.sim.plant.name());
-    println!("|---|---|---|---|");
+    skein_io::say!("| period [s] | estimator | simulated max duty ({} plant) | exact max duty (double integrator, Floquet) |", base.sim.plant.name());
+    skein_io::say!("|---|---|---|---|");
     for &period in periods {
         if !(period > 0.0 && period.is_finite()) {
             anyhow::bail!("--periods: {period} is not a positive number");
@@ -158,7 +158,7 @@ pub fn sweep(path: &Path, periods: &[f64], out: Option<PathBuf>) -> Result<ExitC
                 "{period},{},{simulated:.3},{exact:.3}",
                 estimator.name()
             );
-            println!(
+            skein_io::say!(
                 "| {period} | {} | {simulated:.3} | {exact:.3} |",
                 estimator.name()
             );
@@ -166,6 +166,6 @@ pub fn sweep(path: &Path, periods: &[f64], out: Option<PathBuf>) -> Result<ExitC
     }
     let file = out.join("tolerance.csv");
     std::fs::write(&file, csv).with_context(|| format!("{}: cannot write", file.display()))?;
-    println!("\nwrote {}", file.display());
+    skein_io::say!("\nwrote {}", file.display());
     Ok(ExitCode::SUCCESS)
 }

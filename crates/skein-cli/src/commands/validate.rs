@@ -22,7 +22,7 @@ pub fn validate(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     // Building the engine checks what only the models can check.
     super::run::simulation(scenario.clone(), path)?;
-    println!(
+    skein_io::say!(
         "{}: ok — \"{}\", {} UAV(s), {} s on the {} plant, vehicle {}",
         path.display(),
         scenario.name,

@@ -120,25 +120,31 @@ fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
 /// Prints every preset (what docs/vehicles.md is generated from).
 pub fn vehicles() {
     for t in preset_tables() {
-        println!("{} — {}", t.name, t.description);
-        println!("  reference: {}", t.reference);
+        skein_io::say!("{} — {}", t.name, t.description);
+        skein_io::say!("  reference: {}", t.reference);
         for c in &t.constants {
-            println!(
+            skein_io::say!(
                 "  {:<28} {:>12} {:<13} {}",
-                c.field, c.text, c.unit, c.source
+                c.field,
+                c.text,
+                c.unit,
+                c.source
             );
         }
-        println!("  energy (docs/energy.md):");
+        skein_io::say!("  energy (docs/energy.md):");
         for c in &t.energy {
-            println!(
+            skein_io::say!(
                 "  {:<28} {:>12} {:<13} {}",
-                c.field, c.text, c.unit, c.source
+                c.field,
+                c.text,
+                c.unit,
+                c.source
             );
         }
-        println!(
+        skein_io::say!(
             "  model hover power: {:.0} W electrical ({:.0} W at the rotor shafts); published for the class: {:.0} W",
             t.model_hover_power_w, t.rotor_shaft_hover_power_w, t.published_hover_power_w
         );
-        println!();
+        skein_io::say!();
     }
 }

@@ -213,7 +213,7 @@ pub fn campaign(
     let shard = what.shard;
     let done = run_campaign(path, base, what, out, quiet)?;
     let doc = &done.aggregate;
-    println!(
+    skein_io::say!(
         "{}: {} runs{}{} in {:.1} s on {} threads ({:.1} runs/s): {} completed, {} collisions{}",
         base.name,
         done.runs,
@@ -242,7 +242,7 @@ pub fn campaign(
         }
     );
     print_table(doc);
-    println!(
+    skein_io::say!(
         "wrote {}, aggregate.csv, aggregate.json and campaign.json",
         done.out.join("runs.csv").display()
     );
@@ -418,7 +418,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<ExitCode> {
     rows.sort_by_key(|r| r.index);
     std::fs::create_dir_all(out).with_context(|| format!("{}: cannot create", out.display()))?;
     let doc = write_outputs(out, &plan, &rows)?;
-    println!(
+    skein_io::say!(
         "merged {} shards of {}: {} runs, {} completed, {} collisions",
         shards.len(),
         plan.scenario,
@@ -427,7 +427,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<ExitCode> {
         doc["collisions"]
     );
     print_table(&doc);
-    println!(
+    skein_io::say!(
         "wrote {}/runs.csv, aggregate.csv, aggregate.json and campaign.json",
         out.display()
     );

@@ -338,22 +338,22 @@ pub(super) fn print_table(doc: &serde_json::Value) {
     for g in doc["groups"].as_array().into_iter().flatten() {
         if let Some(p) = g["params"].as_object().filter(|p| !p.is_empty()) {
             let desc: Vec<String> = p.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-            println!(
+            skein_io::say!(
                 "\n{}: {} runs, success {}",
                 desc.join(", "),
                 g["runs"],
                 g["success_rate"]
             );
         }
-        println!("| metric | runs | mean | std | p95 | worst |");
-        println!("|---|---|---|---|---|---|");
+        skein_io::say!("| metric | runs | mean | std | p95 | worst |");
+        skein_io::say!("|---|---|---|---|---|---|");
         for Metric { name, .. } in &METRICS {
             let st = &g["metrics"][*name];
             if st["count"].as_u64().unwrap_or(0) == 0 {
                 continue;
             }
             let f = |k: &str| st[k].as_f64().map_or("—".into(), |x| format!("{x:.4}"));
-            println!(
+            skein_io::say!(
                 "| {name} | {} | {} | {} | {} | {} |",
                 st["count"],
                 f("mean"),
