@@ -16,13 +16,9 @@ use std::time::{Duration, Instant};
 
 const VEHICLE: u8 = 3;
 
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+
+use common::free_port;
 
 fn heartbeat(armed: bool) -> MavMessage {
     let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;

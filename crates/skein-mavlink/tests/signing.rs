@@ -7,13 +7,9 @@ use skein_mavlink::link::{header, open, Signing};
 use skein_mavlink::messages::companion_heartbeat;
 use std::time::Duration;
 
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
+mod common;
+
+use common::free_port;
 
 fn key(byte: u8) -> Option<Signing> {
     Some(Signing {

@@ -32,6 +32,36 @@ fn run_until(sim: &mut Simulation, t_s: f64, mut each: impl FnMut(&Simulation)) 
     }
 }
 
+/// A take-off to `height_m` (MIS_TAKEOFF_ALT) flown until `until_s`; the
+/// fastest climb.
+fn take_off_to(sim: &mut Simulation, height_m: f64, until_s: f64) -> f64 {
+    let mut params = sim.autopilot_params(1).unwrap();
+    params.takeoff_altitude_m = height_m;
+    sim.set_autopilot_params(1, params).unwrap();
+    assert!(sim.take_off(1, None, "test"));
+    let mut climb: f64 = 0.0;
+    run_until(sim, until_s, |s| {
+        climb = climb.max(s.telemetry(1).unwrap().velocity_mps.z)
+    });
+    climb
+}
+
+/// A landing flown until `until_s`; the fastest descent above 10.5 m and in
+/// the air below 4 m.
+fn land_until(sim: &mut Simulation, until_s: f64) -> (f64, f64) {
+    assert!(sim.set_mode(1, VehicleMode::Land, "test"));
+    let (mut high, mut low): (f64, f64) = (0.0, 0.0);
+    run_until(sim, until_s, |s| {
+        let t = s.telemetry(1).unwrap();
+        if t.position_m.z > 10.5 {
+            high = high.max(-t.velocity_mps.z);
+        } else if t.position_m.z < 4.0 && t.airborne {
+            low = low.max(-t.velocity_mps.z);
+        }
+    });
+    (high, low)
+}
+
 #[test]
 fn the_landing_speed_has_px4s_two_stages() {
     let p = AutopilotParams::default();
@@ -57,14 +87,7 @@ fn a_take_off_climbs_to_its_height_holds_and_a_landing_touches_down_slowly() {
 
 fn take_off_and_land(preset: Preset) {
     let mut sim = on_the_ground(preset, 70.0);
-    let mut params = sim.autopilot_params(1).unwrap();
-    params.takeoff_altitude_m = 20.0;
-    sim.set_autopilot_params(1, params).unwrap();
-    assert!(sim.take_off(1, None, "test"));
-    let mut climb_max: f64 = 0.0;
-    run_until(&mut sim, 25.0, |s| {
-        climb_max = climb_max.max(s.telemetry(1).unwrap().velocity_mps.z)
-    });
+    let climb_max = take_off_to(&mut sim, 20.0, 25.0);
     let t = sim.telemetry(1).unwrap();
     assert_eq!(t.mode, VehicleMode::Hold);
     assert!(
@@ -86,16 +109,7 @@ fn take_off_and_land(preset: Preset) {
     let changes = sim.take_mode_changes();
     assert_eq!(changes.last().unwrap().reason, "take-off altitude reached");
     // Land: fast above 10 m, the land speed below 5 m.
-    assert!(sim.set_mode(1, VehicleMode::Land, "test"));
-    let (mut high, mut low): (f64, f64) = (0.0, 0.0);
-    run_until(&mut sim, 60.0, |s| {
-        let t = s.telemetry(1).unwrap();
-        if t.position_m.z > 10.5 {
-            high = high.max(-t.velocity_mps.z);
-        } else if t.position_m.z < 4.0 {
-            low = low.max(-t.velocity_mps.z);
-        }
-    });
+    let (high, low) = land_until(&mut sim, 60.0);
     eprintln!("{preset:?}: landing at most {high:.2} m/s above 10.5 m, {low:.2} m/s below 4 m");
     // MPC_Z_VEL_MAX_DN 1.5 m/s up high, MPC_LAND_SPEED 0.7 m/s low.
     assert!(high > 1.4 && high < 1.55, "{preset:?}: {high}");
@@ -248,24 +262,10 @@ fn the_autopilot_holds_its_limits_under_model_errors() {
         for e in model_errors() {
             let what = format!("{preset:?} {e:?}");
             let mut sim = on_the_ground_with(preset, 100.0, e);
-            let mut params = sim.autopilot_params(1).unwrap();
-            params.takeoff_altitude_m = 12.0;
-            sim.set_autopilot_params(1, params).unwrap();
-            assert!(sim.take_off(1, None, "test"));
-            let mut climb: f64 = 0.0;
-            run_until(&mut sim, 20.0, |s| {
-                climb = climb.max(s.telemetry(1).unwrap().velocity_mps.z)
-            });
+            let climb = take_off_to(&mut sim, 12.0, 20.0);
             let t = sim.telemetry(1).unwrap();
             let hold_err = (t.position_m - Vector3::new(0.0, 0.0, 12.0)).norm();
-            assert!(sim.set_mode(1, VehicleMode::Land, "test"));
-            let mut low: f64 = 0.0;
-            run_until(&mut sim, 45.0, |s| {
-                let t = s.telemetry(1).unwrap();
-                if t.position_m.z < 4.0 && t.airborne {
-                    low = low.max(-t.velocity_mps.z);
-                }
-            });
+            let (_, low) = land_until(&mut sim, 45.0);
             let t = sim.telemetry(1).unwrap();
             let landed_off = t.position_m.xy().norm();
             eprintln!(
