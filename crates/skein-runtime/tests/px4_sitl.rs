@@ -199,7 +199,9 @@ fn pymavlink_sees_every_microservice_and_each_refusal() {
     );
     let report: serde_json::Value =
         serde_json::from_str(String::from_utf8_lossy(&run.stdout).trim()).unwrap();
+    eprintln!("refusals.py: {report}");
     assert_eq!(report["disarmed_after_landing"], true);
+    assert!(report["reposition_s"].as_f64().unwrap() < 20.0, "{report}");
     let runtime = read_json(&out.join("runtime.json"));
     // The client's link was learned, and the refusals counted.
     assert!(!runtime["links"][0]["commands_refused"]

@@ -11,7 +11,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 pub enum VehicleMode {
     /// The scenario's own controller (PID, formation, leader–follower).
     Auto,
-    /// Hold the position and heading it had when it entered this mode.
+    /// Hold the position and heading it had when it entered this mode, or fly
+    /// to a reposition target and hold there (PX4's AUTO.LOITER and
+    /// DO_REPOSITION).
     Hold,
     /// Follow the latest offboard setpoint; without one for
     /// [`OFFBOARD_TIMEOUT_S`] it falls back to `Hold` (as PX4 does).

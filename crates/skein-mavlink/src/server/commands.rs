@@ -12,10 +12,22 @@ use skein_math::rotation::EulerZyx;
 use skein_sim::{Simulation, VehicleMode};
 
 /// A COMMAND_LONG or COMMAND_INT, as one: seven parameters (COMMAND_INT's x and y
-/// as degrees where its frame is global) and the frame (LONG: none).
+/// as degrees where its frame is global, NaN where marked unused) and the frame
+/// (LONG: none).
 struct Command {
     id: MavCmd,
     p: [f64; 7],
+    frame: Option<MavFrame>,
+}
+
+/// COMMAND_INT's x or y in degrees; INT32_MAX (MAVLink's "unused") and the
+/// NaN-pattern PX4 also takes as unused become NaN.
+fn int_degrees(v: i32) -> f64 {
+    if v == i32::MAX || v == 0x7ff8_0000 {
+        f64::NAN
+    } else {
+        f64::from(v) / 1e7
+    }
 }
 
 impl Command {
@@ -26,6 +38,7 @@ impl Command {
         Self {
             id: c.command,
             p: p.map(f64::from),
+            frame: None,
         }
     }
 
@@ -37,10 +50,11 @@ impl Command {
                 c.param2 as f64,
                 c.param3 as f64,
                 c.param4 as f64,
-                c.x as f64 / 1e7,
-                c.y as f64 / 1e7,
+                int_degrees(c.x),
+                int_degrees(c.y),
                 c.z as f64,
             ],
+            frame: Some(c.frame),
         }
     }
 }
@@ -71,6 +85,7 @@ pub(super) fn handle(
                     0.0,
                     0.0,
                 ],
+                frame: None,
             };
             let _ = set_mode(v, sim, &c, from);
         }
@@ -276,9 +291,12 @@ fn run_command(
                 );
                 return MAV_RESULT_DENIED;
             }
-            // param7: the altitude above mean sea level (NaN: MIS_TAKEOFF_ALT).
-            let height = c.p[6].is_finite().then(|| c.p[6] - options.geo.alt_m);
-            sim.take_off(v.uav, height, &reason);
+            // param7: the altitude (NaN: MIS_TAKEOFF_ALT).
+            let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
+            let Some(height) = height_m(c, home_m.z, options) else {
+                return MAV_RESULT_UNSUPPORTED;
+            };
+            sim.take_off(v.uav, height.is_finite().then_some(height), &reason);
             MAV_RESULT_ACCEPTED
         }
         MavCmd::MAV_CMD_NAV_LAND => {
@@ -322,6 +340,7 @@ fn run_command(
                 Err(_) => MAV_RESULT_DENIED,
             }
         }
+        MavCmd::MAV_CMD_DO_REPOSITION => reposition(v, sim, c, &t, options, &reason),
         MavCmd::MAV_CMD_DO_SET_HOME => {
             let home = if c.p[0] > 0.5 {
                 t.position_m
@@ -354,6 +373,76 @@ fn run_command(
         MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => send_requested(v, li, sim, 148, options),
         MavCmd::MAV_CMD_GET_HOME_POSITION => send_requested(v, li, sim, 242, options),
         _ => MAV_RESULT_UNSUPPORTED,
+    }
+}
+
+/// A command's param7 as a height in Skein's world (NaN stays NaN): above mean
+/// sea level for COMMAND_LONG and the global frames, above home (at
+/// `home_z_m`) for the relative-altitude frames; None for any other frame.
+fn height_m(c: &Command, home_z_m: f64, options: &ServerOptions) -> Option<f64> {
+    match c.frame {
+        None | Some(MavFrame::MAV_FRAME_GLOBAL) | Some(MavFrame::MAV_FRAME_GLOBAL_INT) => {
+            Some(c.p[6] - options.geo.alt_m)
+        }
+        Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT)
+        | Some(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) => Some(home_z_m + c.p[6]),
+        Some(_) => None,
+    }
+}
+
+/// PX4's DO_REPOSITION: fly to param5–7 (latitude, longitude; altitude AMSL,
+/// or above home in a relative-altitude frame; each NaN: where the vehicle is)
+/// at param1 m/s (−1: the cruise speed), facing param4 (radians, as PX4 reads
+/// it; NaN: keep the heading), then hold there. Taken in hold, or with param2's
+/// CHANGE_MODE flag (which switches to hold, as MAVSDK's `goto_location` and
+/// QGroundControl's "go to location" ask); denied on the ground.
+fn reposition(
+    v: &mut Vehicle,
+    sim: &mut Simulation,
+    c: &Command,
+    t: &skein_sim::VehicleTelemetry,
+    options: &ServerOptions,
+    reason: &str,
+) -> MavResult {
+    use MavResult::*;
+    let flags = c.p[1].max(0.0) as u16;
+    let change_mode = flags & MavDoRepositionFlags::MAV_DO_REPOSITION_FLAGS_CHANGE_MODE.bits() != 0;
+    if !change_mode && t.mode != VehicleMode::Hold {
+        v.say(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            "Reposition ignored: not in hold and no change-mode flag",
+        );
+        return MAV_RESULT_DENIED;
+    }
+    if !t.airborne {
+        v.say(
+            MavSeverity::MAV_SEVERITY_CRITICAL,
+            "Reposition denied: not in the air",
+        );
+        return MAV_RESULT_DENIED;
+    }
+    let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
+    let Some(z_m) = height_m(c, home_m.z, options) else {
+        return MAV_RESULT_UNSUPPORTED;
+    };
+    let (lat, lon) = (c.p[4], c.p[5]);
+    let mut target = t.position_m;
+    if lat.is_finite() && lon.is_finite() {
+        let at = options.geo.local_enu(lat, lon, options.geo.alt_m);
+        target.x = at.x;
+        target.y = at.y;
+    }
+    if z_m.is_finite() {
+        target.z = z_m;
+    }
+    let speed = (c.p[0] > 0.0).then_some(c.p[0]);
+    let yaw = c.p[3]
+        .is_finite()
+        .then(|| crate::frames::yaw_enu_from_ned(c.p[3]));
+    if sim.reposition(v.uav, target, speed, yaw, reason) {
+        MAV_RESULT_ACCEPTED
+    } else {
+        MAV_RESULT_FAILED
     }
 }
 

@@ -109,6 +109,11 @@ out["refused"]["takeoff_disarmed"] = command(m.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, mat
 out["refused"]["rtl_on_ground"] = command(m.MAV_CMD_NAV_RETURN_TO_LAUNCH)
 out["refused"]["offboard_without_setpoints"] = command(m.MAV_CMD_DO_SET_MODE, m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
 out["refused"]["unknown_command"] = command(m.MAV_CMD_DO_SET_SERVO, 1, 1500)
+here = recv("GLOBAL_POSITION_INT")
+out["refused"]["reposition_on_ground"] = command(m.MAV_CMD_DO_REPOSITION, -1, m.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0,
+                                                 math.nan, here.lat / 1e7, here.lon / 1e7, 10.0,
+                                                 int_frame=m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+check(out["refused"]["reposition_on_ground"] == m.MAV_RESULT_DENIED, "reposition on the ground denied")
 check(out["refused"]["takeoff_disarmed"] == m.MAV_RESULT_DENIED, f"takeoff while disarmed denied {out}")
 check(out["refused"]["rtl_on_ground"] == m.MAV_RESULT_DENIED, "RTL on the ground denied")
 check(out["refused"]["offboard_without_setpoints"] == m.MAV_RESULT_DENIED, "offboard without setpoints denied")
@@ -134,6 +139,21 @@ top = recv("LOCAL_POSITION_NED", 20, lambda p: p.z < -3.8)
 out["takeoff_height_m"] = -top.z
 out["refused"]["disarm_in_air"] = command(m.MAV_CMD_COMPONENT_ARM_DISARM, 0)
 check(out["refused"]["disarm_in_air"] == m.MAV_RESULT_DENIED, "disarm in the air denied")
+# DO_REPOSITION as MAVSDK's goto_location sends it (COMMAND_INT, change-mode
+# flag): 6 m north of where it took off, 6 m above home, at 2 m/s; it flies
+# there in hold (AUTO.LOITER) and stays.
+recv("HEARTBEAT", 10, lambda h: (h.custom_mode >> 16) & 0xff == 4 and h.custom_mode >> 24 == 3)
+north = math.degrees(6.0 / 6378137.0)
+check(command(m.MAV_CMD_DO_REPOSITION, 2.0, m.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, math.nan,
+              here.lat / 1e7 + north, here.lon / 1e7, 6.0,
+              int_frame=m.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT) == m.MAV_RESULT_ACCEPTED, "reposition")
+t0 = time.time()
+there = recv("LOCAL_POSITION_NED", 20, lambda p: abs(p.x - 6.0) < 0.1 and abs(p.z + 6.0) < 0.1 and abs(p.vx) + abs(p.vz) < 0.1)
+out["reposition_s"] = time.time() - t0
+out["reposition_at_m"] = [there.x, there.y, -there.z]
+check(abs(there.y) < 0.3, f"reposition straight north ({there.y:.2f} m east)")
+hb = recv("HEARTBEAT")
+check((hb.custom_mode >> 16) & 0xff == 4 and hb.custom_mode >> 24 == 3, "still in AUTO.LOITER after the reposition")
 body_mask = 0b0000_1101_1100_0111  # velocity only
 # UAV 1 faces east (UAV 2 stands 2.5 m ahead of it): 1 m/s to its right is south.
 def body_forward():

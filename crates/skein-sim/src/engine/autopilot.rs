@@ -19,8 +19,8 @@ const TAKEOFF_DONE_WITHIN_M: f64 = 0.2;
 /// A waypoint is reached only this close in height too (m; PX4's `NAV_MC_ALT_RAD`
 /// default is 0.8).
 const ALTITUDE_ACCEPTANCE_M: f64 = 0.8;
-/// A return's climb is done this close to the return height, and its leg home
-/// this close to home (m).
+/// A return's climb is done this close to the return height, its leg home this
+/// close to home, and a reposition this close to its target (m).
 const RETURN_DONE_WITHIN_M: f64 = 0.5;
 /// On the ground and slower than this (m/s): landed.
 const LANDED_BELOW_MPS: f64 = 0.3;
@@ -148,7 +148,19 @@ fn guide(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Guidance {
     let p = a.measured_position_m;
     let params = a.link.params;
     match a.link.mode {
-        VehicleMode::Auto | VehicleMode::Hold => Guidance::Hold,
+        VehicleMode::Auto => Guidance::Hold,
+        VehicleMode::Hold => match a.link.reposition {
+            Some((target, speed)) if (target - p).norm() > RETURN_DONE_WITHIN_M => {
+                Guidance::Navigate(goto_velocity(&params, &p, &target, speed))
+            }
+            Some((target, _)) => {
+                // There: hold it.
+                a.link.hold_at_m = target;
+                a.link.reposition = None;
+                Guidance::Hold
+            }
+            None => Guidance::Hold,
+        },
         VehicleMode::Offboard => match a.link.fresh_offboard(t_s) {
             Some(sp) => {
                 if let Some(yaw) = sp.yaw_rad {

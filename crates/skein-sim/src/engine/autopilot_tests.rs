@@ -327,3 +327,47 @@ fn the_autopilot_holds_its_limits_under_model_errors() {
         }
     }
 }
+
+/// DO_REPOSITION: from a hover, to a point 36 m away and 5 m up at 4 m/s, then
+/// held there; another mode change drops it.
+#[test]
+fn a_reposition_flies_to_its_target_at_its_speed_and_holds_there() {
+    for preset in Preset::ALL {
+        let mut sim = on_the_ground(preset, 80.0);
+        take_off_to(&mut sim, 10.0, 15.0);
+        let target = Vector3::new(30.0, -20.0, 15.0);
+        assert!(sim.reposition(1, target, Some(4.0), Some(1.0), "test"));
+        let mut fastest: f64 = 0.0;
+        run_until(&mut sim, 45.0, |s| {
+            let t = s.telemetry(1).unwrap();
+            assert_eq!(t.mode, VehicleMode::Hold);
+            fastest = fastest.max(t.velocity_mps.xy().norm());
+        });
+        let t = sim.telemetry(1).unwrap();
+        let off = (t.position_m - target).norm();
+        let yaw = skein_math::rotation::EulerZyx::from_quaternion(&t.world_from_body).yaw_rad;
+        eprintln!(
+            "{preset:?}: reposition at most {fastest:.2} m/s, holding {off:.3} m off, yaw {yaw:.3}"
+        );
+        assert!(fastest > 3.5 && fastest < 4.1, "{preset:?}: {fastest}");
+        assert!(off < 0.1, "{preset:?}: {}", t.position_m);
+        assert!((yaw - 1.0).abs() < 0.02, "{preset:?}: yaw {yaw}");
+        // A landing on the way drops the reposition: it lands under itself.
+        assert!(sim.reposition(1, Vector3::new(0.0, 0.0, 15.0), None, None, "test"));
+        run_until(&mut sim, 47.0, |_| {});
+        let under = sim.telemetry(1).unwrap().position_m.xy();
+        assert!(sim.set_mode(1, VehicleMode::Land, "test"));
+        run_until(&mut sim, 75.0, |_| {});
+        let t = sim.telemetry(1).unwrap();
+        assert!(!t.airborne, "{preset:?}");
+        assert!(
+            (t.position_m.xy() - under).norm() < 1.5,
+            "{preset:?}: {}",
+            t.position_m
+        );
+    }
+    let mut sim = on_the_ground(Preset::Iris, 5.0);
+    assert!(!sim.reposition(9, Vector3::zeros(), None, None, "test"));
+    let nan = Vector3::new(f64::NAN, 0.0, 1.0);
+    assert!(!sim.reposition(1, nan, None, None, "test"));
+}

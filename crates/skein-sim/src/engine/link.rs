@@ -55,6 +55,9 @@ pub(super) struct LinkState {
     pub(super) return_phase: ReturnPhase,
     /// The height of the next take-off (None: the take-off altitude parameter).
     pub(super) takeoff_height_m: Option<f64>,
+    /// Where `Hold` is flying to before it holds (a reposition), and how fast
+    /// (horizontally, m/s). Any mode change drops it.
+    pub(super) reposition: Option<(Vector3<f64>, f64)>,
 }
 
 impl LinkState {
@@ -85,6 +88,7 @@ impl LinkState {
             target_m: at_m,
             return_phase: ReturnPhase::Climb,
             takeoff_height_m: None,
+            reposition: None,
         }
     }
 }
@@ -106,6 +110,7 @@ pub(super) fn change_mode(
     a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
         .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
     a.link.integral_mass_kg = None;
+    a.link.reposition = None;
     let here = a.airframe.position();
     if to != VehicleMode::Offboard {
         a.link.hold_at_m = here;
@@ -229,6 +234,46 @@ impl super::Simulation {
             reason.into(),
             &mut self.mode_changes,
         );
+        true
+    }
+
+    /// Flies UAV `uav` to `target_m` at `speed_mps` horizontally (None, or not
+    /// positive: the cruise speed; at most the horizontal speed limit), within the
+    /// climb and descent limits, then holds there, facing `yaw_rad` (None: the
+    /// heading it has). Switches to `Hold` if it is in another mode (PX4's
+    /// DO_REPOSITION). `false` if there is no such UAV or the target is not
+    /// finite.
+    pub fn reposition(
+        &mut self,
+        uav: u32,
+        target_m: Vector3<f64>,
+        speed_mps: Option<f64>,
+        yaw_rad: Option<f64>,
+        reason: &str,
+    ) -> bool {
+        let t = self.time_s();
+        let Some(a) = self.uavs.iter_mut().find(|a| a.id == uav) else {
+            return false;
+        };
+        if !target_m.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        change_mode(
+            a,
+            t,
+            VehicleMode::Hold,
+            reason.into(),
+            &mut self.mode_changes,
+        );
+        let l = &mut a.link;
+        let speed = speed_mps
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .unwrap_or(l.params.cruise_speed_mps)
+            .min(l.params.max_horizontal_speed_mps);
+        l.reposition = Some((target_m, speed));
+        if let Some(yaw) = yaw_rad.filter(|y| y.is_finite()) {
+            l.hold_yaw_rad = yaw;
+        }
         true
     }
 
