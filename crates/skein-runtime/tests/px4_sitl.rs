@@ -1,10 +1,13 @@
 //! `skein-runtime serve` as a drop-in for PX4 SITL, tried with the clients
 //! people already have, unchanged: MAVSDK-Python's published examples
 //! (takeoff_and_land, offboard_velocity_ned, mission) on PX4's offboard port,
+//! the calls of MAVSDK 4's own examples (takeoff_and_land, mission) on its
+//! native binding,
 //! MAVProxy on the ground-station port (both vehicles' parameters, a
 //! three-waypoint mission flown), and pymavlink for every microservice and
 //! refusal (tests/px4_clients/refusals.py). Each test has its own ports; the
-//! clients come from the CI's virtual environment (mavsdk-grpc, MAVProxy).
+//! clients come from the CI's virtual environment (mavsdk-grpc, mavsdk 4,
+//! MAVProxy).
 
 mod common;
 
@@ -83,18 +86,26 @@ fn stop(mut vehicles: Child, out: &Path) -> (String, serde_json::Value) {
     (modes, read_json(&out.join("summary.json")))
 }
 
-/// MAVSDK-Python starts its mavsdk_server on gRPC port 50051: one example at a time.
+/// MAVSDK-Python starts its mavsdk_server on gRPC port 50051: one example at a
+/// time (the native MAVSDK 4 ones too, which keeps the machine's load down).
 static ONE_MAVSDK_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// Runs a MAVSDK example against fresh vehicles; leaves them `linger` more
-/// (an example may end as soon as it has sent its last command).
+/// MAVSDK-Python's gRPC API (mavsdk-grpc), which its published examples use.
+const MAVSDK_GRPC: &str = "mavsdk_grpc";
+/// MAVSDK 4's native binding (the `mavsdk` package from 4.0 on).
+const MAVSDK_4: &str = "mavsdk.asyncio";
+
+/// Runs a MAVSDK example (`module`: the MAVSDK package it needs) against fresh
+/// vehicles; leaves them `linger` more (an example may end as soon as it has
+/// sent its last command).
 fn fly_example(
+    module: &str,
     example: &str,
     base: u16,
     params: &[&str],
     linger: Duration,
 ) -> (String, serde_json::Value, PathBuf) {
-    let Some(python) = python_with("mavsdk_grpc") else {
+    let Some(python) = python_with(module) else {
         return (String::new(), serde_json::Value::Null, PathBuf::new());
     };
     let _one = ONE_MAVSDK_AT_A_TIME
@@ -137,7 +148,13 @@ fn heights(out: &Path) -> (f64, f64) {
 
 #[test]
 fn mavsdk_takeoff_and_land_runs_unchanged() {
-    let (modes, _, out) = fly_example("takeoff_and_land.py", 31540, &[], Duration::from_secs(8));
+    let (modes, _, out) = fly_example(
+        MAVSDK_GRPC,
+        "takeoff_and_land.py",
+        31540,
+        &[],
+        Duration::from_secs(8),
+    );
     if modes.is_empty() {
         return;
     }
@@ -155,7 +172,13 @@ fn mavsdk_takeoff_and_land_runs_unchanged() {
 
 #[test]
 fn mavsdk_offboard_velocity_ned_runs_unchanged() {
-    let (modes, _, out) = fly_example("offboard_velocity_ned.py", 32540, &[], Duration::ZERO);
+    let (modes, _, out) = fly_example(
+        MAVSDK_GRPC,
+        "offboard_velocity_ned.py",
+        32540,
+        &[],
+        Duration::ZERO,
+    );
     if modes.is_empty() {
         return;
     }
@@ -169,7 +192,13 @@ fn mavsdk_offboard_velocity_ned_runs_unchanged() {
 #[test]
 fn mavsdk_mission_runs_unchanged_and_returns_home() {
     // A lower return height than PX4's 60 m default keeps the test short.
-    let (modes, _, out) = fly_example("mission.py", 33540, &["RTL_RETURN_ALT=30"], Duration::ZERO);
+    let (modes, _, out) = fly_example(
+        MAVSDK_GRPC,
+        "mission.py",
+        33540,
+        &["RTL_RETURN_ALT=30"],
+        Duration::ZERO,
+    );
     if modes.is_empty() {
         return;
     }
@@ -178,6 +207,88 @@ fn mavsdk_mission_runs_unchanged_and_returns_home() {
     let (top, last) = heights(&out);
     assert!((29.0..31.5).contains(&top), "{top}");
     assert!(last < 0.05, "{last}");
+}
+
+/// UAV 1's trajectory: (x, y, z) [m] per logged row.
+fn track(out: &Path) -> Vec<[f64; 3]> {
+    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (u, x, y, z) = (col("uav"), col("x_m"), col("y_m"), col("z_m"));
+    lines
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[u] == "1")
+        .map(|f| [x, y, z].map(|k| f[k].parse().unwrap()))
+        .collect()
+}
+
+#[test]
+fn mavsdk4_takeoff_and_land_example_calls_work() {
+    let (modes, _, out) = fly_example(
+        MAVSDK_4,
+        "mavsdk4_takeoff_and_land.py",
+        38540,
+        &[],
+        Duration::from_secs(10),
+    );
+    if modes.is_empty() {
+        return;
+    }
+    assert!(modes.contains("hold,takeoff"), "{modes}");
+    assert!(modes.contains(",land,"), "{modes}");
+    // The example lands 2 s after the take-off command, on its way up.
+    let (top, last) = heights(&out);
+    assert!((0.5..2.9).contains(&top), "{top}");
+    assert!(last < 0.05, "{last}");
+}
+
+#[test]
+fn mavsdk4_mission_example_calls_work_with_its_camera_and_gimbal_items() {
+    // A lower return height than PX4's 60 m default keeps the test short.
+    let (modes, _, out) = fly_example(
+        MAVSDK_4,
+        "mavsdk4_mission.py",
+        39540,
+        &["RTL_RETURN_ALT=12"],
+        Duration::ZERO,
+    );
+    if modes.is_empty() {
+        return;
+    }
+    // Started, paused (hold) at item 2, continued, then the return.
+    for change in ["hold,mission", "mission,hold", "mission,rtl"] {
+        assert!(modes.contains(change), "{change}: {modes}");
+    }
+    assert_eq!(modes.matches("hold,mission").count(), 2, "{modes}");
+    // Every waypoint of the example (to 1e-9°, 0.1 mm) flown through, 10 m
+    // above home, then home.
+    let geo = skein_mavlink::frames::GeoOrigin::default();
+    let flown = track(&out);
+    for (lat, lon) in [
+        (47.398170327, 8.545649022),
+        (47.398241338, 8.545536011),
+        (47.398139364, 8.545384616),
+        (47.398058617, 8.545461804),
+        (47.398100366, 8.545696914),
+        (47.398001890, 8.545557618),
+    ] {
+        let w = geo.local_enu(lat, lon, geo.alt_m + 10.0);
+        let closest = flown
+            .iter()
+            .map(|p| ((p[0] - w.x).hypot(p[1] - w.y), (p[2] - w.z).abs()))
+            .fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
+        assert!(
+            closest.0 < 1.5 && closest.1 < 1.0,
+            "({lat}, {lon}): {closest:?}"
+        );
+    }
+    let last = flown.last().unwrap();
+    // UAV 1 starts (and so has home) at (−2, 1).
+    assert!(
+        (last[0] + 2.0).hypot(last[1] - 1.0) < 0.5 && last[2] < 0.05,
+        "{last:?}"
+    );
 }
 
 #[test]

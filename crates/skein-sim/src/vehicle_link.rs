@@ -191,6 +191,9 @@ pub enum MissionItem {
     ReturnToLaunch,
     /// From here on fly at this horizontal speed (m/s).
     ChangeSpeed { speed_mps: f64 },
+    /// A camera or gimbal command. No payload is simulated: passed at once
+    /// (as PX4 passes one on to a camera or gimbal that is not there).
+    Payload,
 }
 
 /// Where a vehicle is in its mission.

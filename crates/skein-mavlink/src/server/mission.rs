@@ -233,6 +233,29 @@ fn position_of(
     Ok(Vector3::new(p.x, p.y, height))
 }
 
+/// The camera and gimbal mission items PX4 takes (its mission parser's list;
+/// MAVSDK's mission plugin and QGroundControl's surveys write them): taken and
+/// passed over, no payload being simulated.
+const PAYLOAD_COMMANDS: [MavCmd; 17] = [
+    MavCmd::MAV_CMD_DO_TRIGGER_CONTROL,
+    MavCmd::MAV_CMD_DO_DIGICAM_CONTROL,
+    MavCmd::MAV_CMD_DO_MOUNT_CONFIGURE,
+    MavCmd::MAV_CMD_DO_MOUNT_CONTROL,
+    MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+    MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+    MavCmd::MAV_CMD_SET_CAMERA_FOCUS,
+    MavCmd::MAV_CMD_SET_CAMERA_MODE,
+    MavCmd::MAV_CMD_SET_CAMERA_SOURCE,
+    MavCmd::MAV_CMD_IMAGE_START_CAPTURE,
+    MavCmd::MAV_CMD_IMAGE_STOP_CAPTURE,
+    MavCmd::MAV_CMD_VIDEO_START_CAPTURE,
+    MavCmd::MAV_CMD_VIDEO_STOP_CAPTURE,
+    MavCmd::MAV_CMD_DO_CONTROL_VIDEO,
+    MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    MavCmd::MAV_CMD_DO_SET_CAM_TRIGG_INTERVAL,
+    MavCmd::MAV_CMD_OBLIQUE_SURVEY,
+];
+
 /// The uploaded items as Skein mission items, or the first refusal.
 pub fn to_skein(
     items: &[MISSION_ITEM_INT_DATA],
@@ -271,6 +294,7 @@ pub fn to_skein(
                     // −1 (no change) and NaN are ignored by the vehicle.
                     speed_mps: m.param2 as f64,
                 },
+                c if PAYLOAD_COMMANDS.contains(&c) => MissionItem::Payload,
                 other => {
                     return Err((
                         MavMissionResult::MAV_MISSION_UNSUPPORTED,
@@ -341,6 +365,29 @@ mod tests {
         );
         assert_eq!(yaw_rad, None);
         assert_eq!(store.download(1, (1, 1)).unwrap().target_system, 1);
+    }
+
+    #[test]
+    fn camera_and_gimbal_items_are_taken_and_keep_their_places() {
+        let geo = GeoOrigin::default();
+        let mut items = vec![waypoint(0, 47.3978, 8.5456, 10.0)];
+        for (seq, command) in [
+            (1, MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW),
+            (2, MavCmd::MAV_CMD_IMAGE_START_CAPTURE),
+        ] {
+            items.push(MISSION_ITEM_INT_DATA {
+                seq,
+                command,
+                frame: MavFrame::MAV_FRAME_MISSION,
+                ..Default::default()
+            });
+        }
+        items.push(waypoint(3, 47.3979, 8.5456, 10.0));
+        let flown = to_skein(&items, &geo, &Vector3::zeros()).unwrap();
+        assert_eq!(flown.len(), 4);
+        assert_eq!(flown[1], MissionItem::Payload);
+        assert_eq!(flown[2], MissionItem::Payload);
+        assert!(matches!(flown[3], MissionItem::Waypoint { .. }));
     }
 
     #[test]

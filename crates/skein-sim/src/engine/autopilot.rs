@@ -337,6 +337,7 @@ fn mission_guidance(a: &mut Uav, t_s: f64, changes: &mut Vec<ModeChange>) -> Gui
             }
             // Reached at once: the return takes over below.
             MissionItem::ReturnToLaunch => {}
+            MissionItem::Payload => {}
         }
         let n = l.mission_current;
         l.mission_reached.push(n);

@@ -141,6 +141,8 @@ fn fly_mission(preset: Preset) {
         MissionItem::Takeoff { altitude_m: 5.0 },
         MissionItem::ChangeSpeed { speed_mps: 3.0 },
         wp(10.0, 0.0),
+        // A camera item: passed at once, in its place.
+        MissionItem::Payload,
         wp(10.0, 10.0),
         MissionItem::ReturnToLaunch,
     ];
@@ -157,9 +159,9 @@ fn fly_mission(preset: Preset) {
         }
     });
     reached.extend(sim.take_mission_reached(1));
-    assert_eq!(reached, vec![0, 1, 2, 3, 4], "{preset:?}");
+    assert_eq!(reached, vec![0, 1, 2, 3, 4, 5], "{preset:?}");
     let (_, progress) = sim.mission(1).unwrap();
-    assert_eq!((progress.current, progress.count), (5, 5));
+    assert_eq!((progress.current, progress.count), (6, 6));
     let t = sim.telemetry(1).unwrap();
     assert_eq!(t.mode, VehicleMode::ReturnToLaunch, "{preset:?}");
     // The return climbed to RTL_RETURN_ALT, and landed home.
