@@ -94,6 +94,15 @@ impl LinkState {
 }
 
 /// Switches `a` to `to`; entering hold or land fixes where.
+/// Bumpless transfer: the velocity loop's integral starts where the acceleration
+/// command was (it carries what the previous controller had learned, e.g. the
+/// weight of a heavier vehicle).
+fn start_velocity_loop(a: &mut Uav) {
+    a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
+        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
+    a.link.integral_mass_kg = None;
+}
+
 pub(super) fn change_mode(
     a: &mut Uav,
     t_s: f64,
@@ -104,12 +113,7 @@ pub(super) fn change_mode(
     if a.link.mode == to {
         return;
     }
-    // Bumpless transfer: the velocity loop's integral starts where the acceleration
-    // command was (it carries what the previous controller had learned, e.g. the
-    // weight of a heavier vehicle).
-    a.link.velocity_integral_mps = (a.command.accel_mps2 / SETPOINT_VELOCITY_INTEGRAL_PER_S2)
-        .map(|x| x.clamp(-VELOCITY_INTEGRAL_MAX_M, VELOCITY_INTEGRAL_MAX_M));
-    a.link.integral_mass_kg = None;
+    start_velocity_loop(a);
     a.link.reposition = None;
     let here = a.airframe.position();
     if to != VehicleMode::Offboard {
@@ -257,6 +261,10 @@ impl super::Simulation {
         };
         if !target_m.iter().all(|x| x.is_finite()) {
             return false;
+        }
+        if a.link.mode == VehicleMode::Hold {
+            // From the hold's position loop to the velocity loop, within the mode.
+            start_velocity_loop(a);
         }
         change_mode(
             a,
