@@ -86,9 +86,10 @@ fn stop(mut vehicles: Child, out: &Path) -> (String, serde_json::Value) {
     (modes, read_json(&out.join("summary.json")))
 }
 
-/// MAVSDK-Python starts its mavsdk_server on gRPC port 50051: one example at a
-/// time (the native MAVSDK 4 ones too, which keeps the machine's load down).
-static ONE_MAVSDK_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+/// MAVSDK-Python starts its mavsdk_server on gRPC port 50051: one gRPC example
+/// at a time. (MAVSDK 4's native binding has no server: its examples run beside
+/// them; the test harness's two threads bound the load.)
+static ONE_GRPC_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// MAVSDK-Python's gRPC API (mavsdk-grpc), which its published examples use.
 const MAVSDK_GRPC: &str = "mavsdk_grpc";
@@ -108,9 +109,11 @@ fn fly_example(
     let Some(python) = python_with(module) else {
         return (String::new(), serde_json::Value::Null, PathBuf::new());
     };
-    let _one = ONE_MAVSDK_AT_A_TIME
-        .lock()
-        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    let _one = (module == MAVSDK_GRPC).then(|| {
+        ONE_GRPC_AT_A_TIME
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    });
     let out = out_dir(&format!("px4-{example}"));
     let vehicles = serve(base, base + 10, &out, params);
     let mut cmd = Command::new(python);

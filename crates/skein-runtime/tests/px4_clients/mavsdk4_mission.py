@@ -12,10 +12,11 @@ import asyncio
 import json
 import sys
 
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+from mavsdk4_connect import first_autopilot
 
 PORT = sys.argv[1] if len(sys.argv) > 1 else "14540"
 CAMERA = MissionItem.CameraAction
@@ -43,18 +44,8 @@ def item(lat, lon, speed, fly_through, pitch, yaw, camera):
     return i
 
 
-async def first_autopilot(mavsdk):
-    async for _ in mavsdk.on_new_system():
-        for system in await mavsdk.get_systems():
-            if await system.has_autopilot() and await system.is_connected():
-                return system
-    return None
-
-
 async def main():
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await mavsdk.add_any_connection(f"udpin://0.0.0.0:{PORT}")
-    drone = await first_autopilot(mavsdk)
+    _mavsdk, drone = await first_autopilot(PORT)
     action, mission, telemetry = ActionAsync(drone), MissionAsync(drone), TelemetryAsync(drone)
     while True:
         h = await telemetry.health()
