@@ -132,20 +132,23 @@ fn fly_example(
     (modes, summary, out)
 }
 
-/// The largest height UAV 1 reached, and its last height.
-fn heights(out: &Path) -> (f64, f64) {
+/// UAV 1's trajectory: (x, y, z) [m] per logged row.
+fn track(out: &Path) -> Vec<[f64; 3]> {
     let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let (u, z) = (
-        header.iter().position(|h| *h == "uav").unwrap(),
-        header.iter().position(|h| *h == "z_m").unwrap(),
-    );
-    let zs: Vec<f64> = lines
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (u, x, y, z) = (col("uav"), col("x_m"), col("y_m"), col("z_m"));
+    lines
         .map(|l| l.split(',').collect::<Vec<_>>())
         .filter(|f| f[u] == "1")
-        .map(|f| f[z].parse().unwrap())
-        .collect();
+        .map(|f| [x, y, z].map(|k| f[k].parse().unwrap()))
+        .collect()
+}
+
+/// The largest height UAV 1 reached, and its last height.
+fn heights(out: &Path) -> (f64, f64) {
+    let zs: Vec<f64> = track(out).iter().map(|p| p[2]).collect();
     (zs.iter().cloned().fold(0.0, f64::max), *zs.last().unwrap())
 }
 
@@ -210,20 +213,6 @@ fn mavsdk_mission_runs_unchanged_and_returns_home() {
     let (top, last) = heights(&out);
     assert!((29.0..31.5).contains(&top), "{top}");
     assert!(last < 0.05, "{last}");
-}
-
-/// UAV 1's trajectory: (x, y, z) [m] per logged row.
-fn track(out: &Path) -> Vec<[f64; 3]> {
-    let text = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (u, x, y, z) = (col("uav"), col("x_m"), col("y_m"), col("z_m"));
-    lines
-        .map(|l| l.split(',').collect::<Vec<_>>())
-        .filter(|f| f[u] == "1")
-        .map(|f| [x, y, z].map(|k| f[k].parse().unwrap()))
-        .collect()
 }
 
 #[test]

@@ -11,6 +11,11 @@ use skein_vehicle::Preset;
 
 /// One `preset` vehicle on the ground at (0, 0), holding (a vehicle a link flies).
 fn on_the_ground(preset: Preset, duration_s: f64) -> Simulation {
+    flown(ground_scenario(preset, duration_s))
+}
+
+/// The scenario of [`on_the_ground`].
+fn ground_scenario(preset: Preset, duration_s: f64) -> crate::Scenario {
     let mut s = super::hover_line(ControllerKind::PositionPid, &[0.0], 2.0);
     s.vehicle_preset = preset;
     s.vehicle = preset.params();
@@ -18,6 +23,11 @@ fn on_the_ground(preset: Preset, duration_s: f64) -> Simulation {
     s.controller.kind = ControllerKind::PositionPid;
     s.uavs[0].start_m = Vector3::zeros();
     s.duration_s = duration_s;
+    s
+}
+
+/// `s` with its vehicle holding, as a link would find it.
+fn flown(s: crate::Scenario) -> Simulation {
     Simulation::new(s).unwrap().with_mode(VehicleMode::Hold)
 }
 
@@ -238,7 +248,7 @@ fn model_errors() -> Vec<ModelError> {
 }
 
 fn on_the_ground_with(preset: Preset, duration_s: f64, e: ModelError) -> Simulation {
-    let mut s = on_the_ground(preset, duration_s).scenario().clone();
+    let mut s = ground_scenario(preset, duration_s);
     s.disturbance.mass_scale = e.mass_scale;
     s.disturbance.inertia_scale = e.inertia_scale;
     s.disturbance.wind_mps = Vector3::new(e.wind_east_mps, 0.0, 0.0);
@@ -247,7 +257,7 @@ fn on_the_ground_with(preset: Preset, duration_s: f64, e: ModelError) -> Simulat
         s.disturbance.position_noise_m = 0.01;
         s.disturbance.position_latency_ms = 20.0;
     }
-    Simulation::new(s).unwrap().with_mode(VehicleMode::Hold)
+    flown(s)
 }
 
 /// Every preset over mass and inertia ±20 % (the controller knows the nominal
