@@ -5,10 +5,20 @@ seeds, step a run by hand, and fly a policy through the Gymnasium environment.
     python python/examples/walkthrough.py [OUT_DIR]
 """
 
+import importlib.util
 import sys
 from pathlib import Path
 
-import matplotlib
+# The walk-through plots with matplotlib and flies a policy through Gymnasium:
+# say which extra brings them rather than stop at an import.
+_missing = [m for m in ("matplotlib", "gymnasium") if importlib.util.find_spec(m) is None]
+if _missing:
+    sys.exit(
+        f"the walk-through needs {' and '.join(_missing)}: "
+        "pip install './python[plot,gym]' (or './python[test]', which has both)"
+    )
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402

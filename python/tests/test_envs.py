@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
-gymnasium = pytest.importorskip("gymnasium")
-pytest.importorskip("pettingzoo")
+from conftest import need
+
+gymnasium = need("gymnasium", "gym")
+need("pettingzoo", "gym")
 
 import skein  # noqa: E402
 import skein.gym as sg  # noqa: E402

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import pytest
 
-mcap_reader = pytest.importorskip("mcap.reader")
-mcap_ros2 = pytest.importorskip("mcap_ros2.decoder")
-rosbag2 = pytest.importorskip("rosbags.rosbag2")
-typesys = pytest.importorskip("rosbags.typesys")
+from conftest import ROOT, need
 
-from conftest import ROOT  # noqa: E402
+mcap_reader = need("mcap.reader")
+mcap_ros2 = need("mcap_ros2.decoder")
+rosbag2 = need("rosbags.rosbag2")
+typesys = need("rosbags.typesys")
 
 EPOCH_NS = 1_704_067_200 * 1_000_000_000
 PER_UAV = ("pose", "odom", "reference", "cmd", "cmd_attitude", "rotors")

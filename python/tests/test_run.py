@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import skein
-from conftest import scenario_path
+from conftest import need, scenario_path
 
 PAIR = scenario_path("pair-hover-self.toml")
 
@@ -109,7 +109,7 @@ def test_state_arrays_have_units_in_their_names_and_one_row_per_uav():
 
 
 def test_dataframes(tmp_path):
-    pd = pytest.importorskip("pandas")
+    pd = need("pandas", "pandas")
     r = skein.run(skein.Scenario.load(scenario_path("hover-yaw.toml")))
     df = r.to_pandas()
     assert list(df.columns) == skein.TRAJECTORY_COLUMNS

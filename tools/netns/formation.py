@@ -14,7 +14,8 @@ made by its packet filter (`iptables -m statistic`) and the run says so. Runs:
   skew       one agent (UAV 3) started with its epoch off by 2, 20 and 200 ms.
 
 Needs root (namespaces, tc) and iproute2; prints a SKIPPED line and exits 0
-where namespaces cannot be made. Cleans up its namespaces on exit.
+where namespaces cannot be made (in CI, where `CI` or `SKEIN_STRICT` is set, it
+exits 1). Cleans up its namespaces on exit.
 
     tools/netns/formation.py [--skein target/release/skein] [--only steady,partition,skew] [--json FILE]
 """
@@ -212,6 +213,14 @@ def run(skein, work, tag, duration_s, settle_s, partition=None, skew_ms=None):
     return result
 
 
+def skipped(why):
+    """The exit status when the test cannot run: 0 (SKIPPED) on a developer's machine,
+    1 in CI (`CI` or `SKEIN_STRICT` set), where a test that cannot run fails."""
+    strict = any(os.environ.get(v, "").strip() not in ("", "0", "false", "FALSE") for v in ("CI", "SKEIN_STRICT"))
+    print(f"{'FAILED (in CI)' if strict else 'SKIPPED'}: {why}", flush=True)
+    return 1 if strict else 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--skein", default=str(ROOT / "target" / "release" / "skein"))
@@ -220,14 +229,12 @@ def main():
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
     if os.geteuid() != 0 or shutil.which("ip") is None or shutil.which("tc") is None:
-        print("SKIPPED: the network-namespace test needs root and iproute2 (ip, tc)")
-        return 0
+        return skipped("the network-namespace test needs root and iproute2 (ip, tc)")
     try:
         sh("ip", "netns", "add", "skn-probe")
         sh("ip", "netns", "del", "skn-probe")
     except subprocess.CalledProcessError as e:
-        print(f"SKIPPED: network namespaces cannot be made here: {e.stderr.strip()}")
-        return 0
+        return skipped(f"network namespaces cannot be made here: {e.stderr.strip()}")
     work = Path(tempfile.mkdtemp(prefix="skein-netns-"))
     (work / "formation.key").write_text(secrets.token_hex(32) + "\n")
     results = {"netem": " ".join(NETEM), "scenario": SCENARIO.name}

@@ -5,7 +5,8 @@
 # byte for byte with the same campaign run unsharded. Then a killed task: merge
 # names the missing shard, resubmitting that task alone completes the campaign.
 # The daemons are stopped on exit, also on failure. Needs root (it starts the
-# daemons and writes /etc/slurm); prints SKIPPED and exits 0 without it.
+# daemons and writes /etc/slurm); prints SKIPPED and exits 0 without it (in CI,
+# where CI or SKEIN_STRICT is set, exits 1).
 # Usage: tools/slurm/test.sh [SKEIN_BIN_DIR]   (default target/release)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -13,8 +14,11 @@ root=$PWD
 bin_dir=$(cd "${1:-target/release}" && pwd)
 [ -x "$bin_dir/skein" ] || { echo "no skein binary in $bin_dir"; exit 1; }
 if [ "$(id -u)" -ne 0 ]; then
-  echo "SKIPPED: the Slurm test needs root to start slurmctld, slurmd and munged"
-  exit 0
+  # In CI (CI or SKEIN_STRICT set) a test that cannot run fails.
+  case "${CI:-}${SKEIN_STRICT:-}" in
+    ""|0|false|00|falsefalse) echo "SKIPPED: the Slurm test needs root to start slurmctld, slurmd and munged"; exit 0 ;;
+    *) echo "FAILED (in CI): the Slurm test needs root to start slurmctld, slurmd and munged"; exit 1 ;;
+  esac
 fi
 start=$(date +%s)
 say() { echo "--- slurm test ($(( $(date +%s) - start )) s): $*"; }

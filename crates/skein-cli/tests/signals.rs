@@ -12,10 +12,11 @@ use std::time::{Duration, Instant};
 /// The runtime beside the `skein` binary (`cargo test --workspace` builds it).
 fn runtime_built() -> bool {
     let beside = Path::new(env!("CARGO_BIN_EXE_skein")).with_file_name("skein-runtime");
-    if !beside.is_file() {
-        eprintln!("SKIPPED: no skein-runtime beside skein (cargo build -p skein-runtime)");
-    }
-    beside.is_file()
+    skein_testkit::have(
+        beside.is_file(),
+        "no skein-runtime beside skein",
+        "cargo build -p skein-runtime; cargo test --workspace builds it",
+    )
 }
 
 fn sigterm(child: &Child) {

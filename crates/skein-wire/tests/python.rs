@@ -54,9 +54,10 @@ fn the_documented_python_decoder_reads_our_frames() {
     {
         Ok(o) => o,
         Err(e) => {
-            assert!(
-                std::env::var_os("SKEIN_NO_PYTHON").is_some(),
-                "python3 not runnable ({e}); set SKEIN_NO_PYTHON=1 to skip"
+            skein_testkit::have(
+                false,
+                &format!("python3 not runnable ({e})"),
+                "install CPython 3",
             );
             return;
         }

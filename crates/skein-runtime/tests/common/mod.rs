@@ -18,8 +18,9 @@ pub fn read_json(path: &Path) -> Value {
 }
 
 /// A Python interpreter that can import `module`: `SKEIN_PYTHON`, else the venv
-/// `.ci/run` makes. `None` (the test says it skipped) unless `SKEIN_REQUIRE_PYTHON`
-/// is set, as CI sets it, which makes a missing one a failure.
+/// `.ci/run` makes. `None` (the test prints SKIPPED and passes) on a developer's
+/// machine without one; in CI (`skein_testkit::strict`, or `SKEIN_REQUIRE_PYTHON`
+/// as `.ci/run` sets it) a missing one is a failure.
 pub fn python_with(module: &str) -> Option<PathBuf> {
     let candidate = std::env::var_os("SKEIN_PYTHON")
         .map(PathBuf::from)
@@ -30,17 +31,15 @@ pub fn python_with(module: &str) -> Option<PathBuf> {
         .args(["-c", &format!("import {module}")])
         .status()
         .is_ok_and(|s| s.success());
-    if works {
-        return Some(candidate);
-    }
     assert!(
-        std::env::var_os("SKEIN_REQUIRE_PYTHON").is_none(),
+        works || std::env::var_os("SKEIN_REQUIRE_PYTHON").is_none(),
         "{}: no Python with {module} (SKEIN_REQUIRE_PYTHON is set)",
         candidate.display()
     );
-    eprintln!(
-        "SKIPPED: no Python with {module} at {} (set SKEIN_PYTHON, or run .ci/run)",
-        candidate.display()
-    );
-    None
+    skein_testkit::have(
+        works,
+        &format!("no Python with {module} at {}", candidate.display()),
+        "set SKEIN_PYTHON, or run .ci/run, which makes target/ci-venv",
+    )
+    .then_some(candidate)
 }
