@@ -6,11 +6,11 @@ import sys
 
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, need
 
 
 def test_the_walkthrough_runs_and_its_policy_reaches_the_slot(tmp_path):
-    pytest.importorskip("matplotlib")
+    need("matplotlib", "plot")
     out = subprocess.run(
         [sys.executable, str(ROOT / "python/examples/walkthrough.py"), str(tmp_path)],
         check=True, capture_output=True, text=True,
@@ -18,7 +18,8 @@ def test_the_walkthrough_runs_and_its_policy_reaches_the_slot(tmp_path):
     assert (tmp_path / "formation_error.png").stat().st_size > 10_000
     assert out.count("8/8 completed") == 3
     final = float(out.rsplit("final formation error", 1)[1].split()[0])
-    assert final < 0.1, out
+    # docs/python.md: 0.012 m; the bound is within 3x of it.
+    assert final < 0.035, out
 
 
 def test_the_overhead_script_measures_every_way(skein_cli):

@@ -153,9 +153,25 @@ fn ctrl_c_ends_the_run_with_a_summary() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "interrupted");
     let simulated = summary["simulated_s"].as_f64().unwrap();
-    assert!(simulated > 1.0 && simulated < 20000.0, "{simulated}");
     let csv = std::fs::read_to_string(&csv).unwrap();
     assert!(csv.ends_with('\n'));
+    // The summary's time is where the trajectory ends (within one 50 Hz log
+    // interval), and the run had passed the 200 kB (≥ 250 rows of ≤ 800 B, 5 s at
+    // 50 Hz) that were on disk when the signal was sent.
+    let last_t: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (simulated - last_t).abs() <= 0.02 + 1e-9,
+        "{simulated} against {last_t}"
+    );
+    assert!(simulated >= 5.0, "{simulated}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -420,13 +436,15 @@ fn run_plots_and_the_report_renders_in_headless_chromium() {
         assert!(!html.contains(needle), "report.html references {needle}");
     }
     assert_eq!(html.matches("<figure class=\"skein-figure\"").count(), 6);
-    let Some(browser) = chromium() else {
-        assert!(
-            std::env::var_os("SKEIN_NO_BROWSER").is_some(),
-            "chromium not found: install Debian's chromium (.ci/run does) or set SKEIN_NO_BROWSER=1"
-        );
+    let browser = chromium();
+    if !skein_testkit::have(
+        browser.is_some(),
+        "the report test's browser check needs chromium in /usr/bin",
+        "apt-get install chromium; .ci/run does",
+    ) {
         return;
-    };
+    }
+    let browser = browser.expect("checked above");
     let profile = dir.join("chromium-profile");
     let out = Command::new(browser)
         .args([

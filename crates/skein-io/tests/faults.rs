@@ -110,7 +110,9 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     // neighbour out make a UAV hold its position until it hears it again.
     let ring = run(load("ring5-bursty-30.toml"));
     assert_eq!(ring.status, Outcome::Completed);
-    assert!(ss_max(&ring) < 2.0);
+    // docs/faults.md: 0.038 m steady-state max (the bound is within 3× of it).
+    let ring_max = ss_max(&ring);
+    assert!(ring_max < 0.1, "ring {ring_max}");
 }
 
 #[test]

@@ -186,9 +186,12 @@ fn lost_telemetry_trips_the_failsafe() {
     assert!(t_killed.elapsed() < Duration::from_secs(10));
     let r = read_json(&out.join("uav-1/runtime.json"));
     let f = r["vehicle"]["failsafes"].as_array().unwrap();
-    assert_eq!(f.len(), 1, "{f:?}");
+    // At least one failsafe, and every one for the lost telemetry (nothing else
+    // went wrong); how often it is recorded is the bridge's timing, not the test's.
+    assert!(!f.is_empty(), "no failsafe");
     assert!(
-        f[0]["cause"].as_str().unwrap().contains("telemetry lost"),
+        f.iter()
+            .all(|x| x["cause"].as_str().unwrap().contains("telemetry lost")),
         "{f:?}"
     );
     assert_eq!(f[0]["action"], "hold");
@@ -221,12 +224,14 @@ fn stale_neighbours_trip_the_failsafe_and_the_vehicle_holds() {
     assert!(status.success());
     let r = read_json(&out.join("agents/uav-2/runtime.json"));
     let f = r["vehicle"]["failsafes"].as_array().unwrap();
-    assert_eq!(f.len(), 1, "{f:?}");
+    // At least one failsafe, every one for the stale neighbour (the only fault
+    // injected).
+    assert!(!f.is_empty(), "no failsafe");
     assert!(
-        f[0]["cause"]
+        f.iter().all(|x| x["cause"]
             .as_str()
             .unwrap()
-            .contains("neighbour data stale"),
+            .contains("neighbour data stale")),
         "{f:?}"
     );
     let t = f[0]["t_s"].as_f64().unwrap();
@@ -399,7 +404,8 @@ fn agents_fly_serve_on_the_px4_layout_and_read_its_identity_and_home() {
         let at = |k: usize| home[k].as_f64().unwrap();
         let off = ((at(0) - u.start_m.x).powi(2) + (at(1) - u.start_m.y).powi(2)).sqrt();
         eprintln!("UAV {}: home {home} ({off:.3} m from its start)", u.id);
-        assert!(off < 0.1 && at(2).abs() < 0.1, "{home}");
+        // docs/mavlink.md: 0.3 mm from the start (the bound is within 3× of it).
+        assert!(off < 1e-3 && at(2).abs() < 1e-3, "{home}");
         let lat = v["home"]["latitude_deg"].as_f64().unwrap();
         assert!((lat - 47.397742).abs() < 1e-4, "{lat}");
         // And it flew: the formation as the agent saw it.
@@ -407,6 +413,7 @@ fn agents_fly_serve_on_the_px4_layout_and_read_its_identity_and_home() {
         assert_eq!(s["status"], "completed", "{}", s["status_detail"]);
         let err = s["uavs"][0]["formation_error_final_m"].as_f64().unwrap();
         eprintln!("UAV {}: final formation error {err:.4} m", u.id);
-        assert!(err < 0.1, "{s}");
+        // docs/mavlink.md: 3.4 and 5.5 mm; the bound is within 3× of the larger.
+        assert!(err < 0.015, "{s}");
     }
 }

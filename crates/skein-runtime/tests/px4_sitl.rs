@@ -248,11 +248,20 @@ fn mavsdk4_mission_example_calls_work_with_its_camera_and_gimbal_items() {
     if modes.is_empty() {
         return;
     }
-    // Started, paused (hold) at item 2, continued, then the return.
-    for change in ["hold,mission", "mission,hold", "mission,rtl"] {
-        assert!(modes.contains(change), "{change}: {modes}");
+    // Started, paused (hold) at item 2, continued, then the return: these changes
+    // in this order (a client's retried request may add a repeat between them).
+    let mut rest = modes.as_str();
+    for change in [
+        "hold,mission",
+        "mission,hold",
+        "hold,mission",
+        "mission,rtl",
+    ] {
+        let at = rest
+            .find(change)
+            .unwrap_or_else(|| panic!("{change} not after the changes before it: {modes}"));
+        rest = &rest[at + change.len()..];
     }
-    assert_eq!(modes.matches("hold,mission").count(), 2, "{modes}");
     // Every waypoint of the example (to 1e-9°, 0.1 mm) flown through, 10 m
     // above home, then home.
     let geo = skein_mavlink::frames::GeoOrigin::default();
