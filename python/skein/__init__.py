@@ -102,8 +102,7 @@ class Scenario:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], origin: str = "<dict>") -> "Scenario":
         """A scenario from a dict with the file's structure (what :meth:`to_dict` gives)."""
-        text = _skein.toml_from_json(json.dumps(d, allow_nan=True))
-        return cls(_skein.ParsedScenario(text, origin))
+        return cls(_skein.ParsedScenario.from_dict(dict(d), origin))
 
     def to_dict(self) -> Dict[str, Any]:
         """The file's table as a dict (the keys as written; defaults not filled in)."""

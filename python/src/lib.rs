@@ -9,11 +9,9 @@ use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use skein_cli::commands::campaign::{run_campaign, CampaignPlan, Vary};
-use skein_io::{
-    trajectory_values, write_summary_atomic, CsvTrajectoryWriter, IoError, TRAJECTORY_COLUMNS,
-    TRAJECTORY_COLUMN_COUNT,
-};
-use skein_sim::{EventRow, MemoryRecorder, Recorder, Summary, TrajectoryRow};
+use skein_cli::ops::RunDir;
+use skein_io::{trajectory_values, IoError, TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN_COUNT};
+use skein_sim::{EventRow, MemoryRecorder, Summary, TrajectoryRow};
 use std::path::{Path, PathBuf};
 
 create_exception!(
@@ -68,7 +66,16 @@ fn io_error(e: IoError) -> PyErr {
 }
 
 fn engine_error(origin: &str, e: skein_sim::ScenarioError) -> PyErr {
-    scenario_error(origin, &e.field, &e.message)
+    io_error(skein_cli::ops::pipeline::refusal(Path::new(origin), e))
+}
+
+/// A failed run or write: the file edge's errors as ScenarioError or
+/// RuntimeError (as `io_error`), anything else as RuntimeError with its causes.
+fn run_error(e: anyhow::Error) -> PyErr {
+    match e.downcast::<IoError>() {
+        Ok(io) => io_error(io),
+        Err(other) => PyRuntimeError::new_err(format!("{other:#}")),
+    }
 }
 
 /// A parsed, validated scenario: its text and where it came from.
@@ -86,6 +93,23 @@ impl ParsedScenario {
     #[new]
     fn new(text: String, origin: String) -> PyResult<Self> {
         let scenario = skein_io::parse_scenario(&text, Path::new(&origin)).map_err(io_error)?;
+        Ok(Self {
+            text,
+            origin,
+            scenario,
+        })
+    }
+
+    /// Validates a scenario given as a dict with the file's structure (what
+    /// `Scenario.from_dict` and `with_` pass): errors name the field by its dotted
+    /// path, and the text kept for the run directory is the table as TOML.
+    #[staticmethod]
+    fn from_dict(table: &Bound<'_, pyo3::types::PyDict>, origin: String) -> PyResult<Self> {
+        let table =
+            toml_table(table, "").map_err(|(field, why)| scenario_error(&origin, &field, &why))?;
+        let scenario =
+            skein_io::parse_scenario_table(table.clone(), Path::new(&origin)).map_err(io_error)?;
+        let text = toml::to_string(&table).map_err(|e| scenario_error(&origin, "", &e.to_string()))?;
         Ok(Self {
             text,
             origin,
@@ -151,44 +175,72 @@ impl ParsedScenario {
     }
 }
 
-/// TOML text from a JSON document of a table (what `Scenario.from_dict` passes).
-#[pyfunction]
-fn toml_from_json(json: &str) -> PyResult<String> {
-    let value: serde_json::Value =
-        serde_json::from_str(json).map_err(|e| PyValueError::new_err(e.to_string()))?;
-    let table: toml::Table = serde_json::from_value(value)
-        .map_err(|e| scenario_error("<dict>", "", &format!("not a TOML table: {e}")))?;
-    toml::to_string(&table).map_err(|e| scenario_error("<dict>", "", &e.to_string()))
-}
+/// A value that cannot be a scenario value: its dotted path and why.
+type Unfit = (String, String);
 
-/// Rows and events in memory, and optionally the CSV files as `skein run` writes
-/// them (the same writer, so the same bytes).
-struct Tee {
-    memory: MemoryRecorder,
-    csv: Option<CsvTrajectoryWriter>,
-}
-
-impl Recorder for Tee {
-    type Error = IoError;
-    fn record(&mut self, row: &TrajectoryRow) -> Result<(), IoError> {
-        self.memory.rows.push(*row);
-        self.csv.as_mut().map_or(Ok(()), |w| w.record(row))
+/// A Python dict as a TOML table; `at` is its dotted path, for errors.
+fn toml_table(d: &Bound<'_, pyo3::types::PyDict>, at: &str) -> Result<toml::Table, Unfit> {
+    let mut table = toml::Table::new();
+    for (k, v) in d.iter() {
+        let key: String = k
+            .extract()
+            .map_err(|_| (at.to_string(), format!("keys must be strings, got {k}")))?;
+        let path = if at.is_empty() {
+            key.clone()
+        } else {
+            format!("{at}.{key}")
+        };
+        table.insert(key, toml_value(&v, &path)?);
     }
-    fn event(&mut self, event: &EventRow) -> Result<(), IoError> {
-        self.memory.events.push(event.clone());
-        self.csv.as_mut().map_or(Ok(()), |w| w.event(event))
-    }
+    Ok(table)
 }
 
-/// The run directory's files before the run: the scenario copy and the CSV writer.
-fn open_run_dir(out: &Path, text: &str) -> Result<CsvTrajectoryWriter, IoError> {
-    std::fs::create_dir_all(out).map_err(|source| IoError::Write {
-        path: out.to_path_buf(),
-        source,
-    })?;
-    let copy = out.join("scenario.toml");
-    std::fs::write(&copy, text).map_err(|source| IoError::Write { path: copy, source })?;
-    CsvTrajectoryWriter::create_with_events(&out.join("trajectory.csv"), &out.join("events.csv"))
+/// A Python value as a TOML value (bool, int, float, str, list or tuple, dict;
+/// NumPy scalars through int() and float()).
+fn toml_value(v: &Bound<'_, PyAny>, at: &str) -> Result<toml::Value, Unfit> {
+    use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+    let unfit = |why: String| (at.to_string(), why);
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.is_truthy().map_err(|e| unfit(e.to_string()))?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return v
+            .extract::<i64>()
+            .map(toml::Value::Integer)
+            .map_err(|_| unfit(format!("{v} does not fit a 64-bit integer")));
+    }
+    if v.is_instance_of::<PyString>() {
+        return v
+            .extract::<String>()
+            .map(toml::Value::String)
+            .map_err(|e| unfit(e.to_string()));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        return Ok(toml::Value::Table(toml_table(d, at)?));
+    }
+    if v.is_instance_of::<PyList>() || v.is_instance_of::<PyTuple>() {
+        let mut items = Vec::new();
+        for (i, x) in v.try_iter().map_err(|e| unfit(e.to_string()))?.enumerate() {
+            let x = x.map_err(|e| unfit(e.to_string()))?;
+            items.push(toml_value(&x, &format!("{at}[{i}]"))?);
+        }
+        return Ok(toml::Value::Array(items));
+    }
+    if !v.is_instance_of::<PyFloat>() {
+        if let Ok(i) = v.extract::<i64>() {
+            return Ok(toml::Value::Integer(i));
+        }
+    }
+    if let Ok(f) = v.extract::<f64>() {
+        return Ok(toml::Value::Float(f));
+    }
+    let kind = v
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".to_string(), |n| n.to_string());
+    Err(unfit(format!(
+        "a {kind} is not a scenario value (numbers, strings, booleans, lists and dicts are)"
+    )))
 }
 
 fn summary_json(s: &Summary) -> PyResult<String> {
@@ -209,7 +261,7 @@ type EventTuple = (f64, u32, &'static str, Vec<u32>, Vec<u32>);
 fn event_tuples(events: &[EventRow]) -> Vec<EventTuple> {
     events
         .iter()
-        .map(|e| (e.t_s, e.sender, e.kind, e.receivers.clone(), e.lost.clone()))
+        .map(|e| (e.t_s, e.sender, e.kind.name(), e.receivers.clone(), e.lost.clone()))
         .collect()
 }
 
@@ -241,23 +293,14 @@ impl RunData {
     /// Writes the run directory `skein run` writes (scenario.toml, trajectory.csv,
     /// events.csv, summary.json) from memory, byte for byte the same.
     fn write(&self, py: Python<'_>, out: PathBuf) -> PyResult<()> {
-        py.detach(|| -> Result<(), IoError> {
-            let mut w = open_run_dir(&out, &self.text)?;
-            for r in &self.memory.rows {
-                w.record(r)?;
-            }
-            for e in &self.memory.events {
-                w.event(e)?;
-            }
-            w.finish()?;
-            write_summary_atomic(&out.join("summary.json"), &self.summary)
-        })
-        .map_err(io_error)
+        py.detach(|| skein_cli::ops::write_run(&out, &self.text, &self.memory, &self.summary))
+            .map_err(run_error)
     }
 }
 
 /// Runs `scenario` to the end (the GIL released), keeping everything in memory and,
-/// with `out`, writing the run directory as `skein run` does.
+/// with `out`, writing the run directory as `skein run` does (the same pipeline:
+/// `skein_cli::ops::execute`).
 #[pyfunction]
 #[pyo3(signature = (scenario, seed=None, out=None))]
 fn run(
@@ -266,44 +309,20 @@ fn run(
     seed: Option<u64>,
     out: Option<PathBuf>,
 ) -> PyResult<RunData> {
-    let mut sim = skein_sim::Simulation::new(scenario.with_seed(seed))
-        .map_err(|e| engine_error(&scenario.origin, e))?;
+    let mut sim = skein_cli::ops::simulation(scenario.with_seed(seed), Path::new(&scenario.origin))
+        .map_err(io_error)?;
     let text = scenario.text.clone();
-    py.detach(move || -> Result<RunData, IoError> {
-        let csv = match &out {
-            Some(dir) => Some(open_run_dir(dir, &text)?),
-            None => None,
-        };
-        let mut tee = Tee {
-            memory: MemoryRecorder::default(),
-            csv,
-        };
-        let result = sim.run(&mut tee, |_| true);
-        let summary = match result {
-            Ok(s) => s,
-            Err(e) => {
-                // Keep what was written and say why the run stopped.
-                let mut s = sim.summary();
-                s.status = skein_sim::Outcome::Aborted;
-                s.status_detail = Some(e.to_string());
-                if let (Some(dir), Some(w)) = (&out, tee.csv.take()) {
-                    let _ = w.finish();
-                    write_summary_atomic(&dir.join("summary.json"), &s)?;
-                }
-                return Err(e);
-            }
-        };
-        if let (Some(dir), Some(w)) = (&out, tee.csv.take()) {
-            w.finish()?;
-            write_summary_atomic(&dir.join("summary.json"), &summary)?;
-        }
+    py.detach(move || -> anyhow::Result<RunData> {
+        let dir = out.as_deref().map(|d| RunDir::create(d, &text)).transpose()?;
+        let mut memory = MemoryRecorder::default();
+        let summary = skein_cli::ops::execute(&mut sim, dir.as_ref(), &mut memory, |_| true)?;
         Ok(RunData {
             summary,
-            memory: tee.memory,
+            memory,
             text,
         })
     })
-    .map_err(io_error)
+    .map_err(run_error)
 }
 
 /// A simulation stepped from Python; it keeps its trajectory and events.
@@ -444,8 +463,8 @@ impl Stepper {
             .map(|m| {
                 let d = m.delta_hat;
                 let kind = match m.kind {
-                    skein_formation::message::MessageKind::Trigger => 0.0,
-                    skein_formation::message::MessageKind::Monitor => 1.0,
+                    skein_sim::MessageKind::Trigger => 0.0,
+                    skein_sim::MessageKind::Monitor => 1.0,
                 };
                 [
                     f64::from(m.sender),
@@ -561,7 +580,6 @@ fn _skein(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ParsedScenario>()?;
     m.add_class::<RunData>()?;
     m.add_class::<Stepper>()?;
-    m.add_function(wrap_pyfunction!(toml_from_json, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(design, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;

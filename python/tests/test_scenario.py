@@ -87,3 +87,23 @@ def test_an_override_through_a_non_table_is_refused():
         s.with_({"seed.x": 1})
     with pytest.raises(skein.ScenarioError, match="out of range"):
         s.with_({"uav[5].id": 1})
+
+
+def test_bad_overrides_get_the_field_errors_a_file_would():
+    # Named by the field, never by a line and column of a document the user never wrote.
+    s = skein.Scenario.load(scenario_path("pair-hover-self.toml"))
+    for value, shown in ((float("nan"), "NaN"), (float("inf"), "inf")):
+        with pytest.raises(skein.ScenarioError) as e:
+            s.with_({"disturbance.mass_scale": value})
+        assert e.value.field == "disturbance.mass_scale"
+        assert f"must be a finite number, got {shown}" in str(e.value)
+    with pytest.raises(skein.ScenarioError) as e:
+        s.with_({"controller.eta1": "fast"})
+    assert e.value.field == "controller.eta1"
+    assert 'expected a number, got "fast"' in str(e.value)
+    with pytest.raises(skein.ScenarioError) as e:
+        s.with_({"controller.etaa1": 3.0})
+    assert e.value.field == "controller.etaa1"
+    assert "did you mean `eta1`?" in str(e.value)
+    for bad in (e.value,):
+        assert "line" not in str(bad) and "column" not in str(bad), str(bad)

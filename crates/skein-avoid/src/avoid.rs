@@ -240,6 +240,13 @@ pub struct Avoider {
 }
 
 /// Horizontal acceleration envelope as a regular polygon inscribed in the circle.
+/// What one UAV senses in one step: the obstacles within reach, and the other
+/// UAVs as (unit normal towards this one, gap between bodies, closing speed).
+struct Sensed {
+    obstacles: Vec<crate::world::Proximity>,
+    uavs: Vec<(Vector3<f64>, f64, f64)>,
+}
+
 const ENVELOPE_SIDES: usize = 16;
 const QP_TOLERANCE: f64 = 1e-6;
 const QP_MAX_SWEEPS: usize = 1000;
@@ -298,7 +305,9 @@ impl Avoider {
 
     /// Shapes `nominal_mps2` (the formation command, already within the envelope)
     /// for a UAV at `own` whose slot is at `goal_m`, with the obstacle map and the
-    /// other UAVs it senses (their bodies have the same radius).
+    /// other UAVs it senses (their bodies have the same radius): repulsion,
+    /// braking, the escape from a stall, the speed limit near anything, and the
+    /// barrier filter, in that order.
     pub fn command(
         &mut self,
         t_s: f64,
@@ -309,9 +318,7 @@ impl Avoider {
         map: &ObstacleMap,
     ) -> AvoidanceOutput {
         let cfg = self.cfg;
-        let p = own.position_m;
         let v = own.velocity_mps;
-        let r = self.body_radius_m;
         let mut out = AvoidanceOutput {
             accel_mps2: *nominal_mps2,
             engaged: false,
@@ -323,14 +330,45 @@ impl Avoider {
         if cfg.method == AvoidanceMethod::None {
             return out;
         }
+        let speed = v.norm();
+        let near = self.sense(own, speed, others, map);
+        let (mut a, push) = self.repel(nominal_mps2, &near, &mut out);
+        self.brake(&mut a, v, &near, &mut out);
+        if cfg.escape {
+            self.escape_stall(t_s, &own.position_m, goal_m, &push, &mut a, &mut out);
+        }
+        // Near anything, slow down to the speed the avoidance can handle.
+        if (!near.obstacles.is_empty() || !near.uavs.is_empty()) && speed > cfg.max_speed_near_mps {
+            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - cfg.max_speed_near_mps) / speed);
+        }
+        a = saturate(a, &self.limits);
+        if cfg.method.uses_cbf() {
+            a = self.barrier_filter(a, v, &near, &mut out);
+        }
+        out.accel_mps2 = a;
+        self.previous_mps2 = a;
+        out
+    }
+
+    /// What the UAV at `own` senses within reach at `speed`: obstacles, and the
+    /// other UAVs as (unit normal towards this one, gap between bodies, closing
+    /// speed).
+    fn sense(
+        &self,
+        own: &Kinematics,
+        speed: f64,
+        others: &[Kinematics],
+        map: &ObstacleMap,
+    ) -> Sensed {
+        let p = own.position_m;
+        let v = own.velocity_mps;
+        let r = self.body_radius_m;
         // The barrier must see an obstacle while it can still brake for it: from
         // |v|/α (where the barrier's first-order condition ḣ + αh ≥ 0 starts to
         // bind) plus the braking distance at full deceleration.
-        let speed = v.norm();
         let range = self.reach_m(speed, 1.0);
-        let near_obstacles = map.within(&p, r, range);
-        // Other UAVs: unit normal towards this one, gap between bodies, closing speed.
-        let near_uavs: Vec<(Vector3<f64>, f64, f64)> = others
+        let obstacles = map.within(&p, r, range);
+        let uavs = others
             .iter()
             .filter_map(|o| {
                 let d = p - o.position_m;
@@ -343,12 +381,62 @@ impl Avoider {
                 })
             })
             .collect();
+        Sensed { obstacles, uavs }
+    }
 
+    /// The nominal command with the potential field's repulsion inside the
+    /// influence ranges (APF methods), and the push away from everything close
+    /// (the escape's boundary normal).
+    fn repel(
+        &self,
+        nominal_mps2: &Vector3<f64>,
+        near: &Sensed,
+        out: &mut AvoidanceOutput,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let cfg = self.cfg;
         let mut push = Vector3::zeros();
         let mut a = *nominal_mps2;
-        // (normal, approach speed beyond what stops at the barrier at the braking
-        // deceleration; negative below that) of everything sensed.
-        let mut brakes: Vec<(Vector3<f64>, f64)> = Vec::new();
+        for q in &near.obstacles {
+            if q.clearance_m < cfg.influence_range_m {
+                out.engaged = true;
+                if cfg.method.uses_apf() {
+                    let f = khatib(cfg.repulsion_gain, q.clearance_m, cfg.influence_range_m);
+                    a += q.normal * f;
+                    push += q.normal * f;
+                } else {
+                    push += q.normal * (cfg.influence_range_m - q.clearance_m);
+                }
+            }
+        }
+        for &(n, gap, _) in &near.uavs {
+            if gap < cfg.safety_distance_m {
+                out.engaged = true;
+                if cfg.method.uses_apf() {
+                    let f = khatib(cfg.inter_uav_gain, gap, cfg.safety_distance_m);
+                    a += n * f;
+                }
+                push += n * (cfg.safety_distance_m - gap) * 0.5;
+            }
+        }
+        (a, push)
+    }
+
+    /// Braking (APF methods), for everything sensed (not only inside the influence
+    /// range: a fast UAV must start braking before it), as a speed limit along
+    /// each normal: the inward acceleration may be at most k_b (allowed −
+    /// predicted approach speed), negative (braking) above the limit; far below it
+    /// the cap does not bind.
+    fn brake(
+        &self,
+        a: &mut Vector3<f64>,
+        v: Vector3<f64>,
+        near: &Sensed,
+        out: &mut AvoidanceOutput,
+    ) {
+        let cfg = self.cfg;
+        if !cfg.method.uses_apf() {
+            return;
+        }
         // Excess approach speed towards something at distance h from its barrier,
         // along n (pointing away from it): the previous command keeps acting for
         // the response lag, so the UAV arrives with s' = s + a·lag at h' = h − s·lag
@@ -361,153 +449,137 @@ impl Avoider {
             let h1 = h - closing_mps * lag - 0.5 * a_in * lag * lag;
             s1 - (2.0 * decel * h1.max(0.0)).sqrt()
         };
-        for q in &near_obstacles {
-            if q.clearance_m < cfg.influence_range_m {
-                out.engaged = true;
-                if cfg.method.uses_apf() {
-                    let f = khatib(cfg.repulsion_gain, q.clearance_m, cfg.influence_range_m);
-                    a += q.normal * f;
-                    push += q.normal * f;
-                } else {
-                    push += q.normal * (cfg.influence_range_m - q.clearance_m);
-                }
-            }
+        // (normal, approach speed beyond what stops at the barrier at the braking
+        // deceleration; negative below that) of everything sensed.
+        let mut brakes: Vec<(Vector3<f64>, f64)> = Vec::new();
+        for q in &near.obstacles {
+            let e = excess(
+                &q.normal,
+                -q.normal.dot(&v),
+                q.clearance_m - cfg.min_clearance_m,
+                cfg.braking_accel_mps2,
+            );
+            brakes.push((q.normal, e));
         }
-        for &(n, gap, _) in &near_uavs {
-            if gap < cfg.safety_distance_m {
-                out.engaged = true;
-                if cfg.method.uses_apf() {
-                    let f = khatib(cfg.inter_uav_gain, gap, cfg.safety_distance_m);
-                    a += n * f;
-                }
-                push += n * (cfg.safety_distance_m - gap) * 0.5;
-            }
+        for &(n, gap, closing) in &near.uavs {
+            // Both UAVs brake: the pair closes at twice the deceleration.
+            let e = excess(
+                &n,
+                -closing,
+                gap - cfg.min_clearance_m,
+                2.0 * cfg.braking_accel_mps2,
+            );
+            brakes.push((n, e));
         }
-        if cfg.method.uses_apf() {
-            // Braking, for everything sensed (not only inside the influence range:
-            // a fast UAV must start braking before it).
-            for q in &near_obstacles {
-                let e = excess(
-                    &q.normal,
-                    -q.normal.dot(&v),
-                    q.clearance_m - cfg.min_clearance_m,
-                    cfg.braking_accel_mps2,
-                );
-                brakes.push((q.normal, e));
-            }
-            for &(n, gap, closing) in &near_uavs {
-                // Both UAVs brake: the pair closes at twice the deceleration.
-                let e = excess(
-                    &n,
-                    -closing,
-                    gap - cfg.min_clearance_m,
-                    2.0 * cfg.braking_accel_mps2,
-                );
-                brakes.push((n, e));
-            }
-        }
-        // Braking as a speed limit along each normal: the inward acceleration may
-        // be at most k_b (allowed − predicted approach speed), negative (braking)
-        // above the limit; far below it the cap does not bind.
         for (n, excess) in &brakes {
             let cap = -cfg.braking_gain_per_s * excess;
             let inward = -a.dot(n);
             if inward > cap {
-                a += n * (inward - cap);
+                *a += n * (inward - cap);
                 out.engaged = true;
             }
         }
+    }
 
-        // Stall detection and the escape.
+    /// Stall detection and the escape: once stalled, follow the boundary (drop
+    /// what pushes into it, move along it).
+    fn escape_stall(
+        &mut self,
+        t_s: f64,
+        p: &Vector3<f64>,
+        goal_m: &Vector3<f64>,
+        push: &Vector3<f64>,
+        a: &mut Vector3<f64>,
+        out: &mut AvoidanceOutput,
+    ) {
         let to_goal = goal_m - p;
         let distance = to_goal.norm();
-        if cfg.escape {
-            let tangent = escape_tangent(&push, &to_goal);
-            let lateral = tangent.dot(&to_goal);
-            let goal_side = (lateral.abs() > 0.05 * distance).then(|| lateral.signum());
-            self.update_stall(t_s, &p, distance, out.engaged, goal_side, &mut out);
-            if let Some(esc) = self.escape {
-                // Follow the boundary: drop what pushes into it, move along it.
-                if push.norm() > 1e-9 {
-                    let pn = push.normalize();
-                    let into = a.dot(&pn);
-                    if into < 0.0 {
-                        a -= pn * into;
-                    }
+        let tangent = escape_tangent(push, &to_goal);
+        let lateral = tangent.dot(&to_goal);
+        let goal_side = (lateral.abs() > 0.05 * distance).then(|| lateral.signum());
+        self.update_stall(t_s, p, distance, out.engaged, goal_side, out);
+        if let Some(esc) = self.escape {
+            if push.norm() > 1e-9 {
+                let pn = push.normalize();
+                let into = a.dot(&pn);
+                if into < 0.0 {
+                    *a -= pn * into;
                 }
-                a += tangent * (esc.side * cfg.escape_accel_mps2);
-                out.escaping = true;
             }
+            *a += tangent * (esc.side * self.cfg.escape_accel_mps2);
+            out.escaping = true;
         }
-        // Near anything, slow down to the speed the avoidance can handle.
-        if (!near_obstacles.is_empty() || !near_uavs.is_empty()) && speed > cfg.max_speed_near_mps {
-            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - cfg.max_speed_near_mps) / speed);
-        }
-        a = saturate(a, &self.limits);
+    }
 
-        if cfg.method.uses_cbf() {
-            let mut cons = self.envelope();
-            let alpha = cfg.cbf_rate_per_s;
-            for q in &near_obstacles {
-                let h = q.clearance_m - cfg.min_clearance_m;
-                let hdot = q.normal.dot(&v);
-                cons.push(HalfSpace {
-                    normal: -q.normal,
-                    bound: alpha * alpha * h + 2.0 * alpha * hdot,
-                });
-            }
-            for &(n, gap, closing) in &near_uavs {
-                let h = gap - cfg.min_clearance_m;
-                cons.push(HalfSpace {
-                    normal: -n,
-                    bound: 0.5 * (alpha * alpha * h + 2.0 * alpha * closing),
-                });
-            }
-            let sol = qp::project(&a, &cons, QP_TOLERANCE, QP_MAX_SWEEPS);
-            // Hildreth converges linearly: slowly where constraints are nearly
-            // parallel. A remaining violation below QP_ACCEPT_MPS2 is accepted.
-            let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
-                sol.u
-            } else {
-                // No command within the envelope meets every barrier. Obstacles do
-                // not move out of the way and the other UAVs also avoid, so: keep
-                // the envelope and the obstacle barriers, let the inter-UAV ones
-                // give; if even that fails, let everything but the envelope give,
-                // obstacles at a far higher cost. (A hard projection onto
-                // conflicting barriers would run away.)
-                out.infeasible = true;
-                let n_obstacles = near_obstacles.len();
-                let (hard, uavs) = cons.split_at(ENVELOPE_SIDES + 2 + n_obstacles);
-                let uav_soft: Vec<(HalfSpace, f64)> =
-                    uavs.iter().map(|c| (*c, UAV_SLACK_WEIGHT)).collect();
-                let first = qp::project_soft(&a, hard, &uav_soft, QP_TOLERANCE, QP_MAX_SWEEPS);
-                if first.converged {
-                    first.u
-                } else {
-                    let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
-                    let soft: Vec<(HalfSpace, f64)> = barriers
-                        .iter()
-                        .enumerate()
-                        .map(|(k, c)| {
-                            let w = if k < n_obstacles {
-                                OBSTACLE_SLACK_WEIGHT
-                            } else {
-                                UAV_SLACK_WEIGHT
-                            };
-                            (*c, w)
-                        })
-                        .collect();
-                    let soft = qp::project_soft(&a, envelope, &soft, QP_TOLERANCE, QP_MAX_SWEEPS);
-                    saturate(soft.u, &self.limits)
-                }
-            };
-            out.filtered = (filtered - a).norm() > 1e-9;
-            out.engaged |= out.filtered;
-            a = filtered;
+    /// The control-barrier-function filter: `a` projected onto the envelope and
+    /// every barrier; where no command meets them all, the inter-UAV barriers give
+    /// first, then (at a far higher cost) the obstacles'.
+    fn barrier_filter(
+        &self,
+        a: Vector3<f64>,
+        v: Vector3<f64>,
+        near: &Sensed,
+        out: &mut AvoidanceOutput,
+    ) -> Vector3<f64> {
+        let cfg = self.cfg;
+        let mut cons = self.envelope();
+        let alpha = cfg.cbf_rate_per_s;
+        for q in &near.obstacles {
+            let h = q.clearance_m - cfg.min_clearance_m;
+            let hdot = q.normal.dot(&v);
+            cons.push(HalfSpace {
+                normal: -q.normal,
+                bound: alpha * alpha * h + 2.0 * alpha * hdot,
+            });
         }
-        out.accel_mps2 = a;
-        self.previous_mps2 = a;
-        out
+        for &(n, gap, closing) in &near.uavs {
+            let h = gap - cfg.min_clearance_m;
+            cons.push(HalfSpace {
+                normal: -n,
+                bound: 0.5 * (alpha * alpha * h + 2.0 * alpha * closing),
+            });
+        }
+        let sol = qp::project(&a, &cons, QP_TOLERANCE, QP_MAX_SWEEPS);
+        // Hildreth converges linearly: slowly where constraints are nearly
+        // parallel. A remaining violation below QP_ACCEPT_MPS2 is accepted.
+        let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
+            sol.u
+        } else {
+            // No command within the envelope meets every barrier. Obstacles do
+            // not move out of the way and the other UAVs also avoid, so: keep
+            // the envelope and the obstacle barriers, let the inter-UAV ones
+            // give; if even that fails, let everything but the envelope give,
+            // obstacles at a far higher cost. (A hard projection onto
+            // conflicting barriers would run away.)
+            out.infeasible = true;
+            let n_obstacles = near.obstacles.len();
+            let (hard, uavs) = cons.split_at(ENVELOPE_SIDES + 2 + n_obstacles);
+            let uav_soft: Vec<(HalfSpace, f64)> =
+                uavs.iter().map(|c| (*c, UAV_SLACK_WEIGHT)).collect();
+            let first = qp::project_soft(&a, hard, &uav_soft, QP_TOLERANCE, QP_MAX_SWEEPS);
+            if first.converged {
+                first.u
+            } else {
+                let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
+                let soft: Vec<(HalfSpace, f64)> = barriers
+                    .iter()
+                    .enumerate()
+                    .map(|(k, c)| {
+                        let w = if k < n_obstacles {
+                            OBSTACLE_SLACK_WEIGHT
+                        } else {
+                            UAV_SLACK_WEIGHT
+                        };
+                        (*c, w)
+                    })
+                    .collect();
+                let soft = qp::project_soft(&a, envelope, &soft, QP_TOLERANCE, QP_MAX_SWEEPS);
+                saturate(soft.u, &self.limits)
+            }
+        };
+        out.filtered = (filtered - a).norm() > 1e-9;
+        out.engaged |= out.filtered;
+        filtered
     }
 
     /// How far (clearance or gap) the avoider looks for something approached at

@@ -12,11 +12,25 @@ pub enum MessageKind {
 }
 
 impl MessageKind {
+    /// Its name in events.csv, the MCAP log and Python.
     pub fn name(self) -> &'static str {
         match self {
             MessageKind::Trigger => "trigger",
             MessageKind::Monitor => "monitor",
         }
+    }
+
+    /// The kind named `name` (the inverse of [`MessageKind::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [MessageKind::Trigger, MessageKind::Monitor]
+            .into_iter()
+            .find(|k| k.name() == name)
+    }
+}
+
+impl std::fmt::Display for MessageKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
     }
 }
 

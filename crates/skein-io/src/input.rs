@@ -5,7 +5,7 @@
 use crate::output::{EVENT_COLUMNS, TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN_COUNT};
 use crate::IoError;
 use nalgebra::Vector3;
-use skein_sim::{EventRow, TrajectoryRow};
+use skein_sim::{EventRow, MessageKind, TrajectoryRow};
 use std::path::Path;
 
 fn read(path: &Path) -> Result<String, IoError> {
@@ -116,10 +116,8 @@ pub fn read_events(path: &Path) -> Result<Vec<EventRow>, IoError> {
         let [t, sender, kind, receivers, lost] = f.as_slice() else {
             return Err(bad(path, k + 2, format!("{} fields, expected 5", f.len())));
         };
-        let kind = match *kind {
-            "trigger" => "trigger",
-            "monitor" => "monitor",
-            other => return Err(bad(path, k + 2, format!("unknown kind `{other}`"))),
+        let Some(kind) = MessageKind::from_name(kind) else {
+            return Err(bad(path, k + 2, format!("unknown kind `{kind}`")));
         };
         events.push(EventRow {
             t_s: t
@@ -176,7 +174,7 @@ mod tests {
         let event = EventRow {
             t_s: 0.3,
             sender: 2,
-            kind: "monitor",
+            kind: MessageKind::Monitor,
             receivers: vec![1, 3],
             lost: vec![],
         };

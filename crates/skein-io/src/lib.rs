@@ -11,7 +11,7 @@ pub use output::{
     summary_text, trajectory_values, write_summary_atomic, CsvTrajectoryWriter, EVENT_COLUMNS,
     TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN_COUNT,
 };
-pub use scenario_file::{load_scenario, parse_scenario};
+pub use scenario_file::{load_scenario, parse_scenario, parse_scenario_table};
 
 /// `println!` for what a command reports on the terminal: when the reader has
 /// gone away (`skein sweep … | head`), the rest of the report is dropped and the

@@ -162,7 +162,10 @@ fn transmissions_are_logged_as_events() {
     let Ok(summary) = sim.run(&mut rec, |_| true);
     let total = summary.formation.as_ref().unwrap().transmissions_total as usize;
     assert_eq!(rec.events.len(), total);
-    assert!(rec.events.iter().all(|e| e.kind == "trigger"));
+    assert!(rec
+        .events
+        .iter()
+        .all(|e| e.kind == skein_sim::MessageKind::Trigger));
     let lost = rec.events.iter().filter(|e| !e.lost.is_empty()).count();
     assert!(
         lost > total / 10 && lost < total / 3,

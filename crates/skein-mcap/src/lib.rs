@@ -341,7 +341,7 @@ impl<W: Write + Seek> Recorder for McapLog<W> {
 
     fn event(&mut self, e: &EventRow) -> Result<(), LogError> {
         let t = stamp_ns(e.t_s);
-        let msg = m::transmission(t, e.sender, e.kind, &e.receivers, &e.lost);
+        let msg = m::transmission(t, e.sender, e.kind.name(), &e.receivers, &e.lost);
         self.put(self.events, t, &msg)
     }
 }
@@ -412,7 +412,7 @@ mod tests {
         log.event(&EventRow {
             t_s: 0.01,
             sender: 1,
-            kind: "trigger",
+            kind: skein_sim::MessageKind::Trigger,
             receivers: vec![2],
             lost: vec![],
         })

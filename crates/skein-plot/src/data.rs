@@ -2,35 +2,11 @@
 //! transmissions, the summary and the scenario (obstacles, attack windows).
 
 use crate::PlotError;
-use serde::Deserialize;
-use skein_sim::{Outcome, Scenario};
+use skein_sim::{EventRow, Outcome, Scenario, TrajectoryRow};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The trajectory.csv columns the figures read, as one typed record (the file has
-/// more; they are skipped). Field names are the file's header names.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-pub struct TrajectoryRecord {
-    pub t_s: f64,
-    pub uav: u32,
-    pub x_m: f64,
-    pub y_m: f64,
-    pub z_m: f64,
-    pub roll_rad: f64,
-    pub pitch_rad: f64,
-    pub yaw_rad: f64,
-    pub p_radps: f64,
-    pub roll_cmd_rad: f64,
-    pub pitch_cmd_rad: f64,
-    pub yaw_cmd_rad: f64,
-    pub ref_x_m: f64,
-    pub ref_y_m: f64,
-    pub ref_z_m: f64,
-    pub formation_error_m: f64,
-    pub energy_j: f64,
-}
-
-/// A column of [`TrajectoryRecord`] a figure plots.
+/// A column of trajectory.csv a figure plots.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Column {
     T,
@@ -72,22 +48,22 @@ impl Column {
     ];
 
     /// The value of this column in `r`.
-    pub fn of(self, r: &TrajectoryRecord) -> f64 {
+    pub fn of(self, r: &TrajectoryRow) -> f64 {
         match self {
             Column::T => r.t_s,
-            Column::X => r.x_m,
-            Column::Y => r.y_m,
-            Column::Z => r.z_m,
+            Column::X => r.position_m.x,
+            Column::Y => r.position_m.y,
+            Column::Z => r.position_m.z,
             Column::Roll => r.roll_rad,
             Column::Pitch => r.pitch_rad,
             Column::Yaw => r.yaw_rad,
-            Column::RollRate => r.p_radps,
+            Column::RollRate => r.body_rates_radps.x,
             Column::RollCmd => r.roll_cmd_rad,
             Column::PitchCmd => r.pitch_cmd_rad,
             Column::YawCmd => r.yaw_cmd_rad,
-            Column::RefX => r.ref_x_m,
-            Column::RefY => r.ref_y_m,
-            Column::RefZ => r.ref_z_m,
+            Column::RefX => r.ref_position_m.x,
+            Column::RefY => r.ref_position_m.y,
+            Column::RefZ => r.ref_position_m.z,
             Column::FormationError => r.formation_error_m,
             Column::Energy => r.energy_j,
         }
@@ -102,7 +78,7 @@ pub struct Series {
 }
 
 impl Series {
-    fn new(rows: &[TrajectoryRecord]) -> Self {
+    fn new(rows: &[&TrajectoryRow]) -> Self {
         let columns = Column::ALL
             .iter()
             .map(|c| rows.iter().map(|r| c.of(r)).collect())
@@ -116,31 +92,14 @@ impl Series {
     }
 }
 
-/// What a transmission was (events.csv's `kind`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EventKind {
-    /// A trigger instant: the sender updated its held control.
-    Trigger,
-    /// The event rule's monitoring message between triggers.
-    Monitor,
-}
-
-/// One transmission (events.csv; the receivers and losses are not plotted).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Event {
-    pub t_s: f64,
-    pub sender: u32,
-    pub kind: EventKind,
-}
-
 /// Everything a figure may need from one run.
 #[derive(Debug, Clone)]
 pub struct Run {
     pub dir: PathBuf,
     pub name: String,
     pub uavs: BTreeMap<u32, Series>,
-    pub events: Vec<Event>,
+    /// The transmissions (events.csv), in time order.
+    pub events: Vec<EventRow>,
     pub summary: serde_json::Value,
     /// summary.json's `status`, typed.
     pub status: Outcome,
@@ -158,55 +117,24 @@ fn read(path: &Path) -> Result<String, PlotError> {
 }
 
 impl Run {
-    /// Reads `dir` as `skein run` left it.
+    /// Reads `dir` as `skein run` (or `skein launch`) left it, through skein-io's
+    /// readers of its outputs; a cut last line (a killed run) is left out.
     pub fn load(dir: &Path) -> Result<Self, PlotError> {
-        let traj_path = dir.join("trajectory.csv");
-        let text = read(&traj_path)?;
-        // A killed run may leave a cut last line, even one cut inside its last
-        // field (the column count then still matches): only lines that end in a
-        // newline were written whole.
-        let whole = match text.rfind('\n') {
-            Some(end) => &text[..=end],
-            None => "",
-        };
-        let mut reader = csv::ReaderBuilder::new()
-            .flexible(true)
-            .from_reader(whole.as_bytes());
-        let malformed = |message: String| PlotError::Malformed {
-            path: traj_path.clone(),
-            message,
-        };
-        let header = reader
-            .headers()
-            .map_err(|e| malformed(e.to_string()))?
-            .clone();
-        if header.is_empty() || (header.len() == 1 && header[0].is_empty()) {
-            return Err(malformed("empty file".into()));
+        let rows = skein_io::read_trajectory(&dir.join("trajectory.csv"))?;
+        let mut by_uav: BTreeMap<u32, Vec<&TrajectoryRow>> = BTreeMap::new();
+        for r in &rows {
+            by_uav.entry(r.uav).or_default().push(r);
         }
-        let mut rows: BTreeMap<u32, Vec<TrajectoryRecord>> = BTreeMap::new();
-        for (n, record) in reader.records().enumerate() {
-            let record = record.map_err(|e| malformed(e.to_string()))?;
-            if record.len() != header.len() {
-                // A short line can only be a cut one: stop there.
-                break;
-            }
-            let r: TrajectoryRecord = record
-                .deserialize(Some(&header))
-                .map_err(|e| malformed(format!("line {}: {e}", n + 2)))?;
-            rows.entry(r.uav).or_default().push(r);
-        }
-        let uavs: BTreeMap<u32, Series> = rows
+        let uavs: BTreeMap<u32, Series> = by_uav
             .into_iter()
             .map(|(id, r)| (id, Series::new(&r)))
             .collect();
-        let mut events = Vec::new();
-        if let Ok(text) = std::fs::read_to_string(dir.join("events.csv")) {
-            // A cut last line (a killed run) does not parse and is left out.
-            let mut reader = csv::ReaderBuilder::new()
-                .flexible(true)
-                .from_reader(text.as_bytes());
-            events.extend(reader.deserialize::<Event>().filter_map(Result::ok));
-        }
+        let events_path = dir.join("events.csv");
+        let events = if events_path.is_file() {
+            skein_io::read_events(&events_path)?
+        } else {
+            Vec::new()
+        };
         let summary_path = dir.join("summary.json");
         let summary: serde_json::Value =
             serde_json::from_str(&read(&summary_path)?).map_err(|e| PlotError::Malformed {
@@ -244,21 +172,36 @@ impl Run {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use skein_sim::MessageKind;
 
-    const HEADER: &str = "t_s,uav,x_m,y_m,z_m,vx_mps,roll_rad,pitch_rad,yaw_rad,p_radps,roll_cmd_rad,pitch_cmd_rad,yaw_cmd_rad,ref_x_m,ref_y_m,ref_z_m,formation_error_m,energy_j";
+    /// A trajectory.csv line in the writer's columns: time, UAV, z and the roll
+    /// rate set, the rest zero.
+    fn line(t: f64, uav: u32, z: f64, p: &str) -> String {
+        skein_io::TRAJECTORY_COLUMNS
+            .iter()
+            .map(|c| match *c {
+                "t_s" => t.to_string(),
+                "uav" => uav.to_string(),
+                "z_m" => z.to_string(),
+                "p_radps" => p.to_string(),
+                _ => "0".to_string(),
+            })
+            .collect::<Vec<_>>()
+            .join(",")
+    }
 
     #[test]
     fn a_run_directory_reads_into_typed_rows_events_and_status() {
         let dir = std::env::temp_dir().join(format!("skein-plot-data-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let row = |t: f64, uav: u32| format!("{t},{uav},1,2,3,0,0,0,0,nan,0,0,0,1,2,3,0.5,{t}");
+        let header = skein_io::TRAJECTORY_COLUMNS.join(",");
         std::fs::write(
             dir.join("trajectory.csv"),
             format!(
-                "{HEADER}\n{}\n{}\n{}\n3,1,9",
-                row(0.0, 1),
-                row(0.0, 2),
-                row(1.0, 1)
+                "{header}\n{}\n{}\n{}\n3,1,9",
+                line(0.0, 1, 3.0, "nan"),
+                line(0.0, 2, 3.0, "0"),
+                line(1.0, 1, 3.5, "0"),
             ),
         )
         .unwrap();
@@ -282,6 +225,7 @@ mod tests {
             &[0.0, 1.0],
             "the cut row is left out"
         );
+        assert_eq!(run.uavs[&1].col(Column::Z), &[3.0, 3.5]);
         assert_eq!(run.uavs[&2].col(Column::Z), &[3.0]);
         assert!(run.uavs[&1].col(Column::RollRate)[0].is_nan());
         assert_eq!(
@@ -289,10 +233,16 @@ mod tests {
                 .iter()
                 .map(|e| (e.sender, e.kind))
                 .collect::<Vec<_>>(),
-            vec![(1, EventKind::Trigger), (2, EventKind::Monitor)]
+            vec![(1, MessageKind::Trigger), (2, MessageKind::Monitor)]
         );
         std::fs::write(dir.join("summary.json"), r#"{"status": "finished"}"#).unwrap();
         assert!(Run::load(&dir).is_err(), "an unknown status is an error");
+        std::fs::write(dir.join("trajectory.csv"), "t_s,uav\n0,1\n").unwrap();
+        let err = Run::load(&dir).unwrap_err().to_string();
+        assert!(
+            err.contains("trajectory.csv") && err.contains("header"),
+            "{err}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

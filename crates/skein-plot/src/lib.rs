@@ -19,6 +19,9 @@ pub enum PlotError {
     Io { path: PathBuf, message: String },
     #[error("{path}: {message}")]
     Malformed { path: PathBuf, message: String },
+    /// A run's output file that skein-io's reader refuses (it names the file).
+    #[error(transparent)]
+    Output(#[from] skein_io::IoError),
     #[error("missing {0}")]
     Missing(String),
     #[error("drawing failed: {0}")]

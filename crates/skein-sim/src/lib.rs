@@ -13,11 +13,13 @@ pub mod vehicle_link;
 
 pub use engine::{run_together, CollisionWith, DivergedBecause, Outcome, RunStatus, Simulation};
 pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, UavSummary};
-pub use record::{EventRow, MemoryRecorder, NullRecorder, Recorder, TrajectoryRow};
+pub use record::{
+    EventRow, MemoryRecorder, MessageKind, NullRecorder, Recorder, Tee, TeeError, TrajectoryRow,
+};
 pub use scenario::{
-    AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DisturbanceSpec, FieldSpec,
-    FormationSpec, NetworkSpec, ObserverInput, PlantKind, Scenario, ScenarioError, SimConfig,
-    UavSpec,
+    AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DesignMargins, DisturbanceSpec,
+    FieldSpec, FormationSpec, MarginShortfall, NetworkSpec, ObserverInput, PlantKind, Scenario,
+    ScenarioError, SimConfig, UavSpec,
 };
 pub use vehicle_link::{
     AutopilotParams, ExternalState, MissionItem, MissionProgress, ModeChange, OffboardSetpoint,

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use serde_json::json;
 use skein_formation::{SelfTriggerRule, TriggerMode};
 use skein_sim::Outcome;
-use skein_sim::{ControllerKind, Scenario, Simulation, Summary};
+use skein_sim::{ControllerKind, Scenario, Summary};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -237,22 +237,10 @@ pub fn compare(
     for (c, scenario) in controllers.iter().zip(scenarios) {
         let label = c.name();
         let dir = out.join(label);
-        std::fs::create_dir_all(&dir)
-            .with_context(|| format!("{}: cannot create", dir.display()))?;
-        std::fs::write(
-            dir.join("scenario.toml"),
-            format!("# skein compare ran this file with controller \"{label}\"\n{text}"),
-        )
-        .with_context(|| format!("{}: cannot write", dir.display()))?;
-        let sim = Simulation::new(scenario).map_err(|e| {
-            anyhow::anyhow!(
-                "{} (controller {label}): field `{}`: {}",
-                path.display(),
-                e.field,
-                e.message
-            )
-        })?;
-        let (summary, wall_s) = super::run::execute(sim, &dir, quiet)?;
+        let copy = format!("# skein compare ran this file with controller \"{label}\"\n{text}");
+        let outputs = super::run::Outputs { quiet, mcap: false };
+        let (summary, wall_s) = super::run::run_scenario(scenario, path, &copy, &dir, outputs)
+            .with_context(|| format!("controller {label}"))?;
         all_completed &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!(

@@ -21,11 +21,10 @@ impl Args {
 /// Prints the design of the scenario at `path`; exit 2 when the design is refused.
 pub fn design(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
-    let json = design_json(&scenario)
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    let json = design_json(&scenario).map_err(|e| crate::ops::pipeline::refusal(path, e))?;
     skein_io::say!("{}", serde_json::to_string_pretty(&json)?);
     if let Err(e) = scenario.validate() {
-        eprintln!("{}: field `{}`: {}", path.display(), e.field, e.message);
+        eprintln!("{}", crate::ops::pipeline::refusal(path, e));
         return Ok(ExitCode::from(2));
     }
     Ok(ExitCode::SUCCESS)
@@ -39,8 +38,7 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
     // The vehicle's inner loop against the consensus loop's fastest mode
     // (docs/robustness.md); a design below the margin is refused as `skein run`
     // would refuse it, after its numbers are printed.
-    let inner_bw = skein_vehicle::inner::inner_loop_bandwidth_radps(&scenario.vehicle);
-    let outer_fastest = d.fastest_mode_radps;
+    let margins = skein_sim::DesignMargins::of(scenario, &d);
     let refused = scenario.validate().err();
     let f = &scenario.controller.formation;
     let chosen = f.choose.names();
@@ -69,15 +67,15 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "tau2_s": d.tau2_s,
         "closed_loop_max_real_eig": d.closed_loop_max_real_eig,
         "riccati_residual": d.riccati_residual,
-        "inner_bandwidth_radps": inner_bw,
-        "consensus_fastest_mode_radps": d.fastest_mode_radps,
+        "inner_bandwidth_radps": margins.vehicle_inner_bandwidth_radps,
+        "consensus_fastest_mode_radps": margins.consensus_fastest_mode_radps,
         "observer_omega_rad_s": d.gains.observer_omega_radps,
-        "outer_fastest_mode_radps": outer_fastest,
-        "separation_ratio": outer_fastest.map(|o| inner_bw / o),
-        "min_damping": scenario.actuation_lag().and_then(|lag| d.min_damping_with_lag(&lag)),
+        "outer_fastest_mode_radps": margins.consensus_fastest_mode_radps,
+        "separation_ratio": margins.separation_ratio,
+        "min_damping": margins.min_damping,
         "min_damping_margin": skein_formation::design::MIN_DAMPING,
         "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
-        "inner_to_observer_ratio": inner_bw / d.gains.observer_omega_radps,
+        "inner_to_observer_ratio": margins.inner_to_observer_ratio,
         "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
     });
     Ok(json)

@@ -175,12 +175,8 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
         let text = std::fs::read_to_string(&file)
             .with_context(|| format!("{}: cannot read", file.display()))?;
         let scenario = skein_io::parse_scenario(&text, &file)?;
-        std::fs::create_dir_all(&dir)?;
-        std::fs::write(dir.join("scenario.toml"), &text)?;
-        let sim = skein_sim::Simulation::new(scenario).map_err(|e| {
-            anyhow::anyhow!("{}: field `{}`: {}", file.display(), e.field, e.message)
-        })?;
-        let (summary, wall) = super::run::execute(sim, &dir, quiet)?;
+        let outputs = super::run::Outputs { quiet, mcap: false };
+        let (summary, wall) = super::run::run_scenario(scenario, &file, &text, &dir, outputs)?;
         ok &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!("{}: {} ({wall:.1} s)", p.scenario, summary.status);

@@ -1,9 +1,9 @@
 //! `skein run`: one scenario to completion, its outputs streamed to a directory.
 
+use crate::ops::RunDir;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
-use skein_sim::{EventRow, Outcome, Recorder, Scenario, Simulation, Summary, TrajectoryRow};
+use skein_sim::{Outcome, Scenario, Simulation, Summary};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -119,73 +119,39 @@ pub fn run_file_with(
         scenario.seed = seed;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    std::fs::create_dir_all(&out)
-        .with_context(|| format!("{}: cannot create output directory", out.display()))?;
-    std::fs::write(out.join("scenario.toml"), &text)
-        .with_context(|| format!("{}: cannot write scenario copy", out.display()))?;
+    let (summary, elapsed) = run_scenario(scenario, path, &text, &out, outputs)?;
+    Ok((summary, elapsed, out))
+}
+
+/// Runs `scenario` (read from `origin`, whose text `scenario_text` is copied
+/// into the directory) into `out`: scenario.toml, trajectory.csv, events.csv,
+/// summary.json and, if asked, run.mcap. What `skein run`, `skein paper` and
+/// `skein compare` each do per run. Returns the summary and the wall time.
+pub fn run_scenario(
+    scenario: Scenario,
+    origin: &Path,
+    scenario_text: &str,
+    out: &Path,
+    outputs: Outputs,
+) -> Result<(Summary, f64)> {
+    let dir = RunDir::create(out, scenario_text)?;
     let mcap = if outputs.mcap {
-        let cx = skein_mcap::LogContext::of(&scenario, &text, env!("CARGO_PKG_VERSION"));
+        let cx = skein_mcap::LogContext::of(&scenario, scenario_text, env!("CARGO_PKG_VERSION"));
         Some(super::export::create_log(&out.join("run.mcap"), &cx)?)
     } else {
         None
     };
-    let sim = simulation(scenario, path)?;
-    let (summary, elapsed) = execute_with(sim, &out, outputs.quiet, mcap)?;
-    Ok((summary, elapsed, out))
+    let mut sim = crate::ops::simulation(scenario, origin)?;
+    execute_in(&mut sim, &dir, outputs.quiet, mcap)
 }
 
-/// The engine for `scenario`, its error naming the file and the field.
-pub fn simulation(scenario: Scenario, path: &Path) -> Result<Simulation> {
-    Simulation::new(scenario)
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))
-}
-
-/// Runs `sim` to the end with a progress bar, streaming trajectory.csv and events.csv
-/// into `out` and writing summary.json there (also when a write fails or the run is
-/// interrupted by Ctrl-C or SIGTERM). Returns the summary and the wall time.
-pub fn execute(sim: Simulation, out: &Path, quiet: bool) -> Result<(Summary, f64)> {
-    execute_with(sim, out, quiet, None)
-}
-
-/// The CSV files and, when given, an MCAP log, from one run.
-struct Tee {
-    csv: CsvTrajectoryWriter,
-    mcap: Option<super::export::FileLog>,
-}
-
-impl Recorder for Tee {
-    type Error = anyhow::Error;
-    fn record(&mut self, row: &TrajectoryRow) -> Result<()> {
-        self.csv.record(row)?;
-        if let Some(m) = self.mcap.as_mut() {
-            m.record(row)?;
-        }
-        Ok(())
-    }
-    fn event(&mut self, event: &EventRow) -> Result<()> {
-        self.csv.event(event)?;
-        if let Some(m) = self.mcap.as_mut() {
-            m.event(event)?;
-        }
-        Ok(())
-    }
-}
-
-impl Tee {
-    /// Finishes the files; the MCAP log ends with the summary.
-    fn finish(self, summary: &Summary) -> Result<()> {
-        self.csv.finish()?;
-        if let Some(m) = self.mcap {
-            m.finish(&skein_io::summary_text(summary)?, summary.simulated_s)?;
-        }
-        Ok(())
-    }
-}
-
-/// [`execute`], also streaming into the MCAP log `mcap` (DIR/run.mcap).
-pub fn execute_with(
-    mut sim: Simulation,
-    out: &Path,
+/// Runs `sim` to the end with a progress bar, streaming its outputs into `dir`
+/// (and into `mcap`, when given) through [`crate::ops::execute`], which keeps what
+/// was written when a write fails. Ctrl-C or SIGTERM ends the run cleanly.
+/// Returns the summary and the wall time.
+fn execute_in(
+    sim: &mut Simulation,
+    dir: &RunDir,
     quiet: bool,
     mcap: Option<super::export::FileLog>,
 ) -> Result<(Summary, f64)> {
@@ -202,39 +168,14 @@ pub fn execute_with(
         bar.set_message(sim.scenario().name.clone());
         bar
     };
-    let summary_path = out.join("summary.json");
-    let mut writer = Tee {
-        csv: CsvTrajectoryWriter::create_with_events(
-            &out.join("trajectory.csv"),
-            &out.join("events.csv"),
-        )?,
-        mcap,
-    };
     let stop = stop_flag();
     let wall = Instant::now();
-    let result = sim.run(&mut writer, |t| {
+    let result = crate::ops::execute(sim, Some(dir), mcap, |t| {
         bar.set_position((1000.0 * t / duration) as u64);
         !stop.load(Ordering::SeqCst)
     });
     bar.finish_and_clear();
-    let elapsed = wall.elapsed().as_secs_f64();
-    let summary = match result {
-        Ok(summary) => {
-            writer.finish(&summary)?;
-            summary
-        }
-        Err(e) => {
-            // Keep what was written and say why the run stopped.
-            let mut summary = sim.summary();
-            summary.status = Outcome::Aborted;
-            summary.status_detail = Some(e.to_string());
-            let _ = writer.finish(&summary);
-            write_summary_atomic(&summary_path, &summary)?;
-            return Err(e);
-        }
-    };
-    write_summary_atomic(&summary_path, &summary)?;
-    Ok((summary, elapsed))
+    Ok((result?, wall.elapsed().as_secs_f64()))
 }
 
 /// Set by Ctrl-C or SIGTERM: runs end cleanly, keeping the trajectory so far and

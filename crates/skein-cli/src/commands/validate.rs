@@ -21,7 +21,7 @@ impl Args {
 pub fn validate(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     // Building the engine checks what only the models can check.
-    super::run::simulation(scenario.clone(), path)?;
+    crate::ops::simulation(scenario.clone(), path)?;
     skein_io::say!(
         "{}: ok — \"{}\", {} UAV(s), {} s on the {} plant, vehicle {}",
         path.display(),

@@ -16,6 +16,7 @@ use std::path::{Path, PathBuf};
 
 mod raw;
 mod sections;
+mod table;
 
 use raw::*;
 use sections::{build_attack, build_avoidance, build_network, build_vehicle};
@@ -36,32 +37,52 @@ pub fn parse_scenario(text: &str, origin: &Path) -> Result<Scenario, IoError> {
         path: path.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
-    reject_non_finite(&toml::Value::Table(value.clone()), "", &path)?;
-    match value.get("schema") {
-        Some(toml::Value::Integer(1)) => {}
-        Some(other) => {
-            return Err(invalid(
-                &path,
-                "schema",
-                format!("unsupported schema {other}; this Skein reads schema = 1"),
-            ));
-        }
-        None => {
-            return Err(invalid(
-                &path,
-                "schema",
-                "missing; add `schema = 1` at the top",
-            ))
-        }
-    }
+    check_table(&value, &path)?;
     let raw: RawScenario = toml::from_str(text).map_err(|e| IoError::Parse {
         path: path.clone(),
         message: e.to_string().trim_end().to_string(),
     })?;
-    let scenario = build(raw, &path)?;
+    finish(raw, &path)
+}
+
+/// Parses and validates a scenario given as a TOML table (the Python binding's
+/// dicts and overrides). A bad field's error names it by its dotted path
+/// (`field `controller.eta1`: expected a number, got "fast"`, `field
+/// `controller.etaa1`: unknown field (did you mean `eta1`?)`), not a position in
+/// a document the user never wrote.
+pub fn parse_scenario_table(table: toml::Table, origin: &Path) -> Result<Scenario, IoError> {
+    let path = origin.to_path_buf();
+    check_table(&table, &path)?;
+    let raw: RawScenario = serde_path_to_error::deserialize(toml::Value::Table(table))
+        .map_err(|e| table::field_error(&path, e))?;
+    finish(raw, &path)
+}
+
+/// What is checked on the table before its fields are read: no NaN or infinity
+/// anywhere, and `schema = 1`.
+fn check_table(value: &toml::Table, path: &PathBuf) -> Result<(), IoError> {
+    reject_non_finite(&toml::Value::Table(value.clone()), "", path)?;
+    match value.get("schema") {
+        Some(toml::Value::Integer(1)) => Ok(()),
+        Some(other) => Err(invalid(
+            path,
+            "schema",
+            format!("unsupported schema {other}; this Skein reads schema = 1"),
+        )),
+        None => Err(invalid(
+            path,
+            "schema",
+            "missing; add `schema = 1` at the top",
+        )),
+    }
+}
+
+/// The scenario of a deserialized file, validated.
+fn finish(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
+    let scenario = build(raw, path)?;
     scenario
         .validate()
-        .map_err(|e| invalid(&path, &e.field, e.message))?;
+        .map_err(|e| invalid(path, &e.field, e.message))?;
     Ok(scenario)
 }
 
@@ -175,31 +196,83 @@ fn default_inner_rate_hz(plant_rate_hz: u32, control_rate_hz: u32) -> u32 {
 fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
     let avoidance = build_avoidance(&raw, path)?;
     let (preset, vehicle) = build_vehicle(&raw.vehicle, path)?;
+    let sim = build_sim(&raw.sim);
+    let leader = build_leader(&raw.leader, path)?;
+    let uavs = raw
+        .uavs
+        .into_iter()
+        .map(|u| UavSpec {
+            id: u.id,
+            start_m: v3(u.start_m),
+            offset_m: v3(u.offset_m),
+            start_yaw_rad: u.start_yaw_deg.to_radians(),
+            leader_gain: u.leader_gain,
+        })
+        .collect::<Vec<_>>();
+    let network = build_network(&raw.network, &uavs, raw.seed, path)?;
+    let mut attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
+    // A departed UAV's radio is off too.
+    attack.silences = raw
+        .outages
+        .iter()
+        .map(|o| (o.uav, o.start_s, o.end_s))
+        .collect();
+    attack.departures = raw
+        .outages
+        .iter()
+        .filter(|o| o.kind == RawOutageKind::Leave)
+        .map(|o| (o.uav, o.start_s, o.end_s))
+        .collect();
+    let disturbance = build_disturbance(raw.disturbance);
+    let controller = build_controller(raw.controller, &vehicle);
+    Ok(Scenario {
+        name: raw.name,
+        duration_s: raw.duration_s,
+        seed: raw.seed,
+        sim,
+        vehicle_preset: preset,
+        vehicle,
+        leader,
+        uavs,
+        disturbance,
+        controller,
+        network,
+        attack,
+        avoidance,
+    })
+}
+
+/// The `[sim]` section, defaults filled in.
+fn build_sim(s: &RawSim) -> SimConfig {
     let defaults = SimConfig::default();
-    let sim = SimConfig {
-        plant: match raw.sim.plant {
+    SimConfig {
+        plant: match s.plant {
             None | Some(RawPlant::Quadrotor) => PlantKind::Quadrotor,
             Some(RawPlant::DoubleIntegrator) => PlantKind::DoubleIntegrator,
         },
-        plant_rate_hz: raw.sim.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
-        control_rate_hz: raw.sim.control_rate_hz.unwrap_or(defaults.control_rate_hz),
-        inner_rate_hz: raw.sim.inner_rate_hz.unwrap_or_else(|| {
+        plant_rate_hz: s.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
+        control_rate_hz: s.control_rate_hz.unwrap_or(defaults.control_rate_hz),
+        inner_rate_hz: s.inner_rate_hz.unwrap_or_else(|| {
             default_inner_rate_hz(
-                raw.sim.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
-                raw.sim.control_rate_hz.unwrap_or(defaults.control_rate_hz),
+                s.plant_rate_hz.unwrap_or(defaults.plant_rate_hz),
+                s.control_rate_hz.unwrap_or(defaults.control_rate_hz),
             )
         }),
-        log_rate_hz: raw.sim.log_rate_hz.unwrap_or(defaults.log_rate_hz),
-        settle_s: raw.sim.settle_s.unwrap_or(defaults.settle_s),
-        gravity_mps2: raw.sim.gravity_mps2.unwrap_or(defaults.gravity_mps2),
-        log_uavs: raw.sim.log_uavs.clone(),
-    };
+        log_rate_hz: s.log_rate_hz.unwrap_or(defaults.log_rate_hz),
+        settle_s: s.settle_s.unwrap_or(defaults.settle_s),
+        gravity_mps2: s.gravity_mps2.unwrap_or(defaults.gravity_mps2),
+        log_uavs: s.log_uavs.clone(),
+    }
+}
+
+/// The `[leader]` table as the leader's trajectory.
+fn build_leader(table: &toml::Table, path: &Path) -> Result<Trajectory, IoError> {
     let traj_err = |e: skein_traj::TrajectoryError| match e {
         skein_traj::TrajectoryError::Invalid { field, reason } => {
             invalid(path, &format!("leader.{field}"), reason)
         }
     };
-    let leader = match parse_leader(&raw.leader, path)? {
+    Ok(match parse_leader(table, path)? {
         RawLeader::Hover {
             position_m,
             yaw_deg,
@@ -248,35 +321,13 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             yaw_deg.to_radians(),
         )
         .map_err(traj_err)?,
-    };
-    let uavs = raw
-        .uavs
-        .into_iter()
-        .map(|u| UavSpec {
-            id: u.id,
-            start_m: v3(u.start_m),
-            offset_m: v3(u.offset_m),
-            start_yaw_rad: u.start_yaw_deg.to_radians(),
-            leader_gain: u.leader_gain,
-        })
-        .collect::<Vec<_>>();
-    let network = build_network(&raw.network, &uavs, raw.seed, path)?;
-    let mut attack = build_attack(&raw.attack, raw.duration_s, raw.seed, path)?;
-    // A departed UAV's radio is off too.
-    attack.silences = raw
-        .outages
-        .iter()
-        .map(|o| (o.uav, o.start_s, o.end_s))
-        .collect();
-    attack.departures = raw
-        .outages
-        .iter()
-        .filter(|o| o.kind == RawOutageKind::Leave)
-        .map(|o| (o.uav, o.start_s, o.end_s))
-        .collect();
+    })
+}
+
+/// The `[disturbance]` section, defaults filled in.
+fn build_disturbance(d: RawDisturbance) -> DisturbanceSpec {
     let dd = DisturbanceSpec::default();
-    let d = raw.disturbance;
-    let disturbance = DisturbanceSpec {
+    DisturbanceSpec {
         wind_mps: d.wind_mps.map(v3).unwrap_or(dd.wind_mps),
         turbulence: match d.turbulence {
             None | Some(RawTurbulence::None) => TurbulenceSeverity::None,
@@ -294,9 +345,12 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         position_latency_ms: d.position_latency_ms.unwrap_or(dd.position_latency_ms),
         mass_scale: d.mass_scale.unwrap_or(dd.mass_scale),
         inertia_scale: d.inertia_scale.unwrap_or(dd.inertia_scale),
-    };
-    let mut controller = ControllerSpec::default_for(&vehicle);
-    let c = raw.controller;
+    }
+}
+
+/// The `[controller]` section over the vehicle's default gains.
+fn build_controller(c: RawController, vehicle: &skein_vehicle::VehicleParams) -> ControllerSpec {
+    let mut controller = ControllerSpec::default_for(vehicle);
     controller.kind = match c.kind {
         None | Some(RawControllerKind::Pid) => ControllerKind::PositionPid,
         Some(RawControllerKind::Formation) => ControllerKind::Formation,
@@ -378,21 +432,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
             *slot = v;
         }
     }
-    Ok(Scenario {
-        name: raw.name,
-        duration_s: raw.duration_s,
-        seed: raw.seed,
-        sim,
-        vehicle_preset: preset,
-        vehicle,
-        leader,
-        uavs,
-        disturbance,
-        controller,
-        network,
-        attack,
-        avoidance,
-    })
+    controller
 }
 
 #[cfg(test)]

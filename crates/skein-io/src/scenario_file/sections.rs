@@ -60,72 +60,7 @@ pub(super) fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<Avoidanc
         }
     }
     for (i, o) in raw.obstacles.iter().enumerate() {
-        let at = |f: &str| format!("obstacle[{i}].{f}");
-        let need = |v: Option<f64>, f: &str| v.ok_or_else(|| invalid(path, &at(f), "is required"));
-        let reject = |present: bool, f: &str, kind: &str| {
-            if present {
-                Err(invalid(path, &at(f), format!("does not apply to a {kind}")))
-            } else {
-                Ok(())
-            }
-        };
-        let center = o.center_m.as_deref();
-        // The centre of a column or a sphere: present, with `n` coordinates.
-        let center_of = |n: usize, kind: &str, form: &str| match center {
-            Some(c) if c.len() == n => Ok(c),
-            Some(c) => Err(invalid(
-                path,
-                &at("center_m"),
-                format!("a {kind}'s centre is {form}, got {} values", c.len()),
-            )),
-            None => Err(invalid(path, &at("center_m"), "is required")),
-        };
-        let obstacle = match o.kind {
-            RawObstacleKind::Column => {
-                reject(o.min_m.is_some(), "min_m", "column")?;
-                reject(o.max_m.is_some(), "max_m", "column")?;
-                let c = center_of(2, "column", "[x, y]")?;
-                Obstacle::Column {
-                    center_m: nalgebra::Vector2::new(c[0], c[1]),
-                    radius_m: need(o.radius_m, "radius_m")?,
-                    height_m: o.height_m,
-                }
-            }
-            RawObstacleKind::Sphere => {
-                reject(o.min_m.is_some(), "min_m", "sphere")?;
-                reject(o.max_m.is_some(), "max_m", "sphere")?;
-                reject(o.height_m.is_some(), "height_m", "sphere")?;
-                let c = center_of(3, "sphere", "[x, y, z]")?;
-                Obstacle::Sphere {
-                    center_m: Vector3::new(c[0], c[1], c[2]),
-                    radius_m: need(o.radius_m, "radius_m")?,
-                }
-            }
-            RawObstacleKind::Box => {
-                reject(center.is_some(), "center_m", "box")?;
-                reject(o.radius_m.is_some(), "radius_m", "box")?;
-                reject(o.height_m.is_some(), "height_m", "box")?;
-                let min_m = o
-                    .min_m
-                    .ok_or_else(|| invalid(path, &at("min_m"), "is required"))?;
-                let max_m = o
-                    .max_m
-                    .ok_or_else(|| invalid(path, &at("max_m"), "is required"))?;
-                Obstacle::Box {
-                    min_m: v3(min_m),
-                    max_m: v3(max_m),
-                }
-            }
-        };
-        obstacle.validate().map_err(|e| {
-            let field = match &e {
-                skein_avoid::ObstacleError::NotPositive { field, .. }
-                | skein_avoid::ObstacleError::NotFinite { field } => at(field),
-                skein_avoid::ObstacleError::EmptyBox => at("max_m"),
-            };
-            invalid(path, &field, e.to_string())
-        })?;
-        spec.obstacles.push(obstacle);
+        spec.obstacles.push(build_obstacle(i, o, path)?);
     }
     if let Some(f) = &raw.field {
         spec.field = Some(FieldSpec {
@@ -140,6 +75,76 @@ pub(super) fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<Avoidanc
         });
     }
     Ok(spec)
+}
+
+/// Obstacle `i` of the file, checked: the fields its kind needs, none it does not.
+fn build_obstacle(i: usize, o: &RawObstacle, path: &Path) -> Result<Obstacle, IoError> {
+    let at = |f: &str| format!("obstacle[{i}].{f}");
+    let need = |v: Option<f64>, f: &str| v.ok_or_else(|| invalid(path, &at(f), "is required"));
+    let reject = |present: bool, f: &str, kind: &str| {
+        if present {
+            Err(invalid(path, &at(f), format!("does not apply to a {kind}")))
+        } else {
+            Ok(())
+        }
+    };
+    let center = o.center_m.as_deref();
+    // The centre of a column or a sphere: present, with `n` coordinates.
+    let center_of = |n: usize, kind: &str, form: &str| match center {
+        Some(c) if c.len() == n => Ok(c),
+        Some(c) => Err(invalid(
+            path,
+            &at("center_m"),
+            format!("a {kind}'s centre is {form}, got {} values", c.len()),
+        )),
+        None => Err(invalid(path, &at("center_m"), "is required")),
+    };
+    let obstacle = match o.kind {
+        RawObstacleKind::Column => {
+            reject(o.min_m.is_some(), "min_m", "column")?;
+            reject(o.max_m.is_some(), "max_m", "column")?;
+            let c = center_of(2, "column", "[x, y]")?;
+            Obstacle::Column {
+                center_m: nalgebra::Vector2::new(c[0], c[1]),
+                radius_m: need(o.radius_m, "radius_m")?,
+                height_m: o.height_m,
+            }
+        }
+        RawObstacleKind::Sphere => {
+            reject(o.min_m.is_some(), "min_m", "sphere")?;
+            reject(o.max_m.is_some(), "max_m", "sphere")?;
+            reject(o.height_m.is_some(), "height_m", "sphere")?;
+            let c = center_of(3, "sphere", "[x, y, z]")?;
+            Obstacle::Sphere {
+                center_m: Vector3::new(c[0], c[1], c[2]),
+                radius_m: need(o.radius_m, "radius_m")?,
+            }
+        }
+        RawObstacleKind::Box => {
+            reject(center.is_some(), "center_m", "box")?;
+            reject(o.radius_m.is_some(), "radius_m", "box")?;
+            reject(o.height_m.is_some(), "height_m", "box")?;
+            let min_m = o
+                .min_m
+                .ok_or_else(|| invalid(path, &at("min_m"), "is required"))?;
+            let max_m = o
+                .max_m
+                .ok_or_else(|| invalid(path, &at("max_m"), "is required"))?;
+            Obstacle::Box {
+                min_m: v3(min_m),
+                max_m: v3(max_m),
+            }
+        }
+    };
+    obstacle.validate().map_err(|e| {
+        let field = match &e {
+            skein_avoid::ObstacleError::NotPositive { field, .. }
+            | skein_avoid::ObstacleError::NotFinite { field } => at(field),
+            skein_avoid::ObstacleError::EmptyBox => at("max_m"),
+        };
+        invalid(path, &field, e.to_string())
+    })?;
+    Ok(obstacle)
 }
 
 pub(super) fn build_attack(

@@ -3,8 +3,11 @@ independent solver (python-control's `care`, SLICOT SB02MD through slycot).
 
 Regenerate with:  pip install control==0.10.2 slycot==0.7.1 numpy
                   python care_reference.py > care_reference.json
+Check the frozen file against a fresh solve (.ci/run does):
+                  python care_reference.py --check care_reference.json
 """
 import json
+import sys
 
 import control
 import numpy as np
@@ -56,4 +59,30 @@ b[3, 1] = 1.0
 b[5, 1] = 0.5
 cases.append(case("oscillators_6x2", a, b, np.diag([10.0, 1.0, 10.0, 1.0, 5.0, 1.0]), np.eye(2)))
 
-print(json.dumps({"solver": f"python-control {control.__version__} care (slycot)", "cases": cases}, indent=1))
+doc = {"solver": f"python-control {control.__version__} care (slycot)", "cases": cases}
+
+
+def check(frozen_path):
+    """Exit 1 unless the frozen file holds the same cases, inputs and solutions (to
+    1e-10 relative: LAPACK builds may differ in the last digits)."""
+    frozen = json.load(open(frozen_path))
+    if [c["name"] for c in frozen["cases"]] != [c["name"] for c in cases]:
+        sys.exit(f"{frozen_path}: cases {[c['name'] for c in frozen['cases']]}, now {[c['name'] for c in cases]}")
+    worst = 0.0
+    for old, new in zip(frozen["cases"], cases):
+        for key in ("a", "b", "q", "r"):
+            if not np.array_equal(np.array(old[key]), np.array(new[key])):
+                sys.exit(f"{frozen_path}: case {new['name']}: input {key} differs from the generator's")
+        p_old, p_new = np.array(old["p"]), np.array(new["p"])
+        rel = np.max(np.abs(p_old - p_new)) / np.max(np.abs(p_new))
+        worst = max(worst, rel)
+        if not rel < 1e-10:
+            sys.exit(f"{frozen_path}: case {new['name']}: P differs by {rel:.2e} relative")
+    print(f"{frozen_path}: {len(cases)} cases as {doc['solver']} solves them now "
+          f"(largest relative difference {worst:.1e})")
+
+
+if len(sys.argv) == 3 and sys.argv[1] == "--check":
+    check(sys.argv[2])
+else:
+    print(json.dumps(doc, indent=1))

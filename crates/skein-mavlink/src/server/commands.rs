@@ -89,46 +89,9 @@ pub(super) fn handle(
             };
             let _ = set_mode(v, sim, &c, from);
         }
-        MavMessage::PARAM_REQUEST_LIST(_) => {
-            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
-            for i in 0..params::PARAMS.len() {
-                if let Some(p) = params::value(&ap, i) {
-                    v.send(li, &MavMessage::PARAM_VALUE(p));
-                }
-            }
-        }
-        MavMessage::PARAM_REQUEST_READ(r) => {
-            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
-            let index = if r.param_index >= 0 {
-                Some(r.param_index as usize)
-            } else {
-                params::index_of(&params::name_of(&r.param_id))
-            };
-            if let Some(p) = index.and_then(|i| params::value(&ap, i)) {
-                v.send(li, &MavMessage::PARAM_VALUE(p));
-            }
-        }
-        MavMessage::PARAM_SET(s) => {
-            let name = params::name_of(&s.param_id);
-            let Some(i) = params::index_of(&name) else {
-                v.say(
-                    MavSeverity::MAV_SEVERITY_WARNING,
-                    format!("Parameter {name} not found"),
-                );
-                return;
-            };
-            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
-            match params::set(&ap, i, s.param_value) {
-                Ok(new) => {
-                    let _ = sim.set_autopilot_params(v.uav, new);
-                }
-                Err(why) => v.say(MavSeverity::MAV_SEVERITY_WARNING, why),
-            }
-            let now = sim.autopilot_params(v.uav).unwrap_or_default();
-            if let Some(p) = params::value(&now, i) {
-                v.send(li, &MavMessage::PARAM_VALUE(p));
-            }
-        }
+        MavMessage::PARAM_REQUEST_LIST(_)
+        | MavMessage::PARAM_REQUEST_READ(_)
+        | MavMessage::PARAM_SET(_) => parameters(v, li, sim, &inc.message),
         MavMessage::MISSION_COUNT(m) => mission_count(v, li, sim, from, m),
         MavMessage::MISSION_ITEM_INT(m) => mission_item(v, li, sim, m.clone(), options),
         MavMessage::MISSION_ITEM(m) => mission_item(v, li, sim, mission::int_of_float(m), options),
@@ -186,6 +149,54 @@ pub(super) fn handle(
                 target_component: from.1,
             });
             v.send(li, &reply);
+        }
+        _ => {}
+    }
+}
+
+/// The parameter protocol: the list, one read, and a set answered with the value
+/// now held (a refused value with a warning).
+fn parameters(v: &mut Vehicle, li: usize, sim: &mut Simulation, message: &MavMessage) {
+    match message {
+        MavMessage::PARAM_REQUEST_LIST(_) => {
+            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
+            for i in 0..params::PARAMS.len() {
+                if let Some(p) = params::value(&ap, i) {
+                    v.send(li, &MavMessage::PARAM_VALUE(p));
+                }
+            }
+        }
+        MavMessage::PARAM_REQUEST_READ(r) => {
+            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
+            let index = if r.param_index >= 0 {
+                Some(r.param_index as usize)
+            } else {
+                params::index_of(&params::name_of(&r.param_id))
+            };
+            if let Some(p) = index.and_then(|i| params::value(&ap, i)) {
+                v.send(li, &MavMessage::PARAM_VALUE(p));
+            }
+        }
+        MavMessage::PARAM_SET(s) => {
+            let name = params::name_of(&s.param_id);
+            let Some(i) = params::index_of(&name) else {
+                v.say(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    format!("Parameter {name} not found"),
+                );
+                return;
+            };
+            let ap = sim.autopilot_params(v.uav).unwrap_or_default();
+            match params::set(&ap, i, s.param_value) {
+                Ok(new) => {
+                    let _ = sim.set_autopilot_params(v.uav, new);
+                }
+                Err(why) => v.say(MavSeverity::MAV_SEVERITY_WARNING, why),
+            }
+            let now = sim.autopilot_params(v.uav).unwrap_or_default();
+            if let Some(p) = params::value(&now, i) {
+                v.send(li, &MavMessage::PARAM_VALUE(p));
+            }
         }
         _ => {}
     }
@@ -259,46 +270,8 @@ fn run_command(
     };
     let reason = format!("MAVLink command from system {}", from.0);
     match c.id {
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM if c.p[0] > 0.5 => {
-            if !v.armed {
-                v.armed = true;
-                v.armed_at_s = sim.time_s();
-                v.flew_since_arming = t.airborne;
-                v.on_ground_since_s = None;
-                // PX4 sets home where it arms.
-                sim.set_home(v.uav, t.position_m);
-                v.say(MavSeverity::MAV_SEVERITY_INFO, "Armed by external command");
-            }
-            MAV_RESULT_ACCEPTED
-        }
-        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
-            if t.airborne {
-                v.say(
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    "Disarming denied: not landed",
-                );
-                MAV_RESULT_DENIED
-            } else {
-                v.armed = false;
-                MAV_RESULT_ACCEPTED
-            }
-        }
-        MavCmd::MAV_CMD_NAV_TAKEOFF => {
-            if !v.armed {
-                v.say(
-                    MavSeverity::MAV_SEVERITY_CRITICAL,
-                    "Takeoff denied: disarmed",
-                );
-                return MAV_RESULT_DENIED;
-            }
-            // param7: the altitude (NaN: MIS_TAKEOFF_ALT).
-            let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
-            let Some(height) = height_m(c, home_m.z, options) else {
-                return MAV_RESULT_UNSUPPORTED;
-            };
-            sim.take_off(v.uav, height.is_finite().then_some(height), &reason);
-            MAV_RESULT_ACCEPTED
-        }
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => arm_disarm(v, sim, &t, c.p[0] > 0.5),
+        MavCmd::MAV_CMD_NAV_TAKEOFF => take_off(v, sim, c, &t, options, &reason),
         MavCmd::MAV_CMD_NAV_LAND => {
             sim.set_mode(v.uav, VehicleMode::Land, &reason);
             MAV_RESULT_ACCEPTED
@@ -374,6 +347,63 @@ fn run_command(
         MavCmd::MAV_CMD_GET_HOME_POSITION => send_requested(v, li, sim, 242, options),
         _ => MAV_RESULT_UNSUPPORTED,
     }
+}
+
+/// COMPONENT_ARM_DISARM: arming sets home where the vehicle is (as PX4);
+/// disarming is denied in the air.
+fn arm_disarm(
+    v: &mut Vehicle,
+    sim: &mut Simulation,
+    t: &skein_sim::VehicleTelemetry,
+    arm: bool,
+) -> MavResult {
+    use MavResult::*;
+    if arm {
+        if !v.armed {
+            v.armed = true;
+            v.armed_at_s = sim.time_s();
+            v.flew_since_arming = t.airborne;
+            v.on_ground_since_s = None;
+            // PX4 sets home where it arms.
+            sim.set_home(v.uav, t.position_m);
+            v.say(MavSeverity::MAV_SEVERITY_INFO, "Armed by external command");
+        }
+        MAV_RESULT_ACCEPTED
+    } else if t.airborne {
+        v.say(
+            MavSeverity::MAV_SEVERITY_CRITICAL,
+            "Disarming denied: not landed",
+        );
+        MAV_RESULT_DENIED
+    } else {
+        v.armed = false;
+        MAV_RESULT_ACCEPTED
+    }
+}
+
+/// NAV_TAKEOFF: denied when disarmed; param7 the altitude (NaN: MIS_TAKEOFF_ALT).
+fn take_off(
+    v: &mut Vehicle,
+    sim: &mut Simulation,
+    c: &Command,
+    t: &skein_sim::VehicleTelemetry,
+    options: &ServerOptions,
+    reason: &str,
+) -> MavResult {
+    use MavResult::*;
+    if !v.armed {
+        v.say(
+            MavSeverity::MAV_SEVERITY_CRITICAL,
+            "Takeoff denied: disarmed",
+        );
+        return MAV_RESULT_DENIED;
+    }
+    let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
+    let Some(height) = height_m(c, home_m.z, options) else {
+        return MAV_RESULT_UNSUPPORTED;
+    };
+    sim.take_off(v.uav, height.is_finite().then_some(height), reason);
+    MAV_RESULT_ACCEPTED
 }
 
 /// A command's param7 as a height in Skein's world (NaN stays NaN): above mean

@@ -63,55 +63,7 @@ pub(super) fn draw_paths<DB: DrawingBackend>(
         .label_style((FONT, 14))
         .draw()
         .map_err(pe)?;
-    // Obstacles: the solid, and where the UAV's centre enters the influence range
-    // (drawn in data coordinates, so the geometry is exact at any size).
-    let disc = |c: (f64, f64), r: f64| -> Vec<(f64, f64)> {
-        (0..72)
-            .map(|k| {
-                let a = k as f64 * std::f64::consts::TAU / 72.0;
-                (c.0 + r * a.cos(), c.1 + r * a.sin())
-            })
-            .collect()
-    };
-    let zone_style = RGBColor(200, 120, 120).mix(0.25).filled();
-    let solid = RGBColor(60, 60, 60).filled();
-    for o in &obstacles {
-        match o {
-            Obstacle::Column {
-                center_m, radius_m, ..
-            } => {
-                let c = (center_m.x, center_m.y);
-                if influence > 0.0 {
-                    chart
-                        .draw_series(std::iter::once(Polygon::new(
-                            disc(c, radius_m + body + influence),
-                            zone_style,
-                        )))
-                        .map_err(pe)?;
-                }
-                chart
-                    .draw_series(std::iter::once(Polygon::new(disc(c, *radius_m), solid)))
-                    .map_err(pe)?;
-            }
-            Obstacle::Sphere { center_m, radius_m } => {
-                let c = (center_m.x, center_m.y);
-                chart
-                    .draw_series(std::iter::once(Polygon::new(
-                        disc(c, *radius_m),
-                        solid.color.mix(0.6).filled(),
-                    )))
-                    .map_err(pe)?;
-            }
-            Obstacle::Box { min_m, max_m } => {
-                chart
-                    .draw_series(std::iter::once(Rectangle::new(
-                        [(min_m.x, min_m.y), (max_m.x, max_m.y)],
-                        solid.color.mix(0.6).filled(),
-                    )))
-                    .map_err(pe)?;
-            }
-        }
-    }
+    draw_obstacles(&mut chart, &obstacles, body, influence)?;
     for (k, (id, s)) in run.uavs.iter().enumerate() {
         let c = colour(k);
         let t = s.col(Column::T);
@@ -150,6 +102,70 @@ pub(super) fn draw_paths<DB: DrawingBackend>(
         }
     }
     legend(&mut chart, 14, SeriesLabelPosition::MiddleRight)?;
+    Ok(())
+}
+
+/// Obstacles in the horizontal plane: the solid, and where the centre of a UAV of
+/// radius `body_m` enters the influence range `influence_m` (none when it is 0).
+fn draw_obstacles<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    obstacles: &[Obstacle],
+    body: f64,
+    influence: f64,
+) -> Result<(), PlotError> {
+    // Obstacles: the solid, and where the UAV's centre enters the influence range
+    // (drawn in data coordinates, so the geometry is exact at any size).
+    let disc = |c: (f64, f64), r: f64| -> Vec<(f64, f64)> {
+        (0..72)
+            .map(|k| {
+                let a = k as f64 * std::f64::consts::TAU / 72.0;
+                (c.0 + r * a.cos(), c.1 + r * a.sin())
+            })
+            .collect()
+    };
+    let zone_style = RGBColor(200, 120, 120).mix(0.25).filled();
+    let solid = RGBColor(60, 60, 60).filled();
+    for o in obstacles {
+        match o {
+            Obstacle::Column {
+                center_m, radius_m, ..
+            } => {
+                let c = (center_m.x, center_m.y);
+                if influence > 0.0 {
+                    chart
+                        .draw_series(std::iter::once(Polygon::new(
+                            disc(c, radius_m + body + influence),
+                            zone_style,
+                        )))
+                        .map_err(pe)?;
+                }
+                chart
+                    .draw_series(std::iter::once(Polygon::new(disc(c, *radius_m), solid)))
+                    .map_err(pe)?;
+            }
+            Obstacle::Sphere { center_m, radius_m } => {
+                let c = (center_m.x, center_m.y);
+                chart
+                    .draw_series(std::iter::once(Polygon::new(
+                        disc(c, *radius_m),
+                        solid.color.mix(0.6).filled(),
+                    )))
+                    .map_err(pe)?;
+            }
+            Obstacle::Box { min_m, max_m } => {
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(min_m.x, min_m.y), (max_m.x, max_m.y)],
+                        solid.color.mix(0.6).filled(),
+                    )))
+                    .map_err(pe)?;
+            }
+        }
+    }
     Ok(())
 }
 

@@ -9,7 +9,10 @@ use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::proximity::Broadphase;
 use crate::scenario::keys;
-use crate::scenario::{ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError, UavSpec};
+use crate::scenario::{
+    ControllerKind, DesignMargins, MarginShortfall, ObserverInput, PlantKind, Scenario,
+    ScenarioError, UavSpec,
+};
 use crate::sensor::DelayLine;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::avoid::AccelLimits;
@@ -175,31 +178,17 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
             design.eta1_min.unwrap_or(f64::NAN)
         ));
     }
-    if let (Some(lag), ControllerKind::Formation) =
-        (scenario.actuation_lag(), scenario.controller.kind)
-    {
-        let bw = scenario.inner_bandwidth_radps().unwrap_or(f64::NAN);
-        match scenario.controller.formation.observer_input {
-            ObserverInput::Realised => {
-                if let Some(z) = design
-                    .min_damping_with_lag(&lag)
-                    .filter(|z| *z < MIN_DAMPING)
-                {
-                    warnings.push(format!(
-                        "the formation loop through the {bw:.2} rad/s inner loop has damping {z:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)"
-                    ));
-                }
-            }
-            ObserverInput::Commanded => {
-                let ratio = bw / design.gains.observer_omega_radps;
-                if ratio < OBSERVER_SEPARATION_MARGIN {
-                    warnings.push(format!(
-                        "observer_omega_rad_s {} against the {bw:.2} rad/s inner loop: ratio {ratio:.2} below the margin {OBSERVER_SEPARATION_MARGIN} (allow_fast_design = true)",
-                        design.gains.observer_omega_radps
-                    ));
-                }
-            }
-        }
+    let margins = DesignMargins::of(scenario, design);
+    let bw = margins.vehicle_inner_bandwidth_radps;
+    match margins.shortfall() {
+        Some(MarginShortfall::Damping { damping }) => warnings.push(format!(
+            "the formation loop through the {bw:.2} rad/s inner loop has damping {damping:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)"
+        )),
+        Some(MarginShortfall::ObserverSeparation { ratio }) => warnings.push(format!(
+            "observer_omega_rad_s {} against the {bw:.2} rad/s inner loop: ratio {ratio:.2} below the margin {OBSERVER_SEPARATION_MARGIN} (allow_fast_design = true)",
+            design.gains.observer_omega_radps
+        )),
+        None => {}
     }
     if design.eta1_min.is_none() {
         warnings.push(format!(
@@ -494,6 +483,7 @@ fn formation_runtime(
         .with_attack(attack.clone(), jammed)
         .with_silences(&silences);
     let f = &scenario.controller.formation;
+    let margins = DesignMargins::of(scenario, design);
     FormationRuntime {
         network,
         xi1: design.gains.xi1,
@@ -507,10 +497,9 @@ fn formation_runtime(
         eta1: design.gains.eta1,
         chosen_gains: f.choose.names(),
         observer_input: f.observer_input.name(),
-        inner_bandwidth_radps: scenario.inner_bandwidth_radps(),
-        separation_ratio: (scenario.inner_bandwidth_radps())
-            .and_then(|bw| design.separation_ratio(bw)),
-        min_damping: (scenario.actuation_lag()).and_then(|lag| design.min_damping_with_lag(&lag)),
+        inner_bandwidth_radps: margins.plant_inner_bandwidth_radps(),
+        separation_ratio: margins.plant_separation_ratio(),
+        min_damping: margins.min_damping,
         graph,
     }
 }

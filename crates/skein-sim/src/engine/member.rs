@@ -96,7 +96,7 @@ impl Fleet {
                 pending.push(EventRow {
                     t_s,
                     sender: msg.sender,
-                    kind: msg.kind.name(),
+                    kind: msg.kind,
                     receivers: if silent {
                         Vec::new()
                     } else {
@@ -110,7 +110,7 @@ impl Fleet {
                 pending.push(EventRow {
                     t_s,
                     sender: msg.sender,
-                    kind: msg.kind.name(),
+                    kind: msg.kind,
                     receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
                     lost: report
                         .lost

@@ -331,7 +331,10 @@ mod tests {
         assert_eq!(rec.rows.len(), 2);
         assert_eq!(rec.rows[0].t_s, 0.0);
         assert_eq!(rec.events.len(), 2);
-        assert!(rec.events.iter().all(|e| e.kind == "trigger"));
+        assert!(rec
+            .events
+            .iter()
+            .all(|e| e.kind == crate::MessageKind::Trigger));
         // The plant phase advanced the clock by one plant step.
         assert_eq!(sim.time_s(), sim.clock.dt_s);
     }

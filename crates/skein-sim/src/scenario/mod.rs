@@ -2,8 +2,10 @@
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
 pub mod keys;
+mod margins;
 mod validate;
 
+pub use margins::{DesignMargins, MarginShortfall};
 pub use validate::ValidatedParts;
 
 use nalgebra::Vector3;

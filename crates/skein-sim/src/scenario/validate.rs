@@ -1,12 +1,12 @@
 //! [`Scenario::validated_parts`]: the semantic checks of a scenario, one function
 //! per section in the order a file reads, each error naming the offending field.
 
-use super::{finite3, ControllerKind, ObserverInput, PlantKind, Scenario, ScenarioError};
+use super::margins::{DesignMargins, MarginShortfall};
+use super::{finite3, PlantKind, Scenario, ScenarioError};
 use crate::scenario::keys;
 use skein_avoid::ObstacleMap;
 use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_formation::Graph;
-use skein_vehicle::inner::inner_loop_bandwidth_radps;
 
 /// What validation builds on the way: the formation's graph and design (network
 /// controllers only), and the obstacle map (with the random field drawn once).
@@ -403,20 +403,15 @@ impl Scenario {
     fn check_design_margins(&self, design: &FormationDesign) -> Result<(), ScenarioError> {
         let s = &self.sim;
         let f = &self.controller.formation;
-        if let (Some(lag), ObserverInput::Realised, false, true) = (
-            self.actuation_lag(),
-            f.observer_input,
-            f.allow_fast_design,
-            self.controller.kind == ControllerKind::Formation,
-        ) {
-            let zeta = design.min_damping_with_lag(&lag);
-            if let Some(zeta) = zeta.filter(|z| *z < MIN_DAMPING) {
+        let margins = DesignMargins::of(self, design);
+        let bw = margins.vehicle_inner_bandwidth_radps;
+        match margins.shortfall().filter(|_| !f.allow_fast_design) {
+            Some(MarginShortfall::Damping { damping }) => {
                 let field = if f.choose.q_weight {
                     keys::CONTROLLER_ETA1
                 } else {
                     keys::CONTROLLER_Q_WEIGHT
                 };
-                let bw = inner_loop_bandwidth_radps(&self.vehicle);
                 return Err(ScenarioError::new(
                     field,
                     format!(
@@ -425,21 +420,13 @@ impl Scenario {
                         design.gains.eta1,
                         self.vehicle_preset.name(),
                         bw,
-                        zeta,
-                        design.fastest_mode_radps.unwrap_or(f64::NAN),
-                        design.separation_ratio(bw).unwrap_or(f64::NAN),
+                        damping,
+                        margins.consensus_fastest_mode_radps.unwrap_or(f64::NAN),
+                        margins.separation_ratio.unwrap_or(f64::NAN),
                     ),
                 ));
             }
-        }
-        if let (Some(bw), ObserverInput::Commanded, false, true) = (
-            self.inner_bandwidth_radps(),
-            f.observer_input,
-            f.allow_fast_design,
-            self.controller.kind == ControllerKind::Formation,
-        ) {
-            let ratio = bw / design.gains.observer_omega_radps;
-            if ratio < OBSERVER_SEPARATION_MARGIN {
+            Some(MarginShortfall::ObserverSeparation { ratio }) => {
                 return Err(ScenarioError::new(
                     keys::CONTROLLER_OBSERVER_OMEGA_RAD_S,
                     format!(
@@ -451,6 +438,7 @@ impl Scenario {
                     ),
                 ));
             }
+            None => {}
         }
         if !design.gain_condition_holds() && !f.allow_low_gain {
             return Err(ScenarioError::new(

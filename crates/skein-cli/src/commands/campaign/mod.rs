@@ -281,8 +281,7 @@ pub fn run_campaign(
         anyhow::bail!("--seeds must be at least 1");
     }
     // Fail on a bad scenario before spending any time.
-    Simulation::new(base.clone())
-        .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
+    crate::ops::simulation(base.clone(), path)?;
     let plan = Plan {
         scenario: base.name.clone(),
         first_seed: first,

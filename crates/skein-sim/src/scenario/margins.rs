@@ -1,0 +1,94 @@
+//! The formation design against the vehicle's inner loop (docs/robustness.md),
+//! evaluated once. The refusal of a design that cannot fly
+//! (`Scenario::validate`), the warnings when a scenario allows it anyway
+//! (`allow_fast_design`), the summary's `separation_ratio` and `min_damping`, and
+//! `skein design` all read these numbers.
+
+use super::{ControllerKind, ObserverInput, PlantKind, Scenario};
+use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
+use skein_vehicle::inner::inner_loop_bandwidth_radps;
+
+/// The margins of one formation design on one scenario's vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DesignMargins {
+    /// The bandwidth of the vehicle's inner loop (that of the preset, also when the
+    /// scenario flies the analysis model, which has none).
+    pub vehicle_inner_bandwidth_radps: f64,
+    /// Whether the plant has that inner loop (the quadrotor; the analysis model
+    /// realises a command at once).
+    pub plant_has_inner_loop: bool,
+    /// The consensus loop's fastest mode (None when the eigenvalues of M were not
+    /// computed).
+    pub consensus_fastest_mode_radps: Option<f64>,
+    /// The vehicle's inner-loop bandwidth over the fastest consensus mode.
+    pub separation_ratio: Option<f64>,
+    /// The least damping of the formation loop through the inner loop's lag (on
+    /// the quadrotor plant only).
+    pub min_damping: Option<f64>,
+    /// The vehicle's inner-loop bandwidth over `observer_omega_rad_s`.
+    pub inner_to_observer_ratio: f64,
+    /// What the observer is propagated with: it decides which margin applies.
+    pub observer_input: ObserverInput,
+    /// The margins bind only the formation law on a plant with an inner loop.
+    pub applies: bool,
+}
+
+/// The margin a design falls short of.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MarginShortfall {
+    /// Realised-input observer: the formation loop's damping through the inner
+    /// lag is below [`MIN_DAMPING`].
+    Damping { damping: f64 },
+    /// Commanded-input observer: the inner loop is less than
+    /// [`OBSERVER_SEPARATION_MARGIN`] times faster than the observer.
+    ObserverSeparation { ratio: f64 },
+}
+
+impl DesignMargins {
+    pub fn of(scenario: &Scenario, design: &FormationDesign) -> Self {
+        let bw = inner_loop_bandwidth_radps(&scenario.vehicle);
+        let plant_has_inner_loop = scenario.sim.plant == PlantKind::Quadrotor;
+        Self {
+            vehicle_inner_bandwidth_radps: bw,
+            plant_has_inner_loop,
+            consensus_fastest_mode_radps: design.fastest_mode_radps,
+            separation_ratio: design.separation_ratio(bw),
+            min_damping: scenario
+                .actuation_lag()
+                .and_then(|lag| design.min_damping_with_lag(&lag)),
+            inner_to_observer_ratio: bw / design.gains.observer_omega_radps,
+            observer_input: scenario.controller.formation.observer_input,
+            applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::Formation,
+        }
+    }
+
+    /// The margin this design falls short of, if any (the one its observer input
+    /// makes binding).
+    pub fn shortfall(&self) -> Option<MarginShortfall> {
+        if !self.applies {
+            return None;
+        }
+        match self.observer_input {
+            ObserverInput::Realised => self
+                .min_damping
+                .filter(|z| *z < MIN_DAMPING)
+                .map(|damping| MarginShortfall::Damping { damping }),
+            ObserverInput::Commanded => (self.inner_to_observer_ratio < OBSERVER_SEPARATION_MARGIN)
+                .then_some(MarginShortfall::ObserverSeparation {
+                    ratio: self.inner_to_observer_ratio,
+                }),
+        }
+    }
+
+    /// The separation ratio as the summary reports it: only where the plant has
+    /// the inner loop.
+    pub fn plant_separation_ratio(&self) -> Option<f64> {
+        self.separation_ratio.filter(|_| self.plant_has_inner_loop)
+    }
+
+    /// The inner-loop bandwidth of the plant flown (None on the analysis model).
+    pub fn plant_inner_bandwidth_radps(&self) -> Option<f64> {
+        self.plant_has_inner_loop
+            .then_some(self.vehicle_inner_bandwidth_radps)
+    }
+}
