@@ -147,6 +147,40 @@ pub struct AgentReport {
     pub vehicle: Option<VehicleLinkReport>,
 }
 
+/// How an agent process ended (runtime.json's `exits[].outcome`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AgentOutcome {
+    /// Exit status 0.
+    Completed,
+    /// Any other exit.
+    Failed,
+    /// Fault injection: the launcher killed it (`--kill`).
+    Killed,
+    /// Killed by the launcher after the deadline.
+    TimedOut,
+}
+
+impl std::fmt::Display for AgentOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            AgentOutcome::Completed => "completed",
+            AgentOutcome::Failed => "failed",
+            AgentOutcome::Killed => "killed",
+            AgentOutcome::TimedOut => "timed_out",
+        })
+    }
+}
+
+/// How an agent process ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AgentExit {
+    pub uav: u32,
+    pub outcome: AgentOutcome,
+    pub exit_code: Option<i32>,
+    pub detail: Option<String>,
+}
+
 /// Wall-clock time as nanoseconds since the Unix epoch.
 pub fn unix_now_ns() -> u64 {
     SystemTime::now()

@@ -4,11 +4,12 @@
 //! merged into what `skein run` writes plus runtime.json.
 
 use crate::agent::{unix_now_ns, AgentReport};
+pub use crate::agent::{AgentExit, AgentOutcome};
 use crate::merge::{merge_csv, merge_summaries};
 use crate::network::{all_states_key, sender_of_key, ZenohOptions};
 use crate::stats::{LogHistogram, LoopTiming};
 use anyhow::{anyhow, bail, Context, Result};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use serde_json::Value;
 use skein_sim::Scenario;
 use skein_wire::{formation_id, Codec, Receiver};
@@ -47,40 +48,6 @@ pub struct LaunchOptions {
     /// Serve the UAVs as simulated MAVLink vehicles and have each agent fly its
     /// vehicle through the bridge.
     pub mavlink: bool,
-}
-
-/// How an agent process ended (runtime.json's `exits[].outcome`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AgentOutcome {
-    /// Exit status 0.
-    Completed,
-    /// Any other exit.
-    Failed,
-    /// Fault injection: the launcher killed it (`--kill`).
-    Killed,
-    /// Killed by the launcher after the deadline.
-    TimedOut,
-}
-
-impl std::fmt::Display for AgentOutcome {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            AgentOutcome::Completed => "completed",
-            AgentOutcome::Failed => "failed",
-            AgentOutcome::Killed => "killed",
-            AgentOutcome::TimedOut => "timed_out",
-        })
-    }
-}
-
-/// How an agent process ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AgentExit {
-    pub uav: u32,
-    pub outcome: AgentOutcome,
-    pub exit_code: Option<i32>,
-    pub detail: Option<String>,
 }
 
 /// Frames seen by the launcher's independent subscriber, per sender.

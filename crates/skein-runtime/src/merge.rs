@@ -1,7 +1,7 @@
 //! The formation's outputs from its agents' own: the CSV files merged in time
 //! order, and one summary.json with the formation's status and metrics.
 
-use crate::launch::{AgentExit, AgentOutcome};
+use crate::agent::{AgentExit, AgentOutcome};
 use anyhow::{bail, Context, Result};
 use serde_json::Value;
 use skein_sim::{Outcome, Scenario, Summary, UavSummary};

@@ -9,6 +9,7 @@ pub mod proximity;
 pub mod record;
 pub mod scenario;
 pub mod sensor;
+pub mod status;
 pub mod vehicle_link;
 
 pub use engine::{run_together, CollisionWith, DivergedBecause, Outcome, RunStatus, Simulation};

@@ -530,7 +530,7 @@ pub struct Summary {
     pub seed: u64,
     /// completed | diverged | attitude_limit | collision | interrupted (and, for a
     /// distributed launch, agent_failed | aborted)
-    pub status: crate::engine::Outcome,
+    pub status: crate::status::Outcome,
     /// Human-readable reason when the run ended early.
     pub status_detail: Option<String>,
     /// Planned duration of the scenario.

@@ -238,8 +238,8 @@ pub fn compare(
         let label = c.name();
         let dir = out.join(label);
         let copy = format!("# skein compare ran this file with controller \"{label}\"\n{text}");
-        let outputs = super::run::Outputs { quiet, mcap: false };
-        let (summary, wall_s) = super::run::run_scenario(scenario, path, &copy, &dir, outputs)
+        let outputs = crate::ops::Outputs { quiet, mcap: false };
+        let (summary, wall_s) = crate::ops::run_scenario(scenario, path, &copy, &dir, outputs)
             .with_context(|| format!("controller {label}"))?;
         all_completed &= summary.status == Outcome::Completed;
         if !quiet {

@@ -3,16 +3,12 @@
 //! (each UAV's topics from its own agent's log), or a directory of runs (`skein
 //! compare`'s, or any folder of run directories: one file per run).
 
+use crate::ops::create_log;
 use anyhow::{bail, Context, Result};
-use skein_mcap::{LogContext, McapLog};
+use skein_mcap::LogContext;
 use skein_sim::{EventRow, Recorder, TrajectoryRow};
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-
-/// An MCAP log written to a file.
-pub type FileLog = McapLog<BufWriter<File>>;
 
 #[derive(clap::Args)]
 pub struct Args {
@@ -46,12 +42,6 @@ pub struct Exported {
     pub path: PathBuf,
     pub messages: u64,
     pub bytes: u64,
-}
-
-/// Opens `path` for an MCAP log of the run `cx` describes.
-pub fn create_log(path: &Path, cx: &LogContext) -> Result<FileLog> {
-    let file = File::create(path).with_context(|| format!("{}: cannot create", path.display()))?;
-    McapLog::create(BufWriter::new(file), cx).with_context(|| format!("{}", path.display()))
 }
 
 fn is_run(dir: &Path) -> bool {

@@ -175,8 +175,8 @@ pub fn paper(scenarios: &Path, out: &Path, quiet: bool) -> Result<ExitCode> {
         let text = std::fs::read_to_string(&file)
             .with_context(|| format!("{}: cannot read", file.display()))?;
         let scenario = skein_io::parse_scenario(&text, &file)?;
-        let outputs = super::run::Outputs { quiet, mcap: false };
-        let (summary, wall) = super::run::run_scenario(scenario, &file, &text, &dir, outputs)?;
+        let outputs = crate::ops::Outputs { quiet, mcap: false };
+        let (summary, wall) = crate::ops::run_scenario(scenario, &file, &text, &dir, outputs)?;
         ok &= summary.status == Outcome::Completed;
         if !quiet {
             eprintln!("{}: {} ({wall:.1} s)", p.scenario, summary.status);

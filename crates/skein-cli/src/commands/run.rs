@@ -1,15 +1,10 @@
 //! `skein run`: one scenario to completion, its outputs streamed to a directory.
 
-use crate::ops::RunDir;
+use crate::ops::Outputs;
 use anyhow::{Context, Result};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use skein_sim::{Outcome, Scenario, Simulation, Summary};
-use std::io::IsTerminal;
+use skein_sim::{Outcome, Summary};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
-use std::time::Instant;
 
 /// The default port of `skein run --mavlink` (PX4 SITL's first offboard port).
 pub const DEFAULT_MAVLINK_PORT: u16 = 14540;
@@ -96,15 +91,6 @@ pub fn run_file(
     run_file_with(path, out, seed, Outputs { quiet, mcap: false })
 }
 
-/// What a run shows and writes besides its CSV files and summary.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Outputs {
-    /// No progress bar.
-    pub quiet: bool,
-    /// Also DIR/run.mcap (a ROS 2 bag).
-    pub mcap: bool,
-}
-
 /// [`run_file`] with the choice of outputs.
 pub fn run_file_with(
     path: &Path,
@@ -119,76 +105,8 @@ pub fn run_file_with(
         scenario.seed = seed;
     }
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(&scenario.name));
-    let (summary, elapsed) = run_scenario(scenario, path, &text, &out, outputs)?;
+    let (summary, elapsed) = crate::ops::run_scenario(scenario, path, &text, &out, outputs)?;
     Ok((summary, elapsed, out))
-}
-
-/// Runs `scenario` (read from `origin`, whose text `scenario_text` is copied
-/// into the directory) into `out`: scenario.toml, trajectory.csv, events.csv,
-/// summary.json and, if asked, run.mcap. What `skein run`, `skein paper` and
-/// `skein compare` each do per run. Returns the summary and the wall time.
-pub fn run_scenario(
-    scenario: Scenario,
-    origin: &Path,
-    scenario_text: &str,
-    out: &Path,
-    outputs: Outputs,
-) -> Result<(Summary, f64)> {
-    let dir = RunDir::create(out, scenario_text)?;
-    let mcap = if outputs.mcap {
-        let cx = skein_mcap::LogContext::of(&scenario, scenario_text, env!("CARGO_PKG_VERSION"));
-        Some(super::export::create_log(&out.join("run.mcap"), &cx)?)
-    } else {
-        None
-    };
-    let mut sim = crate::ops::simulation(scenario, origin)?;
-    execute_in(&mut sim, &dir, outputs.quiet, mcap)
-}
-
-/// Runs `sim` to the end with a progress bar, streaming its outputs into `dir`
-/// (and into `mcap`, when given) through [`crate::ops::execute`], which keeps what
-/// was written when a write fails. Ctrl-C or SIGTERM ends the run cleanly.
-/// Returns the summary and the wall time.
-fn execute_in(
-    sim: &mut Simulation,
-    dir: &RunDir,
-    quiet: bool,
-    mcap: Option<super::export::FileLog>,
-) -> Result<(Summary, f64)> {
-    let duration = sim.scenario().duration_s;
-    let bar = if quiet || !std::io::stderr().is_terminal() {
-        ProgressBar::with_draw_target(Some(1000), ProgressDrawTarget::hidden())
-    } else {
-        let bar = ProgressBar::new(1000);
-        bar.set_style(
-            ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent:>3}% eta {eta}")
-                .expect("static template")
-                .progress_chars("=> "),
-        );
-        bar.set_message(sim.scenario().name.clone());
-        bar
-    };
-    let stop = stop_flag();
-    let wall = Instant::now();
-    let result = crate::ops::execute(sim, Some(dir), mcap, |t| {
-        bar.set_position((1000.0 * t / duration) as u64);
-        !stop.load(Ordering::SeqCst)
-    });
-    bar.finish_and_clear();
-    Ok((result?, wall.elapsed().as_secs_f64()))
-}
-
-/// Set by Ctrl-C or SIGTERM: runs end cleanly, keeping the trajectory so far and
-/// writing a summary. Installed once per process.
-pub fn stop_flag() -> Arc<AtomicBool> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    Arc::clone(FLAG.get_or_init(|| {
-        let stop = Arc::new(AtomicBool::new(false));
-        let handler = Arc::clone(&stop);
-        // Failing to install the handler only loses the clean stop.
-        let _ = ctrlc::set_handler(move || handler.store(true, Ordering::SeqCst));
-        stop
-    }))
 }
 
 fn fmt_opt(v: Option<f64>, unit: &str) -> String {

@@ -65,14 +65,6 @@ impl Finish for CsvTrajectoryWriter {
     }
 }
 
-impl Finish for crate::commands::export::FileLog {
-    fn finish(self, summary: &Summary) -> Result<()> {
-        let text = skein_io::summary_text(summary)?;
-        skein_mcap::McapLog::finish(self, &text, summary.simulated_s)?;
-        Ok(())
-    }
-}
-
 impl Finish for &mut MemoryRecorder {
     fn finish(self, _summary: &Summary) -> Result<()> {
         Ok(())

@@ -5,7 +5,8 @@
 //! keeps the scenario's position PID. Pure: the vehicle's state in, an
 //! acceleration and heading out, mode changes logged with why.
 
-use super::link::{change_mode, ReturnPhase, AIRBORNE_ABOVE_M};
+use super::link::{change_mode, AIRBORNE_ABOVE_M};
+use super::link_state::{LinkState, ReturnPhase};
 use super::uav::Uav;
 use crate::vehicle_link::{
     AutopilotParams, MissionItem, ModeChange, OffboardSetpoint, VehicleMode, POSITION_GAIN_PER_S,
@@ -84,7 +85,7 @@ pub(super) fn linked_command(
         Guidance::Acceleration(accel) => accel,
     };
     let accel = skein_vehicle::position::saturate_accel(
-        super::outer::level_on_the_ground(accel, height_m),
+        super::link::level_on_the_ground(accel, height_m),
         a.inner.max_horizontal_accel_mps2(),
         vertical_limit_mps2,
     );
@@ -120,7 +121,7 @@ fn hand_over_to_the_mass_estimate(a: &mut Uav) {
 /// minus the velocity, the integral on `target` minus the velocity (on the
 /// ground, where only the vertical command is flown, the vertical error only).
 fn velocity_loop(
-    l: &mut super::link::LinkState,
+    l: &mut LinkState,
     proportional_target: &Vector3<f64>,
     target: &Vector3<f64>,
     v: &Vector3<f64>,

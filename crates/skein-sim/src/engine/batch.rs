@@ -5,11 +5,11 @@
 //! plant's numbers bit for bit, so neither the grouping nor the thread count
 //! changes a result.
 
-use super::status::RunStatus;
 use super::uav::Uav;
 use super::Simulation;
 use crate::metrics::Summary;
 use crate::record::NullRecorder;
+use crate::status::RunStatus;
 use skein_vehicle::batch::{BatchPlant, InputBlock, StateBlock, LANES};
 use skein_vehicle::plant::GroundContact;
 

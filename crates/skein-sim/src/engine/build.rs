@@ -2,7 +2,7 @@
 //! the attitude step test and the design warnings, then for each UAV its airframe,
 //! disturbances and sensor, outer loop and avoider, then the network.
 
-use super::link::LinkState;
+use super::link_state::LinkState;
 use super::member::Fleet;
 use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
 use super::{Clock, FormationRuntime, Simulation};

@@ -3,9 +3,9 @@
 //! denial belongs to an attack, and true geometry (bodies against obstacles and
 //! each other). None of it feeds back into the controllers.
 
-use super::status::{describe_obstacle, CollisionWith, RunStatus};
 use super::uav::Uav;
 use super::{FormationRuntime, Simulation};
+use crate::status::{describe_obstacle, CollisionWith, RunStatus};
 use nalgebra::{Vector3, Vector6};
 use skein_formation::OuterLoop;
 

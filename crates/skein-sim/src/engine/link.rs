@@ -3,6 +3,7 @@
 //! from the scenario's controller and handed back (`Auto`). What it commands in
 //! each mode is in [`super::autopilot`].
 
+use super::link_state::{LinkState, ReturnPhase};
 use super::uav::{Airframe, Uav};
 use crate::vehicle_link::{
     AutopilotParams, MissionItem, MissionProgress, ModeChange, OffboardSetpoint, VehicleMode,
@@ -11,87 +12,6 @@ use crate::vehicle_link::{
 use nalgebra::Vector3;
 use skein_formation::{OuterLoop, StateMessage};
 use skein_math::rotation::EulerZyx;
-use skein_vehicle::position::PositionPid;
-
-/// Where a return to launch is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum ReturnPhase {
-    /// Up to the return height where it is.
-    Climb,
-    /// Home at the return height.
-    Home,
-    /// Down at home.
-    Land,
-}
-
-/// The autopilot's side of one UAV.
-#[derive(Debug, Clone)]
-pub(super) struct LinkState {
-    pub(super) mode: VehicleMode,
-    /// The newest offboard setpoint and when it came.
-    pub(super) offboard: Option<(f64, OffboardSetpoint)>,
-    pub(super) hold_at_m: Vector3<f64>,
-    pub(super) hold_yaw_rad: f64,
-    pub(super) hold_pid: PositionPid,
-    /// Integral of the offboard velocity error (the autopilot's velocity PI).
-    pub(super) velocity_integral_mps: Vector3<f64>,
-    /// The inner loop's mass estimate the integral was last squared with (see
-    /// `autopilot::hand_over_to_the_mass_estimate`); None until the first command.
-    pub(super) integral_mass_kg: Option<f64>,
-    pub(super) params: AutopilotParams,
-    /// Where a return goes (PX4 sets it at arming); the start position at first.
-    pub(super) home_m: Vector3<f64>,
-    pub(super) mission: Vec<MissionItem>,
-    pub(super) mission_current: usize,
-    pub(super) mission_reached: Vec<usize>,
-    /// The mission's speed since its last change-speed item.
-    pub(super) mission_speed_mps: Option<f64>,
-    /// When the current waypoint came within its acceptance radius.
-    pub(super) arrived_at_s: Option<f64>,
-    /// Where the current mission item (or the return) started.
-    pub(super) leg_from_m: Vector3<f64>,
-    /// A take-off's end point; a return's height (its z).
-    pub(super) target_m: Vector3<f64>,
-    pub(super) return_phase: ReturnPhase,
-    /// The height of the next take-off (None: the take-off altitude parameter).
-    pub(super) takeoff_height_m: Option<f64>,
-    /// Where `Hold` is flying to before it holds (a reposition), and how fast
-    /// (horizontally, m/s). Any mode change drops it.
-    pub(super) reposition: Option<(Vector3<f64>, f64)>,
-}
-
-impl LinkState {
-    /// The newest offboard setpoint, if not older than the offboard-loss timeout.
-    pub(super) fn fresh_offboard(&self, t_s: f64) -> Option<OffboardSetpoint> {
-        self.offboard
-            .filter(|(at, _)| t_s - at <= self.params.offboard_loss_timeout_s)
-            .map(|(_, sp)| sp)
-    }
-
-    pub(super) fn new(hold_pid: PositionPid, at_m: Vector3<f64>, yaw_rad: f64) -> Self {
-        Self {
-            mode: VehicleMode::Auto,
-            offboard: None,
-            hold_at_m: at_m,
-            hold_yaw_rad: yaw_rad,
-            hold_pid,
-            velocity_integral_mps: Vector3::zeros(),
-            integral_mass_kg: None,
-            params: AutopilotParams::default(),
-            home_m: at_m,
-            mission: Vec::new(),
-            mission_current: 0,
-            mission_reached: Vec::new(),
-            mission_speed_mps: None,
-            arrived_at_s: None,
-            leg_from_m: at_m,
-            target_m: at_m,
-            return_phase: ReturnPhase::Climb,
-            takeoff_height_m: None,
-            reposition: None,
-        }
-    }
-}
 
 /// Switches `a` to `to`; entering hold or land fixes where.
 /// Bumpless transfer: the velocity loop's integral starts where the acceleration
@@ -401,6 +321,19 @@ impl super::Simulation {
 /// contact model's compression and of sensor noise at rest.
 pub(super) const AIRBORNE_ABOVE_M: f64 = 0.02;
 
+/// A command as the vehicle flies it (a policy's, or its autopilot's when a link
+/// flies it): on the ground only its vertical part, as an autopilot's take-off
+/// does (PX4 keeps the vehicle level until its land detector says airborne); a
+/// tilt command against the ground contact would wind the attitude loop up and
+/// leave a rotor at idle.
+pub(super) fn level_on_the_ground(accel_mps2: Vector3<f64>, height_m: f64) -> Vector3<f64> {
+    if height_m <= AIRBORNE_ABOVE_M {
+        Vector3::new(0.0, 0.0, accel_mps2.z)
+    } else {
+        accel_mps2
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::hover_line;
@@ -472,8 +405,7 @@ mod tests {
 
     #[test]
     fn on_the_ground_a_policy_command_is_flown_vertical_only() {
-        let policy =
-            |z_m| super::super::outer::level_on_the_ground(Vector3::new(3.0, -2.0, 1.0), z_m);
+        let policy = |z_m| super::level_on_the_ground(Vector3::new(3.0, -2.0, 1.0), z_m);
         assert_eq!(policy(0.0), Vector3::new(0.0, 0.0, 1.0));
         assert_eq!(policy(0.5), Vector3::new(3.0, -2.0, 1.0));
     }

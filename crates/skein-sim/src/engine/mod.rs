@@ -22,15 +22,15 @@ mod batch;
 mod build;
 mod judge;
 mod link;
+mod link_state;
 mod member;
 mod outer;
 mod report;
-pub mod status;
 mod uav;
 
+pub use crate::status::{CollisionWith, DivergedBecause, Outcome, RunStatus};
 pub use batch::run_together;
 pub use build::inner_loop_lag_s;
-pub use status::{CollisionWith, DivergedBecause, Outcome, RunStatus};
 
 use crate::metrics::Summary;
 use crate::proximity::Broadphase;

@@ -144,19 +144,6 @@ impl Simulation {
     }
 }
 
-/// A command as the vehicle flies it (a policy's, or its autopilot's when a link
-/// flies it): on the ground only its vertical part, as an autopilot's take-off
-/// does (PX4 keeps the vehicle level until its land detector says airborne); a
-/// tilt command against the ground contact would wind the attitude loop up and
-/// leave a rotor at idle.
-pub(super) fn level_on_the_ground(accel_mps2: Vector3<f64>, height_m: f64) -> Vector3<f64> {
-    if height_m <= super::link::AIRBORNE_ABOVE_M {
-        Vector3::new(0.0, 0.0, accel_mps2.z)
-    } else {
-        accel_mps2
-    }
-}
-
 /// A head-on pair: both vehicles brake for each other.
 const HEAD_ON_BRAKERS: f64 = 2.0;
 
@@ -186,7 +173,8 @@ fn finish_control(
             let node = cx.fleet.node(position);
             record_outer_output(cx, a, node, &out);
             if let Some(accel) = a.policy_accel_mps2 {
-                a.command.accel_mps2 = level_on_the_ground(accel, a.airframe.position().z);
+                a.command.accel_mps2 =
+                    super::link::level_on_the_ground(accel, a.airframe.position().z);
             }
             out.velocity_estimate_mps
         }

@@ -2,10 +2,10 @@
 //! the seeded disturbances and sensor models that act on it, its energy meter and
 //! what the engine measures about it; and the plant phase, [`Uav::step_plant`].
 
-use super::link::LinkState;
-use super::status::{check_finite, check_quadrotor, RunStatus};
+use super::link_state::LinkState;
 use crate::metrics::UavMetrics;
 use crate::sensor::DelayLine;
+use crate::status::{check_finite, check_quadrotor, RunStatus};
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::{AvoidanceOutput, Avoider};
 use skein_formation::AnyOuterLoop;
