@@ -14,7 +14,7 @@ fn the_papers_field_is_crossed_without_collision_or_stall_and_reformed() {
     let s = run(load("pair-field-paper.toml"));
     assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
     let a = s.avoidance.as_ref().unwrap();
-    assert_eq!(a.method, "apf");
+    assert_eq!(a.method, skein_avoid::AvoidanceMethod::Apf);
     assert_eq!(a.obstacles, 8);
     assert_eq!(a.collisions, 0);
     assert_eq!(a.stall_events, 0);
@@ -68,11 +68,18 @@ fn without_avoidance_the_papers_field_ends_in_a_named_collision() {
     let s = run(sc);
     assert_eq!(s.status, Outcome::Collision);
     let c = s.collision.as_ref().unwrap();
-    assert!(c.with.starts_with("obstacle["), "{}", c.with);
-    assert!(c.with.contains("column at"), "{}", c.with);
+    let with = c.with.to_string();
+    assert!(
+        matches!(c.with, skein_sim::CollisionWith::Obstacle { .. }),
+        "{with}"
+    );
+    assert!(
+        with.starts_with("obstacle[") && with.contains("column at"),
+        "{with}"
+    );
     assert!(s.simulated_s < s.duration_s && (c.t_s - s.simulated_s).abs() < 0.01);
     let detail = s.status_detail.unwrap();
-    assert!(detail.contains(&format!("UAV {}", c.uav)) && detail.contains(&c.with));
+    assert!(detail.contains(&format!("UAV {}", c.uav)) && detail.contains(&with));
     let a = s.avoidance.unwrap();
     assert_eq!(a.collisions, 1);
     assert!(!a.success);
@@ -112,7 +119,7 @@ offset_m = [-3.0, 0.0, 0.0]
     let s = run(parse_scenario(&text("none"), Path::new("swap.toml")).unwrap());
     assert_eq!(s.status, Outcome::Collision);
     let c = s.collision.unwrap();
-    assert_eq!((c.uav, c.with.as_str()), (1, "UAV 2"));
+    assert_eq!((c.uav, &c.with), (1, &skein_sim::CollisionWith::Uav(2)));
     for method in ["apf", "cbf", "apf+cbf"] {
         let s = run(parse_scenario(&text(method), Path::new("swap.toml")).unwrap());
         let a = s.avoidance.as_ref().unwrap();

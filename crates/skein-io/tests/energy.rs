@@ -84,7 +84,7 @@ fn the_leader_follower_baseline_follows_its_parent() {
     let s = run(sc);
     assert_eq!(s.status, Outcome::Completed);
     let f = s.formation.as_ref().unwrap();
-    assert_eq!(f.trigger, "leader-follower");
+    assert_eq!(f.trigger, skein_sim::FlownTrigger::LeaderFollower);
     assert!(
         f.formation_error_ss_max_m.unwrap() < 0.1,
         "{:?}",

@@ -3,7 +3,7 @@
 //! the corners of the mass and inertia range. The full grid is a documented
 //! `skein sweep`; these are its worst corners.
 
-use skein_sim::Outcome;
+use skein_sim::{ChosenGain, ObserverInput, Outcome};
 mod common;
 
 fn corner(file: &str, mass_scale: f64, inertia_scale: f64) -> (f64, bool) {
@@ -87,8 +87,8 @@ fn the_m300_pair_flies_the_design_chosen_for_it() {
         let s = common::run(scenario);
         assert_eq!(s.status, Outcome::Completed, "mass {mass}");
         let f = s.formation.as_ref().unwrap();
-        assert_eq!(f.chosen_gains, ["q_weight", "eta1"]);
-        assert_eq!(f.observer_input, "realised");
+        assert_eq!(f.chosen_gains, [ChosenGain::QWeight, ChosenGain::Eta1]);
+        assert_eq!(f.observer_input, ObserverInput::Realised);
         assert!(f.min_damping.unwrap() >= skein_formation::design::MIN_DAMPING - 1e-9);
         assert!(f.separation_ratio.unwrap() > 1.0);
         let worst = f.formation_error_ss_max_m.unwrap();
@@ -119,8 +119,8 @@ fn q_16_kept_on_the_m300_flies_on_the_commanded_observer() {
         );
         assert_eq!(s.status, Outcome::Completed, "mass {mass}");
         let f = s.formation.as_ref().unwrap();
-        assert_eq!(f.observer_input, "commanded");
-        assert!(f.chosen_gains == ["eta1"], "{:?}", f.chosen_gains);
+        assert_eq!(f.observer_input, ObserverInput::Commanded);
+        assert!(f.chosen_gains == [ChosenGain::Eta1], "{:?}", f.chosen_gains);
         let worst = f.formation_error_ss_max_m.unwrap();
         assert!(worst < 0.05, "mass {mass}: {worst} m");
     }

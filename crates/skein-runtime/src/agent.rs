@@ -139,7 +139,7 @@ pub struct AgentReport {
     pub accepted: u64,
     /// Rejected frames by reason (docs/wire.md), plus `wrong_key` for an authentic
     /// frame published under another UAV's key expression.
-    pub rejected: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<crate::refusal::Refusal, u64>,
     pub injection: Injection,
     /// Arrival time (on the shared clock) minus the sender's timestamp.
     pub latency: LogHistogram,
@@ -487,9 +487,9 @@ impl Inbox {
                 .duration_since(UNIX_EPOCH)
                 .map_or(0.0, |d| d.as_nanos() as f64 * 1e-9)
                 - self.epoch_ns as f64 * 1e-9;
-            let outcome = match self.receiver.accept(&inb.frame) {
-                Err(reject) => reject.name(),
-                Ok(msg) if msg.sender != inb.key_sender => "wrong_key",
+            let refusal = match self.receiver.accept(&inb.frame) {
+                Err(reject) => crate::refusal::Refusal::Decode(reject),
+                Ok(msg) if msg.sender != inb.key_sender => crate::refusal::Refusal::WrongKey,
                 Ok(msg) => {
                     report.accepted += 1;
                     let latency_s = arrived_s - msg.stamp_s;
@@ -517,8 +517,8 @@ impl Inbox {
                     continue;
                 }
             };
-            *report.rejected.entry(outcome.to_string()).or_insert(0) += 1;
-            writeln!(log, "{t_now},{},{},,,{outcome}", self.uav, inb.key_sender)?;
+            *report.rejected.entry(refusal).or_insert(0) += 1;
+            writeln!(log, "{t_now},{},{},,,{refusal}", self.uav, inb.key_sender)?;
         }
         Ok(())
     }

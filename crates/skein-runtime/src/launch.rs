@@ -7,6 +7,7 @@ use crate::agent::{unix_now_ns, AgentReport};
 pub use crate::agent::{AgentExit, AgentOutcome};
 use crate::merge::{merge_csv, merge_summaries};
 use crate::network::{all_states_key, sender_of_key, ZenohOptions};
+use crate::refusal::Refusal;
 use crate::stats::{LogHistogram, LoopTiming};
 use anyhow::{anyhow, bail, Context, Result};
 use serde::Serialize;
@@ -54,7 +55,7 @@ pub struct LaunchOptions {
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct WireCount {
     pub accepted: u64,
-    pub rejected: BTreeMap<String, u64>,
+    pub rejected: BTreeMap<Refusal, u64>,
 }
 
 /// The launcher's runtime.json.
@@ -216,8 +217,8 @@ impl Monitor {
                     (Ok(msg), Some(k)) if k == msg.sender => {
                         per_sender.entry(k).or_default().accepted += 1;
                     }
-                    (Ok(_), _) => *stray.rejected.entry("wrong_key".into()).or_insert(0) += 1,
-                    (Err(r), _) => *stray.rejected.entry(r.name().into()).or_insert(0) += 1,
+                    (Ok(_), _) => *stray.rejected.entry(Refusal::WrongKey).or_insert(0) += 1,
+                    (Err(r), _) => *stray.rejected.entry(Refusal::Decode(r)).or_insert(0) += 1,
                 }
             })
             .wait()

@@ -10,5 +10,6 @@ pub mod launch;
 pub mod merge;
 pub mod network;
 pub mod realtime;
+pub mod refusal;
 pub mod stats;
 pub mod vehicles;

@@ -5,6 +5,7 @@
 
 pub mod engine;
 pub mod metrics;
+pub mod named;
 pub mod proximity;
 pub mod record;
 pub mod scenario;
@@ -14,6 +15,7 @@ pub mod vehicle_link;
 
 pub use engine::{run_together, CollisionWith, DivergedBecause, Outcome, RunStatus, Simulation};
 pub use metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Summary, UavSummary};
+pub use named::{ChosenGain, FlownTrigger, Named};
 pub use record::{
     EventRow, MemoryRecorder, MessageKind, NullRecorder, Recorder, Tee, TeeError, TrajectoryRow,
 };

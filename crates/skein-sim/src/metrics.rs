@@ -1,6 +1,13 @@
 //! Run metrics, accumulated as the run goes, and the summary they produce.
 
+use crate::named::{by_name, by_name_opt, by_name_vec, ChosenGain, FlownTrigger};
+use crate::scenario::{ControllerKind, ObserverInput, PlantKind};
+use crate::status::CollisionWith;
 use serde::{Deserialize, Serialize};
+use skein_avoid::AvoidanceMethod;
+use skein_formation::denial::DenialEstimator;
+use skein_vehicle::atmosphere::TurbulenceSeverity;
+use skein_vehicle::Preset;
 
 /// Formation error below which a UAV counts as converged (issue contract: 0.1 m).
 pub const CONVERGENCE_THRESHOLD_M: f64 = 0.1;
@@ -462,8 +469,9 @@ pub struct UavSummary {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CollisionReport {
     pub uav: u32,
-    /// "obstacle[3] (column at (0.90, 3.10))", "UAV 2" or "the ground".
-    pub with: String,
+    /// Written "obstacle[3] (column at (0.90, 3.10))", "UAV 2" or "the ground".
+    #[serde(with = "crate::status::collision_with")]
+    pub with: CollisionWith,
     pub t_s: f64,
     pub speed_mps: f64,
 }
@@ -472,7 +480,8 @@ pub struct CollisionReport {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AvoidanceSummary {
     /// none | apf | cbf | apf+cbf
-    pub method: String,
+    #[serde(with = "by_name")]
+    pub method: AvoidanceMethod,
     pub obstacles: usize,
     /// Time from the last moment any UAV was engaged with an obstacle or a
     /// neighbour until every UAV's formation error stays below reform_error_m; 0 if
@@ -495,7 +504,8 @@ pub struct AvoidanceSummary {
 /// Formation-wide results in summary.json (formation controller).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FormationSummary {
-    pub trigger: String,
+    #[serde(with = "by_name")]
+    pub trigger: FlownTrigger,
     /// Max over UAVs of their steady-state max error.
     pub formation_error_ss_max_m: Option<f64>,
     /// RMS over all UAVs' steady-state samples.
@@ -510,9 +520,11 @@ pub struct FormationSummary {
     /// left them out: named in `chosen_gains`).
     pub q_weight: f64,
     pub eta1: f64,
-    pub chosen_gains: Vec<String>,
+    #[serde(with = "by_name_vec")]
+    pub chosen_gains: Vec<ChosenGain>,
     /// realised | commanded: what the observer was propagated with.
-    pub observer_input: String,
+    #[serde(with = "by_name")]
+    pub observer_input: ObserverInput,
     /// The inner loop's bandwidth and its ratio to the consensus loop's fastest
     /// mode (null on the analysis model or when λ(M) was not computed).
     pub inner_bandwidth_radps: Option<f64>,
@@ -537,17 +549,22 @@ pub struct Summary {
     pub duration_s: f64,
     /// Simulated time actually covered (less than duration_s if the run ended early).
     pub simulated_s: f64,
-    pub plant: String,
-    pub vehicle: String,
-    pub controller: String,
+    #[serde(with = "by_name")]
+    pub plant: PlantKind,
+    #[serde(with = "by_name")]
+    pub vehicle: Preset,
+    #[serde(with = "by_name")]
+    pub controller: ControllerKind,
     pub settle_s: f64,
-    pub turbulence: String,
+    #[serde(with = "by_name")]
+    pub turbulence: TurbulenceSeverity,
     pub turbulence_airspeed_mps: f64,
     pub plant_steps: u64,
     /// Total attacked time within the run (null without an attack).
     pub attack_time_s: Option<f64>,
     /// Which denial estimator the UAVs use (null without an attack).
-    pub attack_estimator: Option<String>,
+    #[serde(with = "by_name_opt")]
+    pub attack_estimator: Option<DenialEstimator>,
     /// Things the user should know that did not stop the run.
     pub warnings: Vec<String>,
     /// The run completed and every UAV converged.

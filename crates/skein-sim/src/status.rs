@@ -88,6 +88,49 @@ impl fmt::Display for CollisionWith {
     }
 }
 
+impl CollisionWith {
+    /// The value `text` (as written by [`fmt::Display`]) names: "the ground",
+    /// "UAV 2", or an obstacle's description ("obstacle[3] (column at …)").
+    pub fn from_text(text: &str) -> Option<Self> {
+        if text == "the ground" {
+            return Some(CollisionWith::Ground);
+        }
+        if let Some(id) = text.strip_prefix("UAV ") {
+            return id.parse().ok().map(CollisionWith::Uav);
+        }
+        let index = text
+            .strip_prefix("obstacle[")?
+            .split(']')
+            .next()?
+            .parse()
+            .ok()?;
+        Some(CollisionWith::Obstacle {
+            index,
+            description: text.to_string(),
+        })
+    }
+}
+
+/// `#[serde(with = "collision_with")]`: what a UAV hit, as the text summary.json
+/// has always had.
+pub mod collision_with {
+    use super::CollisionWith;
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(with: &CollisionWith, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(with)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<CollisionWith, D::Error> {
+        let text = String::deserialize(d)?;
+        CollisionWith::from_text(&text).ok_or_else(|| {
+            serde::de::Error::custom(format!(
+                "{text:?} is not \"the ground\", \"UAV <id>\" or \"obstacle[<index>] …\""
+            ))
+        })
+    }
+}
+
 /// Why a run diverged.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum DivergedBecause {

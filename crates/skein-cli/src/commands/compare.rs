@@ -128,32 +128,71 @@ impl Args {
     }
 }
 
-/// One row of the table: a UAV (or `all`) under one controller.
-fn rows(label: &str, s: &Summary) -> Vec<serde_json::Value> {
-    let mut out: Vec<serde_json::Value> = s
+/// Which UAV a row is about: one, or the formation as a whole (`all`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RowUav {
+    Uav(u32),
+    All,
+}
+
+impl serde::Serialize for RowUav {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            RowUav::Uav(id) => s.collect_str(id),
+            RowUav::All => s.serialize_str("all"),
+        }
+    }
+}
+
+/// One row of the table: a UAV (or `all`) under one controller. Its fields are
+/// compare.csv's columns and compare.json's keys.
+#[derive(Debug, Clone, serde::Serialize)]
+struct Row {
+    controller: &'static str,
+    uav: RowUav,
+    status: Outcome,
+    energy_j: f64,
+    energy_rotor_shaft_j: f64,
+    energy_drive_loss_j: f64,
+    energy_avionics_j: f64,
+    energy_radio_tx_j: f64,
+    energy_radio_rx_j: f64,
+    mean_power_w: f64,
+    formation_error_ss_max_m: Option<f64>,
+    formation_error_ss_rms_m: Option<f64>,
+    formation_error_max_m: Option<f64>,
+    transmissions: u64,
+    messages_per_s: f64,
+    triggers: Option<u64>,
+    min_inter_event_s: Option<f64>,
+    mean_inter_event_s: Option<f64>,
+}
+
+/// The rows of one controller's run: each UAV, then `all`.
+fn rows(label: &'static str, s: &Summary) -> Vec<Row> {
+    let per_s = |n: f64| n / s.simulated_s.max(1e-9);
+    let mut out: Vec<Row> = s
         .uavs
         .iter()
-        .map(|u| {
-            json!({
-                "controller": label,
-                "uav": u.id.to_string(),
-                "status": s.status,
-                "energy_j": u.energy_j,
-                "energy_rotor_shaft_j": u.energy_rotor_shaft_j,
-                "energy_drive_loss_j": u.energy_drive_loss_j,
-                "energy_avionics_j": u.energy_avionics_j,
-                "energy_radio_tx_j": u.energy_radio_tx_j,
-                "energy_radio_rx_j": u.energy_radio_rx_j,
-                "mean_power_w": u.mean_power_w,
-                "formation_error_ss_max_m": u.formation_error_ss_max_m,
-                "formation_error_ss_rms_m": u.formation_error_ss_rms_m,
-                "formation_error_max_m": u.formation_error_max_m,
-                "transmissions": u.transmissions.unwrap_or(0),
-                "messages_per_s": u.transmissions.unwrap_or(0) as f64 / s.simulated_s.max(1e-9),
-                "triggers": u.triggers,
-                "min_inter_event_s": u.min_inter_event_s,
-                "mean_inter_event_s": u.mean_inter_event_s,
-            })
+        .map(|u| Row {
+            controller: label,
+            uav: RowUav::Uav(u.id),
+            status: s.status,
+            energy_j: u.energy_j,
+            energy_rotor_shaft_j: u.energy_rotor_shaft_j,
+            energy_drive_loss_j: u.energy_drive_loss_j,
+            energy_avionics_j: u.energy_avionics_j,
+            energy_radio_tx_j: u.energy_radio_tx_j,
+            energy_radio_rx_j: u.energy_radio_rx_j,
+            mean_power_w: u.mean_power_w,
+            formation_error_ss_max_m: u.formation_error_ss_max_m,
+            formation_error_ss_rms_m: u.formation_error_ss_rms_m,
+            formation_error_max_m: Some(u.formation_error_max_m),
+            transmissions: u.transmissions.unwrap_or(0),
+            messages_per_s: per_s(u.transmissions.unwrap_or(0) as f64),
+            triggers: u.triggers,
+            min_inter_event_s: u.min_inter_event_s,
+            mean_inter_event_s: u.mean_inter_event_s,
         })
         .collect();
     let sum = |f: &dyn Fn(&skein_sim::UavSummary) -> f64| s.uavs.iter().map(f).sum::<f64>();
@@ -163,26 +202,34 @@ fn rows(label: &str, s: &Summary) -> Vec<serde_json::Value> {
             .filter_map(f)
             .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.max(x))))
     };
-    out.push(json!({
-        "controller": label,
-        "uav": "all",
-        "status": s.status,
-        "energy_j": sum(&|u| u.energy_j),
-        "energy_rotor_shaft_j": sum(&|u| u.energy_rotor_shaft_j),
-        "energy_drive_loss_j": sum(&|u| u.energy_drive_loss_j),
-        "energy_avionics_j": sum(&|u| u.energy_avionics_j),
-        "energy_radio_tx_j": sum(&|u| u.energy_radio_tx_j),
-        "energy_radio_rx_j": sum(&|u| u.energy_radio_rx_j),
-        "mean_power_w": sum(&|u| u.mean_power_w),
-        "formation_error_ss_max_m": max(&|u| u.formation_error_ss_max_m),
-        "formation_error_ss_rms_m": s.formation.as_ref().and_then(|f| f.formation_error_ss_rms_m),
-        "formation_error_max_m": max(&|u| Some(u.formation_error_max_m)),
-        "transmissions": sum(&|u| u.transmissions.unwrap_or(0) as f64) as u64,
-        "messages_per_s": sum(&|u| u.transmissions.unwrap_or(0) as f64) / s.simulated_s.max(1e-9),
-        "triggers": s.uavs.iter().map(|u| u.triggers.unwrap_or(0)).sum::<u64>(),
-        "min_inter_event_s": s.uavs.iter().filter_map(|u| u.min_inter_event_s).fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.min(x)))),
-        "mean_inter_event_s": serde_json::Value::Null,
-    }));
+    let transmissions = sum(&|u| u.transmissions.unwrap_or(0) as f64);
+    out.push(Row {
+        controller: label,
+        uav: RowUav::All,
+        status: s.status,
+        energy_j: sum(&|u| u.energy_j),
+        energy_rotor_shaft_j: sum(&|u| u.energy_rotor_shaft_j),
+        energy_drive_loss_j: sum(&|u| u.energy_drive_loss_j),
+        energy_avionics_j: sum(&|u| u.energy_avionics_j),
+        energy_radio_tx_j: sum(&|u| u.energy_radio_tx_j),
+        energy_radio_rx_j: sum(&|u| u.energy_radio_rx_j),
+        mean_power_w: sum(&|u| u.mean_power_w),
+        formation_error_ss_max_m: max(&|u| u.formation_error_ss_max_m),
+        formation_error_ss_rms_m: s
+            .formation
+            .as_ref()
+            .and_then(|f| f.formation_error_ss_rms_m),
+        formation_error_max_m: max(&|u| Some(u.formation_error_max_m)),
+        transmissions: transmissions as u64,
+        messages_per_s: per_s(transmissions),
+        triggers: Some(s.uavs.iter().map(|u| u.triggers.unwrap_or(0)).sum::<u64>()),
+        min_inter_event_s: s
+            .uavs
+            .iter()
+            .filter_map(|u| u.min_inter_event_s)
+            .fold(None, |m: Option<f64>, x| Some(m.map_or(x, |m| m.min(x)))),
+        mean_inter_event_s: None,
+    });
     out
 }
 
@@ -215,9 +262,8 @@ fn cell(v: &serde_json::Value) -> String {
     }
 }
 
-fn md_num(v: &serde_json::Value, digits: usize) -> String {
-    v.as_f64()
-        .map_or_else(|| "—".to_string(), |x| format!("{x:.digits$}"))
+fn md_num(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "—".to_string(), |x| format!("{x:.digits$}"))
 }
 
 pub fn compare(
@@ -232,7 +278,7 @@ pub fn compare(
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-compare", base.name)));
     std::fs::create_dir_all(&out).with_context(|| format!("{}: cannot create", out.display()))?;
     let scenarios: Vec<Scenario> = controllers.iter().map(|c| c.apply(&base)).collect();
-    let mut table: Vec<serde_json::Value> = Vec::new();
+    let mut table: Vec<Row> = Vec::new();
     let mut all_completed = true;
     for (c, scenario) in controllers.iter().zip(scenarios) {
         let label = c.name();
@@ -252,8 +298,12 @@ pub fn compare(
         table.extend(rows(label, &summary));
     }
 
+    // The rows as JSON values, for compare.csv's cells and compare.json (numbers
+    // as serde_json writes them, keys in its order).
+    let values = serde_json::to_value(&table)?;
+    let values = values.as_array().map_or(&[][..], Vec::as_slice);
     let mut csv = COLUMNS.join(",") + "\n";
-    for r in &table {
+    for r in values {
         let line: Vec<String> = COLUMNS.iter().map(|c| cell(&r[*c])).collect();
         let _ = writeln!(csv, "{}", line.join(","));
     }
@@ -261,8 +311,8 @@ pub fn compare(
 
     let reference = table
         .iter()
-        .find(|r| r["uav"] == "all")
-        .and_then(|r| r["energy_j"].as_f64());
+        .find(|r| r.uav == RowUav::All)
+        .map(|r| r.energy_j);
     let mut md = format!(
         "Scenario `{}` (seed {}), {} s, {} plant, vehicle {}.\n\n| controller | UAV | energy [J] | rotor shafts [J] | drive losses [J] | avionics [J] | radio tx / rx [J] | mean power [W] | energy vs {} | steady-state error max / rms [m] | messages / s | mean inter-event [s] |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         base.name,
@@ -273,26 +323,30 @@ pub fn compare(
         controllers.first().map_or("", |c| c.name()),
     );
     for r in &table {
-        let ratio = match (r["uav"] == "all", reference, r["energy_j"].as_f64()) {
-            (true, Some(r0), Some(e)) => format!("{:+.2} %", 100.0 * (e / r0 - 1.0)),
+        let ratio = match (r.uav, reference) {
+            (RowUav::All, Some(r0)) => format!("{:+.2} %", 100.0 * (r.energy_j / r0 - 1.0)),
             _ => String::new(),
+        };
+        let uav = match r.uav {
+            RowUav::Uav(id) => id.to_string(),
+            RowUav::All => "all".to_string(),
         };
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} | {} | {} / {} | {} | {ratio} | {} / {} | {} | {} |",
-            cell(&r["controller"]),
-            cell(&r["uav"]),
-            md_num(&r["energy_j"], 0),
-            md_num(&r["energy_rotor_shaft_j"], 0),
-            md_num(&r["energy_drive_loss_j"], 0),
-            md_num(&r["energy_avionics_j"], 0),
-            md_num(&r["energy_radio_tx_j"], 2),
-            md_num(&r["energy_radio_rx_j"], 2),
-            md_num(&r["mean_power_w"], 1),
-            md_num(&r["formation_error_ss_max_m"], 3),
-            md_num(&r["formation_error_ss_rms_m"], 3),
-            md_num(&r["messages_per_s"], 1),
-            md_num(&r["mean_inter_event_s"], 3),
+            r.controller,
+            uav,
+            md_num(Some(r.energy_j), 0),
+            md_num(Some(r.energy_rotor_shaft_j), 0),
+            md_num(Some(r.energy_drive_loss_j), 0),
+            md_num(Some(r.energy_avionics_j), 0),
+            md_num(Some(r.energy_radio_tx_j), 2),
+            md_num(Some(r.energy_radio_rx_j), 2),
+            md_num(Some(r.mean_power_w), 1),
+            md_num(r.formation_error_ss_max_m, 3),
+            md_num(r.formation_error_ss_rms_m, 3),
+            md_num(Some(r.messages_per_s), 1),
+            md_num(r.mean_inter_event_s, 3),
         );
     }
     std::fs::write(out.join("compare.md"), &md).context("cannot write compare.md")?;
@@ -301,7 +355,7 @@ pub fn compare(
         "seed": base.seed,
         "controllers": controllers.iter().map(|c| c.name()).collect::<Vec<_>>(),
         "descriptions": controllers.iter().map(|c| c.description()).collect::<Vec<_>>(),
-        "rows": table,
+        "rows": values,
     });
     std::fs::write(
         out.join("compare.json"),
@@ -320,4 +374,30 @@ pub fn compare(
     } else {
         ExitCode::from(1)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_csv_columns_are_the_row_fields() {
+        let summary: Summary =
+            serde_json::from_str(include_str!("../../tests/data/compare-summary.json")).unwrap();
+        let rows = rows("self", &summary);
+        assert_eq!(rows.len(), summary.uavs.len() + 1);
+        let value = serde_json::to_value(&rows[0]).unwrap();
+        let mut keys: Vec<&str> = value
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(String::as_str)
+            .collect();
+        let mut columns = COLUMNS.to_vec();
+        keys.sort_unstable();
+        columns.sort_unstable();
+        assert_eq!(keys, columns);
+        assert_eq!(value["uav"], "1");
+        assert_eq!(serde_json::to_value(&rows[2]).unwrap()["uav"], "all");
+    }
 }

@@ -121,8 +121,8 @@ pub fn print_summary(s: &Summary, wall_s: f64, out: &Path) {
         s.status,
         s.simulated_s,
         wall_s,
-        s.plant,
-        s.vehicle
+        s.plant.name(),
+        s.vehicle.name()
     );
     if let Some(detail) = &s.status_detail {
         skein_io::say!("  {detail}");

@@ -7,6 +7,7 @@ use super::member::Fleet;
 use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
 use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
+use crate::named::{ChosenGain, FlownTrigger};
 use crate::proximity::Broadphase;
 use crate::scenario::keys;
 use crate::scenario::{
@@ -489,14 +490,14 @@ fn formation_runtime(
         xi1: design.gains.xi1,
         floor: f.trigger.floor,
         trigger: match scenario.controller.kind {
-            ControllerKind::LeaderFollower => "leader-follower",
-            _ => f.trigger.mode.name(),
+            ControllerKind::LeaderFollower => FlownTrigger::LeaderFollower,
+            _ => FlownTrigger::of(&f.trigger.mode),
         },
         eta1_min: design.eta1_min,
         q_weight: design.gains.q_weight,
         eta1: design.gains.eta1,
-        chosen_gains: f.choose.names(),
-        observer_input: f.observer_input.name(),
+        chosen_gains: ChosenGain::of(f.choose),
+        observer_input: f.observer_input,
         inner_bandwidth_radps: margins.plant_inner_bandwidth_radps(),
         separation_ratio: margins.plant_separation_ratio(),
         min_damping: margins.min_damping,

@@ -84,15 +84,15 @@ impl Simulation {
             status_detail: status.detail(),
             duration_s: sc.duration_s,
             simulated_s: self.time_s(),
-            plant: sc.sim.plant.name().into(),
-            vehicle: sc.vehicle_preset.name().into(),
-            controller: sc.controller.kind.name().into(),
+            plant: sc.sim.plant,
+            vehicle: sc.vehicle_preset,
+            controller: sc.controller.kind,
             settle_s: sc.sim.settle_s,
-            turbulence: sc.disturbance.turbulence.name().into(),
+            turbulence: sc.disturbance.turbulence,
             turbulence_airspeed_mps: sc.turbulence_airspeed_mps(),
             plant_steps: self.clock.tick,
             attack_time_s: attacked.map(|a| a.attacked_time_s(self.time_s())),
-            attack_estimator: attacked.map(|_| sc.attack.estimator.name().into()),
+            attack_estimator: attacked.map(|_| sc.attack.estimator),
             warnings: self.warnings.clone(),
             converged: matches!(self.status, Some(RunStatus::Completed))
                 && self.uavs.iter().all(|a| a.metrics.converged()),
@@ -108,7 +108,7 @@ impl Simulation {
                     speed_mps,
                 } => Some(CollisionReport {
                     uav: *uav,
-                    with: with.to_string(),
+                    with: with.clone(),
                     t_s: *t_s,
                     speed_mps: *speed_mps,
                 }),
@@ -137,7 +137,7 @@ impl Simulation {
         }
         let elapsed = self.time_s().max(1e-9);
         FormationSummary {
-            trigger: f.trigger.into(),
+            trigger: f.trigger,
             formation_error_ss_max_m: max,
             formation_error_ss_rms_m: (count > 0).then(|| (sum / count as f64).sqrt()),
             transmissions_total: total,
@@ -147,8 +147,8 @@ impl Simulation {
             reform_time_s,
             q_weight: f.q_weight,
             eta1: f.eta1,
-            chosen_gains: f.chosen_gains.iter().map(|g| g.to_string()).collect(),
-            observer_input: f.observer_input.into(),
+            chosen_gains: f.chosen_gains.clone(),
+            observer_input: f.observer_input,
             inner_bandwidth_radps: f.inner_bandwidth_radps,
             separation_ratio: f.separation_ratio,
             min_damping: f.min_damping,
@@ -216,7 +216,7 @@ impl Simulation {
         let collided = matches!(status, RunStatus::Collision { .. });
         let several = self.uavs.len() > 1;
         Some(AvoidanceSummary {
-            method: av.config.method.name().into(),
+            method: av.config.method,
             obstacles: self.map.len(),
             reform_time_s,
             field_exit_s,
