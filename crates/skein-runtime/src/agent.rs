@@ -284,7 +284,7 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         None => Simulation::member(opts.scenario.clone(), opts.uav),
         Some(_) => Simulation::member_external(opts.scenario.clone(), opts.uav),
     }
-    .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?;
+    .map_err(|e| anyhow!("{e}"))?;
     let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("{}: cannot create", opts.out.display()))?;

@@ -62,7 +62,7 @@ pub fn serve(
     let period_s = 1.0 / scenario.sim.plant_rate_hz as f64;
     let pacer = crate::realtime::Pacer::new(epoch, period_s);
     let mut sim = Simulation::new(scenario)
-        .map_err(|e| anyhow!("field `{}`: {}", e.field, e.message))?
+        .map_err(|e| anyhow!("{e}"))?
         .with_mode(mode);
     let mut server = VehicleServer::new(&mut sim, options).map_err(|e| anyhow!(e))?;
     let mut writer = CsvTrajectoryWriter::create_with_events(

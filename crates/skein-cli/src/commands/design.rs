@@ -76,7 +76,7 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "min_damping_margin": skein_formation::design::MIN_DAMPING,
         "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
         "inner_to_observer_ratio": margins.inner_to_observer_ratio,
-        "refused": refused.as_ref().map(|e| format!("field `{}`: {}", e.field, e.message)),
+        "refused": refused.as_ref().map(ToString::to_string),
     });
     Ok(json)
 }

@@ -355,9 +355,11 @@ pub struct Scenario {
     pub avoidance: AvoidanceSpec,
 }
 
-/// A semantic error in a scenario, naming the offending field.
+/// A semantic error in a scenario, naming the offending field. Displayed as
+/// ``field `{field}`: {message}``, the one form every entry point shows (after
+/// the file's name, where there is one: `skein_io::IoError::Invalid`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("`{field}`: {message}")]
+#[error("field `{field}`: {message}")]
 pub struct ScenarioError {
     pub field: String,
     pub message: String,

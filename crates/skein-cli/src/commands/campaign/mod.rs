@@ -171,13 +171,8 @@ fn run_batches(
                             .expect("checked when parsed");
                         (knob.set)(&mut s, *x);
                     }
-                    Simulation::new(s).map_err(|e| {
-                        anyhow::anyhow!(
-                            "run {index} (seed {seed}): field `{}`: {}",
-                            e.field,
-                            e.message
-                        )
-                    })
+                    Simulation::new(s)
+                        .map_err(|e| anyhow::anyhow!("run {index} (seed {seed}): {e}"))
                 })
                 .collect::<Result<Vec<_>>>()?;
             let summaries = skein_sim::run_together(&mut sims);
