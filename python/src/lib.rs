@@ -109,7 +109,8 @@ impl ParsedScenario {
             toml_table(table, "").map_err(|(field, why)| scenario_error(&origin, &field, &why))?;
         let scenario =
             skein_io::parse_scenario_table(table.clone(), Path::new(&origin)).map_err(io_error)?;
-        let text = toml::to_string(&table).map_err(|e| scenario_error(&origin, "", &e.to_string()))?;
+        let text =
+            toml::to_string(&table).map_err(|e| scenario_error(&origin, "", &e.to_string()))?;
         Ok(Self {
             text,
             origin,
@@ -201,7 +202,9 @@ fn toml_value(v: &Bound<'_, PyAny>, at: &str) -> Result<toml::Value, Unfit> {
     use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
     let unfit = |why: String| (at.to_string(), why);
     if v.is_instance_of::<PyBool>() {
-        return Ok(toml::Value::Boolean(v.is_truthy().map_err(|e| unfit(e.to_string()))?));
+        return Ok(toml::Value::Boolean(
+            v.is_truthy().map_err(|e| unfit(e.to_string()))?,
+        ));
     }
     if v.is_instance_of::<PyInt>() {
         return v
@@ -261,7 +264,15 @@ type EventTuple = (f64, u32, &'static str, Vec<u32>, Vec<u32>);
 fn event_tuples(events: &[EventRow]) -> Vec<EventTuple> {
     events
         .iter()
-        .map(|e| (e.t_s, e.sender, e.kind.name(), e.receivers.clone(), e.lost.clone()))
+        .map(|e| {
+            (
+                e.t_s,
+                e.sender,
+                e.kind.name(),
+                e.receivers.clone(),
+                e.lost.clone(),
+            )
+        })
         .collect()
 }
 
@@ -313,7 +324,10 @@ fn run(
         .map_err(io_error)?;
     let text = scenario.text.clone();
     py.detach(move || -> anyhow::Result<RunData> {
-        let dir = out.as_deref().map(|d| RunDir::create(d, &text)).transpose()?;
+        let dir = out
+            .as_deref()
+            .map(|d| RunDir::create(d, &text))
+            .transpose()?;
         let mut memory = MemoryRecorder::default();
         let summary = skein_cli::ops::execute(&mut sim, dir.as_ref(), &mut memory, |_| true)?;
         Ok(RunData {
