@@ -51,7 +51,13 @@ mod tests {
 
     #[test]
     fn a_missing_prerequisite_fails_exactly_when_strict() {
-        let outcome = std::panic::catch_unwind(|| have(false, "a tool", "install it"));
+        let outcome = std::panic::catch_unwind(|| {
+            have(
+                false,
+                "nothing: skein-testkit's own test of a missing prerequisite",
+                "this line is expected",
+            )
+        });
         match outcome {
             Ok(go_on) => {
                 assert!(!strict(), "a missing prerequisite passed in CI");

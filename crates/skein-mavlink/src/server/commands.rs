@@ -398,12 +398,17 @@ fn take_off(
         );
         return MAV_RESULT_DENIED;
     }
-    let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
-    let Some(height) = height_m(c, home_m.z, options) else {
+    let Some(height) = height_m(c, home_z_m(v, sim, t), options) else {
         return MAV_RESULT_UNSUPPORTED;
     };
     sim.take_off(v.uav, height.is_finite().then_some(height), reason);
     MAV_RESULT_ACCEPTED
+}
+
+/// Home's height, the reference of a relative-altitude frame (where the vehicle
+/// is, before a home is set).
+fn home_z_m(v: &Vehicle, sim: &Simulation, t: &skein_sim::VehicleTelemetry) -> f64 {
+    sim.home_m(v.uav).unwrap_or(t.position_m).z
 }
 
 /// A command's param7 as a height in Skein's world (NaN stays NaN): above mean
@@ -451,8 +456,7 @@ fn reposition(
         );
         return MAV_RESULT_DENIED;
     }
-    let home_m = sim.home_m(v.uav).unwrap_or(t.position_m);
-    let Some(z_m) = height_m(c, home_m.z, options) else {
+    let Some(z_m) = height_m(c, home_z_m(v, sim, t), options) else {
         return MAV_RESULT_UNSUPPORTED;
     };
     let (lat, lon) = (c.p[4], c.p[5]);
