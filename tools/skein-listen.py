@@ -28,21 +28,24 @@ def fnv1a32(name: str) -> int:
     return h
 
 def decode(frame: bytes, key: bytes, formation: str) -> dict:
-    if len(frame) != 214 or frame[:2] != b"SK" or frame[2] != 1:
-        raise ValueError("not a Skein v1 frame")
-    tag = hmac.new(key, frame[:182], hashlib.sha256).digest()
-    if not hmac.compare_digest(tag, frame[182:]):
-        raise ValueError("authentication failed")
+    if len(frame) < 62 or frame[:2] != b"SK" or frame[2] not in (1, 2):
+        raise ValueError("not a Skein v1/v2 frame")
     kind, fid, sender, seq, stamp, length = struct.unpack_from("<BIIQdH", frame, 3)
-    if fid != fnv1a32(formation) or length != 152:
-        raise ValueError("another formation, or a bad length")
-    p = struct.unpack_from("<19d", frame, 30)
-    return {
-        "kind": ["trigger", "monitor"][kind],
-        "sender": sender, "seq": seq, "stamp_s": stamp,
-        "delta_hat": p[0:6], "z": p[6:12], "feedback_mps2": p[12:15],
-        "output_error_m": p[15:18], "next_due_s": p[18],
-    }
+    if length > 256 or len(frame) != 30 + length + 32 or (frame[2] == 1 and length != 152):
+        raise ValueError("a bad length")
+    tag = hmac.new(key, frame[:30 + length], hashlib.sha256).digest()
+    if not hmac.compare_digest(tag, frame[30 + length:]):
+        raise ValueError("authentication failed")
+    if fid != fnv1a32(formation):
+        raise ValueError("another formation")
+    m = {"kind": ["trigger", "monitor"][kind],
+         "sender": sender, "seq": seq, "stamp_s": stamp,
+         "payload": frame[30:30 + length]}
+    if length == 152:  # the paper's law (`formation`): 19 little-endian f64
+        p = struct.unpack("<19d", m["payload"])
+        m.update({"delta_hat": p[0:6], "z": p[6:12], "feedback_mps2": p[12:15],
+                  "output_error_m": p[15:18], "next_due_s": p[18]})
+    return m
 # --- end of the docs/wire.md decoder ---
 
 
@@ -84,7 +87,10 @@ def main() -> int:
                 return
             last_seq[m["sender"]] = m["seq"]
             counts[m["sender"]] = counts.get(m["sender"], 0) + 1
-            if not args.json:
+            if not args.json and "delta_hat" not in m:
+                print(f"{m['stamp_s']:9.3f} s  UAV {m['sender']}  {m['kind']:7}  "
+                      f"{len(m['payload'])} bytes", flush=True)
+            elif not args.json:
                 p = m["delta_hat"]
                 print(f"{m['stamp_s']:9.3f} s  UAV {m['sender']}  {m['kind']:7}  "
                       f"δ̂ = ({p[0]:+.3f}, {p[1]:+.3f}, {p[2]:+.3f}) m  next by {m['next_due_s']:.3f} s",

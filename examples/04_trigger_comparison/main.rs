@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     ];
     for file in files {
         let base = skein_io::load_scenario(&file)?;
-        if base.controller.kind != ControllerKind::Formation {
+        if base.controller.kind != ControllerKind::FORMATION {
             return Err(format!("{}: not a formation scenario", file.display()).into());
         }
         println!(

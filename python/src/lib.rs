@@ -466,7 +466,8 @@ impl Stepper {
 
     /// The newest message UAV `uav` has from each in-neighbour, one row each:
     /// sender, stamp_s, kind (0 trigger, 1 monitor), δ̂ (x, y, z m; vx, vy, vz
-    /// m/s), next_due_s.
+    /// m/s), next_due_s. Only the paper's law's messages have this form; a
+    /// law of another message type gives no rows here.
     fn latest_received(&self, uav: u32) -> PyResult<Vec<[f64; 10]>> {
         let msgs = self
             .sim
@@ -474,6 +475,7 @@ impl Stepper {
             .ok_or_else(|| PyValueError::new_err(format!("no UAV {uav} in this scenario")))?;
         Ok(msgs
             .iter()
+            .filter_map(|e| e.open::<skein_formation::StateMessage>().ok())
             .map(|m| {
                 let d = m.delta_hat;
                 let kind = match m.kind {

@@ -4,8 +4,9 @@
 //! that somebody follows sends its state every control step. Pure.
 
 use crate::message::{MessageKind, StateMessage};
-use crate::outer::{OuterInput, OuterLoop, OuterOutput, PidLoop, Shaper};
+use crate::outer::PidLoop;
 use nalgebra::Vector3;
+use skein_law::{Avoid, Law, Observation, Outgoing, Received, Step};
 use skein_traj::ReferenceSample;
 
 /// One UAV's leader–follower law.
@@ -64,7 +65,7 @@ impl LeaderFollowerLoop {
     /// (position, and velocity against the leader's), due again in one step.
     fn message(
         &mut self,
-        input: &OuterInput<'_>,
+        input: &Observation<'_>,
         position_m: &Vector3<f64>,
         velocity_mps: &Vector3<f64>,
     ) -> StateMessage {
@@ -85,31 +86,38 @@ impl LeaderFollowerLoop {
     }
 }
 
-impl OuterLoop for LeaderFollowerLoop {
-    fn step(&mut self, input: &OuterInput<'_>, shape: &mut Shaper<'_>) -> OuterOutput {
+impl Law for LeaderFollowerLoop {
+    type Message = StateMessage;
+    const OWN_ESTIMATOR: bool = true;
+
+    fn step(&mut self, input: &Observation<'_>, avoid: &mut Avoid<'_, '_>) -> Step<StateMessage> {
         let est = self.position.observer.correct(&input.measured_position_m);
         let reference = self.reference(input.slot, input.t_s);
         let nominal =
             self.position
                 .pid
                 .update(input.dt_s, &est.position_m, &est.velocity_mps, &reference);
-        let accel = shape(&reference.position_m, &nominal);
+        let accel = avoid.shape(&reference.position_m, &nominal);
         self.position.observer.predict(&accel);
         let broadcast = self
             .sends
             .then(|| self.message(input, &est.position_m, &est.velocity_mps));
-        OuterOutput {
+        Step {
             accel_cmd_mps2: accel,
-            velocity_estimate_mps: est.velocity_mps,
+            velocity_estimate_mps: Some(est.velocity_mps),
             // Every message is a trigger instant of this scheme.
             triggered: broadcast.is_some(),
-            broadcast,
+            broadcast: broadcast.map(|m| Outgoing {
+                kind: m.kind,
+                message: m,
+            }),
             absent: false,
         }
     }
 
     /// Keeps the parent's newest message; others, and stale ones, are ignored.
-    fn receive(&mut self, msg: &StateMessage) {
+    fn receive(&mut self, msg: &Received<StateMessage>) {
+        let msg = &msg.message;
         if self.parent_id == Some(msg.sender) && self.latest.is_none_or(|l| msg.seq > l.seq) {
             self.latest = Some(*msg);
         }
@@ -119,7 +127,7 @@ impl OuterLoop for LeaderFollowerLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::outer::no_shaping;
+    use skein_law::no_shaping;
     use skein_vehicle::estimator::ExtendedStateObserver;
     use skein_vehicle::position::{PositionPid, PositionPidGains};
 
@@ -129,8 +137,8 @@ mod tests {
         LeaderFollowerLoop::new(PidLoop::new(pid, observer), 2, parent, sends)
     }
 
-    fn message(sender: u32, seq: u64, dp_x_m: f64) -> StateMessage {
-        StateMessage {
+    fn message(sender: u32, seq: u64, dp_x_m: f64) -> Received<StateMessage> {
+        let message = StateMessage {
             sender,
             seq,
             stamp_s: 0.0,
@@ -140,6 +148,10 @@ mod tests {
             feedback_mps2: [0.0; 3],
             output_error_m: [0.0; 3],
             next_due_s: 0.01,
+        };
+        Received {
+            header: message.header(),
+            message,
         }
     }
 
@@ -158,22 +170,28 @@ mod tests {
     fn a_uav_somebody_follows_sends_its_deviation_every_step() {
         let mut lf = law(None, true);
         let slot = ReferenceSample::default();
-        let input = OuterInput {
+        let input = Observation {
+            uav_id: 2,
             t_s: 1.0,
             dt_s: 0.01,
             measured_position_m: Vector3::zeros(),
+            position_estimate_m: Vector3::zeros(),
+            velocity_estimate_mps: Vector3::zeros(),
             slot: &slot,
             leader: &slot,
             leader_accel_ahead_mps2: Vector3::zeros(),
             landing_spot_m: None,
         };
-        let first = lf.step(&input, &mut no_shaping);
-        let second = lf.step(&input, &mut no_shaping);
-        let (a, b) = (first.broadcast.unwrap(), second.broadcast.unwrap());
+        let first = lf.step(&input, &mut Avoid::new(&mut no_shaping));
+        let second = lf.step(&input, &mut Avoid::new(&mut no_shaping));
+        let (a, b) = (
+            first.broadcast.unwrap().message,
+            second.broadcast.unwrap().message,
+        );
         assert!(first.triggered && a.sender == 2 && b.seq == a.seq + 1);
         assert_eq!(a.next_due_s, 1.01);
         assert!(law(None, false)
-            .step(&input, &mut no_shaping)
+            .step(&input, &mut Avoid::new(&mut no_shaping))
             .broadcast
             .is_none());
     }

@@ -79,7 +79,7 @@ fn radio_energy_counts_the_messages() {
 #[test]
 fn the_leader_follower_baseline_follows_its_parent() {
     let mut sc = load("pair-hover-self.toml");
-    sc.controller.kind = ControllerKind::LeaderFollower;
+    sc.controller.kind = ControllerKind::LEADER_FOLLOWER;
     let rate = sc.sim.control_rate_hz as f64;
     let s = run(sc);
     assert_eq!(s.status, Outcome::Completed);

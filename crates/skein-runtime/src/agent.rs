@@ -8,8 +8,8 @@ use crate::network::{state_key, ZenohOptions};
 use crate::stats::{LogHistogram, LoopTiming};
 use anyhow::{anyhow, bail, Context, Result};
 use serde::{Deserialize, Serialize};
-use skein_formation::message::StateMessage;
 use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
+use skein_law::Envelope;
 use skein_mavlink::messages::VehicleRequest;
 use skein_net::LinkOutcome;
 use skein_sim::{Scenario, Simulation};
@@ -489,10 +489,10 @@ impl Inbox {
                 - self.epoch_ns as f64 * 1e-9;
             let refusal = match self.receiver.accept(&inb.frame) {
                 Err(reject) => crate::refusal::Refusal::Decode(reject),
-                Ok(msg) if msg.sender != inb.key_sender => crate::refusal::Refusal::WrongKey,
+                Ok(msg) if msg.header.sender != inb.key_sender => crate::refusal::Refusal::WrongKey,
                 Ok(msg) => {
                     report.accepted += 1;
-                    let latency_s = arrived_s - msg.stamp_s;
+                    let latency_s = arrived_s - msg.header.stamp_s;
                     report.latency.record(latency_s);
                     let o = match sim.deliver(&msg) {
                         Some(LinkOutcome::Delivered) => {
@@ -512,7 +512,7 @@ impl Inbox {
                     writeln!(
                         log,
                         "{t_now},{},{},{},{latency_s},{o}",
-                        self.uav, msg.sender, msg.seq
+                        self.uav, msg.header.sender, msg.header.seq
                     )?;
                     continue;
                 }
@@ -620,20 +620,18 @@ fn publish(
     publisher: &zenoh::pubsub::Publisher<'_>,
     codec: &Codec,
     seq_base: u64,
-    msg: &StateMessage,
+    msg: &Envelope,
     report: &mut AgentReport,
 ) -> Result<()> {
-    let wire = StateMessage {
-        seq: seq_base + msg.seq,
-        ..*msg
-    };
+    let mut wire = *msg;
+    wire.header.seq = seq_base + msg.header.seq;
     publisher
         .put(codec.encode(&wire))
         .wait()
         .map_err(|e| anyhow!("zenoh: publishing: {e}"))?;
     report.published += 1;
-    report.first_seq.get_or_insert(wire.seq);
-    report.last_seq = Some(wire.seq);
+    report.first_seq.get_or_insert(wire.header.seq);
+    report.last_seq = Some(wire.header.seq);
     Ok(())
 }
 

@@ -214,7 +214,7 @@ impl Monitor {
                 let mut g = m.lock().expect("monitor lock");
                 let (receiver, per_sender, stray) = &mut *g;
                 match (receiver.accept(&frame), key_sender) {
-                    (Ok(msg), Some(k)) if k == msg.sender => {
+                    (Ok(msg), Some(k)) if k == msg.header.sender => {
                         per_sender.entry(k).or_default().accepted += 1;
                     }
                     (Ok(_), _) => *stray.rejected.entry(Refusal::WrongKey).or_insert(0) += 1,

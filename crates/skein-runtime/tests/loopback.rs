@@ -202,7 +202,7 @@ fn forged_tampered_and_replayed_frames_are_rejected() {
             .unwrap()
             .decode(&genuine)
             .unwrap();
-        forged_msg.seq += 1_000_000;
+        forged_msg.header.seq += 1_000_000;
         let forged = forger.encode(&forged_msg);
         for frame in [forged, tampered, genuine] {
             session.put(&target, frame).wait().unwrap();

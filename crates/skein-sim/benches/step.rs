@@ -144,7 +144,7 @@ fn formation_tick_16_uavs(bencher: divan::Bencher) {
     s.network.links = (1..=16u32)
         .flat_map(|i| [[i, i % 16 + 1], [i % 16 + 1, i]])
         .collect();
-    s.controller.kind = skein_sim::ControllerKind::Formation;
+    s.controller.kind = skein_sim::ControllerKind::FORMATION;
     s.controller.formation.allow_low_gain = true;
     let mut sim = Simulation::new(s).unwrap();
     let mut rec = NullRecorder;

@@ -4,6 +4,7 @@
 //! a recorder and a progress callback.
 
 pub mod engine;
+pub mod laws;
 pub mod metrics;
 pub mod named;
 pub mod proximity;

@@ -88,6 +88,7 @@ struct AttackStats {
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct CommStats {
     transmissions: u64,
+    undecodable: u64,
     triggers: u64,
     last_trigger_s: Option<f64>,
     min_inter_s: f64,
@@ -218,6 +219,13 @@ impl UavMetrics {
             ..Default::default()
         });
         self
+    }
+
+    /// A delivered message whose payload was not the law's: dropped.
+    pub fn on_undecodable(&mut self) {
+        if let Some(c) = self.comm.as_mut() {
+            c.undecodable += 1;
+        }
     }
 
     /// A message left this UAV.

@@ -45,15 +45,21 @@ named!(
     "vehicle preset",
     [Preset::Iris, Preset::M300, Preset::Crazyflie]
 );
-named!(
-    ControllerKind,
-    "controller",
-    [
-        ControllerKind::PositionPid,
-        ControllerKind::Formation,
-        ControllerKind::LeaderFollower
-    ]
-);
+/// The built-in laws are listed; any law the process registered is read back.
+impl Named for ControllerKind {
+    const ALL: &'static [Self] = &[
+        ControllerKind::PID,
+        ControllerKind::FORMATION,
+        ControllerKind::LEADER_FOLLOWER,
+    ];
+    const WHAT: &'static str = "controller";
+    fn name(self) -> &'static str {
+        ControllerKind::name(self)
+    }
+    fn from_name(name: &str) -> Option<Self> {
+        ControllerKind::named(name)
+    }
+}
 named!(
     TurbulenceSeverity,
     "turbulence",
@@ -98,7 +104,8 @@ named!(
         FlownTrigger::Event,
         FlownTrigger::SelfPaper,
         FlownTrigger::SelfPredictive,
-        FlownTrigger::LeaderFollower
+        FlownTrigger::LeaderFollower,
+        FlownTrigger::Own
     ]
 );
 named!(ChosenGain, "gain", [ChosenGain::QWeight, ChosenGain::Eta1]);
@@ -114,6 +121,8 @@ pub enum FlownTrigger {
     SelfPaper,
     SelfPredictive,
     LeaderFollower,
+    /// A registered law's own rule (whatever it sends, when it chooses).
+    Own,
 }
 
 impl FlownTrigger {
@@ -125,6 +134,7 @@ impl FlownTrigger {
             FlownTrigger::SelfPaper => "self-paper",
             FlownTrigger::SelfPredictive => "self-predictive",
             FlownTrigger::LeaderFollower => "leader-follower",
+            FlownTrigger::Own => "own",
         }
     }
 

@@ -77,7 +77,7 @@ fn formation(kind: ControllerKind) -> Scenario {
 
 #[test]
 fn ticks_between_control_steps_allocate_nothing() {
-    for kind in [ControllerKind::Formation, ControllerKind::PositionPid] {
+    for kind in [ControllerKind::FORMATION, ControllerKind::PID] {
         let mut sim = Simulation::new(formation(kind)).unwrap();
         let sim_rates = &sim.scenario().sim;
         let per_control = (sim_rates.plant_rate_hz / sim_rates.control_rate_hz) as u64;

@@ -18,6 +18,10 @@ pub struct EnergyParams {
     pub radio_tx_j_per_message: f64,
     /// Radio energy per received message (J).
     pub radio_rx_j_per_message: f64,
+    /// What each byte more or less than [`MESSAGE_BYTES`] costs to send and to
+    /// receive (J): a law's own message is charged its real size.
+    pub radio_tx_j_per_byte: f64,
+    pub radio_rx_j_per_byte: f64,
     /// Usable battery energy (Wh), for the state of charge.
     pub battery_capacity_wh: f64,
     /// Published hover (or endurance) power of the class, for the check (W).
@@ -40,6 +44,8 @@ pub const MESSAGE_BYTES: f64 = 214.0;
 /// m = 1.9 µJ/byte, b = 266 µJ to send; m = 0.50 µJ/byte, b = 56 µJ to receive.
 const FEENEY_TX_J: f64 = 1.9e-6 * MESSAGE_BYTES + 266e-6;
 const FEENEY_RX_J: f64 = 0.5e-6 * MESSAGE_BYTES + 56e-6;
+const FEENEY_TX_J_PER_BYTE: f64 = 1.9e-6;
+const FEENEY_RX_J_PER_BYTE: f64 = 0.5e-6;
 
 const IRIS_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "motor_efficiency", unit: "-", source: "estimate: small outrunner (T-Motor/3DR 880 kV class) near hover load, 0.80" },
@@ -47,6 +53,8 @@ const IRIS_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "avionics_power_w", unit: "W", source: "Pixhawk 1 ≈ 2.5 W + GPS 0.5 W + 915 MHz telemetry 1 W + RC receiver 0.5 W + margin: 5 W" },
     EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, 802.11 broadcast send: 1.9 µJ/byte × 214 B + 266 µJ" },
     EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001, broadcast receive: 0.50 µJ/byte × 214 B + 56 µJ" },
+    EnergySource { field: "radio_tx_j_per_byte", unit: "J", source: "Feeney & Nilsson 2001, 802.11 broadcast send: 1.9 µJ/byte" },
+    EnergySource { field: "radio_rx_j_per_byte", unit: "J", source: "Feeney & Nilsson 2001, broadcast receive: 0.50 µJ/byte" },
     EnergySource { field: "battery_capacity_wh", unit: "Wh", source: "3DR Iris+ 3S 5100 mAh × 11.1 V = 56.6 Wh, 80 % usable" },
     EnergySource { field: "published_hover_power_w", unit: "W", source: "3DR Iris+ flight time 16–22 min on 56.6 Wh: 154–212 W; midpoint 183 W" },
 ];
@@ -57,6 +65,8 @@ const M300_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "avionics_power_w", unit: "W", source: "estimate: flight controller, dual IMU/GNSS, OcuSync/1.4 GHz link, vision and ToF sensing: 20 W" },
     EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001 (as iris): the paper's 1.4 GHz 20 MHz link is of the same order per small message" },
     EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "Feeney & Nilsson 2001 (as iris)" },
+    EnergySource { field: "radio_tx_j_per_byte", unit: "J", source: "Feeney & Nilsson 2001 (as iris): 1.9 µJ/byte" },
+    EnergySource { field: "radio_rx_j_per_byte", unit: "J", source: "Feeney & Nilsson 2001 (as iris): 0.50 µJ/byte" },
     EnergySource { field: "battery_capacity_wh", unit: "Wh", source: "DJI M300 RTK: 2 × TB60 274 Wh = 548 Wh, 90 % usable" },
     EnergySource { field: "published_hover_power_w", unit: "W", source: "DJI M300 RTK specifications: 55 min maximum flight time (no payload) on 548 Wh: 598 W" },
 ];
@@ -67,6 +77,8 @@ const CRAZYFLIE_ENERGY_SOURCES: &[EnergySource] = &[
     EnergySource { field: "avionics_power_w", unit: "W", source: "estimate: STM32F405 + nRF51822 + IMU and barometer ≈ 0.3 W (Bitcraze: ≈ 100 mA at 3.7 V with motors off is the upper end)" },
     EnergySource { field: "radio_tx_j_per_message", unit: "J", source: "estimate: nRF51 at 2 Mbit/s, 214 B in 7 packets ≈ 1.8 ms with ramp-ups at 8 mA × 3 V = 43 µJ" },
     EnergySource { field: "radio_rx_j_per_message", unit: "J", source: "estimate: nRF51 receive 9.7 mA × 3 V over the same 1.8 ms = 52 µJ" },
+    EnergySource { field: "radio_tx_j_per_byte", unit: "J", source: "estimate: time on air scales with the bytes, 43 µJ / 214 B" },
+    EnergySource { field: "radio_rx_j_per_byte", unit: "J", source: "estimate: time on air scales with the bytes, 52 µJ / 214 B" },
     EnergySource { field: "battery_capacity_wh", unit: "Wh", source: "Crazyflie 2.1 stock LiPo 250 mAh × 3.7 V = 0.925 Wh, 90 % usable" },
     EnergySource { field: "published_hover_power_w", unit: "W", source: "Bitcraze Crazyflie 2.1: flight time 7 min on 0.925 Wh: 7.9 W" },
 ];
@@ -80,6 +92,8 @@ impl EnergyParams {
                 avionics_power_w: 5.0,
                 radio_tx_j_per_message: FEENEY_TX_J,
                 radio_rx_j_per_message: FEENEY_RX_J,
+                radio_tx_j_per_byte: FEENEY_TX_J_PER_BYTE,
+                radio_rx_j_per_byte: FEENEY_RX_J_PER_BYTE,
                 battery_capacity_wh: 56.6 * 0.8,
                 published_hover_power_w: 183.0,
             },
@@ -89,6 +103,8 @@ impl EnergyParams {
                 avionics_power_w: 20.0,
                 radio_tx_j_per_message: FEENEY_TX_J,
                 radio_rx_j_per_message: FEENEY_RX_J,
+                radio_tx_j_per_byte: FEENEY_TX_J_PER_BYTE,
+                radio_rx_j_per_byte: FEENEY_RX_J_PER_BYTE,
                 battery_capacity_wh: 548.0 * 0.9,
                 published_hover_power_w: 598.0,
             },
@@ -98,6 +114,8 @@ impl EnergyParams {
                 avionics_power_w: 0.3,
                 radio_tx_j_per_message: 43e-6,
                 radio_rx_j_per_message: 52e-6,
+                radio_tx_j_per_byte: 43e-6 / MESSAGE_BYTES,
+                radio_rx_j_per_byte: 52e-6 / MESSAGE_BYTES,
                 battery_capacity_wh: 0.925 * 0.9,
                 published_hover_power_w: 7.9,
             },
@@ -159,6 +177,19 @@ impl EnergyMeter {
     pub fn add_messages(&mut self, p: &EnergyParams, sent: u64, received: u64) {
         self.radio_tx_j += p.radio_tx_j_per_message * sent as f64;
         self.radio_rx_j += p.radio_rx_j_per_message * received as f64;
+    }
+
+    /// One message of `bytes` on the air sent: the per-message figure, moved by
+    /// the per-byte one for a size other than [`MESSAGE_BYTES`].
+    pub fn add_sent(&mut self, p: &EnergyParams, bytes: usize) {
+        self.radio_tx_j +=
+            p.radio_tx_j_per_message + p.radio_tx_j_per_byte * (bytes as f64 - MESSAGE_BYTES);
+    }
+
+    /// One message of `bytes` received.
+    pub fn add_received(&mut self, p: &EnergyParams, bytes: usize) {
+        self.radio_rx_j +=
+            p.radio_rx_j_per_message + p.radio_rx_j_per_byte * (bytes as f64 - MESSAGE_BYTES);
     }
 
     /// Remaining battery fraction after this much energy.

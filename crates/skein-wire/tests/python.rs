@@ -1,6 +1,7 @@
 //! The Python decoder in docs/wire.md, run on frames this crate encodes.
 
 use skein_formation::message::{MessageKind, StateMessage};
+use skein_law::Envelope;
 use skein_wire::{formation_id, Codec};
 use std::path::Path;
 use std::process::Command;
@@ -32,6 +33,7 @@ fn the_documented_python_decoder_reads_our_frames() {
         output_error_m: [0.001, -0.002, 0.004],
         next_due_s: 7.5,
     };
+    let msg = Envelope::seal(msg.header(), &msg).unwrap();
     let dir = std::env::temp_dir().join(format!("skein-wire-py-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let good = dir.join("good.bin");

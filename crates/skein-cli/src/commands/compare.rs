@@ -81,7 +81,7 @@ impl CompareController {
             _ => DEFAULT_PERIODIC_RATE_HZ,
         };
         let formation = |s: &mut Scenario, mode| {
-            s.controller.kind = ControllerKind::Formation;
+            s.controller.kind = ControllerKind::FORMATION;
             s.controller.formation.trigger.mode = mode;
         };
         match self {
@@ -97,8 +97,10 @@ impl CompareController {
                 formation(&mut s, TriggerMode::Periodic { rate_hz: periodic })
             }
             CompareController::Continuous => formation(&mut s, TriggerMode::Continuous),
-            CompareController::LeaderFollower => s.controller.kind = ControllerKind::LeaderFollower,
-            CompareController::Pid => s.controller.kind = ControllerKind::PositionPid,
+            CompareController::LeaderFollower => {
+                s.controller.kind = ControllerKind::LEADER_FOLLOWER
+            }
+            CompareController::Pid => s.controller.kind = ControllerKind::PID,
         }
         s
     }

@@ -127,7 +127,7 @@ fn simulated_max_duty(base: &Scenario, estimator: DenialEstimator, period_s: f64
 /// The tolerance map of the scenario at `path` over `periods` (tolerance.csv).
 pub fn sweep(path: &Path, periods: &[f64], out: Option<PathBuf>) -> Result<ExitCode> {
     let base = skein_io::load_scenario(path)?;
-    if base.controller.kind != skein_sim::ControllerKind::Formation {
+    if base.controller.kind != skein_sim::ControllerKind::FORMATION {
         anyhow::bail!(
             "{}: `skein sweep` needs a formation scenario (controller.kind = \"formation\")",
             path.display()

@@ -224,7 +224,7 @@ fn build(raw: RawScenario, path: &Path) -> Result<Scenario, IoError> {
         .map(|o| (o.uav, o.start_s, o.end_s))
         .collect();
     let disturbance = build_disturbance(raw.disturbance);
-    let controller = build_controller(raw.controller, &vehicle);
+    let controller = build_controller(raw.controller, &vehicle, path)?;
     Ok(Scenario {
         name: raw.name,
         duration_s: raw.duration_s,
@@ -349,13 +349,20 @@ fn build_disturbance(d: RawDisturbance) -> DisturbanceSpec {
 }
 
 /// The `[controller]` section over the vehicle's default gains.
-fn build_controller(c: RawController, vehicle: &skein_vehicle::VehicleParams) -> ControllerSpec {
+fn build_controller(
+    c: RawController,
+    vehicle: &skein_vehicle::VehicleParams,
+    path: &Path,
+) -> Result<ControllerSpec, IoError> {
     let mut controller = ControllerSpec::default_for(vehicle);
-    controller.kind = match c.kind {
-        None | Some(RawControllerKind::Pid) => ControllerKind::PositionPid,
-        Some(RawControllerKind::Formation) => ControllerKind::Formation,
-        Some(RawControllerKind::LeaderFollower) => ControllerKind::LeaderFollower,
+    controller.kind = match c.kind.as_deref() {
+        None => ControllerKind::PID,
+        Some(name) => ControllerKind::named(name).ok_or_else(|| {
+            let e = skein_sim::laws::registry().unknown(name);
+            invalid(path, &e.field, e.message)
+        })?,
     };
+    controller.params = c.params.unwrap_or_default();
     let f = &mut controller.formation;
     for (slot, value) in [
         (&mut f.gains.eta1, c.eta1),
@@ -432,7 +439,7 @@ fn build_controller(c: RawController, vehicle: &skein_vehicle::VehicleParams) ->
             *slot = v;
         }
     }
-    controller
+    Ok(controller)
 }
 
 #[cfg(test)]

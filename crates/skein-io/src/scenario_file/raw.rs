@@ -303,7 +303,10 @@ pub(super) enum RawTurbulence {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawController {
-    pub(super) kind: Option<RawControllerKind>,
+    /// A registered law's name (`pid` when absent).
+    pub(super) kind: Option<String>,
+    /// The law's own parameters, read by its registration.
+    pub(super) params: Option<toml::Table>,
     pub(super) observer_bandwidth_radps: Option<f64>,
     pub(super) pos_p_xy_per_s: Option<f64>,
     pub(super) pos_p_z_per_s: Option<f64>,
@@ -341,14 +344,6 @@ pub(super) struct RawController {
 pub(super) enum RawObserverInput {
     Realised,
     Commanded,
-}
-
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub(super) enum RawControllerKind {
-    Pid,
-    Formation,
-    LeaderFollower,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -28,13 +28,13 @@ pub fn hand_over(members: &mut [Simulation]) {
     let sent: Vec<_> = members.iter_mut().flat_map(|m| m.take_outbox()).collect();
     for msg in &sent {
         for m in members.iter_mut() {
-            let listens = m.member_sources().contains(&msg.sender);
+            let listens = m.member_sources().contains(&msg.header.sender);
             assert_eq!(
                 m.deliver(msg).is_some(),
                 listens,
                 "UAV {:?} and {}",
                 m.member_uav(),
-                msg.sender
+                msg.header.sender
             );
         }
     }

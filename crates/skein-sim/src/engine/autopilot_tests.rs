@@ -16,11 +16,11 @@ fn on_the_ground(preset: Preset, duration_s: f64) -> Simulation {
 
 /// The scenario of [`on_the_ground`].
 fn ground_scenario(preset: Preset, duration_s: f64) -> crate::Scenario {
-    let mut s = super::hover_line(ControllerKind::PositionPid, &[0.0], 2.0);
+    let mut s = super::hover_line(ControllerKind::PID, &[0.0], 2.0);
     s.vehicle_preset = preset;
     s.vehicle = preset.params();
     s.controller = crate::scenario::ControllerSpec::default_for(&s.vehicle);
-    s.controller.kind = ControllerKind::PositionPid;
+    s.controller.kind = ControllerKind::PID;
     s.uavs[0].start_m = Vector3::zeros();
     s.duration_s = duration_s;
     s

@@ -243,7 +243,7 @@ mod tests {
 
     #[test]
     fn seeds_run_together_give_the_summaries_they_give_alone() {
-        for kind in [ControllerKind::Formation, ControllerKind::PositionPid] {
+        for kind in [ControllerKind::FORMATION, ControllerKind::PID] {
             // Five seeds: 15 UAVs, blocks spanning simulations and a partial last one.
             let scenarios: Vec<Scenario> = (1..=5).map(|seed| trio(seed, kind)).collect();
             let alone: Vec<Summary> = scenarios
@@ -268,7 +268,7 @@ mod tests {
     #[test]
     fn a_run_that_ends_early_leaves_the_others_running() {
         let mut scenarios: Vec<Scenario> = (1..=3)
-            .map(|seed| trio(seed, ControllerKind::Formation))
+            .map(|seed| trio(seed, ControllerKind::FORMATION))
             .collect();
         // Seed 2's UAVs 2 and 3 are sent to the same slot: they collide on the way.
         scenarios[1].uavs[2].offset_m = scenarios[1].uavs[1].offset_m;
@@ -290,10 +290,10 @@ mod tests {
 
     #[test]
     fn different_airframes_do_not_share_blocks_and_still_run() {
-        let mut heavy = trio(1, ControllerKind::Formation);
+        let mut heavy = trio(1, ControllerKind::FORMATION);
         heavy.disturbance.mass_scale = 1.1;
         let sims = vec![
-            Simulation::new(trio(1, ControllerKind::Formation)).unwrap(),
+            Simulation::new(trio(1, ControllerKind::FORMATION)).unwrap(),
             Simulation::new(heavy.clone()).unwrap(),
         ];
         assert!(!can_share_blocks(&sims));

@@ -6,26 +6,23 @@ use super::link_state::LinkState;
 use super::member::Fleet;
 use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
 use super::{Clock, FormationRuntime, Simulation};
+use crate::laws::{LawContext, LawSetup};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::named::{ChosenGain, FlownTrigger};
 use crate::proximity::Broadphase;
 use crate::scenario::keys;
 use crate::scenario::{
-    ControllerKind, DesignMargins, MarginShortfall, ObserverInput, PlantKind, Scenario,
-    ScenarioError, UavSpec,
+    DesignMargins, MarginShortfall, PlantKind, Scenario, ScenarioError, UavSpec,
 };
 use crate::sensor::DelayLine;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::avoid::AccelLimits;
 use skein_avoid::{AvoidanceMethod, Avoider};
-use skein_formation::agent::AgentConfig;
 use skein_formation::design::{MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
-use skein_formation::{
-    AnyOuterLoop, FormationAgent, FormationDesign, Graph, LeaderFollowerLoop, PidLoop,
-};
+use skein_formation::{FormationDesign, Graph};
+use skein_law::FlownLaw;
 use skein_net::{AttackSchedule, LinkModel, SimNetwork};
 use skein_traj::ReferenceSample;
-use skein_vehicle::actuation::ActuationLag;
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
 };
@@ -209,7 +206,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
         .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
     let airframe = build_airframe(scenario, cx.true_vehicle, u)?;
     let disturbances = build_disturbances(scenario, index, cx.control_dt_s)?;
-    let outer = build_outer_loop(cx, index, u, &inner)?;
+    let (outer, estimate) = build_outer_loop(cx, index, u, &inner)?;
     let mut metrics = UavMetrics::new(u.id, s.settle_s, cx.control_dt_s, cx.step_test);
     if scenario.controller.kind.uses_network() {
         metrics = metrics
@@ -236,6 +233,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
         link: LinkState::new(position_pid(scenario, &inner), u.start_m, u.start_yaw_rad),
         inner,
         outer,
+        estimate,
         disturbances,
         energy: Energy {
             meter: EnergyMeter::default(),
@@ -347,88 +345,69 @@ fn position_pid(scenario: &Scenario, inner: &InnerLoop) -> PositionPid {
     )
 }
 
-/// The scenario's outer loop for UAV `index`.
+/// UAV `index`'s law, built by the scenario's registered law (the built-in ones
+/// too), and the observer the engine runs for a law without one of its own.
 fn build_outer_loop(
     cx: &BuildContext<'_>,
     index: usize,
     u: &UavSpec,
     inner: &InnerLoop,
-) -> Result<AnyOuterLoop, ScenarioError> {
+) -> Result<(Box<dyn FlownLaw>, Option<ExtendedStateObserver>), ScenarioError> {
     let scenario = cx.scenario;
+    let registry = crate::laws::registry();
+    let factory = (registry.factory(scenario.controller.kind))
+        .ok_or_else(|| registry.unknown(scenario.controller.kind.name()))?;
     // The controllers know their sensor's latency (as PX4's EKF2 is told it).
     let measurement_delay_steps = DelayLine::new(
         1e-3 * scenario.disturbance.position_latency_ms,
         cx.control_dt_s,
     )
     .steps();
-    // The conventional position controller with its observer (the PID and the
-    // leader-follower baseline).
-    let pid_loop = || -> Result<PidLoop, ScenarioError> {
-        let observer = ExtendedStateObserver::new(
-            cx.control_dt_s,
-            scenario.controller.observer_bandwidth_radps,
-            u.start_m,
-        )
-        .map_err(|e| ScenarioError::new(keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS, e.to_string()))?
-        .with_measurement_delay(measurement_delay_steps);
-        Ok(PidLoop::new(position_pid(scenario, inner), observer))
+    let graph = cx.formation.map(|(g, _)| g);
+    let ids_of = |nodes: &[usize]| -> Vec<u32> {
+        let g = graph.expect("nodes come from a graph");
+        nodes.iter().map(|&j| g.ids()[j]).collect()
     };
-    Ok(match scenario.controller.kind {
-        ControllerKind::PositionPid => AnyOuterLoop::Pid(pid_loop()?),
-        ControllerKind::LeaderFollower => {
-            let (graph, _) = cx
-                .formation
-                .expect("validated: a network controller has a graph");
-            // The leader if it hears it, else its first in-neighbour.
-            let parent_id = (u.leader_gain == 0.0)
-                .then(|| graph.neighbours(index).first().map(|&j| graph.ids()[j]))
-                .flatten();
-            // It sends only to UAVs that follow it.
-            let sends = graph.receivers(index).iter().any(|&r| {
-                scenario.uavs[r].leader_gain == 0.0 && graph.neighbours(r).first() == Some(&index)
-            });
-            AnyOuterLoop::LeaderFollower(LeaderFollowerLoop::new(
-                pid_loop()?,
-                u.id,
-                parent_id,
-                sends,
-            ))
-        }
-        ControllerKind::Formation => {
-            let (graph, design) = cx
-                .formation
-                .expect("validated: a network controller has a graph");
-            let f = &scenario.controller.formation;
-            let cfg = AgentConfig {
-                id: u.id,
-                offset_m: u.offset_m,
-                leader_gain: u.leader_gain,
-                neighbour_ids: (graph.neighbours(index).iter())
-                    .map(|&j| graph.ids()[j])
-                    .collect(),
-                trigger: f.trigger,
-                control_dt_s: cx.control_dt_s,
-                leader_feedforward: f.leader_feedforward,
-                disturbance_compensation: f.disturbance_compensation,
-                max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
-                max_vertical_accel_mps2: VERTICAL_ACCEL_LIMIT_G * scenario.sim.gravity_mps2,
-                actuation: match (scenario.sim.plant, f.observer_input) {
-                    (PlantKind::Quadrotor, ObserverInput::Realised) => {
-                        Some(ActuationLag::of_vehicle(&scenario.vehicle))
-                    }
-                    _ => None,
-                },
-                measurement_delay_steps,
-                estimator: scenario.attack.estimator,
-                detection_margin_s: scenario.attack.detection_margin_s,
-                neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
-            };
-            let agent = FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {
-                ScenarioError::new(keys::CONTROLLER_OBSERVER_OMEGA_RAD_S, e.to_string())
-            })?;
-            AnyOuterLoop::Formation(agent)
-        }
-    })
+    let setup = LawSetup {
+        index,
+        uav: u,
+        in_neighbours: graph
+            .map(|g| ids_of(g.neighbours(index)))
+            .unwrap_or_default(),
+        receivers: graph
+            .map(|g| ids_of(g.receivers(index)))
+            .unwrap_or_default(),
+        control_dt_s: cx.control_dt_s,
+        measurement_delay_steps,
+        max_horizontal_accel_mps2: inner.max_horizontal_accel_mps2(),
+        max_vertical_accel_mps2: VERTICAL_ACCEL_LIMIT_G * scenario.sim.gravity_mps2,
+        inner_lag_s: match scenario.sim.plant {
+            PlantKind::Quadrotor => inner_loop_lag_s(&scenario.vehicle),
+            PlantKind::DoubleIntegrator => 0.0,
+        },
+    };
+    let law_cx = LawContext {
+        scenario,
+        graph,
+        design: cx.formation.map(|(_, d)| d),
+    };
+    let law = factory.build(&law_cx, &setup)?;
+    let estimate = if law.own_estimator() {
+        None
+    } else {
+        Some(
+            ExtendedStateObserver::new(
+                cx.control_dt_s,
+                scenario.controller.observer_bandwidth_radps,
+                u.start_m,
+            )
+            .map_err(|e| {
+                ScenarioError::new(keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS, e.to_string())
+            })?
+            .with_measurement_delay(measurement_delay_steps),
+        )
+    };
+    Ok((law, estimate))
 }
 
 /// The UAV's avoider, if the scenario avoids.
@@ -489,10 +468,8 @@ fn formation_runtime(
         network,
         xi1: design.gains.xi1,
         floor: f.trigger.floor,
-        trigger: match scenario.controller.kind {
-            ControllerKind::LeaderFollower => FlownTrigger::LeaderFollower,
-            _ => FlownTrigger::of(&f.trigger.mode),
-        },
+        trigger: (crate::laws::registry().factory(scenario.controller.kind))
+            .map_or(FlownTrigger::Own, |l| l.trigger(scenario)),
         eta1_min: design.eta1_min,
         q_weight: design.gains.q_weight,
         eta1: design.gains.eta1,

@@ -7,7 +7,6 @@ use super::uav::Uav;
 use super::{FormationRuntime, Simulation};
 use crate::status::{describe_obstacle, CollisionWith, RunStatus};
 use nalgebra::{Vector3, Vector6};
-use skein_formation::OuterLoop;
 
 /// Above this many UAVs, the smallest separation is only measured between UAVs
 /// the collision check's broad phase lists (pairs within two radii + 1 m).

@@ -10,7 +10,7 @@ use crate::vehicle_link::{
     VehicleTelemetry, SETPOINT_VELOCITY_INTEGRAL_PER_S2, VELOCITY_INTEGRAL_MAX_M,
 };
 use nalgebra::Vector3;
-use skein_formation::{OuterLoop, StateMessage};
+use skein_law::Envelope;
 use skein_math::rotation::EulerZyx;
 
 /// Switches `a` to `to`; entering hold or land fixes where.
@@ -123,7 +123,7 @@ impl super::Simulation {
     /// The newest message UAV `uav` has received from each of its in-neighbours
     /// (what the paper's agent knows of the others); empty for laws that do not
     /// listen. `None` if there is no such UAV.
-    pub fn latest_received(&self, uav: u32) -> Option<Vec<StateMessage>> {
+    pub fn latest_received(&self, uav: u32) -> Option<Vec<Envelope>> {
         let a = self.uavs.iter().find(|a| a.id == uav)?;
         Some(a.outer.latest_received())
     }
@@ -343,7 +343,7 @@ mod tests {
     use nalgebra::Vector3;
 
     fn pair() -> Simulation {
-        let mut s = hover_line(ControllerKind::Formation, &[-1.0, 1.0], 2.0);
+        let mut s = hover_line(ControllerKind::FORMATION, &[-1.0, 1.0], 2.0);
         s.network.links = vec![[1, 2], [2, 1]];
         Simulation::new(s).unwrap()
     }
@@ -376,8 +376,9 @@ mod tests {
         assert!(rec.events.iter().filter(|e| e.sender == 2).count() > 1);
         let heard = sim.latest_received(1).unwrap();
         assert_eq!(heard.len(), 1);
-        assert_eq!(heard[0].sender, 2);
-        assert!(heard[0].delta_hat[2] > 0.3, "{:?}", heard[0].delta_hat);
+        let heard = heard[0].open::<skein_formation::StateMessage>().unwrap();
+        assert_eq!(heard.sender, 2);
+        assert!(heard.delta_hat[2] > 0.3, "{:?}", heard.delta_hat);
         assert_eq!(sim.sources_of(1), vec![2]);
         // Handed back, the formation law brings it down again.
         assert!(sim.set_policy_command(2, None));

@@ -10,7 +10,8 @@ use super::{FormationRuntime, Simulation};
 use crate::record::EventRow;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::vehicle_link::{ExternalState, VehicleCommand};
-use skein_formation::{Graph, OuterLoop, StateMessage};
+use skein_formation::Graph;
+use skein_law::Envelope;
 use skein_vehicle::atmosphere::{seeded_rng, GaussianNoise};
 use skein_vehicle::point_mass::PointMassState;
 
@@ -30,7 +31,7 @@ enum Outlet {
     /// The simulated network (with its attack, outage and link models).
     Network,
     /// The caller's real network: messages wait here for [`Simulation::take_outbox`].
-    Outbox(Vec<StateMessage>),
+    Outbox(Vec<Envelope>),
 }
 
 impl Fleet {
@@ -82,7 +83,7 @@ impl Fleet {
         pending: &mut Vec<EventRow>,
         t_s: f64,
         node: usize,
-        msg: &StateMessage,
+        msg: &Envelope,
     ) {
         let ids = f.graph.ids();
         match &mut self.outlet {
@@ -95,8 +96,8 @@ impl Fleet {
                 }
                 pending.push(EventRow {
                     t_s,
-                    sender: msg.sender,
-                    kind: msg.kind,
+                    sender: msg.header.sender,
+                    kind: msg.header.kind,
                     receivers: if silent {
                         Vec::new()
                     } else {
@@ -109,8 +110,8 @@ impl Fleet {
                 let report = f.network.broadcast(t_s, node, msg);
                 pending.push(EventRow {
                     t_s,
-                    sender: msg.sender,
-                    kind: msg.kind,
+                    sender: msg.header.sender,
+                    kind: msg.header.kind,
                     receivers: report.delivered.iter().map(|&i| ids[i]).collect(),
                     lost: report
                         .lost
@@ -198,16 +199,20 @@ impl Simulation {
     /// reaches the controller at the first control step after its arrival. `None`
     /// when there is no such link (not member mode, or the sender is not an
     /// in-neighbour).
-    pub fn deliver(&mut self, msg: &StateMessage) -> Option<skein_net::LinkOutcome> {
+    pub fn deliver(&mut self, msg: &Envelope) -> Option<skein_net::LinkOutcome> {
         let k = self.fleet.member_node()?;
         let t = self.time_s();
         let f = self.formation.as_mut()?;
-        let from = f.graph.ids().iter().position(|&id| id == msg.sender)?;
+        let from = f
+            .graph
+            .ids()
+            .iter()
+            .position(|&id| id == msg.header.sender)?;
         f.network.relay(t, from, k, msg)
     }
 
     /// Member mode: the messages broadcast since the last call, oldest first.
-    pub fn take_outbox(&mut self) -> Vec<StateMessage> {
+    pub fn take_outbox(&mut self) -> Vec<Envelope> {
         match &mut self.fleet.outlet {
             Outlet::Outbox(outbox) => std::mem::take(outbox),
             Outlet::Network => Vec::new(),

@@ -5,7 +5,7 @@
 //! module (docs: ARCHITECTURE.md):
 //!
 //! - [`outer`]: the control phase — deliver messages, sense, one
-//!   [`OuterLoop::step`](skein_formation::OuterLoop::step) per UAV, send;
+//!   [`FlownLaw::step`](skein_law::FlownLaw::step) per UAV, send;
 //! - [`judge`]: what the UAVs do not see — the h1 oracle, the leader's
 //!   reachability, detection judging and true geometry;
 //! - [`report`]: metrics, the trajectory log and the [`Summary`];
@@ -40,7 +40,8 @@ use crate::vehicle_link::ModeChange;
 use member::Fleet;
 use nalgebra::Vector3;
 use skein_avoid::ObstacleMap;
-use skein_formation::{Graph, StateMessage};
+use skein_formation::Graph;
+use skein_law::Envelope;
 use skein_net::SimNetwork;
 use skein_vehicle::batch::{BatchPlant, Kernel};
 use uav::Uav;
@@ -109,7 +110,7 @@ impl Clock {
 #[derive(Debug, Clone)]
 struct FormationRuntime {
     graph: Graph,
-    network: SimNetwork<StateMessage>,
+    network: SimNetwork<Envelope>,
     xi1: f64,
     floor: f64,
     trigger: crate::named::FlownTrigger,
@@ -324,7 +325,7 @@ mod tests {
 
     #[test]
     fn a_tick_runs_the_control_phase_then_the_plant_phase() {
-        let mut sim = Simulation::new(pair(ControllerKind::Formation)).unwrap();
+        let mut sim = Simulation::new(pair(ControllerKind::FORMATION)).unwrap();
         let mut rec = MemoryRecorder::default();
         assert!(sim.step(&mut rec).unwrap());
         // The control phase logged both UAVs at t = 0 and the first triggers went out.
@@ -342,9 +343,9 @@ mod tests {
     #[test]
     fn every_outer_loop_runs_through_the_same_phases_to_completion() {
         for kind in [
-            ControllerKind::PositionPid,
-            ControllerKind::LeaderFollower,
-            ControllerKind::Formation,
+            ControllerKind::PID,
+            ControllerKind::LEADER_FOLLOWER,
+            ControllerKind::FORMATION,
         ] {
             let mut sim = Simulation::new(pair(kind)).unwrap();
             let summary = sim.run(&mut NullRecorder, |_| true).unwrap();
@@ -352,17 +353,18 @@ mod tests {
             assert_eq!(summary.plant_steps, sim.total_ticks());
             let sends = summary.formation.map_or(0, |f| f.transmissions_total);
             match kind {
-                ControllerKind::PositionPid => assert_eq!(sends, 0),
+                ControllerKind::PID => assert_eq!(sends, 0),
                 // UAV 2 follows UAV 1, which sends every control step.
-                ControllerKind::LeaderFollower => assert!(sends > 100, "{sends}"),
-                ControllerKind::Formation => assert!(sends > 0, "{sends}"),
+                ControllerKind::LEADER_FOLLOWER => assert!(sends > 100, "{sends}"),
+                ControllerKind::FORMATION => assert!(sends > 0, "{sends}"),
+                other => unreachable!("{other}"),
             }
         }
     }
 
     #[test]
     fn a_member_sends_into_its_outbox_and_judges_nothing_it_cannot_see() {
-        let mut sim = Simulation::member(pair(ControllerKind::Formation), 2).unwrap();
+        let mut sim = Simulation::member(pair(ControllerKind::FORMATION), 2).unwrap();
         assert_eq!(sim.member_uav(), Some(2));
         assert_eq!(
             (sim.member_sources(), sim.member_receivers()),
@@ -371,17 +373,17 @@ mod tests {
         sim.step(&mut NullRecorder).unwrap();
         let out = sim.take_outbox();
         assert_eq!(out.len(), 1);
-        assert_eq!(out[0].sender, 2);
+        assert_eq!(out[0].header.sender, 2);
         assert!(sim.take_outbox().is_empty(), "taken once");
         // The whole-formation simulation has no outbox.
-        let mut whole = Simulation::new(pair(ControllerKind::Formation)).unwrap();
+        let mut whole = Simulation::new(pair(ControllerKind::FORMATION)).unwrap();
         whole.step(&mut NullRecorder).unwrap();
         assert!(whole.take_outbox().is_empty() && whole.member_uav().is_none());
     }
 
     #[test]
     fn an_interrupted_run_says_so_and_keeps_its_time() {
-        let mut sim = Simulation::new(pair(ControllerKind::PositionPid)).unwrap();
+        let mut sim = Simulation::new(pair(ControllerKind::PID)).unwrap();
         let summary = sim.run(&mut NullRecorder, |t| t < 0.5).unwrap();
         assert_eq!(summary.status, Outcome::Interrupted);
         assert!(summary.simulated_s >= 0.5 && summary.simulated_s < 1.0);

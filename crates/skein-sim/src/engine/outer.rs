@@ -1,5 +1,5 @@
 //! The control phase: messages delivered, positions sensed, one
-//! [`OuterLoop::step`] per UAV (or its vehicle link's command), broadcasts sent, the
+//! [`FlownLaw::step`](skein_law::FlownLaw::step) per UAV (or its vehicle link's command), broadcasts sent, the
 //! inner loops' setpoints set; then the judges run.
 
 use super::autopilot::linked_command;
@@ -11,7 +11,7 @@ use crate::record::EventRow;
 use crate::vehicle_link::{ModeChange, VehicleMode};
 use nalgebra::Vector3;
 use skein_avoid::{AvoidanceMethod, Kinematics, ObstacleMap};
-use skein_formation::{OuterInput, OuterLoop, OuterOutput};
+use skein_law::{FlownStep, Observation};
 use skein_traj::ReferenceSample;
 
 /// What every UAV's outer loop reads at a control step (shared, read-only: the
@@ -87,7 +87,7 @@ impl Simulation {
             // 2. in UAV order, judges, broadcasts sent, vehicle links' commands;
             // 3. the inner loops' side in parallel. The same results as UAV by UAV.
             use rayon::prelude::*;
-            let outs: Vec<Option<OuterOutput>> =
+            let outs: Vec<Option<FlownStep>> =
                 self.uavs.par_iter_mut().zip(&sensed).map(outer).collect();
             let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
                 .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
@@ -108,8 +108,11 @@ impl Simulation {
                 continue;
             };
             let a = &mut self.uavs[position];
-            a.energy.add_messages(0, 1);
-            a.outer.receive(&msg);
+            a.energy.add_received(msg.air_bytes());
+            // A payload that is not the law's message is dropped (and counted).
+            if a.outer.receive(&msg).is_err() {
+                a.metrics.on_undecodable();
+            }
         }
     }
 
@@ -165,7 +168,7 @@ fn finish_control(
     shared: &OuterContext<'_>,
     position: usize,
     a: &mut Uav,
-    out: Option<OuterOutput>,
+    out: Option<FlownStep>,
 ) -> Vector3<f64> {
     let (t, dt) = (cx.t_s, cx.dt_s);
     match out {
@@ -177,6 +180,7 @@ fn finish_control(
                     super::link::level_on_the_ground(accel, a.airframe.position().z);
             }
             out.velocity_estimate_mps
+                .expect("filled in by step_outer_loop")
         }
         None => {
             // A vehicle link flies it: offboard setpoints, hold or land, on the
@@ -194,16 +198,30 @@ fn finish_control(
 /// flies on the vehicle's navigation solution (the measured position; the velocity
 /// an autopilot's estimator provides, here the true one), not on the outer loop's
 /// observer, whose model lags the realised acceleration in hard manoeuvres.
-fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) -> OuterOutput {
+fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) -> FlownStep {
     let (t, dt) = (cx.t_s, cx.dt_s);
     let nav = Kinematics {
         position_m: a.measured_position_m,
         velocity_mps: a.airframe.velocity(),
     };
-    let input = OuterInput {
+    // The UAV's own estimate, for a law without an observer of its own.
+    let (position_estimate_m, velocity_estimate_mps) = match a.estimate.as_mut() {
+        Some(eso) => {
+            let e = eso.correct(&a.measured_position_m);
+            (e.position_m, e.velocity_mps)
+        }
+        None => (
+            a.measured_position_m,
+            a.outer.velocity_estimate().unwrap_or_else(Vector3::zeros),
+        ),
+    };
+    let input = Observation {
+        uav_id: a.id,
         t_s: t,
         dt_s: dt,
         measured_position_m: a.measured_position_m,
+        position_estimate_m,
+        velocity_estimate_mps,
         slot: &a.reference,
         leader: &cx.leader,
         leader_accel_ahead_mps2: cx.leader_ahead.accel_mps2,
@@ -218,14 +236,18 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
         }
         None => *nominal_mps2,
     };
-    let out = a.outer.step(&input, &mut shape);
+    let mut out = a.outer.step(&input, &mut shape);
+    if let Some(eso) = a.estimate.as_mut() {
+        eso.predict(&out.accel_cmd_mps2);
+    }
+    out.velocity_estimate_mps = Some(out.velocity_estimate_mps.unwrap_or(velocity_estimate_mps));
     a.command.accel_mps2 = out.accel_cmd_mps2;
     out
 }
 
 /// What the engine makes of an outer loop's step: the judged metrics, and its
 /// broadcast sent.
-fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, out: &OuterOutput) {
+fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, out: &FlownStep) {
     let (t, dt) = (cx.t_s, cx.dt_s);
     if out.absent {
         a.metrics.on_absent(dt);
@@ -238,7 +260,7 @@ fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, ou
     }
     if let (Some(msg), Some(f)) = (out.broadcast, cx.formation.as_deref_mut()) {
         a.metrics.on_transmission();
-        a.energy.add_messages(1, 0);
+        a.energy.add_sent(msg.air_bytes());
         cx.fleet.send(f, cx.pending_events, t, node, &msg);
     }
 }

@@ -8,11 +8,12 @@ use crate::sensor::DelayLine;
 use crate::status::{check_finite, check_quadrotor, RunStatus};
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::{AvoidanceOutput, Avoider};
-use skein_formation::AnyOuterLoop;
+use skein_law::FlownLaw;
 use skein_traj::ReferenceSample;
 use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNoise};
 use skein_vehicle::batch::{InputBlock, StateBlock};
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
+use skein_vehicle::estimator::ExtendedStateObserver;
 use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
@@ -140,8 +141,12 @@ impl Energy {
         );
     }
 
-    pub(super) fn add_messages(&mut self, sent: u64, received: u64) {
-        self.meter.add_messages(&self.params, sent, received);
+    pub(super) fn add_sent(&mut self, bytes: usize) {
+        self.meter.add_sent(&self.params, bytes);
+    }
+
+    pub(super) fn add_received(&mut self, bytes: usize) {
+        self.meter.add_received(&self.params, bytes);
     }
 }
 
@@ -256,7 +261,10 @@ pub(super) struct Uav {
     pub(super) offset_m: Vector3<f64>,
     pub(super) airframe: Airframe,
     pub(super) inner: InnerLoop,
-    pub(super) outer: AnyOuterLoop,
+    pub(super) outer: Box<dyn FlownLaw>,
+    /// The observer the engine runs for a law without its own (the observation's
+    /// position and velocity estimate).
+    pub(super) estimate: Option<ExtendedStateObserver>,
     pub(super) disturbances: Disturbances,
     pub(super) command: Command,
     pub(super) energy: Energy,

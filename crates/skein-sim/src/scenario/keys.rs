@@ -18,6 +18,8 @@ pub const AVOIDANCE_REFORM_ERROR_M: &str = "avoidance.reform_error_m";
 // [controller]
 pub const CONTROLLER_CLIP_RATIO: &str = "controller.clip_ratio";
 pub const CONTROLLER_ETA1: &str = "controller.eta1";
+pub const CONTROLLER_KIND: &str = "controller.kind";
+pub const CONTROLLER_PARAMS: &str = "controller.params";
 pub const CONTROLLER_MAX_CORRECTION_XY_MPS: &str = "controller.max_correction_xy_mps";
 pub const CONTROLLER_MAX_CORRECTION_Z_MPS: &str = "controller.max_correction_z_mps";
 pub const CONTROLLER_MAX_INTEGRAL_MPS2: &str = "controller.max_integral_mps2";

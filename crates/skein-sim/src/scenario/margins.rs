@@ -58,7 +58,7 @@ impl DesignMargins {
                 .and_then(|lag| design.min_damping_with_lag(&lag)),
             inner_to_observer_ratio: bw / design.gains.observer_omega_radps,
             observer_input: scenario.controller.formation.observer_input,
-            applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::Formation,
+            applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::FORMATION,
         }
     }
 

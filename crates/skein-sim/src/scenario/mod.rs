@@ -121,34 +121,48 @@ impl Default for DisturbanceSpec {
     }
 }
 
-/// Which outer-loop controller each UAV runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControllerKind {
+/// Which law flies each UAV: a name in the process's law registry
+/// ([`crate::laws`]), the built-in ones and any a user registered. Compared and
+/// matched like an enum (`ControllerKind::FORMATION`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ControllerKind(&'static str);
+
+impl ControllerKind {
     /// Cascaded PID tracking the leader's reference plus the UAV's offset.
-    PositionPid,
+    pub const PID: ControllerKind = ControllerKind("pid");
     /// The paper's distributed formation controller (§2.2).
-    Formation,
+    pub const FORMATION: ControllerKind = ControllerKind("formation");
     /// The conventional leader–follower scheme: each UAV's PID follows its parent
     /// (the leader if it hears it, else its first in-neighbour) at its offset, with
     /// the parent's state sent every control step over the network.
-    LeaderFollower,
-}
+    pub const LEADER_FOLLOWER: ControllerKind = ControllerKind("leader-follower");
 
-impl ControllerKind {
+    /// The registered law named `name` ([`crate::laws::registry`]).
+    pub fn named(name: &str) -> Option<Self> {
+        crate::laws::registry().kind(name)
+    }
+
+    /// A kind of the name a registry keeps (`&'static`: names are registered
+    /// once per process).
+    pub(crate) const fn from_static(name: &'static str) -> Self {
+        ControllerKind(name)
+    }
+
     pub fn name(self) -> &'static str {
-        match self {
-            ControllerKind::PositionPid => "pid",
-            ControllerKind::Formation => "formation",
-            ControllerKind::LeaderFollower => "leader-follower",
-        }
+        self.0
     }
 
     /// Whether the UAVs talk over the scenario's network.
     pub fn uses_network(self) -> bool {
-        matches!(
-            self,
-            ControllerKind::Formation | ControllerKind::LeaderFollower
-        )
+        crate::laws::registry()
+            .factory(self)
+            .is_some_and(|f| f.uses_network())
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.0)
     }
 }
 
@@ -316,6 +330,10 @@ pub struct NetworkSpec {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ControllerSpec {
     pub kind: ControllerKind,
+    /// The law's own parameters (`[controller.params]`), read by its registration
+    /// into its parameter type; empty for the built-in laws, whose settings are the
+    /// sections below.
+    pub params: toml::Table,
     pub formation: FormationSpec,
     pub pid: PositionPidGains,
     /// Bandwidth of the extended-state observer that estimates velocity.
@@ -325,7 +343,8 @@ pub struct ControllerSpec {
 impl ControllerSpec {
     pub fn default_for(vehicle: &VehicleParams) -> Self {
         Self {
-            kind: ControllerKind::PositionPid,
+            kind: ControllerKind::PID,
+            params: toml::Table::new(),
             formation: FormationSpec::default(),
             pid: PositionPidGains::for_inner_bandwidth(
                 skein_vehicle::inner::inner_loop_bandwidth_radps(vehicle),
@@ -507,7 +526,7 @@ impl Scenario {
             ScenarioError::new(field, e.to_string())
         };
         let gains = match self.controller.kind {
-            ControllerKind::Formation => choose_gains(
+            ControllerKind::FORMATION => choose_gains(
                 f.gains,
                 graph,
                 self.actuation_lag().as_ref(),

@@ -30,6 +30,7 @@ impl Scenario {
     /// design, and the obstacle map (with the random field drawn once).
     pub fn validated_parts(&self) -> Result<ValidatedParts, ScenarioError> {
         self.check_run()?;
+        self.check_law()?;
         self.check_disturbance()?;
         self.check_uavs()?;
         self.check_network()?;
@@ -44,6 +45,16 @@ impl Scenario {
         };
         self.check_outer_controller()?;
         Ok((formation, map))
+    }
+
+    /// The law is registered in this process, and its parameters read.
+    fn check_law(&self) -> Result<(), ScenarioError> {
+        let registry = crate::laws::registry();
+        let kind = self.controller.kind;
+        let law = registry
+            .factory(kind)
+            .ok_or_else(|| registry.unknown(kind.name()))?;
+        law.check(self)
     }
 
     /// Name, duration, the rates and the nominal vehicle.
