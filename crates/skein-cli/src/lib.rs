@@ -2,5 +2,6 @@
 //! ([`commands`]) over the layer they share ([`ops`]: one run pipeline), so that
 //! tests and bindings call the same functions the command line does.
 
+pub mod cli;
 pub mod commands;
 pub mod ops;

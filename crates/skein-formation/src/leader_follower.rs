@@ -177,6 +177,7 @@ mod tests {
             measured_position_m: Vector3::zeros(),
             position_estimate_m: Vector3::zeros(),
             velocity_estimate_mps: Vector3::zeros(),
+            disturbance_estimate_mps2: Vector3::zeros(),
             slot: &slot,
             leader: &slot,
             leader_accel_ahead_mps2: Vector3::zeros(),

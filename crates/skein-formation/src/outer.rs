@@ -101,6 +101,7 @@ mod tests {
             measured_position_m: measured_m,
             position_estimate_m: measured_m,
             velocity_estimate_mps: Vector3::zeros(),
+            disturbance_estimate_mps2: Vector3::zeros(),
             slot,
             leader: slot,
             leader_accel_ahead_mps2: Vector3::zeros(),

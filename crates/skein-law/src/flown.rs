@@ -196,6 +196,7 @@ mod tests {
             measured_position_m: Vector3::new(2.5, 0.0, 1.0),
             position_estimate_m: Vector3::new(2.5, 0.0, 1.0),
             velocity_estimate_mps: Vector3::zeros(),
+            disturbance_estimate_mps2: Vector3::zeros(),
             slot,
             leader: slot,
             leader_accel_ahead_mps2: Vector3::zeros(),

@@ -27,6 +27,10 @@ pub struct Observation<'a> {
     /// previous [`Law::velocity_estimate`] (zero before it has one).
     pub position_estimate_m: Vector3<f64>,
     pub velocity_estimate_mps: Vector3<f64>,
+    /// The same observer's estimate of the lumped acceleration disturbance (wind,
+    /// model error; m/s², zero for a law with [`Law::OWN_ESTIMATOR`]): a law may
+    /// cancel it.
+    pub disturbance_estimate_mps2: Vector3<f64>,
     /// This UAV's slot: the leader's planned state moved by its offset.
     pub slot: &'a ReferenceSample,
     /// The leader's planned state now.

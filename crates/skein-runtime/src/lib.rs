@@ -5,6 +5,7 @@
 //! crate that depends on Zenoh. See docs/runtime.md.
 
 pub mod agent;
+pub mod cli;
 pub mod keys;
 pub mod launch;
 pub mod merge;

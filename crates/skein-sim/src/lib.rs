@@ -4,7 +4,6 @@
 //! a recorder and a progress callback.
 
 pub mod engine;
-pub mod laws;
 pub mod metrics;
 pub mod named;
 pub mod proximity;
@@ -20,6 +19,7 @@ pub use named::{ChosenGain, FlownTrigger, Named};
 pub use record::{
     EventRow, MemoryRecorder, MessageKind, NullRecorder, Recorder, Tee, TeeError, TrajectoryRow,
 };
+pub use scenario::laws;
 pub use scenario::{
     AttackSpec, AvoidanceSpec, ControllerKind, ControllerSpec, DesignMargins, DisturbanceSpec,
     FieldSpec, FormationSpec, MarginShortfall, NetworkSpec, ObserverInput, PlantKind, Scenario,

@@ -4,10 +4,10 @@
 //! [`by_name_vec`] are the `#[serde(with = …)]` modules that write and read it, so
 //! summary.json's bytes are what they were when these fields were strings.
 
+pub use crate::scenario::laws::FlownTrigger;
 use crate::scenario::{ControllerKind, ObserverInput, PlantKind};
 use skein_avoid::AvoidanceMethod;
 use skein_formation::denial::DenialEstimator;
-use skein_formation::trigger::{SelfTriggerRule, TriggerMode};
 use skein_vehicle::atmosphere::TurbulenceSeverity;
 use skein_vehicle::Preset;
 
@@ -110,46 +110,6 @@ named!(
 );
 named!(ChosenGain, "gain", [ChosenGain::QWeight, ChosenGain::Eta1]);
 
-/// What a formation run's messages were triggered by (summary.json's
-/// `formation.trigger`): the formation law's rule, or the leader–follower
-/// scheme's message every control step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum FlownTrigger {
-    Continuous,
-    Periodic,
-    Event,
-    SelfPaper,
-    SelfPredictive,
-    LeaderFollower,
-    /// A registered law's own rule (whatever it sends, when it chooses).
-    Own,
-}
-
-impl FlownTrigger {
-    pub fn name(self) -> &'static str {
-        match self {
-            FlownTrigger::Continuous => "continuous",
-            FlownTrigger::Periodic => "periodic",
-            FlownTrigger::Event => "event",
-            FlownTrigger::SelfPaper => "self-paper",
-            FlownTrigger::SelfPredictive => "self-predictive",
-            FlownTrigger::LeaderFollower => "leader-follower",
-            FlownTrigger::Own => "own",
-        }
-    }
-
-    /// The formation law's trigger rule.
-    pub fn of(mode: &TriggerMode) -> Self {
-        match mode {
-            TriggerMode::Continuous => FlownTrigger::Continuous,
-            TriggerMode::Periodic { .. } => FlownTrigger::Periodic,
-            TriggerMode::Event { .. } => FlownTrigger::Event,
-            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => FlownTrigger::SelfPaper,
-            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => FlownTrigger::SelfPredictive,
-        }
-    }
-}
-
 impl std::fmt::Display for FlownTrigger {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.name())
@@ -247,6 +207,7 @@ pub mod by_name_vec {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use skein_formation::trigger::{SelfTriggerRule, TriggerMode};
 
     fn round_trip<T: Named + PartialEq + std::fmt::Debug>() {
         let mut names = std::collections::BTreeSet::new();

@@ -12,11 +12,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// The controllers `skein compare` knows.
-#[derive(Clone, Copy, PartialEq, Eq, Debug, clap::ValueEnum)]
+/// The controllers `skein compare` knows: the paper's law under each trigger,
+/// the baselines, and any law the process registered, by its name.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
 pub enum CompareController {
     /// The paper's formation law, Skein's predictive self-trigger.
-    #[value(name = "self")]
     SelfPredictive,
     /// The paper's formation law, the paper's self-trigger (Eqs 25–28).
     SelfPaper,
@@ -30,6 +30,36 @@ pub enum CompareController {
     LeaderFollower,
     /// Each UAV's PID on the pre-planned reference, no communication.
     Pid,
+    /// A registered law (a user's): the scenario's `[controller.params]` when the
+    /// file names this law, else its defaults.
+    Law(ControllerKind),
+}
+
+impl std::str::FromStr for CompareController {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Self, String> {
+        use CompareController::*;
+        let fixed = [
+            SelfPredictive,
+            SelfPaper,
+            Event,
+            Periodic,
+            Continuous,
+            LeaderFollower,
+            Pid,
+        ];
+        if let Some(c) = fixed.into_iter().find(|c| c.name() == name) {
+            return Ok(c);
+        }
+        ControllerKind::named(name).map(Law).ok_or_else(|| {
+            let registered = skein_sim::laws::registry().names().join(", ");
+            format!(
+                "`{name}` is neither one of {} nor a registered law ({registered})",
+                fixed.map(|c| c.name()).join(", ")
+            )
+        })
+    }
 }
 
 use skein_formation::trigger::DEFAULT_PERIODIC_RATE_HZ;
@@ -45,11 +75,19 @@ impl CompareController {
             CompareController::Continuous => "continuous",
             CompareController::LeaderFollower => "leader-follower",
             CompareController::Pid => "pid",
+            CompareController::Law(kind) => kind.name(),
         }
     }
 
     /// What it is, for compare.json.
-    pub fn description(self) -> &'static str {
+    pub fn description(self) -> std::borrow::Cow<'static, str> {
+        match self {
+            CompareController::Law(kind) => format!("the registered law `{kind}`").into(),
+            fixed => fixed.fixed_description().into(),
+        }
+    }
+
+    fn fixed_description(self) -> &'static str {
         match self {
             CompareController::SelfPredictive => {
                 "the paper's formation law, Skein's predictive self-trigger"
@@ -70,6 +108,7 @@ impl CompareController {
                 "conventional leader–follower: PID following the parent's state, sent every control step"
             }
             CompareController::Pid => "each UAV's PID on the pre-planned reference, no communication",
+            CompareController::Law(_) => "a registered law",
         }
     }
 
@@ -80,6 +119,15 @@ impl CompareController {
             TriggerMode::Periodic { rate_hz } => rate_hz,
             _ => DEFAULT_PERIODIC_RATE_HZ,
         };
+        // Parameters belong to the file's own law.
+        if let CompareController::Law(kind) = self {
+            if kind != base.controller.kind {
+                s.controller.params = Default::default();
+            }
+            s.controller.kind = kind;
+            return s;
+        }
+        s.controller.params = Default::default();
         let formation = |s: &mut Scenario, mode| {
             s.controller.kind = ControllerKind::FORMATION;
             s.controller.formation.trigger.mode = mode;
@@ -101,6 +149,7 @@ impl CompareController {
                 s.controller.kind = ControllerKind::LEADER_FOLLOWER
             }
             CompareController::Pid => s.controller.kind = ControllerKind::PID,
+            CompareController::Law(_) => unreachable!("handled above"),
         }
         s
     }
@@ -109,10 +158,10 @@ impl CompareController {
 #[derive(clap::Args)]
 pub struct Args {
     pub scenario: PathBuf,
-    /// Comma-separated.
+    /// Comma-separated: self, self-paper, event, periodic, continuous,
+    /// leader-follower, pid, or any registered law's name.
     #[arg(
         long,
-        value_enum,
         value_delimiter = ',',
         default_value = "self,continuous,leader-follower"
     )]

@@ -6,11 +6,11 @@ use super::link_state::LinkState;
 use super::member::Fleet;
 use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
 use super::{Clock, FormationRuntime, Simulation};
-use crate::laws::{LawContext, LawSetup};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::named::{ChosenGain, FlownTrigger};
 use crate::proximity::Broadphase;
 use crate::scenario::keys;
+use crate::scenario::laws::{LawContext, LawSetup};
 use crate::scenario::{
     DesignMargins, MarginShortfall, PlantKind, Scenario, ScenarioError, UavSpec,
 };
@@ -354,7 +354,7 @@ fn build_outer_loop(
     inner: &InnerLoop,
 ) -> Result<(Box<dyn FlownLaw>, Option<ExtendedStateObserver>), ScenarioError> {
     let scenario = cx.scenario;
-    let registry = crate::laws::registry();
+    let registry = crate::scenario::laws::registry();
     let factory = (registry.factory(scenario.controller.kind))
         .ok_or_else(|| registry.unknown(scenario.controller.kind.name()))?;
     // The controllers know their sensor's latency (as PX4's EKF2 is told it).
@@ -468,7 +468,7 @@ fn formation_runtime(
         network,
         xi1: design.gains.xi1,
         floor: f.trigger.floor,
-        trigger: (crate::laws::registry().factory(scenario.controller.kind))
+        trigger: (crate::scenario::laws::registry().factory(scenario.controller.kind))
             .map_or(FlownTrigger::Own, |l| l.trigger(scenario)),
         eta1_min: design.eta1_min,
         q_weight: design.gains.q_weight,

@@ -205,16 +205,18 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
         velocity_mps: a.airframe.velocity(),
     };
     // The UAV's own estimate, for a law without an observer of its own.
-    let (position_estimate_m, velocity_estimate_mps) = match a.estimate.as_mut() {
-        Some(eso) => {
-            let e = eso.correct(&a.measured_position_m);
-            (e.position_m, e.velocity_mps)
-        }
-        None => (
-            a.measured_position_m,
-            a.outer.velocity_estimate().unwrap_or_else(Vector3::zeros),
-        ),
-    };
+    let (position_estimate_m, velocity_estimate_mps, disturbance_estimate_mps2) =
+        match a.estimate.as_mut() {
+            Some(eso) => {
+                let e = eso.correct(&a.measured_position_m);
+                (e.position_m, e.velocity_mps, e.disturbance_mps2)
+            }
+            None => (
+                a.measured_position_m,
+                a.outer.velocity_estimate().unwrap_or_else(Vector3::zeros),
+                Vector3::zeros(),
+            ),
+        };
     let input = Observation {
         uav_id: a.id,
         t_s: t,
@@ -222,6 +224,7 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
         measured_position_m: a.measured_position_m,
         position_estimate_m,
         velocity_estimate_mps,
+        disturbance_estimate_mps2,
         slot: &a.reference,
         leader: &cx.leader,
         leader_accel_ahead_mps2: cx.leader_ahead.accel_mps2,

@@ -2,6 +2,7 @@
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
 pub mod keys;
+pub mod laws;
 mod margins;
 mod validate;
 
@@ -122,7 +123,7 @@ impl Default for DisturbanceSpec {
 }
 
 /// Which law flies each UAV: a name in the process's law registry
-/// ([`crate::laws`]), the built-in ones and any a user registered. Compared and
+/// ([`crate::scenario::laws`]), the built-in ones and any a user registered. Compared and
 /// matched like an enum (`ControllerKind::FORMATION`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct ControllerKind(&'static str);
@@ -137,9 +138,9 @@ impl ControllerKind {
     /// the parent's state sent every control step over the network.
     pub const LEADER_FOLLOWER: ControllerKind = ControllerKind("leader-follower");
 
-    /// The registered law named `name` ([`crate::laws::registry`]).
+    /// The registered law named `name` ([`crate::scenario::laws::registry`]).
     pub fn named(name: &str) -> Option<Self> {
-        crate::laws::registry().kind(name)
+        crate::scenario::laws::registry().kind(name)
     }
 
     /// A kind of the name a registry keeps (`&'static`: names are registered
@@ -154,7 +155,7 @@ impl ControllerKind {
 
     /// Whether the UAVs talk over the scenario's network.
     pub fn uses_network(self) -> bool {
-        crate::laws::registry()
+        crate::scenario::laws::registry()
             .factory(self)
             .is_some_and(|f| f.uses_network())
     }

@@ -49,7 +49,7 @@ impl Scenario {
 
     /// The law is registered in this process, and its parameters read.
     fn check_law(&self) -> Result<(), ScenarioError> {
-        let registry = crate::laws::registry();
+        let registry = crate::scenario::laws::registry();
         let kind = self.controller.kind;
         let law = registry
             .factory(kind)

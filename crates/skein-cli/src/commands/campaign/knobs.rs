@@ -108,12 +108,21 @@ pub struct Vary {
     pub values: Vec<f64>,
 }
 
+/// A law's own parameter: `params.NAME` sets `[controller.params] NAME` (the
+/// law's registration checks it when each run is built).
+const LAW_PARAM_PREFIX: &str = "params.";
+
 impl Vary {
     /// `name` takes each of `values` in turn; an error names the known parameters.
     pub fn new(name: &str, values: Vec<f64>) -> Result<Self, String> {
-        if !KNOBS.iter().any(|k| k.name == name) {
+        let law_param = name
+            .strip_prefix(LAW_PARAM_PREFIX)
+            .is_some_and(|f| !f.is_empty());
+        if !law_param && !KNOBS.iter().any(|k| k.name == name) {
             let known = KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ");
-            return Err(format!("unknown parameter {name:?}; known: {known}"));
+            return Err(format!(
+                "unknown parameter {name:?}; known: {known}, or {LAW_PARAM_PREFIX}NAME for the law's [controller.params]"
+            ));
         }
         if values.is_empty() || !values.iter().all(|v| v.is_finite()) {
             return Err(format!("{name}: needs at least one value, all finite"));
@@ -122,6 +131,23 @@ impl Vary {
             name: name.to_string(),
             values,
         })
+    }
+
+    /// Sets this parameter of `s` to `value`.
+    pub fn apply(&self, s: &mut Scenario, value: f64) {
+        match self.name.strip_prefix(LAW_PARAM_PREFIX) {
+            Some(field) => {
+                s.controller
+                    .params
+                    .insert(field.to_string(), toml::Value::Float(value));
+            }
+            None => {
+                let knob = (KNOBS.iter())
+                    .find(|k| k.name == self.name)
+                    .expect("checked when parsed");
+                (knob.set)(s, value);
+            }
+        }
     }
 
     /// The names of the parameters a campaign can vary.
@@ -133,13 +159,11 @@ impl Vary {
 impl std::str::FromStr for Vary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let known = || KNOBS.iter().map(|k| k.name).collect::<Vec<_>>().join(", ");
         let (name, range) = s
             .split_once('=')
             .ok_or_else(|| format!("{s:?}: expected NAME=LO:HI:COUNT"))?;
-        if !KNOBS.iter().any(|k| k.name == name) {
-            return Err(format!("unknown parameter {name:?}; known: {}", known()));
-        }
+        // The name first, so that a bad one is reported as such.
+        Vary::new(name, vec![0.0])?;
         let parts: Vec<&str> = range.split(':').collect();
         let bad = || format!("{s:?}: expected NAME=LO:HI:COUNT with numbers");
         let values = match parts.as_slice() {
@@ -163,10 +187,7 @@ impl std::str::FromStr for Vary {
             }
             _ => return Err(bad()),
         };
-        Ok(Vary {
-            name: name.to_string(),
-            values,
-        })
+        Vary::new(name, values)
     }
 }
 

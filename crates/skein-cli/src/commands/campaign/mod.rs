@@ -26,7 +26,6 @@ mod journal;
 mod knobs;
 mod table;
 
-use knobs::KNOBS;
 pub use knobs::{Shard, Vary};
 use table::{aggregate, csv_text, parse_rows, print_table, Row};
 
@@ -165,11 +164,7 @@ fn run_batches(
                     let mut s = base.clone();
                     s.seed = seed;
                     for (v, x) in plan.vary.iter().zip(&groups[group]) {
-                        let knob = KNOBS
-                            .iter()
-                            .find(|k| k.name == v.name)
-                            .expect("checked when parsed");
-                        (knob.set)(&mut s, *x);
+                        v.apply(&mut s, *x);
                     }
                     Simulation::new(s)
                         .map_err(|e| anyhow::anyhow!("run {index} (seed {seed}): {e}"))

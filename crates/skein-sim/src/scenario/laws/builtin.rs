@@ -4,8 +4,8 @@
 //! scenario's typed sections (`[controller]`, `[controller.pid]`, the trigger
 //! and attack sections) and takes no `[controller.params]`.
 
+use super::FlownTrigger;
 use super::{read_params, LawContext, LawFactory, LawSetup};
-use crate::named::FlownTrigger;
 use crate::scenario::keys;
 use crate::scenario::{ObserverInput, PlantKind, Scenario, ScenarioError};
 use skein_formation::agent::AgentConfig;

@@ -13,9 +13,9 @@
 
 pub mod builtin;
 
-use crate::named::FlownTrigger;
 use crate::scenario::{ControllerKind, Scenario, ScenarioError, UavSpec};
 use nalgebra::Vector3;
+use skein_formation::trigger::{SelfTriggerRule, TriggerMode};
 use skein_formation::{FormationDesign, Graph};
 use skein_law::{Flown, FlownLaw, Law};
 use std::collections::BTreeMap;
@@ -57,6 +57,46 @@ impl LawSetup<'_> {
 
     pub fn offset_m(&self) -> Vector3<f64> {
         self.uav.offset_m
+    }
+}
+
+/// What a formation run's messages were triggered by (summary.json's
+/// `formation.trigger`): the formation law's rule, or the leader–follower
+/// scheme's message every control step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlownTrigger {
+    Continuous,
+    Periodic,
+    Event,
+    SelfPaper,
+    SelfPredictive,
+    LeaderFollower,
+    /// A registered law's own rule (whatever it sends, when it chooses).
+    Own,
+}
+
+impl FlownTrigger {
+    pub fn name(self) -> &'static str {
+        match self {
+            FlownTrigger::Continuous => "continuous",
+            FlownTrigger::Periodic => "periodic",
+            FlownTrigger::Event => "event",
+            FlownTrigger::SelfPaper => "self-paper",
+            FlownTrigger::SelfPredictive => "self-predictive",
+            FlownTrigger::LeaderFollower => "leader-follower",
+            FlownTrigger::Own => "own",
+        }
+    }
+
+    /// The formation law's trigger rule.
+    pub fn of(mode: &TriggerMode) -> Self {
+        match mode {
+            TriggerMode::Continuous => FlownTrigger::Continuous,
+            TriggerMode::Periodic { .. } => FlownTrigger::Periodic,
+            TriggerMode::Event { .. } => FlownTrigger::Event,
+            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => FlownTrigger::SelfPaper,
+            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => FlownTrigger::SelfPredictive,
+        }
     }
 }
 
@@ -113,7 +153,10 @@ pub fn read_params<P: serde::de::DeserializeOwned>(
         } else {
             format!("controller.params.{path}")
         };
-        ScenarioError::new(field, e.into_inner().to_string())
+        // toml repeats the field on a line of its own: the path says it already.
+        let message = e.into_inner().to_string();
+        let first = message.lines().next().unwrap_or_default().to_string();
+        ScenarioError::new(field, first)
     })
 }
 
