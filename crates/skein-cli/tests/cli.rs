@@ -587,3 +587,37 @@ fn a_closed_stdout_does_not_stop_a_command() {
     assert!(summary.contains("\"completed\""), "{summary}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn an_unregistered_law_and_parameters_a_law_does_not_take_exit_2_naming_the_field() {
+    let dir = temp_dir("laws");
+    let base = std::fs::read_to_string(scenario("pair-hover-self.toml")).unwrap();
+    let cases = [
+        (
+            base.replace("kind = \"formation\"", "kind = \"consensus2\""),
+            "field `controller.kind`: no law named `consensus2` is registered (registered: formation, leader-follower, pid)",
+        ),
+        (
+            base.replace(
+                "leader_feedforward = true",
+                "leader_feedforward = true\n\n[controller.params]\nk_p_per_s2 = 1.0",
+            ),
+            "field `controller.params.k_p_per_s2`: unknown field `k_p_per_s2`",
+        ),
+    ];
+    for (i, (text, message)) in cases.iter().enumerate() {
+        let file = dir.join(format!("law{i}.toml"));
+        std::fs::write(&file, text).unwrap();
+        for command in ["validate", "run"] {
+            let mut cmd = skein();
+            cmd.arg(command).arg(&file);
+            if command == "run" {
+                cmd.arg("--out").arg(dir.join("out"));
+            }
+            let out = cmd.output().unwrap();
+            let err = String::from_utf8(out.stderr).unwrap();
+            assert_eq!(out.status.code(), Some(2), "{command}: {err}");
+            assert!(err.contains(message), "{command}: {err}");
+        }
+    }
+}

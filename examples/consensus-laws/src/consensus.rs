@@ -50,7 +50,7 @@ fn default_k_p() -> f64 {
     1.5
 }
 fn default_k_v() -> f64 {
-    2.5
+    4.0
 }
 fn default_stale() -> f64 {
     0.5
@@ -66,7 +66,10 @@ pub struct ConsensusParams {
     /// Position gain (1/s²).
     #[serde(default = "default_k_p")]
     pub k_p_per_s2: f64,
-    /// Velocity gain (1/s): 2.5 with k_p = 1.5 is a damping ratio of 1.0.
+    /// Velocity gain (1/s): with k_p = 1.5 a damping ratio of 1.6 on one
+    /// neighbour, which the directed ring of five needs (its slowest consensus
+    /// mode rings at 2.5: 0.30 m steady-state on ring5-hover-self, against
+    /// 0.018 m at 4.0; docs/controllers.md).
     #[serde(default = "default_k_v")]
     pub k_v_per_s: f64,
     /// A neighbour's message older than this no longer counts (s).

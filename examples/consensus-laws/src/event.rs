@@ -28,7 +28,7 @@ macro_rules! default {
     };
 }
 default!(k_p, 1.5);
-default!(k_v, 2.5);
+default!(k_v, 4.0);
 default!(stale, 0.5);
 default!(c0, 0.01);
 default!(c1, 0.1);
