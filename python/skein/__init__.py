@@ -29,6 +29,8 @@ import numpy as np
 
 from . import _skein
 from ._skein import ScenarioError
+from .controllers import Controller, Message, Observation, law_names, register
+from . import controllers as _controllers
 
 __version__ = _skein.__version__
 
@@ -42,6 +44,12 @@ __all__ = [
     "sweep",
     "vehicles",
     "vary_names",
+    "compare",
+    "Controller",
+    "Observation",
+    "Message",
+    "register",
+    "law_names",
     "TRAJECTORY_COLUMNS",
     "EVENT_COLUMNS",
 ]
@@ -298,7 +306,8 @@ class Run:
 
 
 def run(scenario: Union[Scenario, PathLike], seed: Optional[int] = None,
-        out: Optional[PathLike] = None) -> Run:
+        out: Optional[PathLike] = None, controller: Union[str, type, None] = None,
+        params: Optional[Mapping[str, Any]] = None) -> Run:
     """Runs ``scenario`` to the end, the same run as ``skein run``.
 
     Parameters
@@ -309,6 +318,10 @@ def run(scenario: Union[Scenario, PathLike], seed: Optional[int] = None,
     out : path, optional
         Also write the run directory there (scenario.toml, trajectory.csv,
         events.csv, summary.json), byte for byte what ``skein run --out`` writes.
+    controller : str or Controller class, optional
+        The law to fly instead of the file's (a registered name, or a class,
+        registered on the way; :mod:`skein.controllers`), with ``params`` as its
+        ``[controller.params]``.
 
     Returns
     -------
@@ -318,7 +331,7 @@ def run(scenario: Union[Scenario, PathLike], seed: Optional[int] = None,
         their units in the names: ``t_s``, ``x_m``, ``vx_mps``, ``roll_rad``,
         ``rotor1_radps``, ``energy_j``…).
     """
-    s = _as_scenario(scenario)
+    s = _with_law(_as_scenario(scenario), controller, params)
     data = _skein.run(s._parsed, seed, None if out is None else str(out))
     return Run(data, None if out is None else Path(out))
 
@@ -327,13 +340,21 @@ def _as_scenario(s: Union[Scenario, PathLike]) -> Scenario:
     return s if isinstance(s, Scenario) else Scenario.load(s)
 
 
+def _with_law(s: Scenario, controller: Union[str, type, None],
+              params: Optional[Mapping[str, Any]]) -> Scenario:
+    o = _controllers.overrides(controller, params)
+    return s.with_(o) if o else s
+
+
 class Simulation:
     """A run stepped from Python, one plant tick (``1 / plant_rate_hz`` s) at a
     time or many; the GIL is released while it steps. It keeps its trajectory and
     events as the run goes; :meth:`to_run` gives them as a :class:`Run`."""
 
-    def __init__(self, scenario: Union[Scenario, PathLike], seed: Optional[int] = None):
-        self.scenario = _as_scenario(scenario)
+    def __init__(self, scenario: Union[Scenario, PathLike], seed: Optional[int] = None,
+                 controller: Union[str, type, None] = None,
+                 params: Optional[Mapping[str, Any]] = None):
+        self.scenario = _with_law(_as_scenario(scenario), controller, params)
         self._sim = _skein.Stepper(self.scenario._parsed, seed)
         self.dt_s = 1.0 / self.scenario.plant_rate_hz
         self.uav_ids: List[int] = list(self._sim.uav_ids())
@@ -457,14 +478,17 @@ def design(scenario: Union[Scenario, PathLike]) -> Dict[str, Any]:
 
 
 def sweep(scenario: Union[Scenario, PathLike], seeds: int = 10, vary: Optional[Mapping[str, Any]] = None,
-          first_seed: int = 1, out: Optional[PathLike] = None) -> Dict[str, Any]:
+          first_seed: int = 1, out: Optional[PathLike] = None,
+          controller: Union[str, type, None] = None,
+          params: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
     """A Monte Carlo campaign on all cores (``skein sweep --seeds``): ``seeds``
     seeds from ``first_seed`` for every combination of ``vary``'s values, e.g.
     ``vary={"eta1": [1.0, 2.0, 3.0], "wind_x_mps": (0, 3, 4)}`` (a list of values,
     or ``(lo, hi, count)`` evenly spaced, ends included). Returns aggregate.json's
     document; with ``out`` the campaign's files (runs.csv, aggregate.*) are kept
-    there. Names: :func:`vary_names`."""
-    s = _as_scenario(scenario)
+    there. Names: :func:`vary_names`, and ``params.NAME`` for a law's own
+    parameter. ``controller``/``params`` as in :func:`run`."""
+    s = _with_law(_as_scenario(scenario), controller, params)
     pairs = [(name, _values(name, v)) for name, v in (vary or {}).items()]
     if out is None:
         with tempfile.TemporaryDirectory(prefix="skein-sweep-") as d:
@@ -481,6 +505,60 @@ def _values(name: str, v: Any) -> List[float]:
             raise ValueError(f"vary {name!r}: count must be at least 1")
         return [lo] if n == 1 else [lo + (hi - lo) * i / (n - 1) for i in range(n)]
     return [float(x) for x in v]
+
+
+#: The paper's law under each trigger rule, as :func:`compare` (and ``skein
+#: compare``) name them.
+_PAPER_TRIGGERS = {
+    "self": {"controller.trigger": "self", "controller.self_trigger_rule": "predictive"},
+    "self-paper": {"controller.trigger": "self", "controller.self_trigger_rule": "paper"},
+    "event": {"controller.trigger": "event"},
+    "periodic": {"controller.trigger": "periodic"},
+    "continuous": {"controller.trigger": "continuous"},
+}
+
+
+def compare(scenario: Union[Scenario, PathLike],
+            controllers: Sequence[Union[str, type]] = ("self", "leader-follower"),
+            seed: Optional[int] = None,
+            params: Optional[Mapping[str, Mapping[str, Any]]] = None) -> List[Dict[str, Any]]:
+    """The same scenario, seed, disturbances and network under several laws, side
+    by side (what ``skein compare`` tabulates): one row per law with
+    ``controller``, ``formation_error_ss_max_m``, ``formation_error_ss_rms_m``,
+    ``messages_per_uav_per_s``, ``energy_j`` and ``energy_radio_j`` (every UAV),
+    ``collisions`` and ``status``. ``controllers``: the paper's law under a
+    trigger (``self``, ``self-paper``, ``event``, ``periodic``, ``continuous``),
+    any registered law's name, or a Controller class; ``params`` maps a law's
+    name to its ``[controller.params]`` (a law not in it keeps the file's when
+    the file names it, else its defaults)."""
+    base = _as_scenario(scenario)
+    file_kind = base.to_dict().get("controller", {}).get("kind", "pid")
+    rows = []
+    for c in controllers:
+        if isinstance(c, str) and c in _PAPER_TRIGGERS:
+            name, o = c, {"controller.kind": "formation", **_PAPER_TRIGGERS[c]}
+        else:
+            name = _controllers.law_name(c)
+            o = {"controller.kind": name}
+        d = base.with_(o).to_dict()
+        given = (params or {}).get(name)
+        if given is not None:
+            d["controller"]["params"] = dict(given)
+        elif name != file_kind:
+            d["controller"].pop("params", None)
+        r = run(Scenario.from_dict(d, origin=base.origin), seed=seed)
+        s, f = r.summary, r.summary.get("formation") or {}
+        rows.append({
+            "controller": name,
+            "status": s["status"],
+            "formation_error_ss_max_m": f.get("formation_error_ss_max_m"),
+            "formation_error_ss_rms_m": f.get("formation_error_ss_rms_m"),
+            "messages_per_uav_per_s": f.get("transmissions_per_uav_per_s", 0.0),
+            "energy_j": sum(u["energy_j"] for u in s["uavs"]),
+            "energy_radio_j": sum(u["energy_radio_tx_j"] + u["energy_radio_rx_j"] for u in s["uavs"]),
+            "collisions": 0 if s.get("collision") is None else 1,
+        })
+    return rows
 
 
 def vary_names() -> List[str]:

@@ -14,6 +14,8 @@ use skein_io::{trajectory_values, IoError, TRAJECTORY_COLUMNS, TRAJECTORY_COLUMN
 use skein_sim::{EventRow, MemoryRecorder, Summary, TrajectoryRow};
 use std::path::{Path, PathBuf};
 
+mod laws;
+
 create_exception!(
     _skein,
     ScenarioError,
@@ -603,5 +605,9 @@ fn _skein(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(vehicles, m)?)?;
     m.add_function(wrap_pyfunction!(plot, m)?)?;
     m.add_function(wrap_pyfunction!(bundled_scenario, m)?)?;
+    m.add_class::<laws::PyObservation>()?;
+    m.add_class::<laws::PyMessage>()?;
+    m.add_function(wrap_pyfunction!(laws::register_law, m)?)?;
+    m.add_function(wrap_pyfunction!(laws::law_names, m)?)?;
     Ok(())
 }

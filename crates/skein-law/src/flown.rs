@@ -35,8 +35,9 @@ pub trait FlownLaw: Send + Sync {
     fn event_state(&self) -> Option<EventState>;
     /// The newest message taken from each in-neighbour, as envelopes.
     fn latest_received(&self) -> Vec<Envelope>;
-    /// A message the law asked to send that did not fit (it was not sent).
-    fn fault(&self) -> Option<DecodeError>;
+    /// Why the law cannot go on: a message it asked to send did not fit (it was
+    /// not sent), or the law's own [`Law::fault`]. The engine ends the run.
+    fn fault(&self) -> Option<String>;
     fn clone_box(&self) -> Box<dyn FlownLaw>;
 }
 
@@ -156,8 +157,11 @@ impl<L: Law> FlownLaw for Flown<L> {
             .collect()
     }
 
-    fn fault(&self) -> Option<DecodeError> {
-        self.fault
+    fn fault(&self) -> Option<String> {
+        match self.fault {
+            Some(e) => Some(format!("its message: {e}")),
+            None => self.law.fault(),
+        }
     }
 
     fn clone_box(&self) -> Box<dyn FlownLaw> {

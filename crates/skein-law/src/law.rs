@@ -165,6 +165,12 @@ pub trait Law: Clone + Send + Sync + 'static {
         None
     }
 
+    /// Why the law cannot go on, if it cannot (a law hosted in another language
+    /// whose code raised): the engine ends the run with this reason.
+    fn fault(&self) -> Option<String> {
+        None
+    }
+
     /// The newest message taken from each in-neighbour (empty for laws that do
     /// not keep them).
     fn latest_received(&self) -> Vec<Received<Self::Message>> {

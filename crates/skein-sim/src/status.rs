@@ -27,10 +27,13 @@ pub enum Outcome {
     /// The run stopped because its outputs could not be written (the recorder
     /// failed); `status_detail` says why and what was written is kept.
     Aborted,
+    /// A UAV's law failed (a Python law raised, a message did not fit in 256
+    /// bytes); `status_detail` names the UAV and the error.
+    LawFailed,
 }
 
 impl Outcome {
-    pub const ALL: [Outcome; 7] = [
+    pub const ALL: [Outcome; 8] = [
         Outcome::Completed,
         Outcome::Diverged,
         Outcome::AttitudeLimit,
@@ -38,6 +41,7 @@ impl Outcome {
         Outcome::Interrupted,
         Outcome::AgentFailed,
         Outcome::Aborted,
+        Outcome::LawFailed,
     ];
 
     /// The name in summary.json and the CSV outputs.
@@ -50,6 +54,7 @@ impl Outcome {
             Outcome::Interrupted => "interrupted",
             Outcome::AgentFailed => "agent_failed",
             Outcome::Aborted => "aborted",
+            Outcome::LawFailed => "law_failed",
         }
     }
 
@@ -185,6 +190,12 @@ pub enum RunStatus {
     Interrupted {
         t_s: f64,
     },
+    /// A UAV's law failed ([`skein_law::FlownLaw::fault`]).
+    LawFailed {
+        uav: u32,
+        t_s: f64,
+        reason: String,
+    },
 }
 
 impl RunStatus {
@@ -195,6 +206,7 @@ impl RunStatus {
             RunStatus::AttitudeLimit { .. } => Outcome::AttitudeLimit,
             RunStatus::Collision { .. } => Outcome::Collision,
             RunStatus::Interrupted { .. } => Outcome::Interrupted,
+            RunStatus::LawFailed { .. } => Outcome::LawFailed,
         }
     }
 
@@ -213,6 +225,9 @@ impl RunStatus {
                 Some(format!("UAV {uav} hit {with} at t = {t_s:.3} s at {speed_mps:.2} m/s"))
             }
             RunStatus::Interrupted { t_s } => Some(format!("interrupted at t = {t_s:.3} s")),
+            RunStatus::LawFailed { uav, t_s, reason } => {
+                Some(format!("UAV {uav}'s law failed at t = {t_s:.3} s: {reason}"))
+            }
         }
     }
 }

@@ -96,6 +96,17 @@ impl Simulation {
         }
         self.check_h1();
         self.check_reachability(t);
+        self.check_law_faults(t);
+    }
+
+    /// A law that failed ends the run, naming the UAV and why.
+    fn check_law_faults(&mut self, t_s: f64) {
+        if self.status.is_some() {
+            return;
+        }
+        if let Some((uav, reason)) = (self.uavs.iter()).find_map(|a| a.outer.fault().map(|f| (a.id, f))) {
+            self.status = Some(crate::status::RunStatus::LawFailed { uav, t_s, reason });
+        }
     }
 
     /// Messages the simulated network delivers now, to the UAVs flown here.
