@@ -162,7 +162,7 @@ impl Law for PyLaw {
                 }
             }
             Err(e) => {
-                self.error = Some(format!("UAV {}: step: {e}", obs.uav_id));
+                self.error = Some(format!("step: {e}"));
                 Step::command(nalgebra::Vector3::zeros())
             }
         }
@@ -234,7 +234,11 @@ fn params_error(e: PyErr) -> ScenarioError {
 }
 
 impl PyFactory {
-    fn construct(&self, scenario: &Scenario, setup: &LawSetup<'_>) -> Result<Py<PyAny>, ScenarioError> {
+    fn construct(
+        &self,
+        scenario: &Scenario,
+        setup: &LawSetup<'_>,
+    ) -> Result<Py<PyAny>, ScenarioError> {
         Python::attach(|py| {
             let params = params_dict(py, scenario).map_err(params_error)?;
             let s = setup_dict(py, setup).map_err(params_error)?;

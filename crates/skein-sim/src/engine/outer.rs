@@ -104,7 +104,9 @@ impl Simulation {
         if self.status.is_some() {
             return;
         }
-        if let Some((uav, reason)) = (self.uavs.iter()).find_map(|a| a.outer.fault().map(|f| (a.id, f))) {
+        if let Some((uav, reason)) =
+            (self.uavs.iter()).find_map(|a| a.outer.fault().map(|f| (a.id, f)))
+        {
             self.status = Some(crate::status::RunStatus::LawFailed { uav, t_s, reason });
         }
     }
