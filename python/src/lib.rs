@@ -15,6 +15,7 @@ use skein_sim::{EventRow, MemoryRecorder, Summary, TrajectoryRow};
 use std::path::{Path, PathBuf};
 
 mod laws;
+mod member;
 
 create_exception!(
     _skein,
@@ -606,6 +607,7 @@ fn _skein(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(plot, m)?)?;
     m.add_function(wrap_pyfunction!(bundled_scenario, m)?)?;
     m.add_class::<laws::PyObservation>()?;
+    m.add_class::<member::Member>()?;
     m.add_class::<laws::PyMessage>()?;
     m.add_function(wrap_pyfunction!(laws::register_law, m)?)?;
     m.add_function(wrap_pyfunction!(laws::law_names, m)?)?;
