@@ -4,7 +4,9 @@
 
 use super::link_state::LinkState;
 use super::member::Fleet;
-use super::uav::{Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, Uav};
+use super::uav::{
+    Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, OwnEstimate, Uav,
+};
 use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::named::{ChosenGain, FlownTrigger};
@@ -23,6 +25,7 @@ use skein_formation::{FormationDesign, Graph};
 use skein_law::FlownLaw;
 use skein_net::{AttackSchedule, LinkModel, SimNetwork};
 use skein_traj::ReferenceSample;
+use skein_vehicle::actuation::{ActuationLag, RealisedAccelModel};
 use skein_vehicle::atmosphere::{
     seeded_rng, DrydenTurbulence, GaussMarkovAccel, GaussianNoise, TurbulenceSeverity,
 };
@@ -352,7 +355,7 @@ fn build_outer_loop(
     index: usize,
     u: &UavSpec,
     inner: &InnerLoop,
-) -> Result<(Box<dyn FlownLaw>, Option<ExtendedStateObserver>), ScenarioError> {
+) -> Result<(Box<dyn FlownLaw>, Option<OwnEstimate>), ScenarioError> {
     let scenario = cx.scenario;
     let registry = crate::scenario::laws::registry();
     let factory = (registry.factory(scenario.controller.kind))
@@ -395,17 +398,27 @@ fn build_outer_loop(
     let estimate = if law.own_estimator() {
         None
     } else {
-        Some(
-            ExtendedStateObserver::new(
-                cx.control_dt_s,
-                scenario.controller.observer_bandwidth_radps,
-                u.start_m,
-            )
-            .map_err(|e| {
-                ScenarioError::new(keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS, e.to_string())
-            })?
-            .with_measurement_delay(measurement_delay_steps),
+        let field = |e: &dyn std::fmt::Display| {
+            ScenarioError::new(keys::CONTROLLER_OBSERVER_BANDWIDTH_RADPS, e.to_string())
+        };
+        let observer = ExtendedStateObserver::new(
+            cx.control_dt_s,
+            scenario.controller.observer_bandwidth_radps,
+            u.start_m,
         )
+        .map_err(|e| field(&e))?
+        .with_measurement_delay(measurement_delay_steps);
+        let realised = match scenario.sim.plant {
+            PlantKind::Quadrotor => Some(
+                RealisedAccelModel::new(
+                    &ActuationLag::of_vehicle(&scenario.vehicle),
+                    cx.control_dt_s,
+                )
+                .map_err(|e| field(&e))?,
+            ),
+            PlantKind::DoubleIntegrator => None,
+        };
+        Some(OwnEstimate { observer, realised })
     };
     Ok((law, estimate))
 }

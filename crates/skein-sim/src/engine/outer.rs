@@ -220,8 +220,8 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
     // The UAV's own estimate, for a law without an observer of its own.
     let (position_estimate_m, velocity_estimate_mps, disturbance_estimate_mps2) =
         match a.estimate.as_mut() {
-            Some(eso) => {
-                let e = eso.correct(&a.measured_position_m);
+            Some(own) => {
+                let e = own.observer.correct(&a.measured_position_m);
                 (e.position_m, e.velocity_mps, e.disturbance_mps2)
             }
             None => (
@@ -253,8 +253,8 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
         None => *nominal_mps2,
     };
     let mut out = a.outer.step(&input, &mut shape);
-    if let Some(eso) = a.estimate.as_mut() {
-        eso.predict(&out.accel_cmd_mps2);
+    if let Some(own) = a.estimate.as_mut() {
+        own.predict(&out.accel_cmd_mps2);
     }
     out.velocity_estimate_mps = Some(out.velocity_estimate_mps.unwrap_or(velocity_estimate_mps));
     a.command.accel_mps2 = out.accel_cmd_mps2;

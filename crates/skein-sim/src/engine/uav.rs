@@ -252,6 +252,27 @@ fn quadrotor_input(
     }
 }
 
+/// The estimate a UAV keeps for a law without its own: an extended-state
+/// observer on the measured position, propagated with the acceleration the inner
+/// loop realises of the command (its designed closed loop, exactly discretised),
+/// so that the lag is not read as a disturbance and fed back.
+#[derive(Debug, Clone)]
+pub(super) struct OwnEstimate {
+    pub(super) observer: ExtendedStateObserver,
+    pub(super) realised: Option<skein_vehicle::actuation::RealisedAccelModel>,
+}
+
+impl OwnEstimate {
+    /// Propagates over the step in which `accel_cmd_mps2` is held.
+    pub(super) fn predict(&mut self, accel_cmd_mps2: &Vector3<f64>) {
+        let realised = match &mut self.realised {
+            Some(model) => model.step(accel_cmd_mps2),
+            None => *accel_cmd_mps2,
+        };
+        self.observer.predict(&realised);
+    }
+}
+
 /// One UAV: airframe, inner and outer loop, disturbances, navigation, energy and
 /// what the engine measures about it.
 #[derive(Debug, Clone)]
@@ -263,8 +284,8 @@ pub(super) struct Uav {
     pub(super) inner: InnerLoop,
     pub(super) outer: Box<dyn FlownLaw>,
     /// The observer the engine runs for a law without its own (the observation's
-    /// position and velocity estimate).
-    pub(super) estimate: Option<ExtendedStateObserver>,
+    /// position, velocity and disturbance estimate).
+    pub(super) estimate: Option<OwnEstimate>,
     pub(super) disturbances: Disturbances,
     pub(super) command: Command,
     pub(super) energy: Energy,
