@@ -65,7 +65,13 @@ impl Law for Beacon {
         self.last_t_s = t_s;
         let e = position_estimate_m - slot.position_m;
         let accel = -self.gain_per_s2 * e - 2.0 * velocity_estimate_mps;
-        Step::command(accel).broadcasting([self.steps as f64, t_s])
+        // One message of UAV 2 carries a NaN: its receiver refuses it, counted.
+        let count = if self.id == 2 && self.steps == 100 {
+            f64::NAN
+        } else {
+            self.steps as f64
+        };
+        Step::command(accel).broadcasting([count, t_s])
     }
 
     fn receive(&mut self, msg: &Received<[f64; 2]>) {
@@ -185,7 +191,13 @@ fn a_registered_law_flies_through_the_network_model() {
         .filter(|e| e.t_s < 19.99 && !e.receivers.is_empty())
         .count();
     let arrived = heard.iter().filter(|h| h.sent_s < 19.99).count();
-    assert_eq!(delivered, arrived);
+    let refused: u64 = summary.uavs.iter().map(|u| u.undecodable_messages).sum();
+    let nan_delivered = rec.events.iter().any(|e| {
+        e.sender == 2 && (e.t_s - 0.099).abs() < 1e-9 && !e.receivers.is_empty()
+    });
+    assert!(nan_delivered, "seed 11 delivers UAV 2's 100th message");
+    assert_eq!(refused, 1);
+    assert_eq!(delivered, arrived + refused as usize);
     // The denial window: nothing reaches a law inside it, and nothing sent in it
     // arrives later.
     let inside = |t: f64| (5.0 + 0.003..8.0).contains(&t);

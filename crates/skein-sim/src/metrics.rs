@@ -84,6 +84,10 @@ struct AttackStats {
     scheduled: bool,
 }
 
+fn is_zero(n: &u64) -> bool {
+    *n == 0
+}
+
 /// Communication statistics of one UAV (formation controller).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 struct CommStats {
@@ -322,6 +326,7 @@ impl UavMetrics {
             formation_error_final_m: self.final_error,
             max_tilt_deg: self.max_tilt_rad.to_degrees(),
             transmissions: self.comm.map(|c| c.transmissions),
+            undecodable_messages: self.comm.map_or(0, |c| c.undecodable),
             triggers: self.comm.map(|c| c.triggers),
             min_inter_event_s: self
                 .comm
@@ -403,6 +408,10 @@ pub struct UavSummary {
     pub max_tilt_deg: f64,
     /// Messages this UAV sent (formation controller; null otherwise).
     pub transmissions: Option<u64>,
+    /// Delivered messages its law refused as not its own (a payload it could not
+    /// decode: non-finite, a wrong length); written only when some were.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub undecodable_messages: u64,
     /// Times it updated its held control.
     pub triggers: Option<u64>,
     /// Shortest and mean time between its triggers.
