@@ -192,9 +192,10 @@ fn a_registered_law_flies_through_the_network_model() {
         .count();
     let arrived = heard.iter().filter(|h| h.sent_s < 19.99).count();
     let refused: u64 = summary.uavs.iter().map(|u| u.undecodable_messages).sum();
-    let nan_delivered = rec.events.iter().any(|e| {
-        e.sender == 2 && (e.t_s - 0.099).abs() < 1e-9 && !e.receivers.is_empty()
-    });
+    let nan_delivered = rec
+        .events
+        .iter()
+        .any(|e| e.sender == 2 && (e.t_s - 0.099).abs() < 1e-9 && !e.receivers.is_empty());
     assert!(nan_delivered, "seed 11 delivers UAV 2's 100th message");
     assert_eq!(refused, 1);
     assert_eq!(delivered, arrived + refused as usize);
