@@ -2,7 +2,7 @@
 by the Rust `consensus2` (`consensus-skein-runtime agent`), UAV 2 by the Python
 class `consensus_laws.Consensus2` (`python -m skein.agent`), on the same
 authenticated wire (docs/controllers.md). Exits 1 unless both complete within
-0.05 m.
+0.03 m (docs/controllers.md: 0.0085 and 0.0104 m).
 
     python mixed_agents.py path/to/consensus-skein-runtime OUT_DIR
 """
@@ -57,7 +57,7 @@ def main():
     rt = json.loads((out / "uav-2" / "runtime.json").read_text())
     print(f"the Python agent: {rt['published']} frames published, {rt['delivered']} delivered to it, "
           f"{rt['late_ticks']} of {rt['ticks']} ticks late")
-    ok = codes == [0, 0] and worst < 0.05 and rt["delivered"] > 0
+    ok = codes == [0, 0] and worst < 0.03 and rt["delivered"] > 0
     sys.exit(0 if ok else 1)
 
 
