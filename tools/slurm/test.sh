@@ -5,8 +5,8 @@
 # byte for byte with the same campaign run unsharded. Then a killed task: merge
 # names the missing shard, resubmitting that task alone completes the campaign.
 # The daemons are stopped on exit, also on failure. Needs root (it starts the
-# daemons and writes /etc/slurm); prints SKIPPED and exits 0 without it (in CI,
-# where CI or SKEIN_STRICT is set, exits 1).
+# daemons and writes /etc/slurm); prints SKIPPED and exits 0 without it (where
+# SKEIN_REQUIRE_SLURM, CI or SKEIN_STRICT is set, as in .ci/run, exits 1).
 # Usage: tools/slurm/test.sh [SKEIN_BIN_DIR]   (default target/release)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -14,11 +14,16 @@ root=$PWD
 bin_dir=$(cd "${1:-target/release}" && pwd)
 [ -x "$bin_dir/skein" ] || { echo "no skein binary in $bin_dir"; exit 1; }
 if [ "$(id -u)" -ne 0 ]; then
-  # In CI (CI or SKEIN_STRICT set) a test that cannot run fails.
-  case "${CI:-}${SKEIN_STRICT:-}" in
-    ""|0|false|00|falsefalse) echo "SKIPPED: the Slurm test needs root to start slurmctld, slurmd and munged"; exit 0 ;;
-    *) echo "FAILED (in CI): the Slurm test needs root to start slurmctld, slurmd and munged"; exit 1 ;;
-  esac
+  # Where CI, SKEIN_STRICT or SKEIN_REQUIRE_SLURM is set (not 0 or false), a
+  # test that cannot run fails.
+  required=0
+  for v in "${CI:-}" "${SKEIN_STRICT:-}" "${SKEIN_REQUIRE_SLURM:-}"; do
+    case "$v" in ""|0|false) ;; *) required=1 ;; esac
+  done
+  if [ "$required" = 1 ]; then
+    echo "FAILED (required): the Slurm test needs root to start slurmctld, slurmd and munged"; exit 1
+  fi
+  echo "SKIPPED: the Slurm test needs root to start slurmctld, slurmd and munged"; exit 0
 fi
 start=$(date +%s)
 say() { echo "--- slurm test ($(( $(date +%s) - start )) s): $*"; }

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{scenario, skein, temp_dir};
+use common::{read_json, scenario, skein, temp_dir};
 
 #[test]
 fn sweep_writes_the_tolerance_map() {
@@ -135,9 +135,7 @@ fn merged_shards_equal_the_unsharded_campaign() {
     let runs = std::fs::read_to_string(dir.join("full/runs.csv")).unwrap();
     assert_eq!(runs.lines().count(), 11, "2 values × 5 seeds + header");
     assert!(runs.lines().next().unwrap().starts_with("run,seed,eta1,"));
-    let agg: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("full/aggregate.json")).unwrap())
-            .unwrap();
+    let agg = read_json(&dir.join("full/aggregate.json"));
     assert_eq!(agg["groups"].as_array().unwrap().len(), 2);
     assert_eq!(agg["groups"][1]["params"]["eta1"], 2.5);
     // A missing shard is an error, not a smaller result.
@@ -163,8 +161,7 @@ fn compare_tabulates_energy_and_messages_per_controller() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let doc: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("compare.json")).unwrap()).unwrap();
+    let doc = read_json(&dir.join("compare.json"));
     let rows = doc["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 9, "3 controllers × (2 UAVs + all)");
     for r in rows {

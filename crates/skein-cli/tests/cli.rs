@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 
 mod common;
 
-use common::{run_to, scenario, skein, temp_dir};
+use common::{read_json, run_to, scenario, skein, temp_dir};
 
 /// Starts `skein run` on a 20 000 s version of the example and returns once its
 /// trajectory has grown past `min_bytes`.
@@ -57,8 +57,7 @@ fn run_writes_trajectory_and_summary() {
         stdout.contains("completed") && stdout.contains("UAV 1"),
         "{stdout}"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&dir.join("summary.json"));
     for key in ["schema", "scenario", "seed", "status", "duration_s", "uavs"] {
         assert!(summary.get(key).is_some(), "summary lacks {key}");
     }
@@ -131,8 +130,7 @@ fn a_killed_run_leaves_a_valid_partial_trajectory() {
     }
     // At least the 300 kB that were on disk when the signal was sent (rows ≤ 800 B).
     assert!(rows > 375, "only {rows} rows");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["status"], "interrupted");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -149,8 +147,7 @@ fn ctrl_c_ends_the_run_with_a_summary() {
     assert!(status.success());
     let result = child.wait().unwrap();
     assert_eq!(result.code(), Some(1));
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let summary = read_json(&out.join("summary.json"));
     assert_eq!(summary["status"], "interrupted");
     let simulated = summary["simulated_s"].as_f64().unwrap();
     let csv = std::fs::read_to_string(&csv).unwrap();
@@ -195,9 +192,7 @@ fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
-            .unwrap();
+    let summary = read_json(&dir.join("out/summary.json"));
     let status = summary["status"].as_str().unwrap();
     assert!(
         ["attitude_limit", "diverged", "collision"].contains(&status),
@@ -209,6 +204,52 @@ fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
     // The trajectory up to the end is kept and ends on a whole row.
     let csv = std::fs::read_to_string(dir.join("out/trajectory.csv")).unwrap();
     assert!(csv.lines().count() > 10 && csv.ends_with('\n'));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A formation whose loop cannot hold (a 0.2 s dwell between triggers) drifts
+/// away from its slots: before, such a run said `completed` at thousands of metres
+/// (issue 31). It ends `diverged` at the bound, says why, exits 1 and keeps what it
+/// wrote; a bound the file sets is used instead.
+#[test]
+fn a_formation_that_leaves_its_slots_ends_diverged_naming_the_bound() {
+    let dir = temp_dir("diverging");
+    let file = dir.join("diverging.toml");
+    let text = std::fs::read_to_string(scenario("pair-hover-self.toml"))
+        .unwrap()
+        .replace("xi1 = 0.2", "xi1 = 0.2\nmin_dwell_s = 0.2");
+    std::fs::write(&file, &text).unwrap();
+    let out = run_to(&dir.join("out"), &file, &[]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary = read_json(&dir.join("out/summary.json"));
+    assert_eq!(summary["status"], "diverged");
+    let detail = summary["status_detail"].as_str().unwrap();
+    assert!(detail.contains("from its slot"), "{detail}");
+    // 3 × the initial 10.55 m of the pair's take-off.
+    assert!(detail.contains("the divergence bound 31.65 m"), "{detail}");
+    assert!(detail.contains("sim.divergence_error_m"), "{detail}");
+    assert!(summary["simulated_s"].as_f64().unwrap() < 10.0);
+    let csv = std::fs::read_to_string(dir.join("out/trajectory.csv")).unwrap();
+    assert!(csv.lines().count() > 10 && csv.ends_with('\n'));
+    // The file's own bound.
+    let text = text.replace(
+        "settle_s = 40.0",
+        "settle_s = 40.0\ndivergence_error_m = 60.0",
+    );
+    std::fs::write(&file, &text).unwrap();
+    let out = run_to(&dir.join("out2"), &file, &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let summary = read_json(&dir.join("out2/summary.json"));
+    let detail = summary["status_detail"].as_str().unwrap();
+    assert!(
+        detail.contains("past the bound sim.divergence_error_m = 60 m"),
+        "{detail}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -231,6 +272,11 @@ fn bad_files_get_errors_naming_file_and_field() {
             "position_noise_m = 0.01",
             "position_noise_m = nan",
             "disturbance.position_noise_m",
+        ),
+        (
+            "log_rate_hz = 50",
+            "log_rate_hz = 50\ndivergence_error_m = -3.0",
+            "sim.divergence_error_m",
         ),
     ];
     for (i, (from, to, field)) in cases.iter().enumerate() {
@@ -386,9 +432,7 @@ fn formation_runs_write_events() {
     let mut lines = events.lines();
     assert_eq!(lines.next(), Some("t_s,sender,kind,receivers,lost"));
     let rows: Vec<&str> = lines.collect();
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
-            .unwrap();
+    let summary = read_json(&dir.join("out/summary.json"));
     assert_eq!(
         rows.len() as u64,
         summary["formation"]["transmissions_total"]

@@ -10,7 +10,9 @@ use crate::message::{MessageKind, StateMessage};
 use crate::trigger::{self, NeighbourReport, SelfTriggerRule, TriggerConfig, TriggerMode};
 use nalgebra::{Vector3, Vector6};
 use skein_traj::ReferenceSample;
-use skein_vehicle::actuation::{ActuationLag, RealisedAccelModel};
+use skein_vehicle::actuation::{
+    ActuationLag, LagTransient, RealisedAccelModel, TransientPropagator,
+};
 use skein_vehicle::estimator::{ExtendedStateObserver, ObserverPoles, TranslationalEstimate};
 use skein_vehicle::position::saturate_accel;
 
@@ -48,6 +50,11 @@ pub struct AgentConfig {
     /// How long past a neighbour's promised next message this UAV waits before it
     /// considers itself cut off (covers latency and jitter).
     pub detection_margin_s: f64,
+    /// How many of a neighbour's messages in a row may be missing before this UAV
+    /// considers itself cut off (1: the first overdue promise). Each further miss
+    /// waits one `trigger.max_interval_s` more, the longest a neighbour stays
+    /// silent while it is heard (docs/runtime.md, "Lossy links").
+    pub detection_misses: u32,
     /// A neighbour silent this long beyond that is dropped from the consensus until
     /// it is heard again; a UAV without the leader and without live neighbours has
     /// lost the leader and holds its position.
@@ -78,6 +85,12 @@ pub struct FormationAgent {
     design: FormationDesign,
     observer: ExtendedStateObserver,
     actuation: Option<RealisedAccelModel>,
+    /// What a held command's transient does (with `actuation`): the self-trigger's
+    /// prediction of the own estimate goes through the inner loop.
+    transients: Option<TransientPropagator>,
+    /// What the last command added to the held feedback (leader feed-forward,
+    /// disturbance cancellation): the rest of the command a held feedback gives.
+    command_bias_mps2: Vector3<f64>,
     neighbours: Vec<Neighbour>,
     held_z: Vector6<f64>,
     held_feedback: Vector3<f64>,
@@ -137,6 +150,10 @@ impl FormationAgent {
             .actuation
             .map(|lag| RealisedAccelModel::new(&lag, cfg.control_dt_s))
             .transpose()?;
+        let transients = cfg
+            .actuation
+            .map(|lag| TransientPropagator::new(&lag, cfg.control_dt_s))
+            .transpose()?;
         let neighbours = cfg
             .neighbour_ids
             .iter()
@@ -147,6 +164,8 @@ impl FormationAgent {
             design,
             observer,
             actuation,
+            transients,
+            command_bias_mps2: Vector3::zeros(),
             neighbours,
             held_z: Vector6::zeros(),
             held_feedback: Vector3::zeros(),
@@ -222,7 +241,16 @@ impl FormationAgent {
 
     /// Whether a neighbour's last message is recent enough to use at `t_s`.
     fn is_live(&self, m: &StateMessage, t_s: f64) -> bool {
-        t_s <= m.next_due_s + self.cfg.detection_margin_s + self.cfg.neighbour_timeout_s
+        t_s <= self.cut_off_after(m) + self.cfg.neighbour_timeout_s
+    }
+
+    /// When a neighbour whose latest message is `m` counts as missing: its promise,
+    /// the margin, and one heartbeat interval for each further miss tolerated.
+    fn cut_off_after(&self, m: &StateMessage) -> f64 {
+        let extra = self.cfg.detection_misses.max(1) - 1;
+        m.next_due_s
+            + self.cfg.detection_margin_s
+            + f64::from(extra) * self.cfg.trigger.max_interval_s
     }
 
     /// The observer's current velocity estimate (for the inner loop's drag feed-forward).
@@ -239,18 +267,6 @@ impl FormationAgent {
         let s = (t_s - msg.stamp_s).max(0.0);
         let w = Vector3::from_column_slice(&msg.feedback_mps2);
         trigger::predict_z(&v6(&msg.delta_hat), &w, s)
-    }
-
-    /// The consensus input g = Σ_j a_ij (w_i − w_j) + c_i w_i of the prediction.
-    fn consensus_input(&self, own_feedback: &Vector3<f64>) -> Vector3<f64> {
-        let mut g = own_feedback * self.cfg.leader_gain;
-        for n in &self.neighbours {
-            let wj = n.latest.map_or(*own_feedback, |m| {
-                Vector3::from_column_slice(&m.feedback_mps2)
-            });
-            g += own_feedback - wj;
-        }
-        g
     }
 
     /// A control step while cut off: the denial estimator replaces the neighbours'
@@ -341,13 +357,18 @@ impl FormationAgent {
         triggered: bool,
         shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
     ) -> AgentOutput {
+        // Summed in this order (the outputs of the shipped files depend on it).
         let mut accel = self.held_feedback;
+        let mut bias = Vector3::zeros();
         if self.cfg.leader_feedforward && !self.lost_leader {
             accel += leader.accel_mps2;
+            bias += leader.accel_mps2;
         }
         if self.cfg.disturbance_compensation {
             accel -= est.disturbance_mps2;
+            bias -= est.disturbance_mps2;
         }
+        self.command_bias_mps2 = bias;
         let accel = saturate_accel(
             accel,
             self.cfg.max_horizontal_accel_mps2,
@@ -502,10 +523,10 @@ impl FormationAgent {
     /// overdue by more than the margin; back when fresh data arrives. Returns
     /// whether the UAV was cut off before this step.
     fn update_denial(&mut self, t_s: f64) -> bool {
-        let overdue_neighbour = self.neighbours.iter().any(|n| {
-            n.latest
-                .is_some_and(|m| t_s > m.next_due_s + self.cfg.detection_margin_s)
-        });
+        let overdue_neighbour = self
+            .neighbours
+            .iter()
+            .any(|n| n.latest.is_some_and(|m| t_s > self.cut_off_after(&m)));
         let was_denied = self.denied;
         self.denied = overdue_neighbour;
         if self.denied && !was_denied {
@@ -513,135 +534,6 @@ impl FormationAgent {
             self.paper_z = self.held_z;
         }
         was_denied
-    }
-
-    /// Whether `t_s` is a trigger instant under the configured rule.
-    fn is_trigger_instant(&mut self, t_s: f64, z: &Vector6<f64>) -> bool {
-        let tc = self.cfg.trigger;
-        let since = self.last_trigger_s.map(|t0| t_s - t0);
-        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - TIME_EPS_S);
-        let overdue = since.is_none_or(|s| s >= tc.max_interval_s - TIME_EPS_S);
-        let g = &self.design.gains;
-        (self.return_pending && dwell_ok)
-            || match tc.mode {
-                TriggerMode::Continuous => true,
-                TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - TIME_EPS_S,
-                TriggerMode::Event { use_h2 } => {
-                    overdue
-                        || (dwell_ok
-                            && (trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor)
-                                || (use_h2
-                                    && trigger::h2_trips(&self.output_error, z, g.xi2, tc.floor))))
-                }
-                TriggerMode::SelfTriggered(rule) => {
-                    self.self_trigger_due(rule, t_s, z, since, dwell_ok, overdue)
-                }
-            }
-    }
-
-    /// The self-triggered rules between their scheduled instants: the predictive
-    /// rule re-plans on fresh neighbour data and checks h1 on what it knows.
-    fn self_trigger_due(
-        &mut self,
-        rule: SelfTriggerRule,
-        t_s: f64,
-        z: &Vector6<f64>,
-        since: Option<f64>,
-        dwell_ok: bool,
-        overdue: bool,
-    ) -> bool {
-        let tc = self.cfg.trigger;
-        let g = self.design.gains;
-        let dt = self.cfg.control_dt_s;
-        if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
-            // New neighbour data: re-plan from what we know now.
-            let gin = self.consensus_input(&self.held_feedback);
-            let elapsed = since.unwrap_or(0.0);
-            let delay = if trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor) {
-                0.0
-            } else {
-                trigger::predictive_delay_s(
-                    &self.held_z,
-                    z,
-                    &gin,
-                    g.xi1,
-                    tc.floor,
-                    dt,
-                    elapsed,
-                    tc.max_interval_s,
-                )
-            };
-            let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
-            // Never later than already promised to the neighbours.
-            self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
-        }
-        self.fresh_data = false;
-        // The predictive rule also checks h1 every step on what the UAV knows
-        // without communicating: its own live estimate and its neighbours'
-        // predicted states. This catches what the model cannot predict
-        // (saturation, disturbances) and costs no message.
-        let local_check = rule == SelfTriggerRule::Predictive
-            && dwell_ok
-            && trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor);
-        overdue || t_s >= self.next_trigger_s - TIME_EPS_S || local_check
-    }
-
-    /// A trigger instant: z held, Eq 18's control updated, the next instant
-    /// scheduled.
-    fn trigger(&mut self, t_s: f64, z: Vector6<f64>) {
-        self.return_pending = false;
-        self.held_z = z;
-        // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
-        let zp = z.fixed_rows::<3>(0);
-        let zv = z.fixed_rows::<3>(3);
-        self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * self.design.gains.eta1;
-        self.last_trigger_s = Some(t_s);
-        self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
-    }
-
-    /// When the configured rule triggers next after a trigger at `t_s` with `z`.
-    fn next_instant_after_trigger(&self, t_s: f64, z: &Vector6<f64>) -> f64 {
-        let tc = &self.cfg.trigger;
-        let dt = self.cfg.control_dt_s;
-        match tc.mode {
-            TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
-            TriggerMode::Periodic { rate_hz } => t_s + (1.0 / rate_hz).max(dt),
-            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => {
-                let reports: Vec<NeighbourReport> = self
-                    .neighbours
-                    .iter()
-                    .filter_map(|n| n.latest)
-                    .map(|m| NeighbourReport {
-                        z: v6(&m.z),
-                        output_error: Vector3::from_column_slice(&m.output_error_m),
-                    })
-                    .collect();
-                let tau = trigger::paper_interval_s(
-                    &self.design,
-                    z,
-                    &self.output_error,
-                    self.cfg.leader_gain,
-                    &reports,
-                    tc.clip_ratio,
-                    dt,
-                );
-                t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
-            }
-            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
-                let gin = self.consensus_input(&self.held_feedback);
-                let delay = trigger::predictive_delay_s(
-                    z,
-                    z,
-                    &gin,
-                    self.design.gains.xi1,
-                    tc.floor,
-                    dt,
-                    0.0,
-                    tc.max_interval_s,
-                );
-                t_s + delay.max(tc.min_dwell_s)
-            }
-        }
     }
 
     /// The message of this step: a trigger, or (event rule) a monitor message.
@@ -673,6 +565,9 @@ impl FormationAgent {
 /// Slack on trigger-time comparisons (s), so that a schedule that falls on a
 /// control step is met despite rounding.
 const TIME_EPS_S: f64 = 1e-9;
+
+#[path = "agent_schedule.rs"]
+mod schedule;
 
 #[cfg(test)]
 #[path = "agent_tests.rs"]

@@ -28,6 +28,7 @@ fn agent(mode: TriggerMode) -> FormationAgent {
         measurement_delay_steps: 0,
         estimator: DenialEstimator::Predictive,
         detection_margin_s: 0.05,
+        detection_misses: 1,
         neighbour_timeout_s: 1.0,
     };
     FormationAgent::new(cfg, design, Vector3::new(0.0, 1.0, 0.0)).unwrap()
@@ -66,11 +67,9 @@ fn periodic_triggering_keeps_its_rate() {
     assert_eq!(triggers, 10);
 }
 
-#[test]
-fn an_overdue_neighbour_is_a_denial_and_its_return_ends_it() {
-    let mut a = agent(TriggerMode::SelfTriggered(SelfTriggerRule::Predictive));
-    let p = Vector3::new(0.0, 1.0, 0.0);
-    let heard = |seq: u64, t_s: f64| StateMessage {
+/// A trigger message from UAV 1 stamped `t_s`, promising the next by 0.1 s later.
+fn heard_from_1(seq: u64, t_s: f64) -> StateMessage {
+    StateMessage {
         sender: 1,
         seq,
         stamp_s: t_s,
@@ -80,17 +79,39 @@ fn an_overdue_neighbour_is_a_denial_and_its_return_ends_it() {
         feedback_mps2: [0.0; 3],
         output_error_m: [0.0; 3],
         next_due_s: t_s + 0.1,
-    };
-    assert!(a.receive(&heard(1, 0.0)));
-    assert!(!a.receive(&heard(1, 0.0)), "a duplicate is ignored");
+    }
+}
+
+#[test]
+fn an_overdue_neighbour_is_a_denial_and_its_return_ends_it() {
+    let mut a = agent(TriggerMode::SelfTriggered(SelfTriggerRule::Predictive));
+    let p = Vector3::new(0.0, 1.0, 0.0);
+    assert!(a.receive(&heard_from_1(1, 0.0)));
+    assert!(!a.receive(&heard_from_1(1, 0.0)), "a duplicate is ignored");
     a.step(0.05, &p, &hover());
     assert!(!a.is_denied());
     // Due at 0.1 s, margin 0.05 s: cut off after 0.15 s.
     a.step(0.2, &p, &hover());
     assert!(a.is_denied());
-    assert!(a.receive(&heard(2, 0.2)));
+    assert!(a.receive(&heard_from_1(2, 0.2)));
     a.step(0.21, &p, &hover());
     assert!(!a.is_denied());
+}
+
+#[test]
+fn with_misses_tolerated_a_lost_message_is_not_a_denial_but_silence_is() {
+    let mut a = agent(TriggerMode::SelfTriggered(SelfTriggerRule::Predictive));
+    a.cfg.detection_misses = 3;
+    a.cfg.trigger.max_interval_s = 0.1;
+    let p = Vector3::new(0.0, 1.0, 0.0);
+    assert!(a.receive(&heard_from_1(1, 0.0)));
+    // Due at 0.1 s, margin 0.05 s, two more misses of 0.1 s each: 0.35 s.
+    a.step(0.2, &p, &hover());
+    assert!(!a.is_denied(), "one lost message is not a denial");
+    a.step(0.34, &p, &hover());
+    assert!(!a.is_denied());
+    a.step(0.36, &p, &hover());
+    assert!(a.is_denied(), "three in a row are");
 }
 
 #[test]

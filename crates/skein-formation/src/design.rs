@@ -55,10 +55,12 @@ pub enum DesignError {
     },
     #[error("the Riccati equation has no stabilising solution: {0}")]
     Riccati(String),
-    #[error("even q_weight = {MIN_CHOSEN_Q} leaves the formation loop through the vehicle's inner loop with damping {min_damping:.3}, below {MIN_DAMPING}; lower `{field}`")]
+    #[error("even q_weight = {MIN_CHOSEN_Q} leaves the formation loop through the vehicle's inner loop with damping {min_damping:.3}, below {MIN_DAMPING}; lower `{field}`{hint}")]
     TooFast {
         field: &'static str,
         min_damping: f64,
+        /// What else would help (empty, or text starting with ", ").
+        hint: &'static str,
     },
 }
 
@@ -195,43 +197,112 @@ impl FormationDesign {
         if self.eig_m.is_empty() {
             return None;
         }
-        let (wn, z, p) = (
-            lag.attitude_natural_freq_radps,
-            lag.attitude_damping_ratio,
-            MOTOR_POLE_RATIO / lag.motor_lag_s,
-        );
+        let lag = CascadeLag::of(lag);
         let mut least = f64::INFINITY;
         for l in &self.eig_m {
-            // The complex 5×5 loop as a real 10×10 one, [[Re, −Im], [Im, Re]]: its
-            // eigenvalues are those of the loop at λ and at λ̄ (also an eigenvalue
-            // of the real M). States [p, v, m, a, ȧ]: the lag in cascade form
-            // (well conditioned for fast loops), m the motor-pole stage
-            // ṁ = p (u − m), ä = ω_n² (m − a) − 2ζω_n ȧ.
+            // States [p, v, m, a, ȧ]: the lag in cascade form (well conditioned for
+            // fast loops) driven by u.
             let gain = *l * self.gains.eta1;
             let mut re = DMatrix::<f64>::zeros(5, 5);
             let mut im = DMatrix::<f64>::zeros(5, 5);
             re[(0, 1)] = 1.0;
             re[(1, 3)] = 1.0;
-            re[(2, 2)] = -p;
-            re[(2, 0)] = -p * gain.re * self.kp;
-            re[(2, 1)] = -p * gain.re * self.kv;
-            im[(2, 0)] = -p * gain.im * self.kp;
-            im[(2, 1)] = -p * gain.im * self.kv;
-            re[(3, 4)] = 1.0;
-            re[(4, 2)] = wn * wn;
-            re[(4, 3)] = -wn * wn;
-            re[(4, 4)] = -2.0 * z * wn;
-            let mut m = DMatrix::<f64>::zeros(10, 10);
-            m.view_mut((0, 0), (5, 5)).copy_from(&re);
-            m.view_mut((5, 5), (5, 5)).copy_from(&re);
-            m.view_mut((0, 5), (5, 5)).copy_from(&(-&im));
-            m.view_mut((5, 0), (5, 5)).copy_from(&im);
-            for s in m.complex_eigenvalues().iter() {
-                let norm = s.norm();
-                if norm > 1e-12 {
-                    least = least.min(-s.re / norm);
+            lag.rows(&mut re, 2);
+            re[(2, 0)] = -lag.p * gain.re * self.kp;
+            re[(2, 1)] = -lag.p * gain.re * self.kv;
+            im[(2, 0)] = -lag.p * gain.im * self.kp;
+            im[(2, 1)] = -lag.p * gain.im * self.kv;
+            least = least.min(least_damping(&re, &im));
+        }
+        Some(least)
+    }
+
+    /// The least damping ratio of the whole loop a UAV closes, over every
+    /// eigenvalue λ of M: the vehicle behind its designed inner lag, its
+    /// extended-state observer (Eq 12 with the disturbance state, poles
+    /// `s² + 2ζ_o ω_o s + ω_o²` and `s + ω_o`; without compensation no disturbance
+    /// state) propagated with `observer`'s input, the disturbance estimate
+    /// cancelled (`disturbance_compensation`), and the consensus feedback
+    /// `−η1 λ (kp p̂ + kv v̂)` on the estimates. With the realised input and an exact
+    /// lag model the observer separates and this is
+    /// [`Self::min_damping_with_lag`] (or the observer's and the lag's own
+    /// damping, if less); with the commanded input the observer's disturbance
+    /// loop goes through the lag and couples with the consensus modes, which the
+    /// consensus-only check does not see. None when λ(M) was not computed.
+    pub fn min_damping_full_loop(
+        &self,
+        lag: &ActuationLag,
+        observer: LoopObserver,
+        disturbance_compensation: bool,
+    ) -> Option<f64> {
+        if self.eig_m.is_empty() {
+            return None;
+        }
+        let lag = CascadeLag::of(lag);
+        let (wo, zo) = (self.gains.observer_omega_radps, self.gains.observer_damping);
+        // Observer gains: s³ + l1 s² + l2 s + l3 = (s² + 2ζω s + ω²)(s + ω), or the
+        // second-order factor alone without a disturbance state.
+        let (l1, l2, l3) = if disturbance_compensation {
+            (
+                2.0 * zo * wo + wo,
+                wo * wo + 2.0 * zo * wo * wo,
+                wo * wo * wo,
+            )
+        } else {
+            (2.0 * zo * wo, wo * wo, 0.0)
+        };
+        // States: plant p, v; lag m, a, ȧ (cascade form, as in
+        // min_damping_with_lag); observer p̂, v̂, d̂; with the realised input the
+        // observer's copy of the lag m̃, ã, ȧ̃.
+        const P: usize = 0;
+        const V: usize = 1;
+        const M: usize = 2;
+        const A: usize = 3;
+        const PH: usize = 5;
+        const VH: usize = 6;
+        const DH: usize = 7;
+        const MM: usize = 8;
+        let n = match observer {
+            LoopObserver::Commanded => 8,
+            LoopObserver::Realised => 11,
+        };
+        let mut least = f64::INFINITY;
+        for l in &self.eig_m {
+            let g = *l * self.gains.eta1;
+            let mut re = DMatrix::<f64>::zeros(n, n);
+            let mut im = DMatrix::<f64>::zeros(n, n);
+            // The command U = −g (kp p̂ + kv v̂) − d̂ into row `row` with weight `w`.
+            let command = |re: &mut DMatrix<f64>, im: &mut DMatrix<f64>, row: usize, w: f64| {
+                re[(row, PH)] -= w * g.re * self.kp;
+                re[(row, VH)] -= w * g.re * self.kv;
+                im[(row, PH)] -= w * g.im * self.kp;
+                im[(row, VH)] -= w * g.im * self.kv;
+                if disturbance_compensation {
+                    re[(row, DH)] -= w;
+                }
+            };
+            re[(P, V)] = 1.0;
+            re[(V, A)] = 1.0;
+            lag.rows(&mut re, M);
+            command(&mut re, &mut im, M, lag.p);
+            // The observer, innovation e = p − p̂.
+            for (row, gain) in [(PH, l1), (VH, l2), (DH, l3)] {
+                re[(row, P)] += gain;
+                re[(row, PH)] -= gain;
+            }
+            re[(PH, VH)] += 1.0;
+            if disturbance_compensation {
+                re[(VH, DH)] += 1.0;
+            }
+            match observer {
+                LoopObserver::Commanded => command(&mut re, &mut im, VH, 1.0),
+                LoopObserver::Realised => {
+                    re[(VH, MM + 1)] += 1.0;
+                    lag.rows(&mut re, MM);
+                    command(&mut re, &mut im, MM, lag.p);
                 }
             }
+            least = least.min(least_damping(&re, &im));
         }
         Some(least)
     }
@@ -241,6 +312,82 @@ impl FormationDesign {
     pub fn separation_ratio(&self, inner_bandwidth_radps: f64) -> Option<f64> {
         self.fastest_mode_radps.map(|f| inner_bandwidth_radps / f)
     }
+}
+
+/// The vehicle's side of the loop a design is checked on: its inner loop's lag,
+/// what the observer is propagated with and whether the disturbance estimate is
+/// cancelled ([`FormationDesign::min_damping_full_loop`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopModel {
+    pub lag: ActuationLag,
+    pub observer: LoopObserver,
+    pub disturbance_compensation: bool,
+}
+
+impl LoopModel {
+    /// The least damping of `design`'s whole loop on this vehicle.
+    pub fn min_damping(&self, design: &FormationDesign) -> Option<f64> {
+        design.min_damping_full_loop(&self.lag, self.observer, self.disturbance_compensation)
+    }
+}
+
+/// The inner loop's designed lag in cascade form: the motor-pole stage
+/// `ṁ = p (u − m)` then `ä = ω_n² (m − a) − 2ζω_n ȧ` (well conditioned for fast
+/// loops; the same `G(s)` as [`skein_vehicle::actuation`]).
+struct CascadeLag {
+    wn: f64,
+    z: f64,
+    p: f64,
+}
+
+impl CascadeLag {
+    fn of(lag: &ActuationLag) -> Self {
+        Self {
+            wn: lag.attitude_natural_freq_radps,
+            z: lag.attitude_damping_ratio,
+            p: MOTOR_POLE_RATIO / lag.motor_lag_s,
+        }
+    }
+
+    /// Its dynamics in rows `m, m + 1, m + 2` (states m, a, ȧ), input apart.
+    fn rows(&self, re: &mut DMatrix<f64>, m: usize) {
+        let (wn, z) = (self.wn, self.z);
+        re[(m, m)] = -self.p;
+        re[(m + 1, m + 2)] = 1.0;
+        re[(m + 2, m)] = wn * wn;
+        re[(m + 2, m + 1)] = -wn * wn;
+        re[(m + 2, m + 2)] = -2.0 * z * wn;
+    }
+}
+
+/// The least damping ratio of the complex system `re + i im`, as the real system
+/// `[[re, −im], [im, re]]` whose eigenvalues are those at λ and at λ̄ (also an
+/// eigenvalue of the real M).
+fn least_damping(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
+    let n = re.nrows();
+    let mut m = DMatrix::<f64>::zeros(2 * n, 2 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(re);
+    m.view_mut((n, n), (n, n)).copy_from(re);
+    m.view_mut((0, n), (n, n)).copy_from(&(-im));
+    m.view_mut((n, 0), (n, n)).copy_from(im);
+    let mut least = f64::INFINITY;
+    for s in m.complex_eigenvalues().iter() {
+        let norm = s.norm();
+        if norm > 1e-12 {
+            least = least.min(-s.re / norm);
+        }
+    }
+    least
+}
+
+/// What the formation observer is propagated with, for the loop analysis
+/// ([`FormationDesign::min_damping_full_loop`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoopObserver {
+    /// The commanded acceleration (the paper's Eq 12).
+    Commanded,
+    /// The acceleration the designed inner loop realises of the command.
+    Realised,
 }
 
 /// With the observer propagated with the commanded acceleration (the paper's Eq
@@ -287,17 +434,18 @@ impl GainChoice {
 
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
 /// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
-/// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose loop through the inner
-/// lag keeps [`MIN_DAMPING`] (bisection in log q: the damping falls as q grows).
-/// Errors when even the smallest q is too fast, unless `allow_fast` (then the
-/// smallest q); `meet_gain_condition = false` (the scenario's `allow_low_gain`)
-/// keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) or without an
-/// inner loop (`lag = None`: the analysis model realises a command at once) q
-/// stays as given.
+/// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose whole loop on the vehicle
+/// ([`LoopModel::min_damping`]: the inner lag, the observer with its input, the
+/// consensus) keeps [`MIN_DAMPING`] (bisection in log q: the damping falls as q
+/// grows). Errors when even the smallest q is too fast, unless `allow_fast` (then
+/// the smallest q); `meet_gain_condition = false` (the scenario's
+/// `allow_low_gain`) keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`])
+/// or without an inner loop (`vehicle = None`: the analysis model realises a
+/// command at once) q stays as given.
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
-    lag: Option<&ActuationLag>,
+    vehicle: Option<&LoopModel>,
     choose: GainChoice,
     meet_gain_condition: bool,
     allow_fast: bool,
@@ -312,16 +460,15 @@ pub fn choose_gains(
             gains.eta1 = gains.eta1.max(min);
         }
     }
-    if let (true, Some(lag)) = (choose.q_weight, lag) {
+    if let (true, Some(vehicle)) = (choose.q_weight, vehicle) {
         let damping = |q: f64| -> Result<Option<f64>, DesignError> {
-            Ok(FormationDesign::new(
+            Ok(vehicle.min_damping(&FormationDesign::new(
                 FormationGains {
                     q_weight: q,
                     ..gains
                 },
                 graph,
-            )?
-            .min_damping_with_lag(lag))
+            )?))
         };
         match damping(MAX_CHOSEN_Q)? {
             None => {}
@@ -333,9 +480,19 @@ pub fn choose_gains(
                         gains.q_weight = MIN_CHOSEN_Q;
                         return Ok(gains);
                     }
-                    return Err(DesignError::TooFast {
-                        field: "eta1",
-                        min_damping: slowest,
+                    // The commanded observer's disturbance loop is what a slower
+                    // consensus cannot fix.
+                    return Err(match vehicle.observer {
+                        LoopObserver::Commanded => DesignError::TooFast {
+                            field: "observer_omega_rad_s",
+                            min_damping: slowest,
+                            hint: ", or use observer_input = \"realised\"",
+                        },
+                        LoopObserver::Realised => DesignError::TooFast {
+                            field: "eta1",
+                            min_damping: slowest,
+                            hint: "",
+                        },
                     });
                 }
                 let (mut lo, mut hi) = (MIN_CHOSEN_Q.ln(), MAX_CHOSEN_Q.ln());
@@ -358,144 +515,5 @@ pub fn choose_gains(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn unit_weight_gives_the_closed_form_of_the_notes() {
-        let g = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
-        let gains = FormationGains {
-            q_weight: 1.0,
-            ..Default::default()
-        };
-        let d = FormationDesign::new(gains, &g).unwrap();
-        // P = [[√2, 1], [1, √2]] ⊗ I3, K1 = −[1, √2] ⊗ I3.
-        assert!((d.p[(0, 0)] - 2f64.sqrt()).abs() < 1e-10);
-        assert!((d.p[(0, 3)] - 1.0).abs() < 1e-10);
-        assert!((d.p[(4, 4)] - 2f64.sqrt()).abs() < 1e-10);
-        assert!((d.kp - 1.0).abs() < 1e-10 && (d.kv - 2f64.sqrt()).abs() < 1e-10);
-        // η1 ≥ 1/(2 · 0.382) = 1.31.
-        assert!((d.eta1_min.unwrap() - 1.0 / (3.0 - 5f64.sqrt())).abs() < 1e-9);
-        assert!(d.gain_condition_holds());
-        assert!(d.closed_loop_max_real_eig.unwrap() < 0.0);
-        assert!(d.riccati_residual < 1e-10);
-        // Fastest mode: λ_max = (3 + √5)/2, η1 = 2, s² + 2λ√2 s + 2λ = 0.
-        let g = 2.0 * (3.0 + 5f64.sqrt()) / 2.0;
-        let fast = (g * 2f64.sqrt() + (2.0 * g * g - 4.0 * g).sqrt()) / 2.0;
-        assert!((d.fastest_mode_radps.unwrap() - fast).abs() < 1e-9);
-    }
-
-    #[test]
-    fn closed_loop_eigenvalues_match_the_full_matrix() {
-        let ids: Vec<u32> = (1..=4).collect();
-        let links = [[1, 2], [2, 3], [3, 4], [4, 1], [2, 1]];
-        let g = Graph::new(&ids, &links, &[1.0, 0.0, 0.5, 0.0]).unwrap();
-        let d = FormationDesign::new(FormationGains::default(), &g).unwrap();
-        let i3 = DMatrix::<f64>::identity(3, 3);
-        let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]).kronecker(&i3);
-        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]).kronecker(&i3);
-        let n = g.len();
-        let full = DMatrix::<f64>::identity(n, n).kronecker(&a)
-            + g.m_matrix().kronecker(&(&b * &d.k1 * d.gains.eta1));
-        // Independent check on the full 24×24 matrix (bounded Schur iteration).
-        let eig = crate::graph::eigenvalues(full).expect("converges");
-        let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
-        assert!(
-            (max_re - d.closed_loop_max_real_eig.unwrap()).abs() < 1e-6,
-            "{max_re} vs {:?}",
-            d.closed_loop_max_real_eig
-        );
-    }
-
-    #[test]
-    fn tau2_is_the_solution_of_eq_26() {
-        let g = Graph::new(&[1], &[], &[1.0]).unwrap();
-        let d = FormationDesign::new(FormationGains::default(), &g).unwrap();
-        // ∫ ‖A − HC‖ ‖z‖ dt = ξ2/(1 + ξ2) ‖z‖ at t = τ2.
-        let lhs = d.norm_a_minus_hc * d.tau2_s;
-        assert!((lhs - 0.5 / 1.5).abs() < 1e-12);
-    }
-
-    #[test]
-    fn with_a_fast_inner_loop_the_damping_is_that_of_the_ideal_consensus_loop() {
-        // Independent reference: the roots of s² + η1 λ kv s + η1 λ kp per λ.
-        let graph = Graph::new(
-            &[1, 2, 3, 4, 5],
-            &[[1, 2], [2, 3], [3, 4], [4, 5], [5, 1]],
-            &[1.0, 0.0, 0.0, 0.0, 0.0],
-        )
-        .unwrap();
-        let gains = FormationGains {
-            eta1: 4.0,
-            q_weight: 2.0,
-            ..FormationGains::default()
-        };
-        let d = FormationDesign::new(gains, &graph).unwrap();
-        let mut ideal = f64::INFINITY;
-        for l in &d.eig_m {
-            let b = *l * (gains.eta1 * d.kv);
-            let c = *l * (gains.eta1 * d.kp);
-            let disc = (b * b - c * 4.0).sqrt();
-            for s in [(-b + disc) * 0.5, (-b - disc) * 0.5] {
-                ideal = ideal.min(-s.re / s.norm());
-            }
-        }
-        let fast = ActuationLag {
-            attitude_natural_freq_radps: 2000.0,
-            attitude_damping_ratio: 0.8,
-            motor_lag_s: 1e-4,
-        };
-        let got = d.min_damping_with_lag(&fast).unwrap();
-        assert!((got - ideal).abs() < 5e-3, "{got} vs {ideal}");
-        // A slow inner loop costs damping.
-        let slow = ActuationLag {
-            attitude_natural_freq_radps: 9.0,
-            attitude_damping_ratio: 0.8,
-            motor_lag_s: 0.06,
-        };
-        assert!(d.min_damping_with_lag(&slow).unwrap() < got - 0.05);
-    }
-
-    #[test]
-    fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
-        let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
-        let m300_like = ActuationLag {
-            attitude_natural_freq_radps: 9.0,
-            attitude_damping_ratio: 0.8,
-            motor_lag_s: 0.06,
-        };
-        let choose = GainChoice {
-            q_weight: true,
-            eta1: true,
-        };
-        let g = choose_gains(
-            FormationGains::default(),
-            &graph,
-            Some(&m300_like),
-            choose,
-            true,
-            false,
-        )
-        .unwrap();
-        assert!(g.q_weight > MIN_CHOSEN_Q && g.q_weight < MAX_CHOSEN_Q);
-        let z = |q: f64| {
-            FormationDesign::new(FormationGains { q_weight: q, ..g }, &graph)
-                .unwrap()
-                .min_damping_with_lag(&m300_like)
-                .unwrap()
-        };
-        assert!(z(g.q_weight) >= MIN_DAMPING);
-        assert!(z(g.q_weight * 1.02) < MIN_DAMPING);
-        // A gain the scenario set is kept.
-        let kept = choose_gains(
-            FormationGains::default(),
-            &graph,
-            Some(&m300_like),
-            GainChoice::default(),
-            true,
-            false,
-        )
-        .unwrap();
-        assert_eq!(kept.q_weight, FormationGains::default().q_weight);
-    }
-}
+#[path = "design_tests.rs"]
+mod tests;

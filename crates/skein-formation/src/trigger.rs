@@ -5,6 +5,7 @@
 
 use crate::design::FormationDesign;
 use nalgebra::{Vector3, Vector6};
+use skein_vehicle::actuation::{LagTransient, TransientPropagator};
 
 /// The two self-triggering rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -139,7 +140,10 @@ pub fn predict_z(z0: &Vector6<f64>, g: &Vector3<f64>, s: f64) -> Vector6<f64> {
 
 /// The predictive rule: the first multiple of `dt_s` after `elapsed_s` (time since
 /// the held z was taken) at which h1 would trip for the prediction from `z_now`,
-/// capped at `max_s` after the trigger. Returns the delay from now.
+/// capped at `max_s` after the trigger. Returns the delay from now. With `lag`, the
+/// prediction goes through the inner loop: the transient in z (the own and the
+/// neighbours' unsettled responses, [`skein_vehicle::actuation::LagTransient`])
+/// adds its effect to the double integrator's (`lag`'s step must be `dt_s`).
 #[allow(clippy::too_many_arguments)]
 pub fn predictive_delay_s(
     held_z: &Vector6<f64>,
@@ -150,12 +154,19 @@ pub fn predictive_delay_s(
     dt_s: f64,
     elapsed_s: f64,
     max_s: f64,
+    lag: Option<(&TransientPropagator, &LagTransient)>,
 ) -> f64 {
     let horizon = (max_s - elapsed_s).max(dt_s);
     let steps = (horizon / dt_s).ceil() as usize;
+    let mut transient = lag.map(|(prop, e)| (prop, TransientPropagator::start(e)));
     for k in 1..=steps {
         let s = k as f64 * dt_s;
-        if h1_trips(held_z, &predict_z(z_now, g, s), xi1, floor) {
+        let mut z = predict_z(z_now, g, s);
+        if let Some((prop, st)) = &mut transient {
+            prop.advance(st);
+            z += st.position_velocity();
+        }
+        if h1_trips(held_z, &z, xi1, floor) {
             return s;
         }
     }
@@ -192,7 +203,7 @@ mod tests {
     fn the_predictive_delay_is_the_first_h1_crossing() {
         let z0 = Vector6::new(0.5, 0.0, 0.0, 0.0, 0.0, 0.0);
         let g = Vector3::new(-1.0, 0.0, 0.0);
-        let d = predictive_delay_s(&z0, &z0, &g, 0.2, 0.0, 0.001, 0.0, 2.0);
+        let d = predictive_delay_s(&z0, &z0, &g, 0.2, 0.0, 0.001, 0.0, 2.0, None);
         // Just before: no trip; at d: trip.
         assert!(!h1_trips(&z0, &predict_z(&z0, &g, d - 0.001), 0.2, 0.0));
         assert!(h1_trips(&z0, &predict_z(&z0, &g, d), 0.2, 0.0));
@@ -232,5 +243,50 @@ mod tests {
             + (bbtp * z.norm() + design.norm_h * y.norm());
         let expected = tau1_root(theta).min(design.tau2_s);
         assert!((tau - expected).abs() < 1e-9, "{tau} vs {expected}");
+    }
+
+    /// A UAV whose held command has just changed: its estimate (realised-input
+    /// observer) moves through the inner loop. The first h1 crossing predicted
+    /// through the transient against the crossing on the estimate stepped with the
+    /// inner loop's own discrete model; the double integrator alone predicts it
+    /// early.
+    #[test]
+    fn through_the_inner_loop_the_predicted_crossing_is_the_realised_one() {
+        use skein_vehicle::actuation::{ActuationLag, RealisedAccelModel};
+        use skein_vehicle::params::Preset;
+        let dt = 1e-3;
+        let lag = ActuationLag::of_vehicle(&Preset::M300.params());
+        let prop = TransientPropagator::new(&lag, dt).unwrap();
+        let mut model = RealisedAccelModel::new(&lag, dt).unwrap();
+        model.reset_to(&Vector3::new(-0.3, 0.1, 0.0));
+        let w = Vector3::new(0.4, -0.2, 0.05);
+        let z0 = Vector6::new(0.02, -0.01, 0.0, 0.0, 0.01, 0.0);
+        let (xi1, floor) = (0.2, 0.015);
+        let e = model.transient(&w);
+        let with = predictive_delay_s(&z0, &z0, &w, xi1, floor, dt, 0.0, 2.0, Some((&prop, &e)));
+        let without = predictive_delay_s(&z0, &z0, &w, xi1, floor, dt, 0.0, 2.0, None);
+        // The reference: the estimate stepped with what the model realises.
+        let (mut p, mut v) = (
+            z0.fixed_rows::<3>(0).into_owned(),
+            z0.fixed_rows::<3>(3).into_owned(),
+        );
+        let mut crossing = None;
+        for k in 1..=2000 {
+            let a = model.step(&w);
+            p += v * dt + a * (0.5 * dt * dt);
+            v += a * dt;
+            let z = Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z);
+            if h1_trips(&z0, &z, xi1, floor) {
+                crossing = Some(k as f64 * dt);
+                break;
+            }
+        }
+        let crossing = crossing.expect("it crosses");
+        assert!((with - crossing).abs() <= 1.5 * dt, "{with} vs {crossing}");
+        // Measured: 0.246 s through the inner loop and on the model, 0.047 s without.
+        assert!(
+            crossing - without > 0.1,
+            "the lag must matter: {without} vs {crossing}"
+        );
     }
 }

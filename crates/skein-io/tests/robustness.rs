@@ -108,12 +108,22 @@ fn refusal(text: &str) -> String {
 }
 
 #[test]
-fn q_16_kept_on_the_m300_flies_on_the_commanded_observer() {
+fn q_16_kept_on_the_m300_is_refused_on_the_whole_loop_and_flies_when_allowed() {
     // The second case: either it flies within 0.05 m or it is refused.
     // With the commanded-input observer (a file that sets q_weight) the
-    // disturbance state compensates the 12.8 rad/s inner loop's lag: it flies.
+    // disturbance state compensates part of the 12.8 rad/s inner loop's lag, but
+    // the whole loop (lag, observer, consensus) keeps only damping 0.048: refused,
+    // naming q_weight. Allowed anyway, it flies, lightly damped (docs/robustness.md:
+    // 0.019 m at 13.6 messages per UAV per second against 10 on the iris).
+    let err = refusal(&pair_on("m300", &["eta1"], 1.0));
+    assert!(err.contains("controller.q_weight"), "{err}");
+    assert!(
+        err.contains("observer input commanded) has damping 0.048"),
+        "{err}"
+    );
     for mass in [0.8, 1.0, 1.2] {
-        let text = pair_on("m300", &["eta1"], mass);
+        let text = pair_on("m300", &["eta1"], mass)
+            .replace("[controller]", "[controller]\nallow_fast_design = true");
         let s = common::run(
             skein_io::parse_scenario(&text, std::path::Path::new("m300-q16.toml")).unwrap(),
         );
@@ -124,6 +134,19 @@ fn q_16_kept_on_the_m300_flies_on_the_commanded_observer() {
         let worst = f.formation_error_ss_max_m.unwrap();
         assert!(worst < 0.05, "mass {mass}: {worst} m");
     }
+}
+
+#[test]
+fn a_commanded_observer_too_fast_for_the_inner_loop_is_refused_naming_the_input() {
+    // The iris pair at ω_o = 8 passes the separation ratio (2.81 ≥ 2.5) but its
+    // observer's disturbance loop leaves the whole loop at damping 0.075 (it flies
+    // at 21 messages per UAV per second, a limit cycle of the triggered loop).
+    let text = pair_on("iris", &["eta1"], 1.0)
+        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 8.0");
+    let err = refusal(&text);
+    assert!(err.contains("controller.observer_input"), "{err}");
+    assert!(err.contains("damping 0.075"), "{err}");
+    assert!(err.contains("with the realised input: 0.261"), "{err}");
 }
 
 #[test]

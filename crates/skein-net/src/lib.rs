@@ -271,6 +271,12 @@ impl<M: Clone> SimNetwork<M> {
     pub fn in_flight(&self) -> usize {
         self.in_flight.len()
     }
+
+    /// When the next message in flight arrives, if any (for a caller that sleeps
+    /// until then: the NFQUEUE shaper of the namespace harness).
+    pub fn next_arrival_s(&self) -> Option<f64> {
+        self.in_flight.peek().map(|m| m.at_s)
+    }
 }
 
 #[cfg(test)]

@@ -4,10 +4,15 @@
 //! in-neighbours' frames taken in, authenticated and passed through the scenario's
 //! receiving-side attack and link models.
 
-use crate::network::{state_key, ZenohOptions};
+use crate::network::{clock_key, state_key, Inbound, ZenohOptions};
+use crate::report::record_denial;
+pub use crate::report::{
+    write_report, AgentExit, AgentOutcome, AgentReport, ClockReport, FailsafeEvent, Injection,
+    VehicleLinkReport,
+};
 use crate::stats::{LogHistogram, LoopTiming};
+use crate::sync::AgentClock;
 use anyhow::{anyhow, bail, Context, Result};
-use serde::{Deserialize, Serialize};
 use skein_io::{write_summary_atomic, CsvTrajectoryWriter};
 use skein_law::Envelope;
 use skein_mavlink::messages::VehicleRequest;
@@ -46,6 +51,8 @@ pub struct AgentOptions {
     pub realtime_priority: Option<i32>,
     /// Fly a vehicle over MAVLink instead of simulating the plant.
     pub vehicle: Option<VehicleLinkOptions>,
+    /// Fault injection: this host's clock reads this far from the others' (ns).
+    pub clock_offset_ns: i64,
 }
 
 /// `--vehicle mavlink:ADDRESS` and what goes with it.
@@ -64,140 +71,11 @@ pub struct VehicleLinkOptions {
     pub local_origin: skein_mavlink::server::LocalOrigin,
 }
 
-/// A failsafe as it happened.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FailsafeEvent {
-    pub t_s: f64,
-    pub cause: String,
-    /// The mode asked of the autopilot (`hold` or `land`).
-    pub action: String,
-}
-
-/// The MAVLink side of an agent's report.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct VehicleLinkReport {
-    pub address: String,
-    pub messages_received: u64,
-    pub setpoints_sent: u64,
-    pub failsafes: Vec<FailsafeEvent>,
-    /// The autopilot's mode at the end, as its heartbeat said.
-    pub final_mode: Option<String>,
-    /// Its AUTOPILOT_VERSION, if it offered one.
-    #[serde(default)]
-    pub autopilot: Option<skein_mavlink::identity::AutopilotIdentity>,
-    /// Its latest HOME_POSITION, if it offered one (asked again after arming).
-    #[serde(default)]
-    pub home: Option<skein_mavlink::identity::HomeReport>,
-    /// What the bridge found wrong with what the autopilot said about itself
-    /// (also printed): no SET_POSITION_TARGET_LOCAL_NED capability, a home far
-    /// from the UAV's start in the scenario.
-    #[serde(default)]
-    pub warnings: Vec<String>,
-}
-
-/// A frame as it came off the network, stamped on arrival.
-struct Inbound {
-    /// The UAV whose key expression it came on.
-    key_sender: u32,
-    frame: Vec<u8>,
-    arrived: SystemTime,
-}
-
-/// What the scenario's receiving-side models did to accepted messages.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct Injection {
-    /// Passed to the controller (after the link's scripted latency).
-    pub delivered: u64,
-    /// Dropped by the link's loss model.
-    pub lost: u64,
-    /// Dropped by the attack (or a scripted radio outage).
-    pub jammed: u64,
-}
-
-/// An agent's wall-clock and network record (its `runtime.json`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct AgentReport {
-    pub uav: u32,
-    /// As summary.json's status (`completed`, `collision`, `interrupted`, ...).
-    pub status: skein_sim::Outcome,
-    pub epoch_unix_ns: u64,
-    pub period_s: f64,
-    pub simulated_s: f64,
-    /// The control thread's timer slack was cut to 1 ns (Linux).
-    pub timer_slack_tightened: bool,
-    /// `SCHED_FIFO <priority>` when granted, `refused: <why>` when asked and refused,
-    /// null when not asked.
-    pub realtime: Option<String>,
-    pub timing: LoopTiming,
-    /// Frames this agent put on the wire.
-    pub published: u64,
-    /// Frames published per wire sequence number range: first and last.
-    pub first_seq: Option<u64>,
-    pub last_seq: Option<u64>,
-    /// Frames that came in on its subscriptions.
-    pub received: u64,
-    pub accepted: u64,
-    /// Rejected frames by reason (docs/wire.md), plus `wrong_key` for an authentic
-    /// frame published under another UAV's key expression.
-    pub rejected: BTreeMap<crate::refusal::Refusal, u64>,
-    pub injection: Injection,
-    /// Arrival time (on the shared clock) minus the sender's timestamp.
-    pub latency: LogHistogram,
-    /// With `--vehicle`: the link to the autopilot.
-    pub vehicle: Option<VehicleLinkReport>,
-}
-
-/// How an agent process ended (runtime.json's `exits[].outcome`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AgentOutcome {
-    /// Exit status 0.
-    Completed,
-    /// Any other exit.
-    Failed,
-    /// Fault injection: the launcher killed it (`--kill`).
-    Killed,
-    /// Killed by the launcher after the deadline.
-    TimedOut,
-}
-
-impl std::fmt::Display for AgentOutcome {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            AgentOutcome::Completed => "completed",
-            AgentOutcome::Failed => "failed",
-            AgentOutcome::Killed => "killed",
-            AgentOutcome::TimedOut => "timed_out",
-        })
-    }
-}
-
-/// How an agent process ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AgentExit {
-    pub uav: u32,
-    pub outcome: AgentOutcome,
-    pub exit_code: Option<i32>,
-    pub detail: Option<String>,
-}
-
 /// Wall-clock time as nanoseconds since the Unix epoch.
 pub fn unix_now_ns() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_nanos() as u64)
-}
-
-/// The `Instant` at which the host clock reads `epoch_ns`.
-fn instant_of(epoch_ns: u64) -> Instant {
-    let (now_i, now_ns) = (Instant::now(), unix_now_ns());
-    if epoch_ns >= now_ns {
-        now_i + Duration::from_nanos(epoch_ns - now_ns)
-    } else {
-        now_i
-            .checked_sub(Duration::from_nanos(now_ns - epoch_ns))
-            .unwrap_or(now_i)
-    }
 }
 
 /// A real vehicle the agent flies through the MAVLink bridge.
@@ -223,25 +101,37 @@ struct Vehicle {
 struct Network {
     session: zenoh::Session,
     publisher: zenoh::pubsub::Publisher<'static>,
+    clock_publisher: zenoh::pubsub::Publisher<'static>,
     subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
     inbound: mpsc::Receiver<Inbound>,
+    clock_inbound: mpsc::Receiver<Inbound>,
 }
 
 impl Network {
-    fn open(opts: &AgentOptions, name: &str, sources: &[u32]) -> Result<Self> {
+    /// The session, this UAV's publishers (its state and its clock frames), its
+    /// in-neighbours' state and its clock peers' frames.
+    fn open(opts: &AgentOptions, name: &str, sources: &[u32], clock_peers: &[u32]) -> Result<Self> {
         let session = zenoh::open(opts.zenoh.config()?)
             .wait()
             .map_err(|e| anyhow!("zenoh: cannot open a session: {e}"))?;
-        let publisher = session
-            .declare_publisher(state_key(name, opts.uav))
-            .wait()
-            .map_err(|e| anyhow!("zenoh: cannot declare the publisher: {e}"))?;
-        let (tx, inbound) = mpsc::channel::<Inbound>();
-        let mut subscribers = Vec::new();
-        for &source in sources {
-            let tx = tx.clone();
-            let sub = session
-                .declare_subscriber(state_key(name, source))
+        // Express: each frame leaves at once, not batched with later ones. Best
+        // effort: on a link with a best-effort channel (UDP; `udp/…?rel=1;mixed_rel=1`
+        // carries it beside a reliable one) a lost frame stays lost instead of
+        // holding back every later one until its retransmission (docs/runtime.md,
+        // "Lossy links"); on TCP it changes nothing.
+        let declare = |key: String| {
+            session
+                .declare_publisher(key)
+                .express(true)
+                .reliability(zenoh::qos::Reliability::BestEffort)
+                .wait()
+                .map_err(|e| anyhow!("zenoh: cannot declare the publisher: {e}"))
+        };
+        let publisher = declare(state_key(name, opts.uav))?;
+        let clock_publisher = declare(clock_key(name, opts.uav))?;
+        let subscribe = |key: String, source: u32, tx: mpsc::Sender<Inbound>| {
+            session
+                .declare_subscriber(key)
                 .callback(move |sample| {
                     // Stamped here, on Zenoh's thread, as close to arrival as we get.
                     let _ = tx.send(Inbound {
@@ -251,14 +141,24 @@ impl Network {
                     });
                 })
                 .wait()
-                .map_err(|e| anyhow!("zenoh: cannot subscribe to UAV {source}: {e}"))?;
-            subscribers.push(sub);
+                .map_err(|e| anyhow!("zenoh: cannot subscribe to UAV {source}: {e}"))
+        };
+        let (tx, inbound) = mpsc::channel::<Inbound>();
+        let (clock_tx, clock_inbound) = mpsc::channel::<Inbound>();
+        let mut subscribers = Vec::new();
+        for &source in sources {
+            subscribers.push(subscribe(state_key(name, source), source, tx.clone())?);
+        }
+        for &peer in clock_peers {
+            subscribers.push(subscribe(clock_key(name, peer), peer, clock_tx.clone())?);
         }
         Ok(Self {
             session,
             publisher,
+            clock_publisher,
             subscribers,
             inbound,
+            clock_inbound,
         })
     }
 
@@ -288,12 +188,32 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
     let period_s = 1.0 / sim.scenario().sim.plant_rate_hz as f64;
     std::fs::create_dir_all(&opts.out)
         .with_context(|| format!("{}: cannot create", opts.out.display()))?;
-    let network = Network::open(&opts, &name, &sim.member_sources())?;
+    // Clock frames go both ways on every link: to and from in- and out-neighbours.
+    let mut clock_peers = sim.member_sources();
+    clock_peers.extend(sim.member_receivers());
+    clock_peers.sort_unstable();
+    clock_peers.dedup();
+    let network = Network::open(&opts, &name, &sim.member_sources(), &clock_peers)?;
     let epoch_ns = wait_for_epoch(&opts.epoch, &stop)?;
-    let pacer = crate::realtime::Pacer::new(instant_of(epoch_ns), period_s);
     // Wire sequence numbers start at the process's start time in microseconds, so
     // frames of a restarted agent are newer than anything it sent before.
     let seq_base = unix_now_ns() / 1000;
+    let mut clock = AgentClock::new(
+        opts.uav,
+        &clock_peers,
+        &codec,
+        opts.clock_offset_ns,
+        seq_base,
+    );
+    clock.settle_before(
+        epoch_ns,
+        Duration::from_millis(30),
+        &network.clock_inbound,
+        &network.clock_publisher,
+        &stop,
+    )?;
+    let mut pacer = crate::realtime::Pacer::new(clock.instant_of(epoch_ns), period_s);
+    let sync_every = (sim.scenario().sim.plant_rate_hz as u64 / CLOCK_FRAMES_PER_S).max(1);
 
     let out = &opts.out;
     let mut writer = CsvTrajectoryWriter::create_with_events(
@@ -312,6 +232,8 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         uav: opts.uav,
     };
     let mut report = new_report(&opts, epoch_ns, period_s);
+    report.clock.injected_offset_ms = clock.injected_ms();
+    report.clock.correction_at_start_ms = clock.applied_ms();
     let mut tick: u64 = 0;
     let result: Result<()> = (|| {
         loop {
@@ -321,7 +243,17 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
             }
             let (start, late_s) = pacer.wait(tick);
             let t_now = sim.time_s();
-            inbox.take(&network.inbound, &mut sim, &mut report, &mut received_log)?;
+            if tick.is_multiple_of(sync_every) {
+                clock.exchange(&network.clock_inbound, &network.clock_publisher)?;
+                clock.slew(&mut pacer);
+            }
+            inbox.take(
+                &network.inbound,
+                &clock,
+                &mut sim,
+                &mut report,
+                &mut received_log,
+            )?;
             let vehicle_state = vehicle.as_mut().and_then(|v| {
                 v.link.poll();
                 let s = v.link.state(Instant::now());
@@ -331,6 +263,7 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
                 s
             });
             let going = sim.step(&mut writer)?;
+            record_denial(&mut report.denied, sim.member_denied(), sim.time_s());
             for msg in sim.take_outbox() {
                 publish(&network.publisher, &codec, seq_base, &msg, &mut report)?;
             }
@@ -346,16 +279,8 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
         }
         Ok(())
     })();
-    if let (Some(v), Some(r)) = (vehicle.as_ref(), report.vehicle.as_mut()) {
-        r.messages_received = v.link.received;
-        r.setpoints_sent = v.link.setpoints_sent;
-        r.final_mode = v.link.vehicle_mode().map(|m| m.name().to_string());
-        r.autopilot = v.link.identity.clone();
-        r.home = v.link.home.clone();
-    }
     let summary = sim.summary();
-    report.status = summary.status;
-    report.simulated_s = summary.simulated_s;
+    finish_report(&mut report, vehicle.as_ref(), &clock, &summary);
     let finished = writer.finish();
     received_log.flush()?;
     write_summary_atomic(&out.join("summary.json"), &summary)?;
@@ -365,6 +290,36 @@ pub fn run_agent(opts: AgentOptions, stop: Arc<AtomicBool>) -> Result<AgentRepor
     finished?;
     Ok(report)
 }
+
+/// Fills in what the report learns only at the end: the vehicle link's counters,
+/// the clock's estimates, the run's status and an open denial interval's end.
+fn finish_report(
+    report: &mut AgentReport,
+    vehicle: Option<&Vehicle>,
+    clock: &AgentClock,
+    summary: &skein_sim::Summary,
+) {
+    if let (Some(v), Some(r)) = (vehicle, report.vehicle.as_mut()) {
+        r.messages_received = v.link.received;
+        r.setpoints_sent = v.link.setpoints_sent;
+        r.final_mode = v.link.vehicle_mode().map(|m| m.name().to_string());
+        r.autopilot = v.link.identity.clone();
+        r.home = v.link.home.clone();
+    }
+    if let Some(open) = report.denied.last_mut().filter(|d| d[1].is_nan()) {
+        open[1] = summary.simulated_s;
+    }
+    report.clock.correction_ms = clock.applied_ms();
+    report.clock.frames_sent = clock.sent;
+    report.clock.frames_accepted = clock.accepted;
+    report.clock.frames_rejected = clock.rejected;
+    report.clock.peers = clock.sync().estimates();
+    report.status = summary.status;
+    report.simulated_s = summary.simulated_s;
+}
+
+/// Clock frames per second during the run (50 before the epoch).
+const CLOCK_FRAMES_PER_S: u64 = 10;
 
 /// The MAVLink link to the vehicle the agent flies, if it flies one.
 fn open_vehicle(opts: &AgentOptions) -> Result<Option<Vehicle>> {
@@ -460,6 +415,8 @@ fn new_report(opts: &AgentOptions, epoch_ns: u64, period_s: f64) -> AgentReport 
             address: v.address.clone(),
             ..Default::default()
         }),
+        clock: ClockReport::default(),
+        denied: Vec::new(),
     }
 }
 
@@ -475,6 +432,7 @@ impl Inbox {
     fn take(
         &mut self,
         inbound: &mpsc::Receiver<Inbound>,
+        clock: &AgentClock,
         sim: &mut Simulation,
         report: &mut AgentReport,
         log: &mut impl std::io::Write,
@@ -482,11 +440,8 @@ impl Inbox {
         let t_now = sim.time_s();
         while let Ok(inb) = inbound.try_recv() {
             report.received += 1;
-            let arrived_s = inb
-                .arrived
-                .duration_since(UNIX_EPOCH)
-                .map_or(0.0, |d| d.as_nanos() as f64 * 1e-9)
-                - self.epoch_ns as f64 * 1e-9;
+            // On the formation's time, as the sender's stamp is.
+            let arrived_s = clock.formation_s(inb.arrived, self.epoch_ns);
             let refusal = match self.receiver.accept(&inb.frame) {
                 Err(reject) => crate::refusal::Refusal::Decode(reject),
                 Ok(msg) if msg.header.sender != inb.key_sender => crate::refusal::Refusal::WrongKey,
@@ -633,14 +588,6 @@ fn publish(
     report.first_seq.get_or_insert(wire.header.seq);
     report.last_seq = Some(wire.header.seq);
     Ok(())
-}
-
-/// Writes an agent's runtime.json through a temporary file.
-pub fn write_report(path: &std::path::Path, report: &AgentReport) -> Result<()> {
-    let tmp = path.with_extension("json.tmp");
-    let text = serde_json::to_string_pretty(report)? + "\n";
-    std::fs::write(&tmp, text).with_context(|| format!("{}: cannot write", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))
 }
 
 /// Reads a scenario for an agent, with the command line's overrides.

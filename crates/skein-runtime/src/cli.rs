@@ -78,6 +78,28 @@ struct AgentArgs {
     realtime_priority: Option<i32>,
     #[command(flatten)]
     vehicle: VehicleArgs,
+    /// Fault injection: this agent's host clock reads this many milliseconds off
+    /// (negative: behind). The agents estimate and correct it (docs/runtime.md).
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    clock_offset_ms: f64,
+    #[command(flatten)]
+    link: crate::profile::LinkArgs,
+    /// The formation's certificate authority (PEM): with --tls-cert and
+    /// --tls-key, `quic/` endpoints use mutual TLS, and only peers whose
+    /// certificates it signed can join.
+    #[arg(long, requires_all = ["tls_cert", "tls_key"])]
+    tls_ca: Option<PathBuf>,
+    /// This agent's certificate (PEM; common name `uav-<ID>`).
+    #[arg(long, requires = "tls_ca")]
+    tls_cert: Option<PathBuf>,
+    /// This agent's private key (PEM).
+    #[arg(long, requires = "tls_ca")]
+    tls_key: Option<PathBuf>,
+    /// Enforce the formation's access control (needs TLS): a peer whose
+    /// certificate names UAV i may publish only under UAV i's key expressions and
+    /// subscribe only to what UAV i listens to in the scenario's graph.
+    #[arg(long, requires = "tls_ca")]
+    access_control: bool,
 }
 
 #[derive(clap::Args)]
@@ -158,6 +180,8 @@ struct LaunchArgs {
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
+    #[command(flatten)]
+    link: crate::profile::LinkArgs,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -334,8 +358,20 @@ fn agent_command(args: AgentArgs) -> Result<ExitCode> {
         settle,
         realtime_priority,
         vehicle,
+        clock_offset_ms,
+        link,
+        tls_ca,
+        tls_cert,
+        tls_key,
+        access_control,
     } = args;
-    let sc = load_for_runtime(&scenario, duration, settle)?;
+    let mut sc = load_for_runtime(&scenario, duration, settle)?;
+    link.apply(&mut sc, crate::profile::LinkProfile::Lossy)?;
+    let acl = if access_control {
+        Some(crate::network::formation_acl(&sc.name, &acl_members(&sc)?))
+    } else {
+        None
+    };
     let vehicle = vehicle.options()?;
     let epoch = match (epoch_unix_ns, epoch_from_stdin) {
         (Some(ns), _) => EpochSource::UnixNs(ns),
@@ -362,10 +398,18 @@ fn agent_command(args: AgentArgs) -> Result<ExitCode> {
                 listen,
                 connect,
                 multicast_scouting,
+                tls: match (tls_ca, tls_cert, tls_key) {
+                    (Some(ca), Some(cert), Some(key)) => {
+                        Some(crate::network::TlsFiles { ca, cert, key })
+                    }
+                    _ => None,
+                },
+                access_control: acl,
             },
             epoch,
             realtime_priority,
             vehicle,
+            clock_offset_ns: (clock_offset_ms * 1e6).round() as i64,
         },
         stop_flag(),
     )
@@ -387,6 +431,33 @@ fn agent_command(args: AgentArgs) -> Result<ExitCode> {
     } else {
         ExitCode::from(1)
     })
+}
+
+/// Every UAV's sources and clock peers in the scenario's graph.
+fn acl_members(sc: &skein_sim::Scenario) -> Result<Vec<crate::network::AclMember>> {
+    let sim = skein_sim::Simulation::new(sc.clone()).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let ids: Vec<u32> = sc.uavs.iter().map(|u| u.id).collect();
+    let sources: Vec<Vec<u32>> = ids.iter().map(|&i| sim.sources_of(i)).collect();
+    Ok(ids
+        .iter()
+        .zip(&sources)
+        .map(|(&i, src)| {
+            let mut peers = src.clone();
+            peers.extend(
+                ids.iter()
+                    .zip(&sources)
+                    .filter(|(_, s)| s.contains(&i))
+                    .map(|(&j, _)| j),
+            );
+            peers.sort_unstable();
+            peers.dedup();
+            crate::network::AclMember {
+                uav: i,
+                sources: src.clone(),
+                clock_peers: peers,
+            }
+        })
+        .collect())
 }
 
 fn serve_command(args: ServeArgs) -> Result<ExitCode> {
@@ -473,8 +544,10 @@ fn launch_command(args: LaunchArgs) -> Result<ExitCode> {
         realtime_priority,
         mavlink,
         quiet,
+        link,
     } = args;
-    let sc = load_for_runtime(&scenario, duration, settle)?;
+    let mut sc = load_for_runtime(&scenario, duration, settle)?;
+    link.apply(&mut sc, crate::profile::LinkProfile::Scenario)?;
     let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("{}-launch", sc.name)));
     let opts = LaunchOptions {
         scenario_path: scenario,
@@ -490,6 +563,7 @@ fn launch_command(args: LaunchArgs) -> Result<ExitCode> {
         start_margin_s: start_margin,
         realtime_priority,
         mavlink,
+        agent_args: link.to_args(crate::profile::LinkProfile::Scenario),
     };
     let (summary, report) = launch(&opts, stop_flag())?;
     if !quiet {

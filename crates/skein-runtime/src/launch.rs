@@ -49,6 +49,8 @@ pub struct LaunchOptions {
     /// Serve the UAVs as simulated MAVLink vehicles and have each agent fly its
     /// vehicle through the bridge.
     pub mavlink: bool,
+    /// Further options passed on to every agent (its detection profile).
+    pub agent_args: Vec<String>,
 }
 
 /// Frames seen by the launcher's independent subscriber, per sender.
@@ -196,6 +198,8 @@ impl Monitor {
             listen: vec![listen.to_string()],
             connect: Vec::new(),
             multicast_scouting: opts.multicast_scouting,
+            tls: None,
+            access_control: None,
         };
         let session = zenoh::open(zopts.config()?)
             .wait()
@@ -278,7 +282,8 @@ fn agent_command(
         .arg(key_file)
         .args(["--connect", listen])
         .args(["--listen", "tcp/127.0.0.1:0"])
-        .arg("--epoch-from-stdin");
+        .arg("--epoch-from-stdin")
+        .args(&opts.agent_args);
     if opts.multicast_scouting {
         cmd.arg("--multicast-scouting");
     }

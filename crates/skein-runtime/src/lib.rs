@@ -6,11 +6,15 @@
 
 pub mod agent;
 pub mod cli;
+pub mod clock;
 pub mod keys;
 pub mod launch;
 pub mod merge;
 pub mod network;
+pub mod profile;
 pub mod realtime;
 pub mod refusal;
+pub mod report;
 pub mod stats;
+mod sync;
 pub mod vehicles;

@@ -19,6 +19,17 @@ impl Pacer {
         }
     }
 
+    /// Moves every later tick by `delta_ns` (negative: earlier): how a clock
+    /// correction found during the run is slewed in.
+    pub fn shift(&mut self, delta_ns: i64) {
+        let d = Duration::from_nanos(delta_ns.unsigned_abs());
+        self.epoch = if delta_ns >= 0 {
+            self.epoch + d
+        } else {
+            self.epoch.checked_sub(d).unwrap_or(self.epoch)
+        };
+    }
+
     /// Sleeps until tick `tick` is due (not at all when it is late: late ticks
     /// run at once, none is skipped). Returns when it started and how late [s].
     pub fn wait(&self, tick: u64) -> (Instant, f64) {

@@ -177,6 +177,8 @@ fn forged_tampered_and_replayed_frames_are_rejected() {
             listen: Vec::new(),
             connect: vec![ep],
             multicast_scouting: false,
+            tls: None,
+            access_control: None,
         };
         let session = zenoh::open(opts.config().unwrap()).wait().unwrap();
         let captured = std::sync::Arc::new(Mutex::new(Vec::<Vec<u8>>::new()));

@@ -549,6 +549,11 @@ pub struct FormationSummary {
     /// The least damping of the formation loop through the inner loop's lag over
     /// λ(M) (what the design check holds to 0.1; docs/robustness.md).
     pub min_damping: Option<f64>,
+    /// The least damping of the whole loop: the inner lag, the observer with its
+    /// input, the disturbance cancellation and the consensus (what the design check
+    /// holds to 0.1 for either observer input; docs/robustness.md).
+    #[serde(default)]
+    pub min_damping_full_loop: Option<f64>,
 }
 
 /// The contents of summary.json.

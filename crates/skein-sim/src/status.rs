@@ -10,6 +10,15 @@ use std::fmt;
 pub const DIVERGED_POSITION_M: f64 = 1.0e5;
 pub const DIVERGED_SPEED_MPS: f64 = 500.0;
 
+/// A simulated UAV this many times further from its slot than any UAV started
+/// (or lands, on a scripted departure; at least [`DIVERGED_ERROR_MIN_M`]) ends the
+/// run diverged, unless the
+/// scenario sets `sim.divergence_error_m`: a formation that converges never gets
+/// further from its slots than it started (the shipped files peak at their
+/// initial error; avoidance detours stay under 5 m).
+pub const DIVERGED_ERROR_FACTOR: f64 = 3.0;
+pub const DIVERGED_ERROR_MIN_M: f64 = 20.0;
+
 /// The `status` of a run in summary.json and everywhere after the engine: the
 /// engine's own outcomes and the two the distributed launcher adds. Serialised
 /// with the names summary.json has always used.
@@ -145,12 +154,57 @@ pub enum DivergedBecause {
         position_m: f64,
         speed_mps: f64,
     },
+    /// The UAV's distance from its slot passed the run's divergence bound.
+    FormationError {
+        error_m: f64,
+        bound: DivergenceBound,
+    },
+}
+
+/// How far from its slot a simulated UAV may get before the run ends diverged.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DivergenceBound {
+    /// `sim.divergence_error_m`.
+    Set { bound_m: f64 },
+    /// [`DIVERGED_ERROR_FACTOR`] × the largest distance from a slot the scenario
+    /// asks for (a start; a departure's landing below its slot), at least
+    /// [`DIVERGED_ERROR_MIN_M`].
+    FromStart { initial_error_m: f64 },
+}
+
+impl DivergenceBound {
+    pub fn bound_m(&self) -> f64 {
+        match *self {
+            DivergenceBound::Set { bound_m } => bound_m,
+            DivergenceBound::FromStart { initial_error_m } => {
+                (DIVERGED_ERROR_FACTOR * initial_error_m).max(DIVERGED_ERROR_MIN_M)
+            }
+        }
+    }
+}
+
+impl fmt::Display for DivergenceBound {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            DivergenceBound::Set { bound_m } => {
+                write!(f, "the bound sim.divergence_error_m = {bound_m} m")
+            }
+            DivergenceBound::FromStart { initial_error_m } => write!(
+                f,
+                "the divergence bound {:.2} m ({DIVERGED_ERROR_FACTOR} × the largest distance from a slot the scenario starts or lands at, {initial_error_m:.2} m, at least {DIVERGED_ERROR_MIN_M} m; sim.divergence_error_m sets another)",
+                self.bound_m()
+            ),
+        }
+    }
 }
 
 impl fmt::Display for DivergedBecause {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             DivergedBecause::NonFinite => f.write_str("non-finite state"),
+            DivergedBecause::FormationError { error_m, bound } => {
+                write!(f, "{error_m:.2} m from its slot, past {bound}")
+            }
             DivergedBecause::RanAway {
                 position_m,
                 speed_mps,

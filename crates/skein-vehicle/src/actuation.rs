@@ -18,7 +18,7 @@
 
 use crate::inner::{motor_lag_s, MOTOR_POLE_RATIO};
 use crate::params::VehicleParams;
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{DMatrix, Matrix3, Matrix5, Vector3, Vector5, Vector6};
 use skein_math::lti::{zoh_discretize, LtiError};
 
 /// The inner loop's design, as the outer loop sees it.
@@ -58,25 +58,10 @@ pub struct RealisedAccelModel {
 impl RealisedAccelModel {
     /// The model at control step `dt_s`, at rest (zero acceleration realised).
     pub fn new(lag: &ActuationLag, dt_s: f64) -> Result<Self, LtiError> {
-        let (wn, z, tau) = (
-            lag.attitude_natural_freq_radps,
-            lag.attitude_damping_ratio,
-            lag.motor_lag_s,
-        );
-        if !(wn > 0.0 && z > 0.0 && tau > 0.0 && dt_s > 0.0)
-            || !(wn.is_finite() && z.is_finite() && tau.is_finite() && dt_s.is_finite())
-        {
-            return Err(LtiError::Shape(format!(
-                "actuation model needs positive finite ω_n, ζ, τ and dt (got {wn}, {z}, {tau}, {dt_s})"
-            )));
-        }
-        let p = MOTOR_POLE_RATIO / tau;
-        // s³ + a2 s² + a1 s + a0, numerator a0 (unit gain at DC).
-        let (a2, a1, a0) = (2.0 * z * wn + p, wn * wn + 2.0 * z * wn * p, wn * wn * p);
-        let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -a0, -a1, -a2]);
-        let b = DMatrix::from_row_slice(3, 1, &[0.0, 0.0, 1.0]);
+        check_step(dt_s)?;
+        let (a, b, a0) = horizontal_loop(lag)?;
         let (ad, bd) = zoh_discretize(&a, &b, dt_s)?;
-        let a_v = (-dt_s / tau).exp();
+        let a_v = (-dt_s / lag.motor_lag_s).exp();
         Ok(Self {
             a_h: Matrix3::from_iterator(ad.iter().copied()),
             b_h: Vector3::new(bd[0], bd[1], bd[2]),
@@ -86,6 +71,21 @@ impl RealisedAccelModel {
             x_h: [Vector3::zeros(); 2],
             x_v: 0.0,
         })
+    }
+
+    /// What is left of the response to past commands once `accel_cmd_mps2` is held
+    /// from now on: the state minus its steady state for that command. It decays to
+    /// zero; [`TransientPropagator`] says what it does to position and velocity.
+    pub fn transient(&self, accel_cmd_mps2: &Vector3<f64>) -> LagTransient {
+        let a0 = self.c_h.x;
+        let mut horizontal = self.x_h;
+        for (axis, x) in horizontal.iter_mut().enumerate() {
+            x.x -= accel_cmd_mps2[axis] / a0;
+        }
+        LagTransient {
+            horizontal,
+            vertical: self.x_v - accel_cmd_mps2.z,
+        }
     }
 
     /// The acceleration realised now (before this step's command acts).
@@ -116,6 +116,154 @@ impl RealisedAccelModel {
             *x = Vector3::new(accel_mps2[axis] / a0, 0.0, 0.0);
         }
         self.x_v = accel_mps2.z;
+    }
+}
+
+fn check_step(dt_s: f64) -> Result<(), LtiError> {
+    if dt_s > 0.0 && dt_s.is_finite() {
+        Ok(())
+    } else {
+        Err(LtiError::Shape(format!(
+            "actuation model needs a positive finite step (got {dt_s})"
+        )))
+    }
+}
+
+/// The horizontal loop `G(s)` in controllable canonical form (`A`, `B`) and its DC
+/// numerator `a0` (the output is `a0 x₁`), checked.
+fn horizontal_loop(lag: &ActuationLag) -> Result<(DMatrix<f64>, DMatrix<f64>, f64), LtiError> {
+    let (wn, z, tau) = (
+        lag.attitude_natural_freq_radps,
+        lag.attitude_damping_ratio,
+        lag.motor_lag_s,
+    );
+    if ![wn, z, tau].iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(LtiError::Shape(format!(
+            "actuation model needs positive finite ω_n, ζ and τ (got {wn}, {z}, {tau})"
+        )));
+    }
+    let p = MOTOR_POLE_RATIO / tau;
+    // s³ + a2 s² + a1 s + a0, numerator a0 (unit gain at DC).
+    let (a2, a1, a0) = (2.0 * z * wn + p, wn * wn + 2.0 * z * wn * p, wn * wn * p);
+    let a = DMatrix::from_row_slice(3, 3, &[0.0, 1.0, 0.0, 0.0, 0.0, 1.0, -a0, -a1, -a2]);
+    let b = DMatrix::from_row_slice(3, 1, &[0.0, 0.0, 1.0]);
+    Ok((a, b, a0))
+}
+
+/// The part of the inner loop's state a held command has not yet settled
+/// ([`RealisedAccelModel::transient`]): per horizontal axis the canonical state
+/// minus its steady state, vertically the realised minus the commanded
+/// acceleration. Linear: transients of several UAVs add.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LagTransient {
+    pub horizontal: [Vector3<f64>; 2],
+    pub vertical: f64,
+}
+
+impl LagTransient {
+    /// `k · self`.
+    pub fn scaled(&self, k: f64) -> Self {
+        Self {
+            horizontal: [self.horizontal[0] * k, self.horizontal[1] * k],
+            vertical: self.vertical * k,
+        }
+    }
+}
+
+/// A transient together with what it has added to position and velocity since it
+/// was taken (a double integrator driven by the transient's acceleration).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TransientState {
+    /// Per horizontal axis `[p, v, x₁, x₂, x₃]`.
+    horizontal: [Vector5<f64>; 2],
+    /// `[p, v, a]`.
+    vertical: Vector3<f64>,
+}
+
+impl TransientState {
+    /// Position then velocity added so far (world x, y, z).
+    pub fn position_velocity(&self) -> Vector6<f64> {
+        let [x, y] = self.horizontal;
+        let v = self.vertical;
+        Vector6::new(x[0], y[0], v[0], x[1], y[1], v[1])
+    }
+
+    /// What is left of the transient.
+    pub fn remaining(&self) -> LagTransient {
+        let [x, y] = self.horizontal;
+        LagTransient {
+            horizontal: [x.fixed_rows::<3>(2).into(), y.fixed_rows::<3>(2).into()],
+            vertical: self.vertical[2],
+        }
+    }
+}
+
+/// How a [`LagTransient`] moves a UAV: `ṗ = v`, `v̇ = a`, the realised acceleration
+/// `a` the transient's own decay (`ẋ = A x`, `a = a0 x₁` horizontally; `ȧ = −a/τ`
+/// vertically), integrated exactly, one control step at a time. What
+/// the formation law's self-trigger adds to its double-integrator prediction so
+/// that it propagates through the inner loop (docs/control.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransientPropagator {
+    step_h: Matrix5<f64>,
+    step_v: Matrix3<f64>,
+}
+
+impl TransientPropagator {
+    pub fn new(lag: &ActuationLag, dt_s: f64) -> Result<Self, LtiError> {
+        check_step(dt_s)?;
+        let (a, _, a0) = horizontal_loop(lag)?;
+        let mut cont_h = DMatrix::<f64>::zeros(5, 5);
+        cont_h[(0, 1)] = 1.0;
+        cont_h[(1, 2)] = a0;
+        cont_h.view_mut((2, 2), (3, 3)).copy_from(&a);
+        let cont_v = DMatrix::from_row_slice(
+            3,
+            3,
+            &[
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+                0.0,
+                -1.0 / lag.motor_lag_s,
+            ],
+        );
+        let (h, _) = zoh_discretize(&cont_h, &DMatrix::zeros(5, 1), dt_s)?;
+        let (v, _) = zoh_discretize(&cont_v, &DMatrix::zeros(3, 1), dt_s)?;
+        Ok(Self {
+            step_h: Matrix5::from_iterator(h.iter().copied()),
+            step_v: Matrix3::from_iterator(v.iter().copied()),
+        })
+    }
+
+    /// The transient `e` as taken, nothing added yet.
+    pub fn start(e: &LagTransient) -> TransientState {
+        let h = |x: &Vector3<f64>| Vector5::new(0.0, 0.0, x.x, x.y, x.z);
+        TransientState {
+            horizontal: [h(&e.horizontal[0]), h(&e.horizontal[1])],
+            vertical: Vector3::new(0.0, 0.0, e.vertical),
+        }
+    }
+
+    /// One control step on.
+    pub fn advance(&self, st: &mut TransientState) {
+        for x in &mut st.horizontal {
+            *x = self.step_h * *x;
+        }
+        st.vertical = self.step_v * st.vertical;
+    }
+
+    /// `e` after `steps` control steps.
+    pub fn after_steps(&self, e: &LagTransient, steps: usize) -> TransientState {
+        let mut st = Self::start(e);
+        for _ in 0..steps {
+            self.advance(&mut st);
+        }
+        st
     }
 }
 
@@ -180,6 +328,88 @@ mod tests {
             m.step(&Vector3::new(0.0, 0.0, 1.0));
         }
         assert!((m.realised_mps2().z - (1.0 - (-1.0_f64).exp())).abs() < 1e-2);
+    }
+
+    /// A model driven by a varying command, then one held: what it realises and
+    /// where it takes a double integrator, against the transient's prediction. The
+    /// reference integrates the model's own steps at 10 µs (trapezoid), not the
+    /// propagator's matrix exponential.
+    #[test]
+    fn the_transient_predicts_the_held_commands_response() {
+        for preset in Preset::ALL {
+            let lag = ActuationLag::of_vehicle(&preset.params());
+            let fine = 1e-5;
+            let mut m = RealisedAccelModel::new(&lag, fine).unwrap();
+            for k in 0..20_000 {
+                let t = k as f64 * fine;
+                m.step(&Vector3::new((7.0 * t).sin(), 0.5 - t, (3.0 * t).cos()));
+            }
+            let cmd = Vector3::new(0.3, -0.2, 0.1);
+            let e = m.transient(&cmd);
+            let prop = TransientPropagator::new(&lag, 1e-3).unwrap();
+            let (mut pos, mut vel) = (Vector3::zeros(), Vector3::zeros());
+            let horizon_s = 0.4;
+            for _ in 0..(horizon_s / fine).round() as usize {
+                let a = m.step(&cmd);
+                pos += vel * fine + a * (0.5 * fine * fine);
+                vel += a * fine;
+            }
+            let st = prop.after_steps(&e, (horizon_s / 1e-3).round() as usize);
+            let pv = st.position_velocity();
+            let want_p = pos - cmd * (0.5 * horizon_s * horizon_s);
+            let want_v = vel - cmd * horizon_s;
+            let got_p = Vector3::new(pv[0], pv[1], pv[2]);
+            let got_v = Vector3::new(pv[3], pv[4], pv[5]);
+            assert!(
+                (got_p - want_p).norm() < 1e-6,
+                "{preset:?}: {got_p} vs {want_p}"
+            );
+            assert!(
+                (got_v - want_v).norm() < 1e-6,
+                "{preset:?}: {got_v} vs {want_v}"
+            );
+            // What is left, added to the command, is what the model realises now.
+            let left = st.remaining();
+            let a0 = m.c_h.x;
+            let realised = Vector3::new(
+                cmd.x + a0 * left.horizontal[0].x,
+                cmd.y + a0 * left.horizontal[1].x,
+                cmd.z + left.vertical,
+            );
+            assert!((realised - m.realised_mps2()).norm() < 1e-9, "{preset:?}");
+            assert!(
+                pv.norm() > 1e-4,
+                "{preset:?}: the case must exercise the lag"
+            );
+        }
+    }
+
+    #[test]
+    fn transients_add_and_decay() {
+        let lag = ActuationLag::of_vehicle(&Preset::M300.params());
+        let prop = TransientPropagator::new(&lag, 1e-3).unwrap();
+        let e1 = LagTransient {
+            horizontal: [Vector3::new(0.1, -0.3, 2.0), Vector3::new(0.05, 0.0, -1.0)],
+            vertical: 0.2,
+        };
+        let e2 = LagTransient {
+            horizontal: [Vector3::new(-0.2, 0.1, 0.5), Vector3::new(0.0, 0.4, 0.3)],
+            vertical: -0.1,
+        };
+        let sum = LagTransient {
+            horizontal: [
+                e1.horizontal[0] + e2.scaled(-2.0).horizontal[0],
+                e1.horizontal[1] + e2.scaled(-2.0).horizontal[1],
+            ],
+            vertical: e1.vertical - 2.0 * e2.vertical,
+        };
+        let at = |e: &LagTransient| prop.after_steps(e, 250).position_velocity();
+        let parts = at(&e1) - at(&e2) * 2.0;
+        assert!((at(&sum) - parts).norm() < 1e-12 * parts.norm().max(1.0));
+        // It decays: nothing left after a few seconds.
+        let late = prop.after_steps(&e1, 5000).remaining();
+        let left = late.horizontal[0].norm() + late.horizontal[1].norm() + late.vertical.abs();
+        assert!(left < 1e-9, "{late:?}");
     }
 
     #[test]

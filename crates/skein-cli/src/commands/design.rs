@@ -73,6 +73,7 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "outer_fastest_mode_radps": margins.consensus_fastest_mode_radps,
         "separation_ratio": margins.separation_ratio,
         "min_damping": margins.min_damping,
+        "min_damping_full_loop": margins.min_damping_full_loop,
         "min_damping_margin": skein_formation::design::MIN_DAMPING,
         "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
         "inner_to_observer_ratio": margins.inner_to_observer_ratio,

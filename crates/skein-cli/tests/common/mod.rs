@@ -31,3 +31,8 @@ pub fn run_to(dir: &Path, file: &Path, extra: &[&str]) -> std::process::Output {
         .output()
         .unwrap()
 }
+
+/// A JSON file the run wrote (summary.json, aggregate.json, compare.json).
+pub fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}

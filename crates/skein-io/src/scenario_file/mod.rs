@@ -262,6 +262,7 @@ fn build_sim(s: &RawSim) -> SimConfig {
         settle_s: s.settle_s.unwrap_or(defaults.settle_s),
         gravity_mps2: s.gravity_mps2.unwrap_or(defaults.gravity_mps2),
         log_uavs: s.log_uavs.clone(),
+        divergence_error_m: s.divergence_error_m,
     }
 }
 

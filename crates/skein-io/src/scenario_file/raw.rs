@@ -132,6 +132,7 @@ pub(super) struct RawAttack {
     pub(super) links: Option<Vec<[u32; 2]>>,
     pub(super) estimator: Option<RawEstimator>,
     pub(super) detection_margin_s: Option<f64>,
+    pub(super) detection_misses: Option<u32>,
     pub(super) recovery_bound_m: Option<f64>,
     pub(super) neighbour_timeout_s: Option<f64>,
 }
@@ -215,6 +216,7 @@ pub(super) struct RawSim {
     pub(super) settle_s: Option<f64>,
     pub(super) gravity_mps2: Option<f64>,
     pub(super) log_uavs: Option<Vec<u32>>,
+    pub(super) divergence_error_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

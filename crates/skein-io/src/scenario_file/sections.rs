@@ -201,6 +201,7 @@ pub(super) fn build_attack(
         detection_margin_s: raw
             .detection_margin_s
             .unwrap_or(defaults.detection_margin_s),
+        detection_misses: raw.detection_misses.unwrap_or(defaults.detection_misses),
         recovery_bound_m: raw.recovery_bound_m.unwrap_or(defaults.recovery_bound_m),
         neighbour_timeout_s: raw
             .neighbour_timeout_s

@@ -17,6 +17,7 @@ use crate::scenario::{
     DesignMargins, MarginShortfall, PlantKind, Scenario, ScenarioError, UavSpec,
 };
 use crate::sensor::DelayLine;
+use crate::status::DivergenceBound;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::avoid::AccelLimits;
 use skein_avoid::{AvoidanceMethod, Avoider};
@@ -114,9 +115,32 @@ impl Simulation {
             Airframe::Quadrotor { plant, .. } => Some(BatchPlant::new(plant.clone())),
             _ => None,
         });
+        let divergence = match scenario.sim.divergence_error_m {
+            Some(bound_m) => DivergenceBound::Set { bound_m },
+            None => {
+                // The largest distance from a slot the scenario itself asks for: a
+                // UAV's start, and a departing UAV's landing below its slot.
+                let leader = scenario.leader.sample(0.0).position_m;
+                let start = scenario
+                    .uavs
+                    .iter()
+                    .map(|u| (u.start_m - leader - u.offset_m).norm());
+                let landings = scenario
+                    .attack
+                    .departures
+                    .iter()
+                    .filter_map(|&(id, t0, _)| {
+                        let u = scenario.uavs.iter().find(|u| u.id == id)?;
+                        Some((scenario.leader.sample(t0).position_m + u.offset_m).z.abs())
+                    });
+                let initial_error_m = start.chain(landings).fold(0.0, f64::max);
+                DivergenceBound::FromStart { initial_error_m }
+            }
+        };
         Ok(Self {
             batch,
             single_plant: false,
+            divergence,
             checks_geometry: scenario.uavs.len() > 1 || !map.is_empty(),
             map,
             body_radius_m: true_vehicle.body_radius_m,
@@ -182,8 +206,9 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
     let margins = DesignMargins::of(scenario, design);
     let bw = margins.vehicle_inner_bandwidth_radps;
     match margins.shortfall() {
-        Some(MarginShortfall::Damping { damping }) => warnings.push(format!(
-            "the formation loop through the {bw:.2} rad/s inner loop has damping {damping:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)"
+        Some(MarginShortfall::Damping { damping, .. }) => warnings.push(format!(
+            "the formation loop through the {bw:.2} rad/s inner loop (observer input {}) has damping {damping:.3}, below the margin {MIN_DAMPING} (allow_fast_design = true)",
+            scenario.controller.formation.observer_input.name()
         )),
         Some(MarginShortfall::ObserverSeparation { ratio }) => warnings.push(format!(
             "observer_omega_rad_s {} against the {bw:.2} rad/s inner loop: ratio {ratio:.2} below the margin {OBSERVER_SEPARATION_MARGIN} (allow_fast_design = true)",
@@ -491,6 +516,7 @@ fn formation_runtime(
         inner_bandwidth_radps: margins.plant_inner_bandwidth_radps(),
         separation_ratio: margins.plant_separation_ratio(),
         min_damping: margins.min_damping,
+        min_damping_full_loop: margins.min_damping_full_loop,
         graph,
     }
 }

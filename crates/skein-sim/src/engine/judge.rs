@@ -3,9 +3,10 @@
 //! denial belongs to an attack, and true geometry (bodies against obstacles and
 //! each other). None of it feeds back into the controllers.
 
-use super::uav::Uav;
+use super::uav::{Airframe, Uav};
 use super::{FormationRuntime, Simulation};
-use crate::status::{describe_obstacle, CollisionWith, RunStatus};
+use crate::status::{describe_obstacle, CollisionWith, DivergedBecause, RunStatus};
+use crate::vehicle_link::VehicleMode;
 use nalgebra::{Vector3, Vector6};
 
 /// Above this many UAVs, the smallest separation is only measured between UAVs
@@ -116,6 +117,31 @@ impl Simulation {
     }
 
     /// True geometry after a plant step: bodies against obstacles and each other.
+    /// A simulated UAV further from its slot than the divergence bound at the
+    /// newest metric sample. Only a UAV the scenario's own controller has flown
+    /// throughout is judged: not an external vehicle (the caller flies it), nor
+    /// one a ground station has put in another mode (`skein serve`: a mission or
+    /// offboard flight goes where it is told, not to the slot).
+    pub(super) fn divergence_check(&mut self, t_s: f64) -> Option<RunStatus> {
+        let bound_m = self.divergence.bound_m();
+        for a in &mut self.uavs {
+            a.track.judged_for_divergence &= a.link.mode == VehicleMode::Auto
+                && !matches!(a.airframe, Airframe::External { .. });
+        }
+        self.uavs
+            .iter()
+            .filter(|a| a.track.judged_for_divergence)
+            .find(|a| a.track.slot_error_m > bound_m)
+            .map(|a| RunStatus::Diverged {
+                uav: a.id,
+                t_s,
+                reason: DivergedBecause::FormationError {
+                    error_m: a.track.slot_error_m,
+                    bound: self.divergence,
+                },
+            })
+    }
+
     pub(super) fn geometry_check(&mut self, t_s: f64) -> Option<RunStatus> {
         if self.broadphase.stale(t_s) {
             self.rebuild_broadphase(t_s);

@@ -276,6 +276,12 @@ impl Simulation {
     pub fn member_lost_leader(&self) -> bool {
         self.fleet.member_node().is_some() && self.uavs[0].outer.has_lost_leader()
     }
+
+    /// Member mode: whether the UAV's law considers itself cut off now (Eq 11's τ
+    /// as it sees it).
+    pub fn member_denied(&self) -> bool {
+        self.fleet.member_node().is_some() && self.uavs[0].outer.is_denied()
+    }
 }
 
 #[cfg(test)]

@@ -71,6 +71,8 @@ pub struct Simulation {
     broadphase: Broadphase,
     /// More than one UAV or any obstacle: check true geometry every plant step.
     checks_geometry: bool,
+    /// How far from its slot a simulated UAV may get before the run ends diverged.
+    divergence: crate::status::DivergenceBound,
     goal_m: Vector3<f64>,
     /// Which UAVs are flown here and where their broadcasts go.
     fleet: Fleet,
@@ -122,6 +124,7 @@ struct FormationRuntime {
     inner_bandwidth_radps: Option<f64>,
     separation_ratio: Option<f64>,
     min_damping: Option<f64>,
+    min_damping_full_loop: Option<f64>,
 }
 
 impl Simulation {
@@ -215,6 +218,9 @@ impl Simulation {
             self.control();
             self.flush_events(recorder)?;
             self.metrics_and_log(recorder, tick.is_multiple_of(self.clock.log_div))?;
+            if self.status.is_none() {
+                self.status = self.divergence_check(self.time_s());
+            }
         }
         Ok(true)
     }

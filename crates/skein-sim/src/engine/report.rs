@@ -152,6 +152,7 @@ impl Simulation {
             inner_bandwidth_radps: f.inner_bandwidth_radps,
             separation_ratio: f.separation_ratio,
             min_damping: f.min_damping,
+            min_damping_full_loop: f.min_damping_full_loop,
         }
     }
 
@@ -254,6 +255,7 @@ fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
     let (t, av) = (cx.t_s, cx.avoidance);
     let p = a.airframe.position();
     let error = (p - cx.leader_position_m - a.offset_m).norm();
+    a.track.slot_error_m = error;
     if av.reported() {
         let tr = &mut a.track;
         tr.above_reform_now = error > av.reform_error_m;

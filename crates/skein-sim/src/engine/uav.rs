@@ -194,6 +194,11 @@ pub(super) struct AvoidTrack {
     pub(super) infeasible_steps: u64,
     pub(super) goal_time_s: Option<f64>,
     pub(super) goal_error_m: f64,
+    /// The distance from the slot at the newest metric sample.
+    pub(super) slot_error_m: f64,
+    /// Flown by the scenario's own controller throughout so far (the divergence
+    /// bound applies).
+    pub(super) judged_for_divergence: bool,
 }
 
 impl AvoidTrack {
@@ -209,6 +214,8 @@ impl AvoidTrack {
             infeasible_steps: 0,
             goal_time_s: None,
             goal_error_m: f64::INFINITY,
+            slot_error_m: 0.0,
+            judged_for_divergence: true,
         }
     }
 

@@ -5,6 +5,7 @@
 
 // [attack]
 pub const ATTACK_DETECTION_MARGIN_S: &str = "attack.detection_margin_s";
+pub const ATTACK_DETECTION_MISSES: &str = "attack.detection_misses";
 pub const ATTACK_LINKS: &str = "attack.links";
 pub const ATTACK_NEIGHBOUR_TIMEOUT_S: &str = "attack.neighbour_timeout_s";
 pub const ATTACK_RECOVERY_BOUND_M: &str = "attack.recovery_bound_m";
@@ -26,6 +27,7 @@ pub const CONTROLLER_MAX_INTEGRAL_MPS2: &str = "controller.max_integral_mps2";
 pub const CONTROLLER_MAX_INTERVAL_S: &str = "controller.max_interval_s";
 pub const CONTROLLER_MIN_DWELL_S: &str = "controller.min_dwell_s";
 pub const CONTROLLER_OBSERVER_BANDWIDTH_RADPS: &str = "controller.observer_bandwidth_radps";
+pub const CONTROLLER_OBSERVER_INPUT: &str = "controller.observer_input";
 pub const CONTROLLER_OBSERVER_OMEGA_RAD_S: &str = "controller.observer_omega_rad_s";
 pub const CONTROLLER_PERIODIC_RATE_HZ: &str = "controller.periodic_rate_hz";
 pub const CONTROLLER_POS_P_XY_PER_S: &str = "controller.pos_p_xy_per_s";
@@ -65,6 +67,7 @@ pub const NETWORK_TOPOLOGY: &str = "network.topology";
 
 // [sim]
 pub const SIM_CONTROL_RATE_HZ: &str = "sim.control_rate_hz";
+pub const SIM_DIVERGENCE_ERROR_M: &str = "sim.divergence_error_m";
 pub const SIM_GRAVITY_MPS2: &str = "sim.gravity_mps2";
 pub const SIM_INNER_RATE_HZ: &str = "sim.inner_rate_hz";
 pub const SIM_LOG_RATE_HZ: &str = "sim.log_rate_hz";
@@ -78,8 +81,9 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 52] = [
+pub const ALL: [&str; 55] = [
     ATTACK_DETECTION_MARGIN_S,
+    ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
     ATTACK_NEIGHBOUR_TIMEOUT_S,
     ATTACK_RECOVERY_BOUND_M,
@@ -95,6 +99,7 @@ pub const ALL: [&str; 52] = [
     CONTROLLER_MAX_INTERVAL_S,
     CONTROLLER_MIN_DWELL_S,
     CONTROLLER_OBSERVER_BANDWIDTH_RADPS,
+    CONTROLLER_OBSERVER_INPUT,
     CONTROLLER_OBSERVER_OMEGA_RAD_S,
     CONTROLLER_PERIODIC_RATE_HZ,
     CONTROLLER_POS_P_XY_PER_S,
@@ -124,6 +129,7 @@ pub const ALL: [&str; 52] = [
     NETWORK_MEAN_DEGREE,
     NETWORK_TOPOLOGY,
     SIM_CONTROL_RATE_HZ,
+    SIM_DIVERGENCE_ERROR_M,
     SIM_GRAVITY_MPS2,
     SIM_INNER_RATE_HZ,
     SIM_LOG_RATE_HZ,

@@ -25,6 +25,11 @@ pub struct DesignMargins {
     /// The least damping of the formation loop through the inner loop's lag (on
     /// the quadrotor plant only).
     pub min_damping: Option<f64>,
+    /// The least damping of the whole loop (the vehicle behind its inner lag, the
+    /// observer with the scenario's input, the disturbance cancellation and the
+    /// consensus feedback; [`FormationDesign::min_damping_full_loop`]), on the
+    /// quadrotor plant only.
+    pub min_damping_full_loop: Option<f64>,
     /// The vehicle's inner-loop bandwidth over `observer_omega_rad_s`.
     pub inner_to_observer_ratio: f64,
     /// What the observer is propagated with: it decides which margin applies.
@@ -36,9 +41,13 @@ pub struct DesignMargins {
 /// The margin a design falls short of.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MarginShortfall {
-    /// Realised-input observer: the formation loop's damping through the inner
-    /// lag is below [`MIN_DAMPING`].
-    Damping { damping: f64 },
+    /// The whole loop's damping (the inner lag, the observer with its input, the
+    /// consensus) is below [`MIN_DAMPING`]. `realised_would_fly`: with the
+    /// commanded input, whether the realised one would keep the margin.
+    Damping {
+        damping: f64,
+        realised_would_fly: bool,
+    },
     /// Commanded-input observer: the inner loop is less than
     /// [`OBSERVER_SEPARATION_MARGIN`] times faster than the observer.
     ObserverSeparation { ratio: f64 },
@@ -56,6 +65,7 @@ impl DesignMargins {
             min_damping: scenario
                 .actuation_lag()
                 .and_then(|lag| design.min_damping_with_lag(&lag)),
+            min_damping_full_loop: scenario.loop_model().and_then(|m| m.min_damping(design)),
             inner_to_observer_ratio: bw / design.gains.observer_omega_radps,
             observer_input: scenario.controller.formation.observer_input,
             applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::FORMATION,
@@ -68,16 +78,20 @@ impl DesignMargins {
         if !self.applies {
             return None;
         }
-        match self.observer_input {
-            ObserverInput::Realised => self
-                .min_damping
-                .filter(|z| *z < MIN_DAMPING)
-                .map(|damping| MarginShortfall::Damping { damping }),
-            ObserverInput::Commanded => (self.inner_to_observer_ratio < OBSERVER_SEPARATION_MARGIN)
-                .then_some(MarginShortfall::ObserverSeparation {
-                    ratio: self.inner_to_observer_ratio,
-                }),
+        if self.observer_input == ObserverInput::Commanded
+            && self.inner_to_observer_ratio < OBSERVER_SEPARATION_MARGIN
+        {
+            return Some(MarginShortfall::ObserverSeparation {
+                ratio: self.inner_to_observer_ratio,
+            });
         }
+        self.min_damping_full_loop
+            .filter(|z| *z < MIN_DAMPING)
+            .map(|damping| MarginShortfall::Damping {
+                damping,
+                realised_would_fly: self.observer_input == ObserverInput::Commanded
+                    && self.min_damping.is_some_and(|z| z >= MIN_DAMPING),
+            })
     }
 
     /// The separation ratio as the summary reports it: only where the plant has

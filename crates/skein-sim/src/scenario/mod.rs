@@ -10,7 +10,7 @@ pub use margins::{DesignMargins, MarginShortfall};
 pub use validate::ValidatedParts;
 
 use nalgebra::Vector3;
-use skein_formation::design::{choose_gains, FormationDesign, GainChoice};
+use skein_formation::design::{choose_gains, FormationDesign, GainChoice, LoopModel};
 use skein_formation::{FormationGains, Graph, TriggerConfig};
 use skein_math::STANDARD_GRAVITY_MPS2;
 use skein_traj::Trajectory;
@@ -53,6 +53,9 @@ pub struct SimConfig {
     pub gravity_mps2: f64,
     /// Log only these UAVs to trajectory.csv (None: all). Metrics cover every UAV.
     pub log_uavs: Option<Vec<u32>>,
+    /// A simulated UAV further than this from its slot ends the run diverged
+    /// (None: [`crate::status::DivergenceBound::FromStart`]).
+    pub divergence_error_m: Option<f64>,
 }
 
 impl Default for SimConfig {
@@ -66,6 +69,7 @@ impl Default for SimConfig {
             settle_s: 0.0,
             gravity_mps2: STANDARD_GRAVITY_MPS2,
             log_uavs: None,
+            divergence_error_m: None,
         }
     }
 }
@@ -201,6 +205,14 @@ pub enum ObserverInput {
 }
 
 impl ObserverInput {
+    /// The same, for the loop analysis of [`skein_formation::design`].
+    pub fn loop_observer(self) -> skein_formation::design::LoopObserver {
+        match self {
+            ObserverInput::Realised => skein_formation::design::LoopObserver::Realised,
+            ObserverInput::Commanded => skein_formation::design::LoopObserver::Commanded,
+        }
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             ObserverInput::Realised => "realised",
@@ -287,6 +299,9 @@ pub struct AttackSpec {
     pub estimator: skein_formation::agent::DenialEstimator,
     /// How long past a neighbour's promised message a UAV waits before it switches.
     pub detection_margin_s: f64,
+    /// How many promised messages in a row may be missing before a UAV switches
+    /// (1: the first; more ride out a lossy link at `max_interval_s` each).
+    pub detection_misses: u32,
     /// Formation error under which a UAV counts as recovered after the last attack.
     pub recovery_bound_m: f64,
     /// A neighbour silent this long past its promise is dropped from the consensus.
@@ -305,6 +320,7 @@ impl Default for AttackSpec {
             links: None,
             estimator: skein_formation::agent::DenialEstimator::Predictive,
             detection_margin_s: 0.02,
+            detection_misses: 1,
             recovery_bound_m: 0.05,
             neighbour_timeout_s: 1.0,
             silences: Vec::new(),
@@ -498,6 +514,17 @@ impl Scenario {
 
     /// The inner loop's design as the formation sees it (None on the analysis
     /// model, which realises a command at once).
+    /// The vehicle's side of the formation loop, as the design is checked on it
+    /// (None on the analysis model).
+    pub fn loop_model(&self) -> Option<LoopModel> {
+        let f = &self.controller.formation;
+        self.actuation_lag().map(|lag| LoopModel {
+            lag,
+            observer: f.observer_input.loop_observer(),
+            disturbance_compensation: f.disturbance_compensation,
+        })
+    }
+
     pub fn actuation_lag(&self) -> Option<ActuationLag> {
         match self.sim.plant {
             PlantKind::Quadrotor => Some(ActuationLag::of_vehicle(&self.vehicle)),
@@ -530,7 +557,7 @@ impl Scenario {
             ControllerKind::FORMATION => choose_gains(
                 f.gains,
                 graph,
-                self.actuation_lag().as_ref(),
+                self.loop_model().as_ref(),
                 f.choose,
                 !f.allow_low_gain,
                 f.allow_fast_design,

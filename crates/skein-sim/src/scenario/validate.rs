@@ -127,6 +127,14 @@ impl Scenario {
                 ),
             ));
         }
+        if let Some(bound) = s.divergence_error_m {
+            if !(bound > 0.0 && bound.is_finite()) {
+                return Err(ScenarioError::new(
+                    keys::SIM_DIVERGENCE_ERROR_M,
+                    format!("must be a positive number of metres, got {bound}"),
+                ));
+            }
+        }
         if !(s.gravity_mps2 > 0.0 && s.gravity_mps2.is_finite()) {
             return Err(ScenarioError::new(
                 keys::SIM_GRAVITY_MPS2,
@@ -417,7 +425,25 @@ impl Scenario {
         let margins = DesignMargins::of(self, design);
         let bw = margins.vehicle_inner_bandwidth_radps;
         match margins.shortfall().filter(|_| !f.allow_fast_design) {
-            Some(MarginShortfall::Damping { damping }) => {
+            Some(MarginShortfall::Damping {
+                damping,
+                realised_would_fly,
+            }) => {
+                if realised_would_fly {
+                    // The commanded observer's disturbance loop through the lag is
+                    // what fails: the consensus alone would keep the margin.
+                    return Err(ScenarioError::new(
+                        keys::CONTROLLER_OBSERVER_INPUT,
+                        format!(
+                            "\"commanded\" with observer_omega_rad_s = {} is too fast for the {} vehicle: the observer's disturbance loop through its {:.2} rad/s inner loop leaves the formation loop with damping {:.3}, below the margin {MIN_DAMPING} (with the realised input: {:.3}; docs/robustness.md); use observer_input = \"realised\", lower observer_omega_rad_s, or set allow_fast_design = true",
+                            design.gains.observer_omega_radps,
+                            self.vehicle_preset.name(),
+                            bw,
+                            damping,
+                            margins.min_damping.unwrap_or(f64::NAN),
+                        ),
+                    ));
+                }
                 let field = if f.choose.q_weight {
                     keys::CONTROLLER_ETA1
                 } else {
@@ -426,11 +452,12 @@ impl Scenario {
                 return Err(ScenarioError::new(
                     field,
                     format!(
-                        "q_weight = {} with η1 = {} is too fast for the {} vehicle: the formation loop through its {:.2} rad/s inner loop has damping {:.3}, below the margin {MIN_DAMPING} (fastest consensus mode {:.2} rad/s, separation {:.2}; docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
+                        "q_weight = {} with η1 = {} is too fast for the {} vehicle: the formation loop through its {:.2} rad/s inner loop (observer input {}) has damping {:.3}, below the margin {MIN_DAMPING} (fastest consensus mode {:.2} rad/s, separation {:.2}; docs/robustness.md); lower it, leave q_weight out to have it chosen, or set allow_fast_design = true",
                         design.gains.q_weight,
                         design.gains.eta1,
                         self.vehicle_preset.name(),
                         bw,
+                        f.observer_input.name(),
                         damping,
                         margins.consensus_fastest_mode_radps.unwrap_or(f64::NAN),
                         margins.separation_ratio.unwrap_or(f64::NAN),
@@ -500,6 +527,12 @@ impl Scenario {
                     format!("needs 0 ≤ start_s < end_s, got [{start}, {end}]"),
                 ));
             }
+        }
+        if a.detection_misses == 0 {
+            return Err(ScenarioError::new(
+                keys::ATTACK_DETECTION_MISSES,
+                "must be at least 1 (the first missing message)",
+            ));
         }
         if !(a.neighbour_timeout_s.is_finite() && a.neighbour_timeout_s >= 0.0) {
             return Err(ScenarioError::new(

@@ -147,6 +147,7 @@ impl LawFactory for Paper {
             measurement_delay_steps: setup.measurement_delay_steps,
             estimator: scenario.attack.estimator,
             detection_margin_s: scenario.attack.detection_margin_s,
+            detection_misses: scenario.attack.detection_misses,
             neighbour_timeout_s: scenario.attack.neighbour_timeout_s,
         };
         let agent = FormationAgent::new(cfg, design.clone(), u.start_m).map_err(|e| {

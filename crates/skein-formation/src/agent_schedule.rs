@@ -1,0 +1,182 @@
+//! The formation agent's triggering: when it updates its held control and talks
+//! (the rules of [`crate::trigger`] applied to what the agent knows), and the
+//! prediction's inputs (the consensus input, the own inner loop's transient).
+
+use super::*;
+
+impl FormationAgent {
+    /// This UAV's inner-loop transient if `feedback_mps2` is held from now on.
+    pub(super) fn own_transient(&self, feedback_mps2: &Vector3<f64>) -> Option<LagTransient> {
+        self.actuation
+            .as_ref()
+            .map(|m| m.transient(&(feedback_mps2 + self.command_bias_mps2)))
+    }
+
+    /// The inner loop's share of z's coming motion, `feedback_mps2` held: z holds
+    /// the own estimate with weight c_i plus one per live neighbour with data
+    /// ([`Self::estimate`]), and it is the own estimate that goes through the inner
+    /// loop (realised-input observer). The neighbours' parts are extrapolated with
+    /// their held controls alone, as [`Self::neighbour_delta`] will compute them:
+    /// the prediction is of the z this UAV will compute. (Extrapolating the
+    /// neighbours through their lag too, closer to their true motion, removes the
+    /// lead the double-integrator extrapolation gives the consensus loop: the ring
+    /// of ten went from 0.019 to 0.40 m; docs/control.md.)
+    pub(super) fn consensus_transient(
+        &self,
+        t_s: f64,
+        feedback_mps2: &Vector3<f64>,
+    ) -> Option<LagTransient> {
+        let own = self.own_transient(feedback_mps2)?;
+        let live = self
+            .neighbours
+            .iter()
+            .filter(|n| n.latest.is_some_and(|m| self.is_live(&m, t_s)))
+            .count();
+        Some(own.scaled(self.cfg.leader_gain + live as f64))
+    }
+
+    /// The consensus input g = Σ_j a_ij (w_i − w_j) + c_i w_i of the prediction.
+    pub(super) fn consensus_input(&self, own_feedback: &Vector3<f64>) -> Vector3<f64> {
+        let mut g = own_feedback * self.cfg.leader_gain;
+        for n in &self.neighbours {
+            let wj = n.latest.map_or(*own_feedback, |m| {
+                Vector3::from_column_slice(&m.feedback_mps2)
+            });
+            g += own_feedback - wj;
+        }
+        g
+    }
+
+    /// Whether `t_s` is a trigger instant under the configured rule.
+    pub(super) fn is_trigger_instant(&mut self, t_s: f64, z: &Vector6<f64>) -> bool {
+        let tc = self.cfg.trigger;
+        let since = self.last_trigger_s.map(|t0| t_s - t0);
+        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - TIME_EPS_S);
+        let overdue = since.is_none_or(|s| s >= tc.max_interval_s - TIME_EPS_S);
+        let g = &self.design.gains;
+        (self.return_pending && dwell_ok)
+            || match tc.mode {
+                TriggerMode::Continuous => true,
+                TriggerMode::Periodic { .. } => t_s >= self.next_trigger_s - TIME_EPS_S,
+                TriggerMode::Event { use_h2 } => {
+                    overdue
+                        || (dwell_ok
+                            && (trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor)
+                                || (use_h2
+                                    && trigger::h2_trips(&self.output_error, z, g.xi2, tc.floor))))
+                }
+                TriggerMode::SelfTriggered(rule) => {
+                    self.self_trigger_due(rule, t_s, z, since, dwell_ok, overdue)
+                }
+            }
+    }
+
+    /// The self-triggered rules between their scheduled instants: the predictive
+    /// rule re-plans on fresh neighbour data and checks h1 on what it knows.
+    pub(super) fn self_trigger_due(
+        &mut self,
+        rule: SelfTriggerRule,
+        t_s: f64,
+        z: &Vector6<f64>,
+        since: Option<f64>,
+        dwell_ok: bool,
+        overdue: bool,
+    ) -> bool {
+        let tc = self.cfg.trigger;
+        let g = self.design.gains;
+        let dt = self.cfg.control_dt_s;
+        if rule == SelfTriggerRule::Predictive && self.fresh_data && !overdue {
+            // New neighbour data: re-plan from what we know now.
+            let gin = self.consensus_input(&self.held_feedback);
+            let lag = self.consensus_transient(t_s, &self.held_feedback);
+            let elapsed = since.unwrap_or(0.0);
+            let delay = if trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor) {
+                0.0
+            } else {
+                trigger::predictive_delay_s(
+                    &self.held_z,
+                    z,
+                    &gin,
+                    g.xi1,
+                    tc.floor,
+                    dt,
+                    elapsed,
+                    tc.max_interval_s,
+                    self.transients.as_ref().zip(lag.as_ref()),
+                )
+            };
+            let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
+            // Never later than already promised to the neighbours.
+            self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
+        }
+        self.fresh_data = false;
+        // The predictive rule also checks h1 every step on what the UAV knows
+        // without communicating: its own live estimate and its neighbours'
+        // predicted states. This catches what the model cannot predict
+        // (saturation, disturbances) and costs no message.
+        let local_check = rule == SelfTriggerRule::Predictive
+            && dwell_ok
+            && trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor);
+        overdue || t_s >= self.next_trigger_s - TIME_EPS_S || local_check
+    }
+
+    /// A trigger instant: z held, Eq 18's control updated, the next instant
+    /// scheduled.
+    pub(super) fn trigger(&mut self, t_s: f64, z: Vector6<f64>) {
+        self.return_pending = false;
+        self.held_z = z;
+        // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
+        let zp = z.fixed_rows::<3>(0);
+        let zv = z.fixed_rows::<3>(3);
+        self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * self.design.gains.eta1;
+        self.last_trigger_s = Some(t_s);
+        self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
+    }
+
+    /// When the configured rule triggers next after a trigger at `t_s` with `z`.
+    pub(super) fn next_instant_after_trigger(&self, t_s: f64, z: &Vector6<f64>) -> f64 {
+        let tc = &self.cfg.trigger;
+        let dt = self.cfg.control_dt_s;
+        match tc.mode {
+            TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + dt,
+            TriggerMode::Periodic { rate_hz } => t_s + (1.0 / rate_hz).max(dt),
+            TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => {
+                let reports: Vec<NeighbourReport> = self
+                    .neighbours
+                    .iter()
+                    .filter_map(|n| n.latest)
+                    .map(|m| NeighbourReport {
+                        z: v6(&m.z),
+                        output_error: Vector3::from_column_slice(&m.output_error_m),
+                    })
+                    .collect();
+                let tau = trigger::paper_interval_s(
+                    &self.design,
+                    z,
+                    &self.output_error,
+                    self.cfg.leader_gain,
+                    &reports,
+                    tc.clip_ratio,
+                    dt,
+                );
+                t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
+            }
+            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
+                let gin = self.consensus_input(&self.held_feedback);
+                let lag = self.consensus_transient(t_s, &self.held_feedback);
+                let delay = trigger::predictive_delay_s(
+                    z,
+                    z,
+                    &gin,
+                    self.design.gains.xi1,
+                    tc.floor,
+                    dt,
+                    0.0,
+                    tc.max_interval_s,
+                    self.transients.as_ref().zip(lag.as_ref()),
+                );
+                t_s + delay.max(tc.min_dwell_s)
+            }
+        }
+    }
+}

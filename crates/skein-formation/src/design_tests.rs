@@ -1,0 +1,252 @@
+//! Unit tests of the formation design, the loop analyses and the chooser.
+
+use super::*;
+
+#[test]
+fn unit_weight_gives_the_closed_form_of_the_notes() {
+    let g = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
+    let gains = FormationGains {
+        q_weight: 1.0,
+        ..Default::default()
+    };
+    let d = FormationDesign::new(gains, &g).unwrap();
+    // P = [[√2, 1], [1, √2]] ⊗ I3, K1 = −[1, √2] ⊗ I3.
+    assert!((d.p[(0, 0)] - 2f64.sqrt()).abs() < 1e-10);
+    assert!((d.p[(0, 3)] - 1.0).abs() < 1e-10);
+    assert!((d.p[(4, 4)] - 2f64.sqrt()).abs() < 1e-10);
+    assert!((d.kp - 1.0).abs() < 1e-10 && (d.kv - 2f64.sqrt()).abs() < 1e-10);
+    // η1 ≥ 1/(2 · 0.382) = 1.31.
+    assert!((d.eta1_min.unwrap() - 1.0 / (3.0 - 5f64.sqrt())).abs() < 1e-9);
+    assert!(d.gain_condition_holds());
+    assert!(d.closed_loop_max_real_eig.unwrap() < 0.0);
+    assert!(d.riccati_residual < 1e-10);
+    // Fastest mode: λ_max = (3 + √5)/2, η1 = 2, s² + 2λ√2 s + 2λ = 0.
+    let g = 2.0 * (3.0 + 5f64.sqrt()) / 2.0;
+    let fast = (g * 2f64.sqrt() + (2.0 * g * g - 4.0 * g).sqrt()) / 2.0;
+    assert!((d.fastest_mode_radps.unwrap() - fast).abs() < 1e-9);
+}
+
+#[test]
+fn closed_loop_eigenvalues_match_the_full_matrix() {
+    let ids: Vec<u32> = (1..=4).collect();
+    let links = [[1, 2], [2, 3], [3, 4], [4, 1], [2, 1]];
+    let g = Graph::new(&ids, &links, &[1.0, 0.0, 0.5, 0.0]).unwrap();
+    let d = FormationDesign::new(FormationGains::default(), &g).unwrap();
+    let i3 = DMatrix::<f64>::identity(3, 3);
+    let a = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]).kronecker(&i3);
+    let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]).kronecker(&i3);
+    let n = g.len();
+    let full = DMatrix::<f64>::identity(n, n).kronecker(&a)
+        + g.m_matrix().kronecker(&(&b * &d.k1 * d.gains.eta1));
+    // Independent check on the full 24×24 matrix (bounded Schur iteration).
+    let eig = crate::graph::eigenvalues(full).expect("converges");
+    let max_re = eig.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        (max_re - d.closed_loop_max_real_eig.unwrap()).abs() < 1e-6,
+        "{max_re} vs {:?}",
+        d.closed_loop_max_real_eig
+    );
+}
+
+#[test]
+fn tau2_is_the_solution_of_eq_26() {
+    let g = Graph::new(&[1], &[], &[1.0]).unwrap();
+    let d = FormationDesign::new(FormationGains::default(), &g).unwrap();
+    // ∫ ‖A − HC‖ ‖z‖ dt = ξ2/(1 + ξ2) ‖z‖ at t = τ2.
+    let lhs = d.norm_a_minus_hc * d.tau2_s;
+    assert!((lhs - 0.5 / 1.5).abs() < 1e-12);
+}
+
+#[test]
+fn with_a_fast_inner_loop_the_damping_is_that_of_the_ideal_consensus_loop() {
+    // Independent reference: the roots of s² + η1 λ kv s + η1 λ kp per λ.
+    let graph = Graph::new(
+        &[1, 2, 3, 4, 5],
+        &[[1, 2], [2, 3], [3, 4], [4, 5], [5, 1]],
+        &[1.0, 0.0, 0.0, 0.0, 0.0],
+    )
+    .unwrap();
+    let gains = FormationGains {
+        eta1: 4.0,
+        q_weight: 2.0,
+        ..FormationGains::default()
+    };
+    let d = FormationDesign::new(gains, &graph).unwrap();
+    let mut ideal = f64::INFINITY;
+    for l in &d.eig_m {
+        let b = *l * (gains.eta1 * d.kv);
+        let c = *l * (gains.eta1 * d.kp);
+        let disc = (b * b - c * 4.0).sqrt();
+        for s in [(-b + disc) * 0.5, (-b - disc) * 0.5] {
+            ideal = ideal.min(-s.re / s.norm());
+        }
+    }
+    let fast = ActuationLag {
+        attitude_natural_freq_radps: 2000.0,
+        attitude_damping_ratio: 0.8,
+        motor_lag_s: 1e-4,
+    };
+    let got = d.min_damping_with_lag(&fast).unwrap();
+    assert!((got - ideal).abs() < 5e-3, "{got} vs {ideal}");
+    // A slow inner loop costs damping.
+    let slow = ActuationLag {
+        attitude_natural_freq_radps: 9.0,
+        attitude_damping_ratio: 0.8,
+        motor_lag_s: 0.06,
+    };
+    assert!(d.min_damping_with_lag(&slow).unwrap() < got - 0.05);
+}
+
+#[test]
+fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
+    let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
+    let m300_like = ActuationLag {
+        attitude_natural_freq_radps: 9.0,
+        attitude_damping_ratio: 0.8,
+        motor_lag_s: 0.06,
+    };
+    let choose = GainChoice {
+        q_weight: true,
+        eta1: true,
+    };
+    let vehicle = LoopModel {
+        lag: m300_like,
+        observer: LoopObserver::Realised,
+        disturbance_compensation: true,
+    };
+    let g = choose_gains(
+        FormationGains::default(),
+        &graph,
+        Some(&vehicle),
+        choose,
+        true,
+        false,
+    )
+    .unwrap();
+    assert!(g.q_weight > MIN_CHOSEN_Q && g.q_weight < MAX_CHOSEN_Q);
+    let z = |q: f64| {
+        vehicle
+            .min_damping(
+                &FormationDesign::new(FormationGains { q_weight: q, ..g }, &graph).unwrap(),
+            )
+            .unwrap()
+    };
+    assert!(z(g.q_weight) >= MIN_DAMPING);
+    assert!(z(g.q_weight * 1.02) < MIN_DAMPING);
+    // A gain the scenario set is kept.
+    let kept = choose_gains(
+        FormationGains::default(),
+        &graph,
+        Some(&vehicle),
+        GainChoice::default(),
+        true,
+        false,
+    )
+    .unwrap();
+    assert_eq!(kept.q_weight, FormationGains::default().q_weight);
+}
+
+/// The whole loop in the UAVs' own coordinates (not per eigenvalue of M), for a
+/// directed ring of three (complex λ(M)): every UAV's plant, lag, observer and
+/// command coupled through M, its eigenvalues by the independent bounded Schur
+/// iteration of the graph module. The per-λ analysis must give the same least
+/// damping.
+#[test]
+fn the_whole_loop_per_eigenvalue_matches_the_full_matrix() {
+    let g = Graph::new(&[1, 2, 3], &[[1, 2], [2, 3], [3, 1]], &[1.0, 0.0, 0.0]).unwrap();
+    let lag = ActuationLag {
+        attitude_natural_freq_radps: 14.0,
+        attitude_damping_ratio: 0.8,
+        motor_lag_s: 0.03,
+    };
+    let d = FormationDesign::new(
+        FormationGains {
+            q_weight: 2.0,
+            eta1: 3.0,
+            ..Default::default()
+        },
+        &g,
+    )
+    .unwrap();
+    let (wn, z, p) = (14.0, 0.8, MOTOR_POLE_RATIO / 0.03);
+    let (wo, zo) = (d.gains.observer_omega_radps, d.gains.observer_damping);
+    let (l1, l2, l3) = (
+        2.0 * zo * wo + wo,
+        wo * wo + 2.0 * zo * wo * wo,
+        wo * wo * wo,
+    );
+    let m = g.m_matrix();
+    let n = 3;
+    let mut big = DMatrix::<f64>::zeros(8 * n, 8 * n);
+    for i in 0..n {
+        let o = 8 * i;
+        big[(o, o + 1)] = 1.0;
+        big[(o + 1, o + 3)] = 1.0;
+        big[(o + 2, o + 2)] = -p;
+        big[(o + 3, o + 4)] = 1.0;
+        big[(o + 4, o + 2)] = wn * wn;
+        big[(o + 4, o + 3)] = -wn * wn;
+        big[(o + 4, o + 4)] = -2.0 * z * wn;
+        for (row, gain) in [(5, l1), (6, l2), (7, l3)] {
+            big[(o + row, o)] += gain;
+            big[(o + row, o + 5)] -= gain;
+        }
+        big[(o + 5, o + 6)] += 1.0;
+        big[(o + 6, o + 7)] += 1.0;
+        // U_i = −η1 Σ_j M_ij (kp p̂_j + kv v̂_j) − d̂_i, into the lag (× p) and,
+        // commanded, into the observer's velocity.
+        for (row, w) in [(2, p), (6, 1.0)] {
+            for j in 0..n {
+                let k = d.gains.eta1 * m[(i, j)];
+                big[(o + row, 8 * j + 5)] -= w * k * d.kp;
+                big[(o + row, 8 * j + 6)] -= w * k * d.kv;
+            }
+            big[(o + row, o + 7)] -= w;
+        }
+    }
+    let eig = crate::graph::eigenvalues(big).expect("converges");
+    let full = eig
+        .iter()
+        .filter(|s| s.norm() > 1e-9)
+        .map(|s| -s.re / s.norm())
+        .fold(f64::INFINITY, f64::min);
+    let modal = d
+        .min_damping_full_loop(&lag, LoopObserver::Commanded, true)
+        .unwrap();
+    assert!((full - modal).abs() < 1e-6, "{full} vs {modal}");
+}
+
+/// With the realised input and an exact lag model the observer separates: the
+/// whole loop's least damping is the consensus loop's through the lag, or the
+/// observer's or the attitude loop's own, whichever is least.
+#[test]
+fn with_the_realised_input_the_observer_separates() {
+    let g = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
+    for (q, wn) in [(16.0, 25.0), (4.0, 12.0), (1.0, 9.0)] {
+        let lag = ActuationLag {
+            attitude_natural_freq_radps: wn,
+            attitude_damping_ratio: 0.8,
+            motor_lag_s: 0.05,
+        };
+        let d = FormationDesign::new(
+            FormationGains {
+                q_weight: q,
+                ..Default::default()
+            },
+            &g,
+        )
+        .unwrap();
+        let want = d
+            .min_damping_with_lag(&lag)
+            .unwrap()
+            .min(d.gains.observer_damping)
+            .min(0.8);
+        let got = d
+            .min_damping_full_loop(&lag, LoopObserver::Realised, true)
+            .unwrap();
+        assert!(
+            (got - want).abs() < 1e-6,
+            "q {q}, ω_n {wn}: {got} vs {want}"
+        );
+    }
+}
