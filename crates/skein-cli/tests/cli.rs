@@ -278,6 +278,12 @@ fn bad_files_get_errors_naming_file_and_field() {
             "log_rate_hz = 50\ndivergence_error_m = -3.0",
             "sim.divergence_error_m",
         ),
+        // Beyond the vehicle (issue 31): a wind the iris cannot hold.
+        (
+            "wind_mps = [2.0, 0.0, 0.0]",
+            "wind_mps = [45.0, 0.0, 0.0]",
+            "disturbance.wind_mps",
+        ),
     ];
     for (i, (from, to, field)) in cases.iter().enumerate() {
         let file = dir.join(format!("bad{i}.toml"));
@@ -306,6 +312,11 @@ fn bad_files_get_errors_naming_file_and_field() {
         .output()
         .unwrap();
     assert!(ok.status.success());
+    let listing = String::from_utf8(ok.stdout).unwrap();
+    assert!(
+        listing.contains("envelope of the iris (a file may ask 80 %): sustained 6 %"),
+        "{listing}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

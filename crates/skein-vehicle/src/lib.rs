@@ -10,12 +10,14 @@
 //! - [`position`]: the conventional cascaded PID position controller (the baseline).
 //! - [`estimator`]: a per-axis extended-state observer for position and velocity.
 //! - [`atmosphere`]: mean wind, Dryden turbulence and random acceleration disturbances.
+//! - [`envelope`]: the thrust and the tilt-limited horizontal force a vehicle can give.
 //! - [`energy`]: rotor shaft power, drive losses, avionics and radio energy.
 
 pub mod actuation;
 pub mod atmosphere;
 pub mod batch;
 pub mod energy;
+pub mod envelope;
 pub mod estimator;
 pub mod inner;
 pub mod params;

@@ -31,5 +31,26 @@ pub fn validate(path: &Path) -> Result<ExitCode> {
         scenario.sim.plant.name(),
         scenario.vehicle_preset.name()
     );
+    if let Some(check) = scenario.envelope_check() {
+        let margin = 100.0 * skein_sim::scenario::envelope::ENVELOPE_MARGIN;
+        let line = |what: &str, d: &skein_sim::scenario::envelope::EnvelopeDemand| {
+            format!(
+                "{what} {:.0} % (t = {:.2} s, largest share {})",
+                100.0 * d.ratio,
+                d.t_s,
+                d.source.field()
+            )
+        };
+        let transient = check
+            .transient
+            .map(|d| format!("; {}", line("before it", &d)))
+            .unwrap_or_default();
+        skein_io::say!(
+            "  envelope of the {} (a file may ask {margin:.0} %): {}; {}{transient}",
+            scenario.vehicle_preset.name(),
+            line("sustained", &check.sustained),
+            line("in the steady-state window", &check.steady_window),
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }

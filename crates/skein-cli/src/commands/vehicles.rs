@@ -4,13 +4,32 @@ use anyhow::Result;
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Print the presets as JSON (what `skein.vehicles()` returns in Python).
+    #[arg(long)]
+    pub json: bool,
+}
 
 impl Args {
     pub fn exec(self) -> Result<ExitCode> {
-        vehicles();
+        if self.json {
+            skein_io::say!("{}", serde_json::to_string_pretty(&preset_tables())?);
+        } else {
+            vehicles();
+        }
         Ok(ExitCode::SUCCESS)
     }
+}
+
+/// What a preset can give in hover (`skein_vehicle::envelope`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EnvelopeRow {
+    pub max_thrust_n: f64,
+    pub thrust_to_weight: f64,
+    pub max_tilt_deg: f64,
+    pub max_horizontal_force_n: f64,
+    pub max_horizontal_accel_mps2: f64,
+    pub max_airspeed_mps: f64,
 }
 
 /// One constant of a preset: its value as printed, its unit and its source.
@@ -37,6 +56,8 @@ pub struct PresetTable {
     pub model_hover_power_w: f64,
     pub rotor_shaft_hover_power_w: f64,
     pub published_hover_power_w: f64,
+    /// The force limits in hover: what a scenario may ask (docs/robustness.md).
+    pub envelope: EnvelopeRow,
 }
 
 /// Every preset with its constants.
@@ -114,6 +135,17 @@ fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
             * params.torque_coeff_nm_per_radps2
             * params.hover_rotor_speed_radps(g).powi(3),
         published_hover_power_w: e.published_hover_power_w,
+        envelope: {
+            let env = params.envelope(g);
+            EnvelopeRow {
+                max_thrust_n: env.max_thrust_n,
+                thrust_to_weight: env.max_thrust_n / env.weight_n,
+                max_tilt_deg: env.max_tilt_deg,
+                max_horizontal_force_n: env.max_horizontal_force_n,
+                max_horizontal_accel_mps2: env.max_horizontal_accel_mps2,
+                max_airspeed_mps: env.max_airspeed_mps,
+            }
+        },
     }
 }
 
@@ -144,6 +176,16 @@ pub fn vehicles() {
         skein_io::say!(
             "  model hover power: {:.0} W electrical ({:.0} W at the rotor shafts); published for the class: {:.0} W",
             t.model_hover_power_w, t.rotor_shaft_hover_power_w, t.published_hover_power_w
+        );
+        let env = &t.envelope;
+        skein_io::say!(
+            "  envelope: thrust {:.2} N (T/W {:.2}); at the {:.0}° tilt limit {:.3} N horizontal ({:.2} m/s²), a level airspeed of {:.1} m/s against the drag",
+            env.max_thrust_n,
+            env.thrust_to_weight,
+            env.max_tilt_deg,
+            env.max_horizontal_force_n,
+            env.max_horizontal_accel_mps2,
+            env.max_airspeed_mps
         );
         skein_io::say!();
     }

@@ -263,6 +263,9 @@ fn build_sim(s: &RawSim) -> SimConfig {
         gravity_mps2: s.gravity_mps2.unwrap_or(defaults.gravity_mps2),
         log_uavs: s.log_uavs.clone(),
         divergence_error_m: s.divergence_error_m,
+        allow_beyond_envelope: s
+            .allow_beyond_envelope
+            .unwrap_or(defaults.allow_beyond_envelope),
     }
 }
 

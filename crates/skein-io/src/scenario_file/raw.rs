@@ -217,6 +217,7 @@ pub(super) struct RawSim {
     pub(super) gravity_mps2: Option<f64>,
     pub(super) log_uavs: Option<Vec<u32>>,
     pub(super) divergence_error_m: Option<f64>,
+    pub(super) allow_beyond_envelope: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -93,7 +93,8 @@ impl Simulation {
         let uavs = (scenario.uavs.iter().enumerate())
             .map(|(index, u)| build_uav(&cx, index, u))
             .collect::<Result<Vec<_>, _>>()?;
-        let warnings = design_warnings(&scenario, formation_parts.as_ref());
+        let mut warnings = design_warnings(&scenario, formation_parts.as_ref());
+        warnings.extend(envelope_warnings(&scenario));
         let clock = Clock {
             tick: 0,
             total_ticks: (scenario.duration_s * s.plant_rate_hz as f64).round() as u64,
@@ -223,6 +224,30 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
         ));
     }
     warnings
+}
+
+/// What the envelope check let through: a file beyond the margin
+/// (`sim.allow_beyond_envelope = true`), and a transient before the
+/// steady-state window that asks more than the vehicle has.
+fn envelope_warnings(scenario: &Scenario) -> Vec<String> {
+    let Some(check) = scenario.envelope_check() else {
+        return Vec::new();
+    };
+    let preset = scenario.vehicle_preset.name();
+    let beyond = check.beyond_margin().map(|d| {
+        format!(
+            "beyond the vehicle's envelope (sim.allow_beyond_envelope = true): {}",
+            d.describe(preset)
+        )
+    });
+    let transient = check.saturating_transient().map(|d| {
+        format!(
+            "before the steady-state window (sim.settle_s = {}), {}: the UAVs trail their slots while it lasts",
+            scenario.sim.settle_s,
+            d.describe(preset)
+        )
+    });
+    beyond.into_iter().chain(transient).collect()
 }
 
 /// UAV `index` of the scenario, at rest at its start.

@@ -284,7 +284,11 @@ const PROGRESS_CALLS_PER_SIMULATED_S: u64 = 20;
 /// leader), holding those offsets around a leader hovering at `leader_z_m`, flown
 /// by `kind`, 2 s, seed 7, no links.
 #[cfg(test)]
-fn hover_line(kind: crate::scenario::ControllerKind, ys_m: &[f64], leader_z_m: f64) -> Scenario {
+pub(crate) fn hover_line(
+    kind: crate::scenario::ControllerKind,
+    ys_m: &[f64],
+    leader_z_m: f64,
+) -> Scenario {
     use crate::scenario::{ControllerSpec, SimConfig, UavSpec};
     use skein_vehicle::Preset;
     let vehicle = Preset::Iris.params();

@@ -57,6 +57,9 @@ pub const FIELD_COUNT: &str = "field.count";
 
 // [leader]
 pub const LEADER_KIND: &str = "leader.kind";
+pub const LEADER_RADIUS_M: &str = "leader.radius_m";
+pub const LEADER_RAMP_S: &str = "leader.ramp_s";
+pub const LEADER_SPEED_MPS: &str = "leader.speed_mps";
 
 // [network]
 pub const NETWORK_LATENCY_MS: &str = "network.latency_ms";
@@ -66,6 +69,7 @@ pub const NETWORK_MEAN_DEGREE: &str = "network.mean_degree";
 pub const NETWORK_TOPOLOGY: &str = "network.topology";
 
 // [sim]
+pub const SIM_ALLOW_BEYOND_ENVELOPE: &str = "sim.allow_beyond_envelope";
 pub const SIM_CONTROL_RATE_HZ: &str = "sim.control_rate_hz";
 pub const SIM_DIVERGENCE_ERROR_M: &str = "sim.divergence_error_m";
 pub const SIM_GRAVITY_MPS2: &str = "sim.gravity_mps2";
@@ -81,7 +85,7 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 55] = [
+pub const ALL: [&str; 59] = [
     ATTACK_DETECTION_MARGIN_S,
     ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
@@ -123,11 +127,15 @@ pub const ALL: [&str; 55] = [
     FIELD_CLEAR_RADIUS_M,
     FIELD_COUNT,
     LEADER_KIND,
+    LEADER_RADIUS_M,
+    LEADER_RAMP_S,
+    LEADER_SPEED_MPS,
     NETWORK_LATENCY_MS,
     NETWORK_LINKS,
     NETWORK_LOSS,
     NETWORK_MEAN_DEGREE,
     NETWORK_TOPOLOGY,
+    SIM_ALLOW_BEYOND_ENVELOPE,
     SIM_CONTROL_RATE_HZ,
     SIM_DIVERGENCE_ERROR_M,
     SIM_GRAVITY_MPS2,

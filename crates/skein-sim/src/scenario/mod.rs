@@ -1,6 +1,7 @@
 //! The typed scenario the engine runs. Files are parsed into it at the edge
 //! (`skein-io`); here it is plain data with a semantic [`Scenario::validate`].
 
+pub mod envelope;
 pub mod keys;
 pub mod laws;
 mod margins;
@@ -56,6 +57,9 @@ pub struct SimConfig {
     /// A simulated UAV further than this from its slot ends the run diverged
     /// (None: [`crate::status::DivergenceBound::FromStart`]).
     pub divergence_error_m: Option<f64>,
+    /// Fly a file that asks more of the vehicle than its envelope's margin
+    /// ([`envelope::ENVELOPE_MARGIN`]), with a warning, instead of refusing it.
+    pub allow_beyond_envelope: bool,
 }
 
 impl Default for SimConfig {
@@ -70,6 +74,7 @@ impl Default for SimConfig {
             gravity_mps2: STANDARD_GRAVITY_MPS2,
             log_uavs: None,
             divergence_error_m: None,
+            allow_beyond_envelope: false,
         }
     }
 }

@@ -32,6 +32,7 @@ impl Scenario {
         self.check_run()?;
         self.check_law()?;
         self.check_disturbance()?;
+        self.check_envelope()?;
         self.check_uavs()?;
         self.check_network()?;
         self.check_leader_gains()?;
@@ -223,6 +224,24 @@ impl Scenario {
             )
         })?;
         Ok(())
+    }
+
+    /// What the file asks of the vehicle (the reference, the wind, the gusts)
+    /// within the margin of what it can give (`envelope`), unless allowed.
+    fn check_envelope(&self) -> Result<(), ScenarioError> {
+        let Some(check) = self.envelope_check() else {
+            return Ok(());
+        };
+        match check.beyond_margin() {
+            Some(demand) if !self.sim.allow_beyond_envelope => Err(ScenarioError::new(
+                demand.source.field(),
+                format!(
+                    "beyond the vehicle's envelope: {}; ask less, choose a stronger vehicle, or set sim.allow_beyond_envelope = true",
+                    demand.describe(self.vehicle_preset.name())
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// At least one UAV; ids unique; starts finite and above the ground.

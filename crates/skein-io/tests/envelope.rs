@@ -1,0 +1,189 @@
+//! What a vehicle cannot fly is refused (issue 31): the envelope check names the
+//! field, `sim.allow_beyond_envelope` flies it with a warning, and a shipped
+//! file on another preset (the transformation of tools/preset_grid.py) either
+//! converges within the claim or is refused with the field named.
+
+use skein_sim::Outcome;
+use std::path::Path;
+mod common;
+
+/// A shipped file's text as tools/preset_grid.py flies it on `preset`: the
+/// preset swapped, `q_weight` and `eta1` left to the chooser, the wind scaled by
+/// the ratio of the two vehicles' level airspeeds at their tilt limits.
+fn on_preset(file: &str, preset: skein_vehicle::Preset) -> String {
+    let text = std::fs::read_to_string(common::scenarios_dir().join(file)).unwrap();
+    let g = skein_sim::scenario::SimConfig::default().gravity_mps2;
+    let scale = preset.params().envelope(g).max_airspeed_mps
+        / skein_vehicle::Preset::Iris
+            .params()
+            .envelope(g)
+            .max_airspeed_mps;
+    let mut section = String::new();
+    let mut out = Vec::new();
+    for line in text.lines() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            section = t.trim_matches(|c| c == '[' || c == ']').to_string();
+        }
+        let key = t.split('=').next().unwrap_or("").trim();
+        match (section.as_str(), key) {
+            ("vehicle", "preset") => out.push(format!("preset = \"{}\"", preset.name())),
+            ("controller", "q_weight" | "eta1") => {}
+            ("disturbance", "wind_mps") => {
+                let inner = &line[line.find('[').unwrap() + 1..line.find(']').unwrap()];
+                let w: Vec<String> = inner
+                    .split(',')
+                    .map(|x| format!("{}", x.trim().parse::<f64>().unwrap() * scale))
+                    .collect();
+                out.push(format!("wind_mps = [{}]", w.join(", ")));
+            }
+            _ => out.push(line.to_string()),
+        }
+    }
+    out.join("\n")
+}
+
+fn parse(text: &str) -> skein_sim::Scenario {
+    skein_io::parse_scenario(text, Path::new("variant.toml")).unwrap()
+}
+
+/// `Err("field: message")` when the file is refused, else the summary of its run.
+fn flown(text: &str) -> Result<skein_sim::Summary, String> {
+    let scenario = match skein_io::parse_scenario(text, Path::new("variant.toml")) {
+        Err(skein_io::IoError::Invalid { field, message, .. }) => {
+            return Err(format!("{field}: {message}"))
+        }
+        Err(e) => panic!("{e}"),
+        Ok(s) => s,
+    };
+    let mut sim =
+        skein_sim::Simulation::new(scenario).map_err(|e| format!("{}: {}", e.field, e.message))?;
+    let Ok(s) = sim.run(&mut skein_sim::NullRecorder, |_| true);
+    Ok(s)
+}
+
+#[test]
+fn a_crazyflie_on_the_25_mps_line_is_refused_naming_the_leader_speed() {
+    // Issue 31: 0.39 m behind its slot, `completed`, exit 0. The line asks 96 %
+    // of the Crazyflie's horizontal force (25 m/s against the 25.9 m/s it holds).
+    let text = on_preset(
+        "pair-line-25mps-iris.toml",
+        skein_vehicle::Preset::Crazyflie,
+    );
+    let err = flown(&text).unwrap_err();
+    assert!(err.starts_with("leader.speed_mps: beyond"), "{err}");
+    assert!(err.contains("crazyflie"), "{err}");
+    // The iris flies the same file, and the M300.
+    for preset in [skein_vehicle::Preset::Iris, skein_vehicle::Preset::M300] {
+        let check = parse(&on_preset("pair-line-25mps-iris.toml", preset))
+            .envelope_check()
+            .unwrap();
+        assert!(check.beyond_margin().is_none(), "{preset:?}: {check:?}");
+    }
+}
+
+#[test]
+fn a_60_mps_wind_is_refused_and_allowed_ends_diverged_with_a_warning() {
+    // Issue 31: the iris pair in a 60 m/s wind was blown 1.8 km off, `completed`.
+    let text = std::fs::read_to_string(common::scenarios_dir().join("pair-hover-self.toml"))
+        .unwrap()
+        .replace("wind_mps = [1.0, 0.0, 0.0]", "wind_mps = [60.0, 0.0, 0.0]");
+    let err = flown(&text).unwrap_err();
+    assert!(err.starts_with("disturbance.wind_mps: beyond"), "{err}");
+    // The file's true vehicle is 5 % heavier than the preset: 42.2 m/s, not 40.1.
+    assert!(err.contains("42.2 m/s of level airspeed"), "{err}");
+    let allowed = text.replace("[sim]", "[sim]\nallow_beyond_envelope = true");
+    let s = flown(&allowed).unwrap();
+    assert_eq!(s.status, Outcome::Diverged);
+    assert!(
+        s.warnings
+            .iter()
+            .any(|w| w.contains("beyond the vehicle's envelope")),
+        "{:?}",
+        s.warnings
+    );
+}
+
+#[test]
+fn no_shipped_file_asks_more_than_the_margin_of_its_vehicle() {
+    let dirs = [
+        common::scenarios_dir(),
+        common::scenarios_dir().join("robustness"),
+    ];
+    let mut worst = (0.0, String::new());
+    for entry in dirs.iter().flat_map(|d| std::fs::read_dir(d).unwrap()) {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let s = skein_io::load_scenario(&path).unwrap();
+        if let Some(check) = s.envelope_check() {
+            assert!(
+                check.beyond_margin().is_none(),
+                "{}: {check:?}",
+                path.display()
+            );
+            let d = check.sustained.ratio.max(check.steady_window.ratio);
+            if d > worst.0 {
+                worst = (d, path.display().to_string());
+            }
+        }
+    }
+    // docs/robustness.md: the largest, the M300's 25 m/s line.
+    assert!(worst.0 > 0.5, "{worst:?}");
+}
+
+/// Converged within the claim, or refused naming `field`.
+enum Expect {
+    Within(f64),
+    Refused(&'static str),
+}
+
+#[test]
+fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
+    // A representative subset of the grid of docs/robustness.md ("Every shipped
+    // scenario on every preset", tools/preset_grid.py for the whole): a hover,
+    // a DoS window, a ring on a commanded-input observer, the 25 m/s line, a 3-D
+    // field and the waypoints, each on the two presets the file was not made for.
+    use skein_vehicle::Preset::{Crazyflie, M300};
+    use Expect::{Refused, Within};
+    let cases = [
+        ("pair-hover-self.toml", M300, Within(0.05)),
+        ("pair-hover-self.toml", Crazyflie, Within(0.05)),
+        ("pair-dos-50.toml", M300, Within(0.05)),
+        ("pair-dos-50.toml", Crazyflie, Within(0.05)),
+        (
+            "ring5-hover-self.toml",
+            M300,
+            Refused("controller.observer_omega_rad_s"),
+        ),
+        ("ring5-hover-self.toml", Crazyflie, Within(0.05)),
+        ("pair-line-25mps-iris.toml", M300, Within(0.05)),
+        ("pair-field-3d.toml", M300, Within(0.05)),
+        ("single-waypoints.toml", M300, Within(0.05)),
+        ("single-waypoints.toml", Crazyflie, Within(0.05)),
+    ];
+    for (file, preset, expect) in cases {
+        let name = format!("{file} on {}", preset.name());
+        match (flown(&on_preset(file, preset)), expect) {
+            (Err(e), Refused(field)) => assert!(e.starts_with(field), "{name}: {e}"),
+            (Ok(s), Within(bound)) => {
+                assert_eq!(s.status, Outcome::Completed, "{name}");
+                assert!(s.converged, "{name}");
+                let worst = s
+                    .uavs
+                    .iter()
+                    .filter_map(|u| u.formation_error_ss_max_m)
+                    .fold(0.0, f64::max);
+                assert!(worst < bound, "{name}: {worst} m");
+                if let Some(a) = &s.avoidance {
+                    assert!(a.collisions == 0 && a.reached_goal, "{name}: {a:?}");
+                }
+            }
+            (Err(e), Within(_)) => panic!("{name}: refused: {e}"),
+            (Ok(s), Refused(field)) => {
+                panic!("{name}: flew ({:?}), not refused naming {field}", s.status)
+            }
+        }
+    }
+}
