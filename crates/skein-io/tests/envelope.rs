@@ -187,3 +187,51 @@ fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
         }
     }
 }
+
+#[test]
+fn a_forest_drawn_too_dense_for_the_vehicle_is_refused_and_one_drawn_for_it_flies() {
+    // Issue 31: the M300 in the iris's forest (columns ≥ 1.2 m apart, the M300
+    // 1.43 m across) reached its goal in 1 of 100 seeds. Refused, naming the gap.
+    let m300 = on_preset("pair-forest.toml", skein_vehicle::Preset::M300);
+    let err = flown(&m300).unwrap_err();
+    assert!(
+        err.starts_with("field.min_gap_m: columns may stand 1.2 m apart"),
+        "{err}"
+    );
+    assert!(err.contains("(1.630 m: 2 × (body radius 0.715 m"), "{err}");
+    // Drawn for it (the gap scaled by the body radii, fewer columns to fit):
+    // 100 of 100 seeds reach the goal (docs/avoidance.md); this seed too.
+    let drawn = m300
+        .replace("min_gap_m = 1.2", "min_gap_m = 2.26")
+        .replace("count = 25", "count = 12");
+    let s = flown(&drawn).unwrap();
+    let a = s.avoidance.as_ref().unwrap();
+    assert!(a.success && a.collisions == 0, "{a:?}");
+    // The iris's own forest leaves it room (0.96 m needed).
+    let iris = parse(&on_preset("pair-forest.toml", skein_vehicle::Preset::Iris));
+    assert!(iris.field_too_dense().is_none());
+}
+
+#[test]
+fn listed_columns_closer_than_the_vehicle_are_named_in_a_warning() {
+    let m300 = parse(&on_preset(
+        "pair-field-paper.toml",
+        skein_vehicle::Preset::M300,
+    ));
+    let gaps = m300.narrow_gaps();
+    let pairs: Vec<[usize; 2]> = gaps.iter().map(|g| g.obstacles).collect();
+    assert_eq!(pairs, [[1, 2], [5, 6], [1, 4]], "{gaps:?}");
+    let sim = skein_sim::Simulation::new(m300).unwrap();
+    assert!(
+        sim.warnings()
+            .iter()
+            .any(|w| w.contains("obstacle[1] and obstacle[2] (1.464 m)")),
+        "{:?}",
+        sim.warnings()
+    );
+    let iris = parse(&on_preset(
+        "pair-field-paper.toml",
+        skein_vehicle::Preset::Iris,
+    ));
+    assert!(iris.narrow_gaps().is_empty());
+}

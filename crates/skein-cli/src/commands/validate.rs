@@ -21,7 +21,7 @@ impl Args {
 pub fn validate(path: &Path) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     // Building the engine checks what only the models can check.
-    crate::ops::simulation(scenario.clone(), path)?;
+    let sim = crate::ops::simulation(scenario.clone(), path)?;
     skein_io::say!(
         "{}: ok — \"{}\", {} UAV(s), {} s on the {} plant, vehicle {}",
         path.display(),
@@ -51,6 +51,9 @@ pub fn validate(path: &Path) -> Result<ExitCode> {
             line("sustained", &check.sustained),
             line("in the steady-state window", &check.steady_window),
         );
+    }
+    for w in sim.warnings() {
+        skein_io::say!("  warning: {w}");
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -226,28 +226,58 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
     warnings
 }
 
-/// What the envelope check let through: a file beyond the margin
-/// (`sim.allow_beyond_envelope = true`), and a transient before the
-/// steady-state window that asks more than the vehicle has.
+/// What the envelope check let through: a file beyond the margin or a field
+/// too dense for the vehicle (`sim.allow_beyond_envelope = true`), a transient
+/// before the steady-state window that asks more than the vehicle has, and
+/// listed columns closer than the vehicle can pass between.
 fn envelope_warnings(scenario: &Scenario) -> Vec<String> {
-    let Some(check) = scenario.envelope_check() else {
-        return Vec::new();
-    };
+    let check = scenario.envelope_check();
     let preset = scenario.vehicle_preset.name();
-    let beyond = check.beyond_margin().map(|d| {
+    let beyond = check.as_ref().and_then(|c| c.beyond_margin()).map(|d| {
         format!(
             "beyond the vehicle's envelope (sim.allow_beyond_envelope = true): {}",
             d.describe(preset)
         )
     });
-    let transient = check.saturating_transient().map(|d| {
+    let transient = check.as_ref().and_then(|c| c.saturating_transient()).map(|d| {
         format!(
             "before the steady-state window (sim.settle_s = {}), {}: the UAVs trail their slots while it lasts",
             scenario.sim.settle_s,
             d.describe(preset)
         )
     });
-    beyond.into_iter().chain(transient).collect()
+    let dense = scenario.field_too_dense().map(|gap| {
+        format!(
+            "the field's columns may stand {gap} m apart, narrower than the {preset} can pass ({:.3} m; sim.allow_beyond_envelope = true)",
+            scenario.passage_width_m()
+        )
+    });
+    let gaps = scenario.narrow_gaps();
+    let narrow = (!gaps.is_empty()).then(|| {
+        let pairs: Vec<String> = gaps
+            .iter()
+            .take(5)
+            .map(|g| {
+                format!(
+                    "obstacle[{}] and obstacle[{}] ({:.3} m)",
+                    g.obstacles[0], g.obstacles[1], g.gap_m
+                )
+            })
+            .collect();
+        format!(
+            "{} gap(s) between listed columns narrower than the {preset} can pass ({:.3} m), which it must go around: {}{}",
+            gaps.len(),
+            scenario.passage_width_m(),
+            pairs.join(", "),
+            if gaps.len() > 5 { ", …" } else { "" }
+        )
+    });
+    beyond
+        .into_iter()
+        .chain(transient)
+        .chain(dense)
+        .chain(narrow)
+        .collect()
 }
 
 /// UAV `index` of the scenario, at rest at its start.

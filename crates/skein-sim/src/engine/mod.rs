@@ -171,6 +171,11 @@ impl Simulation {
         self.clock.time_s()
     }
 
+    /// What the build found that did not stop the run (summary.json `warnings`).
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
+    }
+
     pub fn total_ticks(&self) -> u64 {
         self.clock.total_ticks
     }

@@ -210,6 +210,59 @@ impl Scenario {
     }
 }
 
+/// Two listed columns closer than the vehicle can pass between.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NarrowGap {
+    /// Their indices among the listed obstacles (`obstacle[i]`).
+    pub obstacles: [usize; 2],
+    /// Surface to surface (m).
+    pub gap_m: f64,
+}
+
+impl Scenario {
+    /// The width a UAV needs to pass between two obstacles: its body and the
+    /// avoider's barrier (`avoidance.min_clearance_m`) on both sides.
+    pub fn passage_width_m(&self) -> f64 {
+        2.0 * (self.vehicle.body_radius_m + self.avoidance.config.min_clearance_m)
+    }
+
+    /// The random field may draw columns closer than [`Self::passage_width_m`]
+    /// (its `min_gap_m` is below it): the vehicle may not get through.
+    pub fn field_too_dense(&self) -> Option<f64> {
+        let f = self.avoidance.field.as_ref()?;
+        (f.count > 0 && f.min_gap_m < self.passage_width_m()).then_some(f.min_gap_m)
+    }
+
+    /// Pairs of listed columns with a gap the vehicle cannot pass through (it must
+    /// go around them), narrowest first.
+    pub fn narrow_gaps(&self) -> Vec<NarrowGap> {
+        let width = self.passage_width_m();
+        let columns: Vec<(usize, nalgebra::Vector2<f64>, f64)> = (self.avoidance.obstacles.iter())
+            .enumerate()
+            .filter_map(|(i, o)| match o {
+                skein_avoid::Obstacle::Column {
+                    center_m, radius_m, ..
+                } => Some((i, *center_m, *radius_m)),
+                _ => None,
+            })
+            .collect();
+        let mut gaps: Vec<NarrowGap> = columns
+            .iter()
+            .enumerate()
+            .flat_map(|(k, a)| columns[k + 1..].iter().map(move |b| (a, b)))
+            .filter_map(|(a, b)| {
+                let gap_m = (a.1 - b.1).norm() - a.2 - b.2;
+                (gap_m > 0.0 && gap_m < width).then_some(NarrowGap {
+                    obstacles: [a.0, b.0],
+                    gap_m,
+                })
+            })
+            .collect();
+        gaps.sort_by(|a, b| a.gap_m.total_cmp(&b.gap_m));
+        gaps
+    }
+}
+
 /// The force balance of one run's true vehicle.
 struct Demand<'a> {
     scenario: &'a Scenario,

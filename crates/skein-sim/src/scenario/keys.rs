@@ -54,6 +54,7 @@ pub const DISTURBANCE_WIND_MPS: &str = "disturbance.wind_mps";
 // [field]
 pub const FIELD_CLEAR_RADIUS_M: &str = "field.clear_radius_m";
 pub const FIELD_COUNT: &str = "field.count";
+pub const FIELD_MIN_GAP_M: &str = "field.min_gap_m";
 
 // [leader]
 pub const LEADER_KIND: &str = "leader.kind";
@@ -85,7 +86,7 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 59] = [
+pub const ALL: [&str; 60] = [
     ATTACK_DETECTION_MARGIN_S,
     ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
@@ -126,6 +127,7 @@ pub const ALL: [&str; 59] = [
     DISTURBANCE_WIND_MPS,
     FIELD_CLEAR_RADIUS_M,
     FIELD_COUNT,
+    FIELD_MIN_GAP_M,
     LEADER_KIND,
     LEADER_RADIUS_M,
     LEADER_RAMP_S,

@@ -357,7 +357,20 @@ impl Scenario {
                 ));
             }
         }
-        Ok(())
+        match self.field_too_dense() {
+            Some(gap) if !self.sim.allow_beyond_envelope => Err(ScenarioError::new(
+                keys::FIELD_MIN_GAP_M,
+                format!(
+                    "columns may stand {gap} m apart, narrower than the {} can pass ({:.3} m: 2 × (body radius {} m + avoidance.min_clearance_m {} m)); draw the field with min_gap_m ≥ {:.3} (fewer columns, field.count, if the region fills up), or set sim.allow_beyond_envelope = true",
+                    self.vehicle_preset.name(),
+                    self.passage_width_m(),
+                    self.vehicle.body_radius_m,
+                    av.config.min_clearance_m,
+                    self.passage_width_m()
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// Nobody may start inside an obstacle or another UAV.
