@@ -59,5 +59,7 @@ def test_vehicles_lists_every_preset_with_sources(skein_cli):
     for n in names:
         assert f"{n} — " in out
     iris = next(p for p in v if p["name"] == "iris")
+    # What the iris can give (skein_vehicle::envelope): m g tan 35° / K1 = 40.1 m/s.
+    assert abs(iris["envelope"]["max_airspeed_mps"] - 40.14) < 0.01
     mass = next(c for c in iris["constants"] if c["field"] == "mass_kg")
     assert mass["value"] > 0 and mass["unit"] and mass["source"]
