@@ -212,7 +212,7 @@ impl FormationDesign {
             re[(2, 1)] = -lag.p * gain.re * self.kv;
             im[(2, 0)] = -lag.p * gain.im * self.kp;
             im[(2, 1)] = -lag.p * gain.im * self.kv;
-            least = least.min(least_damping(&re, &im));
+            least = least.min(least_damping(&real_double_eigenvalues(&re, &im)));
         }
         Some(least)
     }
@@ -235,6 +235,38 @@ impl FormationDesign {
         observer: LoopObserver,
         disturbance_compensation: bool,
     ) -> Option<f64> {
+        let spectrum = self.full_loop_spectrum(lag, observer, disturbance_compensation)?;
+        Some(least_damping(&spectrum))
+    }
+
+    /// The slowest decay rate −Re(s) of the same whole loop (1/s): its modes'
+    /// envelopes fall as e^(−σt), so a start error takes about 4/σ to fall to
+    /// 2 %. None when λ(M) was not computed.
+    pub fn slowest_decay_full_loop_per_s(
+        &self,
+        lag: &ActuationLag,
+        observer: LoopObserver,
+        disturbance_compensation: bool,
+    ) -> Option<f64> {
+        let spectrum = self.full_loop_spectrum(lag, observer, disturbance_compensation)?;
+        Some(
+            spectrum
+                .iter()
+                .filter(|s| s.norm() > 1e-12)
+                .map(|s| -s.re)
+                .fold(f64::INFINITY, f64::min),
+        )
+    }
+
+    /// Every eigenvalue of the whole loop of [`Self::min_damping_full_loop`], over
+    /// every λ(M) (each complex system as its real double, so with the
+    /// eigenvalues at λ̄ too).
+    fn full_loop_spectrum(
+        &self,
+        lag: &ActuationLag,
+        observer: LoopObserver,
+        disturbance_compensation: bool,
+    ) -> Option<Vec<nalgebra::Complex<f64>>> {
         if self.eig_m.is_empty() {
             return None;
         }
@@ -266,7 +298,7 @@ impl FormationDesign {
             LoopObserver::Commanded => 8,
             LoopObserver::Realised => 11,
         };
-        let mut least = f64::INFINITY;
+        let mut spectrum = Vec::new();
         for l in &self.eig_m {
             let g = *l * self.gains.eta1;
             let mut re = DMatrix::<f64>::zeros(n, n);
@@ -302,9 +334,9 @@ impl FormationDesign {
                     command(&mut re, &mut im, MM, lag.p);
                 }
             }
-            least = least.min(least_damping(&re, &im));
+            spectrum.extend(real_double_eigenvalues(&re, &im));
         }
-        Some(least)
+        Some(spectrum)
     }
 
     /// The inner loop's bandwidth over the consensus loop's fastest mode (None when
@@ -328,6 +360,15 @@ impl LoopModel {
     /// The least damping of `design`'s whole loop on this vehicle.
     pub fn min_damping(&self, design: &FormationDesign) -> Option<f64> {
         design.min_damping_full_loop(&self.lag, self.observer, self.disturbance_compensation)
+    }
+
+    /// The slowest decay rate of `design`'s whole loop on this vehicle (1/s).
+    pub fn slowest_decay_per_s(&self, design: &FormationDesign) -> Option<f64> {
+        design.slowest_decay_full_loop_per_s(
+            &self.lag,
+            self.observer,
+            self.disturbance_compensation,
+        )
     }
 }
 
@@ -360,18 +401,23 @@ impl CascadeLag {
     }
 }
 
-/// The least damping ratio of the complex system `re + i im`, as the real system
-/// `[[re, −im], [im, re]]` whose eigenvalues are those at λ and at λ̄ (also an
-/// eigenvalue of the real M).
-fn least_damping(re: &DMatrix<f64>, im: &DMatrix<f64>) -> f64 {
+/// The eigenvalues of the complex system `re + i im`, as those of the real
+/// system `[[re, −im], [im, re]]`: those at λ and at λ̄ (also an eigenvalue of
+/// the real M).
+fn real_double_eigenvalues(re: &DMatrix<f64>, im: &DMatrix<f64>) -> Vec<nalgebra::Complex<f64>> {
     let n = re.nrows();
     let mut m = DMatrix::<f64>::zeros(2 * n, 2 * n);
     m.view_mut((0, 0), (n, n)).copy_from(re);
     m.view_mut((n, n), (n, n)).copy_from(re);
     m.view_mut((0, n), (n, n)).copy_from(&(-im));
     m.view_mut((n, 0), (n, n)).copy_from(im);
+    m.complex_eigenvalues().iter().copied().collect()
+}
+
+/// The least damping ratio −Re(s)/|s| of a spectrum (zero eigenvalues apart).
+fn least_damping(spectrum: &[nalgebra::Complex<f64>]) -> f64 {
     let mut least = f64::INFINITY;
-    for s in m.complex_eigenvalues().iter() {
+    for s in spectrum {
         let norm = s.norm();
         if norm > 1e-12 {
             least = least.min(-s.re / norm);

@@ -214,6 +214,19 @@ fn the_whole_loop_per_eigenvalue_matches_the_full_matrix() {
         .min_damping_full_loop(&lag, LoopObserver::Commanded, true)
         .unwrap();
     assert!((full - modal).abs() < 1e-6, "{full} vs {modal}");
+    // And the slowest decay rate, what the settling check reads.
+    let slowest = eig
+        .iter()
+        .filter(|s| s.norm() > 1e-9)
+        .map(|s| -s.re)
+        .fold(f64::INFINITY, f64::min);
+    let modal = d
+        .slowest_decay_full_loop_per_s(&lag, LoopObserver::Commanded, true)
+        .unwrap();
+    assert!(
+        slowest > 0.0 && (slowest - modal).abs() < 1e-6 * slowest.max(1.0),
+        "{slowest} vs {modal}"
+    );
 }
 
 /// With the realised input and an exact lag model the observer separates: the

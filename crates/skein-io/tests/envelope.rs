@@ -158,6 +158,8 @@ fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
             Refused("controller.observer_omega_rad_s"),
         ),
         ("ring5-hover-self.toml", Crazyflie, Within(0.05)),
+        // The chooser's design settles in 20.5 s, the window opens at 15 s.
+        ("ring5-dos-20.toml", Crazyflie, Refused("sim.settle_s")),
         ("pair-line-25mps-iris.toml", M300, Within(0.05)),
         ("pair-field-3d.toml", M300, Within(0.05)),
         ("single-waypoints.toml", M300, Within(0.05)),
@@ -234,4 +236,34 @@ fn listed_columns_closer_than_the_vehicle_are_named_in_a_warning() {
         skein_vehicle::Preset::Iris,
     ));
     assert!(iris.narrow_gaps().is_empty());
+}
+
+#[test]
+fn a_design_that_settles_after_the_window_opens_is_refused_when_chosen_and_warned_when_set() {
+    // Issue 31: the ring of five on the Crazyflie with the gains chosen on its
+    // commanded-input observer (q = 0.0898, whole-loop damping at the 0.1 floor)
+    // was 0.414 m off its slots at 15 s, `completed`, exit 0: its slowest decay,
+    // 0.195 1/s, settles in 20.5 s.
+    let text = on_preset("ring5-dos-20.toml", skein_vehicle::Preset::Crazyflie);
+    let err = flown(&text).unwrap_err();
+    assert!(
+        err.starts_with("sim.settle_s: the design (q_weight = 0.0898"),
+        "{err}"
+    );
+    assert!(err.contains("settles in 20.5 s"), "{err}");
+    assert!(err.contains("use observer_input = \"realised\""), "{err}");
+    // The same gains set by the file fly, with the warning.
+    let fixed = text.replace("[controller]", "[controller]\nq_weight = 0.0898");
+    let sim = skein_sim::Simulation::new(parse(&fixed)).unwrap();
+    assert!(
+        sim.warnings()
+            .iter()
+            .any(|w| w.contains("settles in 20.5 s")),
+        "{:?}",
+        sim.warnings()
+    );
+    // The iris's own file settles in 4.6 s.
+    let iris = common::load("ring5-dos-20.toml");
+    let sim = skein_sim::Simulation::new(iris).unwrap();
+    assert!(sim.warnings().is_empty(), "{:?}", sim.warnings());
 }

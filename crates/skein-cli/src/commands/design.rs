@@ -74,6 +74,8 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "separation_ratio": margins.separation_ratio,
         "min_damping": margins.min_damping,
         "min_damping_full_loop": margins.min_damping_full_loop,
+        "slowest_decay_full_loop_per_s": margins.slowest_decay_full_loop_per_s,
+        "settling_time_s": margins.settling_time_s(),
         "min_damping_margin": skein_formation::design::MIN_DAMPING,
         "observer_separation_margin": skein_formation::design::OBSERVER_SEPARATION_MARGIN,
         "inner_to_observer_ratio": margins.inner_to_observer_ratio,

@@ -217,6 +217,9 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
         )),
         None => {}
     }
+    if margins.settles_after(scenario.sim.settle_s).is_some() {
+        warnings.push(margins.settling_message(scenario, design));
+    }
     if design.eta1_min.is_none() {
         warnings.push(format!(
             "eigenvalues of M not computed for {} UAVs: the gain condition was not checked",

@@ -13,8 +13,9 @@
 //!
 //! Its vertical part T_z must stay below the rotors' thrust T_max (judged as
 //! the share of the spare thrust T_max − m g it takes), and its horizontal part
-//! F_h below what the rest of the thrust gives within the tilt limit. Gusts (the Dryden model's σ) and the acceleration noise add
-//! [`DISTURBANCE_SIGMAS`] standard deviations to the magnitudes.
+//! F_h below what the rest of the thrust gives within the tilt limit. Gusts
+//! (the Dryden model's σ) and the acceleration noise add [`DISTURBANCE_SIGMAS`]
+//! standard deviations to the magnitudes.
 //!
 //! Three demands are judged:
 //!
@@ -43,8 +44,9 @@ pub use skein_vehicle::envelope::Envelope as VehicleEnvelope;
 
 /// The share of the vehicle's force a file may ask for: the rest is the position
 /// loop's, to correct what the reference does not say (start errors, gusts beyond
-/// the bound, avoidance, the trigger's errors). A Crazyflie's 25 m/s line asks
-/// 0.96 of its horizontal force and trails its slot by 0.39 m (issue 31).
+/// the bound, avoidance, the trigger's errors). A Crazyflie on the 25 m/s line
+/// asks 0.90 of its horizontal force and trails its slot by 0.39 m (issue 31);
+/// the most a shipped file asks is 0.77 (the M300's `line-25mps`, 0.019 m).
 pub const ENVELOPE_MARGIN: f64 = 0.8;
 
 /// Gusts and acceleration noise are bounded by this many standard deviations.

@@ -8,6 +8,10 @@ use super::{ControllerKind, ObserverInput, PlantKind, Scenario};
 use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_vehicle::inner::inner_loop_bandwidth_radps;
 
+/// A mode's envelope e^(−σt) falls to 2 % in 4/σ: the settling time the
+/// steady-state window must not open before.
+pub const SETTLING_DECAYS: f64 = 4.0;
+
 /// The margins of one formation design on one scenario's vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DesignMargins {
@@ -30,6 +34,10 @@ pub struct DesignMargins {
     /// consensus feedback; [`FormationDesign::min_damping_full_loop`]), on the
     /// quadrotor plant only.
     pub min_damping_full_loop: Option<f64>,
+    /// The slowest decay rate of that whole loop (1/s;
+    /// [`FormationDesign::slowest_decay_full_loop_per_s`]): a start error falls
+    /// to 2 % in about 4/σ.
+    pub slowest_decay_full_loop_per_s: Option<f64>,
     /// The vehicle's inner-loop bandwidth over `observer_omega_rad_s`.
     pub inner_to_observer_ratio: f64,
     /// What the observer is propagated with: it decides which margin applies.
@@ -66,6 +74,9 @@ impl DesignMargins {
                 .actuation_lag()
                 .and_then(|lag| design.min_damping_with_lag(&lag)),
             min_damping_full_loop: scenario.loop_model().and_then(|m| m.min_damping(design)),
+            slowest_decay_full_loop_per_s: scenario
+                .loop_model()
+                .and_then(|m| m.slowest_decay_per_s(design)),
             inner_to_observer_ratio: bw / design.gains.observer_omega_radps,
             observer_input: scenario.controller.formation.observer_input,
             applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::FORMATION,
@@ -92,6 +103,40 @@ impl DesignMargins {
                 realised_would_fly: self.observer_input == ObserverInput::Commanded
                     && self.min_damping.is_some_and(|z| z >= MIN_DAMPING),
             })
+    }
+
+    /// The whole loop's 2 % settling time, 4/σ (s), on the quadrotor plant.
+    pub fn settling_time_s(&self) -> Option<f64> {
+        self.slowest_decay_full_loop_per_s
+            .filter(|s| *s > 0.0 && self.applies)
+            .map(|s| SETTLING_DECAYS / s)
+    }
+
+    /// The settling time, when it is later than a steady-state window that opens
+    /// at `settle_s` (> 0; a window from t = 0 measures the transient on purpose).
+    pub fn settles_after(&self, settle_s: f64) -> Option<f64> {
+        self.settling_time_s()
+            .filter(|t| settle_s > 0.0 && *t > settle_s)
+    }
+
+    /// What [`Self::settles_after`] means, for the refusal and the warning.
+    pub fn settling_message(&self, scenario: &Scenario, design: &FormationDesign) -> String {
+        let f = &scenario.controller.formation;
+        let hint = if f.observer_input == ObserverInput::Commanded {
+            ", use observer_input = \"realised\""
+        } else {
+            ""
+        };
+        format!(
+            "the design (q_weight = {}, η1 = {:.3}, observer input {}) settles in {:.1} s on the {} (4/σ, the whole loop's slowest decay σ = {:.3} 1/s), after the steady-state window opens at sim.settle_s = {} s (docs/robustness.md); lengthen settle_s{hint}, or set allow_fast_design = true",
+            design.gains.q_weight,
+            design.gains.eta1,
+            f.observer_input.name(),
+            self.settling_time_s().unwrap_or(f64::NAN),
+            scenario.vehicle_preset.name(),
+            self.slowest_decay_full_loop_per_s.unwrap_or(f64::NAN),
+            scenario.sim.settle_s,
+        )
     }
 
     /// The separation ratio as the summary reports it: only where the plant has

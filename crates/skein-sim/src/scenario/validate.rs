@@ -510,6 +510,11 @@ impl Scenario {
             }
             None => {}
         }
+        if margins.settles_after(s.settle_s).is_some() && f.choose.q_weight && !f.allow_fast_design
+        {
+            let message = margins.settling_message(self, design);
+            return Err(ScenarioError::new(keys::SIM_SETTLE_S, message));
+        }
         if !design.gain_condition_holds() && !f.allow_low_gain {
             return Err(ScenarioError::new(
                 keys::CONTROLLER_ETA1,
