@@ -165,8 +165,10 @@ fn flown_error_m(mut s: Scenario) -> f64 {
 #[test]
 fn the_simulated_vehicle_holds_inside_the_envelope_and_not_beyond() {
     let top = max_airspeed_by_hand(Preset::Iris);
+    // Noise-free, the hover at 70 % holds to micrometres (2.5e-6 m measured).
     let inside = flown_error_m(hover(Preset::Iris, 0.7 * top));
-    assert!(inside < 0.05, "at 70 %: {inside} m");
+    assert!(inside < 1e-5, "at 70 %: {inside} m");
+    // At 115 % it is blown off until the divergence bound (20 m) ends the run.
     let beyond = flown_error_m(hover(Preset::Iris, 1.15 * top));
-    assert!(beyond > 5.0, "at 115 %: {beyond} m");
+    assert!(beyond > 19.0, "at 115 %: {beyond} m");
 }
