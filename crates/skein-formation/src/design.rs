@@ -249,13 +249,7 @@ impl FormationDesign {
         disturbance_compensation: bool,
     ) -> Option<f64> {
         let spectrum = self.full_loop_spectrum(lag, observer, disturbance_compensation)?;
-        Some(
-            spectrum
-                .iter()
-                .filter(|s| s.norm() > 1e-12)
-                .map(|s| -s.re)
-                .fold(f64::INFINITY, f64::min),
-        )
+        Some(slowest_decay(&spectrum))
     }
 
     /// Every eigenvalue of the whole loop of [`Self::min_damping_full_loop`], over
@@ -362,13 +356,14 @@ impl LoopModel {
         design.min_damping_full_loop(&self.lag, self.observer, self.disturbance_compensation)
     }
 
-    /// The slowest decay rate of `design`'s whole loop on this vehicle (1/s).
-    pub fn slowest_decay_per_s(&self, design: &FormationDesign) -> Option<f64> {
-        design.slowest_decay_full_loop_per_s(
-            &self.lag,
-            self.observer,
-            self.disturbance_compensation,
-        )
+    /// The least damping and the slowest decay rate (1/s) of `design`'s whole
+    /// loop on this vehicle, from one eigen-decomposition of it (what
+    /// [`FormationDesign::min_damping_full_loop`] and
+    /// [`FormationDesign::slowest_decay_full_loop_per_s`] give apart).
+    pub fn damping_and_decay(&self, design: &FormationDesign) -> Option<(f64, f64)> {
+        let spectrum =
+            design.full_loop_spectrum(&self.lag, self.observer, self.disturbance_compensation)?;
+        Some((least_damping(&spectrum), slowest_decay(&spectrum)))
     }
 }
 
@@ -412,6 +407,15 @@ fn real_double_eigenvalues(re: &DMatrix<f64>, im: &DMatrix<f64>) -> Vec<nalgebra
     m.view_mut((0, n), (n, n)).copy_from(&(-im));
     m.view_mut((n, 0), (n, n)).copy_from(im);
     m.complex_eigenvalues().iter().copied().collect()
+}
+
+/// The slowest decay rate −Re(s) of a spectrum (zero eigenvalues apart).
+fn slowest_decay(spectrum: &[nalgebra::Complex<f64>]) -> f64 {
+    spectrum
+        .iter()
+        .filter(|s| s.norm() > 1e-12)
+        .map(|s| -s.re)
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The least damping ratio −Re(s)/|s| of a spectrum (zero eigenvalues apart).

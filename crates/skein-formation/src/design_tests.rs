@@ -227,6 +227,18 @@ fn the_whole_loop_per_eigenvalue_matches_the_full_matrix() {
         slowest > 0.0 && (slowest - modal).abs() < 1e-6 * slowest.max(1.0),
         "{slowest} vs {modal}"
     );
+    // Both from one decomposition, as DesignMargins reads them: the same numbers.
+    let both = LoopModel {
+        lag,
+        observer: LoopObserver::Commanded,
+        disturbance_compensation: true,
+    }
+    .damping_and_decay(&d)
+    .unwrap();
+    let damping = d
+        .min_damping_full_loop(&lag, LoopObserver::Commanded, true)
+        .unwrap();
+    assert_eq!(both, (damping, modal));
 }
 
 /// With the realised input and an exact lag model the observer separates: the

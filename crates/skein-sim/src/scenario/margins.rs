@@ -64,6 +64,9 @@ pub enum MarginShortfall {
 impl DesignMargins {
     pub fn of(scenario: &Scenario, design: &FormationDesign) -> Self {
         let bw = inner_loop_bandwidth_radps(&scenario.vehicle);
+        let whole_loop = scenario
+            .loop_model()
+            .and_then(|m| m.damping_and_decay(design));
         let plant_has_inner_loop = scenario.sim.plant == PlantKind::Quadrotor;
         Self {
             vehicle_inner_bandwidth_radps: bw,
@@ -73,10 +76,8 @@ impl DesignMargins {
             min_damping: scenario
                 .actuation_lag()
                 .and_then(|lag| design.min_damping_with_lag(&lag)),
-            min_damping_full_loop: scenario.loop_model().and_then(|m| m.min_damping(design)),
-            slowest_decay_full_loop_per_s: scenario
-                .loop_model()
-                .and_then(|m| m.slowest_decay_per_s(design)),
+            min_damping_full_loop: whole_loop.map(|(damping, _)| damping),
+            slowest_decay_full_loop_per_s: whole_loop.map(|(_, decay)| decay),
             inner_to_observer_ratio: bw / design.gains.observer_omega_radps,
             observer_input: scenario.controller.formation.observer_input,
             applies: plant_has_inner_loop && scenario.controller.kind == ControllerKind::FORMATION,
