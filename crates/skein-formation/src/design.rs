@@ -482,16 +482,31 @@ impl GainChoice {
     }
 }
 
+/// The damping the chooser aims at, above the floor [`MIN_DAMPING`] that
+/// validation holds every design to. At the floor the loop is near its limit and
+/// costs messages before it costs error; measured (docs/robustness.md, the M300 pair
+/// on the realised input, one seed): q at ζ 0.10 / 0.15 / 0.22 holds the hover
+/// within 0.020 / 0.019 / 0.023 m at 12.0 / 7.6 / 5.8 messages per UAV per
+/// second, and the 80 % DoS file within 0.054 / 0.038 / 0.033 m.
+pub const CHOSEN_DAMPING: f64 = 0.15;
+
+/// A mode's envelope e^(−σt) falls to 2 % in 4/σ: the settling time the
+/// steady-state window must not open before.
+pub const SETTLING_DECAYS: f64 = 4.0;
+
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
 /// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
 /// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose whole loop on the vehicle
 /// ([`LoopModel::min_damping`]: the inner lag, the observer with its input, the
-/// consensus) keeps [`MIN_DAMPING`] (bisection in log q: the damping falls as q
-/// grows). Errors when even the smallest q is too fast, unless `allow_fast` (then
-/// the smallest q); `meet_gain_condition = false` (the scenario's
-/// `allow_low_gain`) keeps `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`])
-/// or without an inner loop (`vehicle = None`: the analysis model realises a
-/// command at once) q stays as given.
+/// consensus) keeps [`CHOSEN_DAMPING`] (bisection in log q: the damping falls as q
+/// grows), unless that design settles ([`SETTLING_DECAYS`] / σ, σ the slowest
+/// decay) later than `settle_by_s`: then the smallest q towards the one that
+/// keeps the floor [`MIN_DAMPING`] that settles in time (or that one). Errors when
+/// even the smallest q is below the floor, unless `allow_fast` (then the smallest
+/// q); `meet_gain_condition = false` (the scenario's `allow_low_gain`) keeps
+/// `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) or without an inner loop
+/// (`vehicle = None`: the analysis model realises a command at once) q stays as
+/// given.
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
@@ -499,6 +514,7 @@ pub fn choose_gains(
     choose: GainChoice,
     meet_gain_condition: bool,
     allow_fast: bool,
+    settle_by_s: Option<f64>,
 ) -> Result<FormationGains, DesignError> {
     let mut gains = base;
     if !choose.any() {
@@ -510,58 +526,110 @@ pub fn choose_gains(
             gains.eta1 = gains.eta1.max(min);
         }
     }
-    if let (true, Some(vehicle)) = (choose.q_weight, vehicle) {
-        let damping = |q: f64| -> Result<Option<f64>, DesignError> {
-            Ok(vehicle.min_damping(&FormationDesign::new(
-                FormationGains {
-                    q_weight: q,
-                    ..gains
-                },
-                graph,
-            )?))
-        };
-        match damping(MAX_CHOSEN_Q)? {
-            None => {}
-            Some(z) if z >= MIN_DAMPING => gains.q_weight = MAX_CHOSEN_Q,
-            Some(_) => {
-                let slowest = damping(MIN_CHOSEN_Q)?.unwrap_or(f64::INFINITY);
-                if slowest < MIN_DAMPING {
-                    if allow_fast {
-                        gains.q_weight = MIN_CHOSEN_Q;
-                        return Ok(gains);
-                    }
-                    // The commanded observer's disturbance loop is what a slower
-                    // consensus cannot fix.
-                    return Err(match vehicle.observer {
-                        LoopObserver::Commanded => DesignError::TooFast {
-                            field: "observer_omega_rad_s",
-                            min_damping: slowest,
-                            hint: ", or use observer_input = \"realised\"",
-                        },
-                        LoopObserver::Realised => DesignError::TooFast {
-                            field: "eta1",
-                            min_damping: slowest,
-                            hint: "",
-                        },
-                    });
-                }
-                let (mut lo, mut hi) = (MIN_CHOSEN_Q.ln(), MAX_CHOSEN_Q.ln());
-                for _ in 0..40 {
-                    let mid = 0.5 * (lo + hi);
-                    if damping(mid.exp())?.unwrap_or(f64::INFINITY) >= MIN_DAMPING {
-                        lo = mid;
-                    } else {
-                        hi = mid;
-                    }
-                }
-                // Three significant figures, rounded down (keeps the margin).
-                let q = lo.exp();
-                let scale = 10f64.powi(2 - q.log10().floor() as i32);
-                gains.q_weight = (q * scale).floor() / scale;
+    let (true, Some(vehicle)) = (choose.q_weight, vehicle) else {
+        return Ok(gains);
+    };
+    // (least damping, slowest decay rate) of the design at q.
+    let spectrum = |q: f64| -> Result<Option<(f64, f64)>, DesignError> {
+        Ok(vehicle.damping_and_decay(&FormationDesign::new(
+            FormationGains {
+                q_weight: q,
+                ..gains
+            },
+            graph,
+        )?))
+    };
+    let damping_at_least = |q: f64, floor: f64| -> Result<bool, DesignError> {
+        Ok(spectrum(q)?.is_none_or(|(z, _)| z >= floor))
+    };
+    if damping_at_least(MAX_CHOSEN_Q, CHOSEN_DAMPING)? {
+        gains.q_weight = MAX_CHOSEN_Q;
+        return Ok(gains);
+    }
+    if !damping_at_least(MIN_CHOSEN_Q, MIN_DAMPING)? {
+        if allow_fast {
+            gains.q_weight = MIN_CHOSEN_Q;
+            return Ok(gains);
+        }
+        let slowest = spectrum(MIN_CHOSEN_Q)?.map_or(f64::INFINITY, |(z, _)| z);
+        // The commanded observer's disturbance loop is what a slower
+        // consensus cannot fix.
+        return Err(match vehicle.observer {
+            LoopObserver::Commanded => DesignError::TooFast {
+                field: "observer_omega_rad_s",
+                min_damping: slowest,
+                hint: ", or use observer_input = \"realised\"",
+            },
+            LoopObserver::Realised => DesignError::TooFast {
+                field: "eta1",
+                min_damping: slowest,
+                hint: "",
+            },
+        });
+    }
+    // The largest q keeping the floor, then the largest keeping the aim.
+    let at_floor = if damping_at_least(MAX_CHOSEN_Q, MIN_DAMPING)? {
+        MAX_CHOSEN_Q
+    } else {
+        bisect_log_q(MIN_CHOSEN_Q, MAX_CHOSEN_Q, |q| {
+            damping_at_least(q, MIN_DAMPING)
+        })?
+    };
+    let aimed = if damping_at_least(MIN_CHOSEN_Q, CHOSEN_DAMPING)? {
+        bisect_log_q(MIN_CHOSEN_Q, at_floor, |q| {
+            damping_at_least(q, CHOSEN_DAMPING)
+        })?
+    } else {
+        at_floor
+    };
+    let settles_in_time = |q: f64| -> Result<bool, DesignError> {
+        Ok(match (settle_by_s, spectrum(q)?) {
+            (Some(by), Some((_, decay))) if by > 0.0 => {
+                decay > 0.0 && SETTLING_DECAYS / decay <= by
             }
+            _ => true,
+        })
+    };
+    // Three significant figures, rounded towards the floor's q when the
+    // settling time sets it (keeps it in time), else down (keeps the damping).
+    let sig3 = |q: f64, up: bool| {
+        let scale = 10f64.powi(2 - q.log10().floor() as i32);
+        if up {
+            (q * scale).ceil().min((at_floor * scale).floor()) / scale
+        } else {
+            (q * scale).floor() / scale
+        }
+    };
+    gains.q_weight = if settles_in_time(aimed)? {
+        sig3(aimed, false)
+    } else if !settles_in_time(at_floor)? {
+        // Not in time even at the floor: validation refuses it, naming settle_s.
+        sig3(at_floor, false)
+    } else {
+        // The slowest q that still settles in time (settling quickens with q).
+        sig3(bisect_log_q(at_floor, aimed, settles_in_time)?, true)
+    };
+    Ok(gains)
+}
+
+/// The q furthest from `from` towards `to` (on a log scale, either way) for
+/// which `keeps` holds, given that it holds at `from` and is lost once past a
+/// single boundary.
+fn bisect_log_q(
+    from: f64,
+    to: f64,
+    mut keeps: impl FnMut(f64) -> Result<bool, DesignError>,
+) -> Result<f64, DesignError> {
+    let (mut kept, mut lost) = (from.ln(), to.ln());
+    for _ in 0..40 {
+        let mid = 0.5 * (kept + lost);
+        if keeps(mid.exp())? {
+            kept = mid;
+        } else {
+            lost = mid;
         }
     }
-    Ok(gains)
+    Ok(kept.exp())
 }
 
 #[cfg(test)]

@@ -97,32 +97,43 @@ fn with_a_fast_inner_loop_the_damping_is_that_of_the_ideal_consensus_loop() {
     assert!(d.min_damping_with_lag(&slow).unwrap() < got - 0.05);
 }
 
-#[test]
-fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
+/// The pair on an M300-like inner loop (realised-input observer), and the
+/// chooser's gains for it with the steady-state window opening at `settle_by_s`.
+fn m300_like_pair() -> (Graph, LoopModel) {
     let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
-    let m300_like = ActuationLag {
-        attitude_natural_freq_radps: 9.0,
-        attitude_damping_ratio: 0.8,
-        motor_lag_s: 0.06,
+    let vehicle = LoopModel {
+        lag: ActuationLag {
+            attitude_natural_freq_radps: 9.0,
+            attitude_damping_ratio: 0.8,
+            motor_lag_s: 0.06,
+        },
+        observer: LoopObserver::Realised,
+        disturbance_compensation: true,
     };
+    (graph, vehicle)
+}
+
+fn chosen_for(graph: &Graph, vehicle: &LoopModel, settle_by_s: Option<f64>) -> FormationGains {
     let choose = GainChoice {
         q_weight: true,
         eta1: true,
     };
-    let vehicle = LoopModel {
-        lag: m300_like,
-        observer: LoopObserver::Realised,
-        disturbance_compensation: true,
-    };
-    let g = choose_gains(
+    choose_gains(
         FormationGains::default(),
-        &graph,
-        Some(&vehicle),
+        graph,
+        Some(vehicle),
         choose,
         true,
         false,
+        settle_by_s,
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn the_chosen_q_is_the_largest_that_keeps_the_aimed_damping() {
+    let (graph, vehicle) = m300_like_pair();
+    let g = chosen_for(&graph, &vehicle, None);
     assert!(g.q_weight > MIN_CHOSEN_Q && g.q_weight < MAX_CHOSEN_Q);
     let z = |q: f64| {
         vehicle
@@ -131,8 +142,8 @@ fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
             )
             .unwrap()
     };
-    assert!(z(g.q_weight) >= MIN_DAMPING);
-    assert!(z(g.q_weight * 1.02) < MIN_DAMPING);
+    assert!(z(g.q_weight) >= CHOSEN_DAMPING);
+    assert!(z(g.q_weight * 1.02) < CHOSEN_DAMPING);
     // A gain the scenario set is kept.
     let kept = choose_gains(
         FormationGains::default(),
@@ -141,9 +152,49 @@ fn the_chosen_q_is_the_largest_that_keeps_the_damping_margin() {
         GainChoice::default(),
         true,
         false,
+        None,
     )
     .unwrap();
     assert_eq!(kept.q_weight, FormationGains::default().q_weight);
+}
+
+/// The aimed damping slows the loop; where that design would settle after the
+/// steady-state window opens, the chooser takes the slowest q towards the
+/// floor's that settles in time, and the floor's when none does.
+#[test]
+fn a_window_that_opens_early_moves_the_chosen_q_towards_the_floor() {
+    let (graph, vehicle) = m300_like_pair();
+    let chosen = |settle_by_s: Option<f64>| chosen_for(&graph, &vehicle, settle_by_s);
+    let at = |g: FormationGains| {
+        let (z, decay) = vehicle
+            .damping_and_decay(&FormationDesign::new(g, &graph).unwrap())
+            .unwrap();
+        (z, SETTLING_DECAYS / decay)
+    };
+    let aimed = chosen(None);
+    let (z_aimed, t_aimed) = at(aimed);
+    assert!(z_aimed >= CHOSEN_DAMPING);
+    // A window after the aimed design settles keeps it.
+    assert_eq!(chosen(Some(t_aimed + 0.5)).q_weight, aimed.q_weight);
+    // One that opens earlier: a faster design, in time, still above the floor.
+    let by_s = 0.9 * t_aimed;
+    let hurried = chosen(Some(by_s));
+    let (z, t) = at(hurried);
+    assert!(hurried.q_weight > aimed.q_weight, "{hurried:?}");
+    assert!(
+        t <= by_s && t > 0.97 * by_s,
+        "settles at {t} s against {by_s} s"
+    );
+    assert!((MIN_DAMPING..CHOSEN_DAMPING).contains(&z), "damping {z}");
+    // One no admissible design meets: the floor's (validation refuses it).
+    let floor = chosen(Some(0.01));
+    assert!(floor.q_weight > hurried.q_weight);
+    assert!(at(floor).0 >= MIN_DAMPING);
+    let faster = FormationGains {
+        q_weight: floor.q_weight * 1.02,
+        ..floor
+    };
+    assert!(at(faster).0 < MIN_DAMPING);
 }
 
 /// The whole loop in the UAVs' own coordinates (not per eigenvalue of M), for a

@@ -8,9 +8,7 @@ use super::{ControllerKind, ObserverInput, PlantKind, Scenario};
 use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_vehicle::inner::inner_loop_bandwidth_radps;
 
-/// A mode's envelope e^(−σt) falls to 2 % in 4/σ: the settling time the
-/// steady-state window must not open before.
-pub const SETTLING_DECAYS: f64 = 4.0;
+pub use skein_formation::design::SETTLING_DECAYS;
 
 /// The margins of one formation design on one scenario's vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]

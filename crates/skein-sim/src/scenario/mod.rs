@@ -566,6 +566,7 @@ impl Scenario {
                 f.choose,
                 !f.allow_low_gain,
                 f.allow_fast_design,
+                (self.sim.settle_s > 0.0).then_some(self.sim.settle_s),
             )
             .map_err(to_error)?,
             _ => f.gains,
