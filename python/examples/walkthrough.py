@@ -52,7 +52,7 @@ print(f"wrote {out / 'formation_error.png'}")
 # 3. Sweep η1 over seeds, on all cores (skein sweep --seeds --vary): one group of
 #    8 seeds per value, a shorter run each.
 short = scenario.with_(duration_s=60.0, **{"sim.settle_s": 40.0})
-agg = skein.sweep(short, seeds=8, vary={"eta1": [1.5, 2.0, 4.0]})
+agg = skein.sweep(short, seeds=8, vary={"eta1": [1.5, 2.0, 3.0]})
 for g in agg["groups"]:
     err = g["metrics"]["formation_error_ss_max_m"]
     print(f"eta1 = {g['params']['eta1']}: {g['completed']}/{g['runs']} completed, "

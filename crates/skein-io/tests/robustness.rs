@@ -110,20 +110,26 @@ fn refusal(text: &str) -> String {
 #[test]
 fn q_16_kept_on_the_m300_is_refused_on_the_whole_loop_and_flies_when_allowed() {
     // The second case: either it flies within 0.05 m or it is refused.
-    // With the commanded-input observer (a file that sets q_weight) the
-    // disturbance state compensates part of the 12.8 rad/s inner loop's lag, but
-    // the whole loop (lag, observer, consensus) keeps only damping 0.048: refused,
-    // naming q_weight. Allowed anyway, it flies, lightly damped (docs/robustness.md:
-    // 0.019 m at 13.6 messages per UAV per second against 10 on the iris).
-    let err = refusal(&pair_on("m300", &["eta1"], 1.0));
+    // With the commanded-input observer the disturbance state compensates part
+    // of the 12.8 rad/s inner loop's lag, but the whole loop (lag, observer,
+    // consensus) keeps only damping 0.048: refused, naming q_weight. Allowed
+    // anyway, it flies, lightly damped (docs/robustness.md: 0.019 m at 13.6
+    // messages per UAV per second against 10 on the iris).
+    let commanded = |mass: f64| {
+        pair_on("m300", &["eta1"], mass).replace(
+            "[controller]",
+            "[controller]\nobserver_input = \"commanded\"",
+        )
+    };
+    let err = refusal(&commanded(1.0));
     assert!(err.contains("controller.q_weight"), "{err}");
     assert!(
         err.contains("observer input commanded) has damping 0.048"),
         "{err}"
     );
     for mass in [0.8, 1.0, 1.2] {
-        let text = pair_on("m300", &["eta1"], mass)
-            .replace("[controller]", "[controller]\nallow_fast_design = true");
+        let text =
+            commanded(mass).replace("[controller]", "[controller]\nallow_fast_design = true");
         let s = common::run(
             skein_io::parse_scenario(&text, std::path::Path::new("m300-q16.toml")).unwrap(),
         );
@@ -142,7 +148,11 @@ fn a_commanded_observer_too_fast_for_the_inner_loop_is_refused_naming_the_input(
     // observer's disturbance loop leaves the whole loop at damping 0.075 (it flies
     // at 21 messages per UAV per second, a limit cycle of the triggered loop).
     let text = pair_on("iris", &["eta1"], 1.0)
-        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 8.0");
+        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 8.0")
+        .replace(
+            "[controller]",
+            "[controller]\nobserver_input = \"commanded\"",
+        );
     let err = refusal(&text);
     assert!(err.contains("controller.observer_input"), "{err}");
     assert!(err.contains("damping 0.075"), "{err}");
@@ -151,12 +161,10 @@ fn a_commanded_observer_too_fast_for_the_inner_loop_is_refused_naming_the_input(
 
 #[test]
 fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
-    // q_weight = 16 on the realised-input observer: the damping of the formation
-    // loop through the inner lag refuses it, and the message carries the numbers.
-    let text = pair_on("m300", &["eta1"], 1.0).replace(
-        "[controller]",
-        "[controller]\nobserver_input = \"realised\"",
-    );
+    // q_weight = 16 on the realised-input observer (the default): the damping of
+    // the formation loop through the inner lag refuses it, and the message
+    // carries the numbers.
+    let text = pair_on("m300", &["eta1"], 1.0);
     let err = refusal(&text);
     assert!(err.contains("controller.q_weight"), "{err}");
     assert!(err.contains("12.76 rad/s inner loop"), "{err}");
@@ -164,7 +172,11 @@ fn a_design_too_fast_for_the_vehicle_is_refused_with_its_numbers() {
     assert!(err.contains("damping 0.016"), "{err}");
     // On the commanded observer, an observer too fast for the inner loop.
     let fast_observer = pair_on("m300", &["eta1"], 1.0)
-        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 6.0");
+        .replace("observer_omega_rad_s = 4.0", "observer_omega_rad_s = 6.0")
+        .replace(
+            "[controller]",
+            "[controller]\nobserver_input = \"commanded\"",
+        );
     let err = refusal(&fast_observer);
     assert!(err.contains("controller.observer_omega_rad_s"), "{err}");
     assert!(err.contains("ratio 2.13"), "{err}");

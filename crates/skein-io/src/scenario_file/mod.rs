@@ -399,11 +399,9 @@ fn build_controller(
         eta1: c.eta1.is_none(),
     };
     f.observer_input = match c.observer_input {
-        // A design left to the vehicle uses the vehicle-aware observer; a file that
-        // sets q_weight keeps the paper's Eq 12 (docs/robustness.md).
-        None if c.q_weight.is_none() => ObserverInput::Realised,
-        None => ObserverInput::Commanded,
-        Some(RawObserverInput::Realised) => ObserverInput::Realised,
+        // The vehicle-aware observer, whatever else the file sets; the paper's
+        // Eq 12 when the file asks for it (docs/control.md).
+        None | Some(RawObserverInput::Realised) => ObserverInput::Realised,
         Some(RawObserverInput::Commanded) => ObserverInput::Commanded,
     };
     f.trigger.mode = match c.trigger {

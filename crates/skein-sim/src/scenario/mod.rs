@@ -234,7 +234,7 @@ impl Default for FormationSpec {
             leader_feedforward: true,
             disturbance_compensation: true,
             allow_low_gain: false,
-            observer_input: ObserverInput::Commanded,
+            observer_input: ObserverInput::Realised,
             allow_fast_design: false,
             choose: GainChoice::default(),
         }
