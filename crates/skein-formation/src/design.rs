@@ -62,6 +62,14 @@ pub enum DesignError {
         /// What else would help (empty, or text starting with ", ").
         hint: &'static str,
     },
+    #[error("with observer_input = \"commanded\" no q_weight from {MIN_CHOSEN_Q} to {MAX_CHOSEN_Q} reaches the damping the chooser aims at ({CHOSEN_DAMPING}; at best {best:.3}), where the realised input reaches {realised:.3}: use observer_input = \"realised\", set q_weight, or set allow_fast_design = true")]
+    CommandedBelowAim {
+        field: &'static str,
+        /// The commanded loop's best damping, at the smallest q.
+        best: f64,
+        /// The realised loop's, at the same q.
+        realised: f64,
+    },
 }
 
 /// Everything derived from the gains and the graph.
@@ -580,6 +588,12 @@ pub fn choose_gains(
             damping_at_least(q, CHOSEN_DAMPING)
         })?
     } else {
+        // The aim is out of reach. On the commanded input, when the realised one
+        // would reach it, the input is what to change: the floor's design on a
+        // slow vehicle is lightly damped and slow (docs/robustness.md).
+        if vehicle.observer == LoopObserver::Commanded && !allow_fast {
+            commanded_below_aim(vehicle, gains, graph)?;
+        }
         at_floor
     };
     let settles_in_time = |q: f64| -> Result<bool, DesignError> {
@@ -610,6 +624,38 @@ pub fn choose_gains(
         sig3(bisect_log_q(at_floor, aimed, settles_in_time)?, true)
     };
     Ok(gains)
+}
+
+/// On a commanded-input loop that cannot reach [`CHOSEN_DAMPING`] even at
+/// [`MIN_CHOSEN_Q`]: the error naming the input when the realised input would.
+fn commanded_below_aim(
+    vehicle: &LoopModel,
+    gains: FormationGains,
+    graph: &Graph,
+) -> Result<(), DesignError> {
+    let design = FormationDesign::new(
+        FormationGains {
+            q_weight: MIN_CHOSEN_Q,
+            ..gains
+        },
+        graph,
+    )?;
+    let at_least = |observer: LoopObserver| {
+        let model = LoopModel {
+            observer,
+            ..*vehicle
+        };
+        model.min_damping(&design).unwrap_or(f64::INFINITY)
+    };
+    let realised = at_least(LoopObserver::Realised);
+    if realised >= CHOSEN_DAMPING {
+        return Err(DesignError::CommandedBelowAim {
+            field: "observer_input",
+            best: at_least(LoopObserver::Commanded),
+            realised,
+        });
+    }
+    Ok(())
 }
 
 /// The q furthest from `from` towards `to` (on a log scale, either way) for

@@ -157,9 +157,18 @@ fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
             M300,
             Refused("controller.observer_omega_rad_s"),
         ),
-        ("ring5-hover-self.toml", Crazyflie, Within(0.05)),
-        // The chooser's design settles in 20.5 s, the window opens at 15 s.
-        ("ring5-dos-20.toml", Crazyflie, Refused("sim.settle_s")),
+        // On the commanded input the chooser reaches only the floor's damping
+        // (0.130 at best against its aim 0.15; the realised input: 0.414).
+        (
+            "ring5-hover-self.toml",
+            Crazyflie,
+            Refused("controller.observer_input"),
+        ),
+        (
+            "ring5-dos-20.toml",
+            Crazyflie,
+            Refused("controller.observer_input"),
+        ),
         ("pair-line-25mps-iris.toml", M300, Within(0.05)),
         ("pair-field-3d.toml", M300, Within(0.05)),
         ("single-waypoints.toml", M300, Within(0.05)),
@@ -242,23 +251,37 @@ fn listed_columns_closer_than_the_vehicle_are_named_in_a_warning() {
 fn a_design_that_settles_after_the_window_opens_is_refused_when_chosen_and_warned_when_set() {
     // Issue 31: the ring of five on the Crazyflie with the gains chosen on its
     // commanded-input observer (q = 0.0898, whole-loop damping at the 0.1 floor)
-    // was 0.414 m off its slots at 15 s, `completed`, exit 0: its slowest decay,
-    // 0.195 1/s, settles in 20.5 s.
-    let text = on_preset("ring5-dos-20.toml", skein_vehicle::Preset::Crazyflie);
+    // was 0.414 m off its slots at 15 s, `completed`, exit 0: it settled in
+    // 20.5 s. That input is now refused by the chooser (above); on the M300 with
+    // the realised input the aimed design settles too late, and so does the
+    // floor's: q = 0.249 settles in 16.1 s.
+    let commanded = flown(&on_preset(
+        "ring5-dos-20.toml",
+        skein_vehicle::Preset::Crazyflie,
+    ))
+    .unwrap_err();
+    assert!(
+        commanded.contains("aims at (0.15; at best 0.130), where the realised input reaches 0.414"),
+        "{commanded}"
+    );
+    let text = on_preset("ring5-dos-20.toml", skein_vehicle::Preset::M300)
+        .replace("observer_input = \"commanded\"", "");
     let err = flown(&text).unwrap_err();
     assert!(
-        err.starts_with("sim.settle_s: the design (q_weight = 0.0898"),
+        err.starts_with("sim.settle_s: the design (q_weight = 0.249"),
         "{err}"
     );
-    assert!(err.contains("settles in 20.5 s"), "{err}");
-    assert!(err.contains("use observer_input = \"realised\""), "{err}");
+    assert!(
+        err.contains("observer input realised) settles in 16.1 s"),
+        "{err}"
+    );
     // The same gains set by the file fly, with the warning.
-    let fixed = text.replace("[controller]", "[controller]\nq_weight = 0.0898");
+    let fixed = text.replace("[controller]", "[controller]\nq_weight = 0.249");
     let sim = skein_sim::Simulation::new(parse(&fixed)).unwrap();
     assert!(
         sim.warnings()
             .iter()
-            .any(|w| w.contains("settles in 20.5 s")),
+            .any(|w| w.contains("settles in 16.1 s")),
         "{:?}",
         sim.warnings()
     );

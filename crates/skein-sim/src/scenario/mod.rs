@@ -551,7 +551,8 @@ impl Scenario {
         let to_error = |e: skein_formation::design::DesignError| {
             let field = match &e {
                 skein_formation::design::DesignError::Invalid { field, .. }
-                | skein_formation::design::DesignError::TooFast { field, .. } => {
+                | skein_formation::design::DesignError::TooFast { field, .. }
+                | skein_formation::design::DesignError::CommandedBelowAim { field, .. } => {
                     format!("controller.{field}")
                 }
                 _ => keys::CONTROLLER_Q_WEIGHT.to_string(),
