@@ -207,6 +207,22 @@ fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// The plain potential field stops in front of the trap's wall for good: the run
+/// completes, short of its goal, and exits 1 (it said 0 before issue 31).
+#[test]
+fn a_run_that_ends_short_of_its_goal_exits_1() {
+    let dir = temp_dir("short-of-goal");
+    let file = dir.join("trap.toml");
+    let text = std::fs::read_to_string(scenario("pair-trap.toml")).unwrap();
+    std::fs::write(&file, text.replace("escape = true", "escape = false")).unwrap();
+    let out = run_to(&dir.join("out"), &file, &["--quiet"]);
+    assert_eq!(out.status.code(), Some(1));
+    let summary = read_json(&dir.join("out/summary.json"));
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(summary["avoidance"]["reached_goal"], false);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A formation whose loop cannot hold (a 0.2 s dwell between triggers) drifts
 /// away from its slots: before, such a run said `completed` at thousands of metres
 /// (issue 31). It ends `diverged` at the bound, says why, exits 1 and keeps what it

@@ -70,9 +70,12 @@ impl Args {
     }
 }
 
-/// Exit status 0 for a completed run, 1 otherwise.
+/// Exit status 0 for a completed run, 1 otherwise: a run that ended early, or
+/// one that avoided obstacles and ended short of its goal (`completed`, with
+/// `avoidance.reached_goal` false: a stall it did not escape).
 pub fn exit_code(summary: &Summary) -> ExitCode {
-    if summary.status == Outcome::Completed {
+    let short_of_goal = (summary.avoidance.as_ref()).is_some_and(|a| !a.reached_goal);
+    if summary.status == Outcome::Completed && !short_of_goal {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
