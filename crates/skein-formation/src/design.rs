@@ -512,9 +512,9 @@ pub const SETTLING_DECAYS: f64 = 4.0;
 /// keeps the floor [`MIN_DAMPING`] that settles in time (or that one). Errors when
 /// even the smallest q is below the floor, unless `allow_fast` (then the smallest
 /// q); `meet_gain_condition = false` (the scenario's `allow_low_gain`) keeps
-/// `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]) or without an inner loop
-/// (`vehicle = None`: the analysis model realises a command at once) q stays as
-/// given.
+/// `base.eta1`. Without λ(M) (beyond [`MAX_EIGEN_UAVS`]: no loop to check) q is
+/// [`MAX_CHOSEN_Q`], the default; without an inner loop (`vehicle = None`: the
+/// analysis model realises a command at once) it stays as given.
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
