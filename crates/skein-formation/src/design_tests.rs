@@ -97,8 +97,7 @@ fn with_a_fast_inner_loop_the_damping_is_that_of_the_ideal_consensus_loop() {
     assert!(d.min_damping_with_lag(&slow).unwrap() < got - 0.05);
 }
 
-/// The pair on an M300-like inner loop (realised-input observer), and the
-/// chooser's gains for it with the steady-state window opening at `settle_by_s`.
+/// The pair on an M300-like inner loop (realised-input observer).
 fn m300_like_pair() -> (Graph, LoopModel) {
     let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
     let vehicle = LoopModel {
@@ -113,6 +112,7 @@ fn m300_like_pair() -> (Graph, LoopModel) {
     (graph, vehicle)
 }
 
+/// The chooser's gains for it, the steady-state window opening at `settle_by_s`.
 fn chosen_for(graph: &Graph, vehicle: &LoopModel, settle_by_s: Option<f64>) -> FormationGains {
     let choose = GainChoice {
         q_weight: true,
