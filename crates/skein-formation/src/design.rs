@@ -502,6 +502,12 @@ pub const CHOSEN_DAMPING: f64 = 0.15;
 /// steady-state window must not open before.
 pub const SETTLING_DECAYS: f64 = 4.0;
 
+/// The 2 % settling time [`SETTLING_DECAYS`] / σ (s) of a loop whose slowest mode
+/// decays at σ (1/s); none for a loop that does not decay.
+pub fn settling_time_s(slowest_decay_per_s: f64) -> Option<f64> {
+    (slowest_decay_per_s > 0.0).then(|| SETTLING_DECAYS / slowest_decay_per_s)
+}
+
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
 /// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
 /// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose whole loop on the vehicle
@@ -547,19 +553,22 @@ pub fn choose_gains(
             graph,
         )?))
     };
-    let damping_at_least = |q: f64, floor: f64| -> Result<bool, DesignError> {
-        Ok(spectrum(q)?.is_none_or(|(z, _)| z >= floor))
-    };
-    if damping_at_least(MAX_CHOSEN_Q, CHOSEN_DAMPING)? {
+    // The least damping at q (none: no loop to check, it keeps every margin).
+    let damping =
+        |q: f64| -> Result<f64, DesignError> { Ok(spectrum(q)?.map_or(f64::INFINITY, |(z, _)| z)) };
+    let damping_at_least =
+        |q: f64, floor: f64| -> Result<bool, DesignError> { Ok(damping(q)? >= floor) };
+    let (at_max, at_min) = (damping(MAX_CHOSEN_Q)?, damping(MIN_CHOSEN_Q)?);
+    if at_max >= CHOSEN_DAMPING {
         gains.q_weight = MAX_CHOSEN_Q;
         return Ok(gains);
     }
-    if !damping_at_least(MIN_CHOSEN_Q, MIN_DAMPING)? {
+    if at_min < MIN_DAMPING {
         if allow_fast {
             gains.q_weight = MIN_CHOSEN_Q;
             return Ok(gains);
         }
-        let slowest = spectrum(MIN_CHOSEN_Q)?.map_or(f64::INFINITY, |(z, _)| z);
+        let slowest = at_min;
         // The commanded observer's disturbance loop is what a slower
         // consensus cannot fix.
         return Err(match vehicle.observer {
@@ -576,14 +585,14 @@ pub fn choose_gains(
         });
     }
     // The largest q keeping the floor, then the largest keeping the aim.
-    let at_floor = if damping_at_least(MAX_CHOSEN_Q, MIN_DAMPING)? {
+    let at_floor = if at_max >= MIN_DAMPING {
         MAX_CHOSEN_Q
     } else {
         bisect_log_q(MIN_CHOSEN_Q, MAX_CHOSEN_Q, |q| {
             damping_at_least(q, MIN_DAMPING)
         })?
     };
-    let aimed = if damping_at_least(MIN_CHOSEN_Q, CHOSEN_DAMPING)? {
+    let aimed = if at_min >= CHOSEN_DAMPING {
         bisect_log_q(MIN_CHOSEN_Q, at_floor, |q| {
             damping_at_least(q, CHOSEN_DAMPING)
         })?
@@ -592,14 +601,14 @@ pub fn choose_gains(
         // would reach it, the input is what to change: the floor's design on a
         // slow vehicle is lightly damped and slow (docs/robustness.md).
         if vehicle.observer == LoopObserver::Commanded && !allow_fast {
-            commanded_below_aim(vehicle, gains, graph)?;
+            commanded_below_aim(vehicle, gains, graph, at_min)?;
         }
         at_floor
     };
     let settles_in_time = |q: f64| -> Result<bool, DesignError> {
         Ok(match (settle_by_s, spectrum(q)?) {
             (Some(by), Some((_, decay))) if by > 0.0 => {
-                decay > 0.0 && SETTLING_DECAYS / decay <= by
+                settling_time_s(decay).is_some_and(|t| t <= by)
             }
             _ => true,
         })
@@ -627,11 +636,13 @@ pub fn choose_gains(
 }
 
 /// On a commanded-input loop that cannot reach [`CHOSEN_DAMPING`] even at
-/// [`MIN_CHOSEN_Q`]: the error naming the input when the realised input would.
+/// [`MIN_CHOSEN_Q`] (where its damping is `best`): the error naming the input
+/// when the realised input would.
 fn commanded_below_aim(
     vehicle: &LoopModel,
     gains: FormationGains,
     graph: &Graph,
+    best: f64,
 ) -> Result<(), DesignError> {
     let design = FormationDesign::new(
         FormationGains {
@@ -640,18 +651,16 @@ fn commanded_below_aim(
         },
         graph,
     )?;
-    let at_least = |observer: LoopObserver| {
-        let model = LoopModel {
-            observer,
-            ..*vehicle
-        };
-        model.min_damping(&design).unwrap_or(f64::INFINITY)
-    };
-    let realised = at_least(LoopObserver::Realised);
+    let realised = LoopModel {
+        observer: LoopObserver::Realised,
+        ..*vehicle
+    }
+    .min_damping(&design)
+    .unwrap_or(f64::INFINITY);
     if realised >= CHOSEN_DAMPING {
         return Err(DesignError::CommandedBelowAim {
             field: "observer_input",
-            best: at_least(LoopObserver::Commanded),
+            best,
             realised,
         });
     }

@@ -8,8 +8,6 @@ use super::{ControllerKind, ObserverInput, PlantKind, Scenario};
 use skein_formation::design::{FormationDesign, MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_vehicle::inner::inner_loop_bandwidth_radps;
 
-pub use skein_formation::design::SETTLING_DECAYS;
-
 /// The margins of one formation design on one scenario's vehicle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DesignMargins {
@@ -107,8 +105,8 @@ impl DesignMargins {
     /// The whole loop's 2 % settling time, 4/σ (s), on the quadrotor plant.
     pub fn settling_time_s(&self) -> Option<f64> {
         self.slowest_decay_full_loop_per_s
-            .filter(|s| *s > 0.0 && self.applies)
-            .map(|s| SETTLING_DECAYS / s)
+            .filter(|_| self.applies)
+            .and_then(skein_formation::design::settling_time_s)
     }
 
     /// The settling time, when it is later than a steady-state window that opens
