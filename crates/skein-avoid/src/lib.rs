@@ -11,10 +11,13 @@
 //! an acceleration command goes out.
 
 pub mod avoid;
+mod barrier;
 pub mod field;
+pub mod plan;
 pub mod qp;
 pub mod world;
 
 pub use avoid::{AvoidanceConfig, AvoidanceMethod, AvoidanceOutput, Avoider, Kinematics};
 pub use field::{RandomField, RandomFieldError};
+pub use plan::{PlannerMode, Roadmap, Route};
 pub use world::{Obstacle, ObstacleError, ObstacleMap, Proximity};

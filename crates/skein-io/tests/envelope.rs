@@ -248,6 +248,34 @@ fn listed_columns_closer_than_the_vehicle_are_named_in_a_warning() {
 }
 
 #[test]
+fn the_m300_plans_round_the_paper_field_and_reaches_its_goal() {
+    // Issue 31: the paper's §3.1 field on the M300 stalled twice and ended 8 m
+    // short of its goal with the potential field alone; with the roadmap
+    // (`avoidance.planner = "auto"`, on here for the narrow gaps) it passes.
+    // docs/avoidance.md reports 0.015 m steady state and 0.11 m clearance for this
+    // run: the bounds are 3× the error and a third of the clearance.
+    let s = flown(&on_preset(
+        "pair-field-paper.toml",
+        skein_vehicle::Preset::M300,
+    ))
+    .unwrap();
+    let a = s.avoidance.as_ref().unwrap();
+    assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
+    assert_eq!((a.collisions, a.stall_events), (0, 0), "{a:?}");
+    assert!(a.reached_goal && a.reform_time_s.is_some(), "{a:?}");
+    assert!(a.min_obstacle_clearance_m.unwrap() > 0.035, "{a:?}");
+    let worst = s.uavs.iter().filter_map(|u| u.formation_error_ss_max_m);
+    assert!(worst.fold(0.0, f64::max) < 0.045);
+    // Without the roadmap the same file does not get through.
+    let none = on_preset("pair-field-paper.toml", skein_vehicle::Preset::M300).replace(
+        "safety_distance_m = 0.5",
+        "safety_distance_m = 0.5\nplanner = \"none\"",
+    );
+    let s = flown(&none).unwrap();
+    assert!(!s.avoidance.unwrap().reached_goal);
+}
+
+#[test]
 fn a_design_that_settles_after_the_window_opens_is_refused_when_chosen_and_warned_when_set() {
     // Issue 31: the ring of five on the Crazyflie with the gains chosen on its
     // commanded-input observer (q = 0.0898, whole-loop damping at the 0.1 floor)

@@ -57,6 +57,7 @@ pub(super) struct RawAvoidance {
     pub(super) escape_timeout_s: Option<f64>,
     pub(super) escape_progress_m: Option<f64>,
     pub(super) max_speed_near_mps: Option<f64>,
+    pub(super) planner: Option<String>,
     pub(super) reform_error_m: Option<f64>,
     pub(super) goal_tolerance_m: Option<f64>,
 }

@@ -3,7 +3,7 @@
 
 use crate::IoError;
 use nalgebra::Vector3;
-use skein_avoid::{AvoidanceMethod, Obstacle};
+use skein_avoid::{AvoidanceMethod, Obstacle, PlannerMode};
 use skein_formation::agent::DenialEstimator;
 use skein_formation::Graph;
 use skein_net::{AttackModel, GilbertElliott, LinkModel};
@@ -57,6 +57,15 @@ pub(super) fn build_avoidance(raw: &RawScenario, path: &Path) -> Result<Avoidanc
         }
         if let Some(e) = a.escape {
             c.escape = e;
+        }
+        if let Some(mode) = &a.planner {
+            c.planner = PlannerMode::parse(mode).ok_or_else(|| {
+                invalid(
+                    path,
+                    keys::AVOIDANCE_PLANNER,
+                    format!("unknown planner {mode:?}: use auto, roadmap or none"),
+                )
+            })?;
         }
     }
     for (i, o) in raw.obstacles.iter().enumerate() {

@@ -20,7 +20,7 @@ use crate::sensor::DelayLine;
 use crate::status::DivergenceBound;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::avoid::AccelLimits;
-use skein_avoid::{AvoidanceMethod, Avoider};
+use skein_avoid::{AvoidanceMethod, Avoider, ObstacleMap, Roadmap};
 use skein_formation::design::{MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_formation::{FormationDesign, Graph};
 use skein_law::FlownLaw;
@@ -38,6 +38,7 @@ use skein_vehicle::plant::{QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 use skein_vehicle::position::PositionPid;
 use skein_vehicle::VehicleParams;
+use std::sync::Arc;
 
 /// The outer loops command at most this many g up or down. ±0.8 g keeps the
 /// collective thrust between 0.2 and 1.8 times hover: the rotors stay above idle
@@ -71,6 +72,8 @@ struct BuildContext<'a> {
     attack: &'a AttackSchedule,
     step_test: Option<AttitudeStepTest>,
     control_dt_s: f64,
+    /// The free-space roadmap every avoider plans on, where the map needs it.
+    roadmap: Option<Arc<Roadmap>>,
 }
 
 impl Simulation {
@@ -89,6 +92,7 @@ impl Simulation {
             attack: &attack,
             step_test: attitude_step_test(&scenario, &true_vehicle)?,
             control_dt_s,
+            roadmap: roadmap(&scenario, &map),
         };
         let uavs = (scenario.uavs.iter().enumerate())
             .map(|(index, u)| build_uav(&cx, index, u))
@@ -315,7 +319,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
             yaw_rad: u.start_yaw_rad,
             rotor_radps: rotor0,
         },
-        avoider: build_avoider(scenario, u, &inner),
+        avoider: build_avoider(scenario, u, &inner, cx.roadmap.as_ref()),
         link: LinkState::new(position_pid(scenario, &inner), u.start_m, u.start_yaw_rad),
         inner,
         outer,
@@ -506,10 +510,36 @@ fn build_outer_loop(
     Ok((law, estimate))
 }
 
+/// The roadmap of `map` for the scenario's vehicle, where `avoidance.planner`
+/// asks for one ([`Roadmap::wanted`]): planned with the avoider's influence range
+/// (a way clear of the repulsion) and, where that has none or a far longer one,
+/// with twice its barrier clearance (a narrow way that still leaves the barrier
+/// room for the tracking error).
+fn roadmap(scenario: &Scenario, map: &ObstacleMap) -> Option<Arc<Roadmap>> {
+    let cfg = &scenario.avoidance.config;
+    let body_m = scenario.vehicle.body_radius_m;
+    (cfg.method != AvoidanceMethod::None
+        && Roadmap::wanted(cfg.planner, map, body_m, cfg.min_clearance_m))
+    .then(|| {
+        Arc::new(Roadmap::new(
+            map,
+            &[
+                body_m + cfg.influence_range_m,
+                body_m + (2.0 * cfg.min_clearance_m).min(cfg.influence_range_m),
+            ],
+        ))
+    })
+}
+
 /// The UAV's avoider, if the scenario avoids.
-fn build_avoider(scenario: &Scenario, u: &UavSpec, inner: &InnerLoop) -> Option<Avoider> {
+fn build_avoider(
+    scenario: &Scenario,
+    u: &UavSpec,
+    inner: &InnerLoop,
+    roadmap: Option<&Arc<Roadmap>>,
+) -> Option<Avoider> {
     (scenario.avoidance.config.method != AvoidanceMethod::None).then(|| {
-        Avoider::new(
+        let avoider = Avoider::new(
             scenario.avoidance.config,
             u.id,
             scenario.vehicle.body_radius_m,
@@ -521,7 +551,11 @@ fn build_avoider(scenario: &Scenario, u: &UavSpec, inner: &InnerLoop) -> Option<
                     PlantKind::DoubleIntegrator => 0.0,
                 },
             },
-        )
+        );
+        match roadmap {
+            Some(r) => avoider.with_roadmap(Arc::clone(r)),
+            None => avoider,
+        }
     })
 }
 

@@ -14,6 +14,7 @@ pub const ATTACK_WINDOWS_S: &str = "attack.windows_s";
 // [avoidance]
 pub const AVOIDANCE_GOAL_TOLERANCE_M: &str = "avoidance.goal_tolerance_m";
 pub const AVOIDANCE_METHOD: &str = "avoidance.method";
+pub const AVOIDANCE_PLANNER: &str = "avoidance.planner";
 pub const AVOIDANCE_REFORM_ERROR_M: &str = "avoidance.reform_error_m";
 
 // [controller]
@@ -86,7 +87,7 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 60] = [
+pub const ALL: [&str; 61] = [
     ATTACK_DETECTION_MARGIN_S,
     ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
@@ -95,6 +96,7 @@ pub const ALL: [&str; 60] = [
     ATTACK_WINDOWS_S,
     AVOIDANCE_GOAL_TOLERANCE_M,
     AVOIDANCE_METHOD,
+    AVOIDANCE_PLANNER,
     AVOIDANCE_REFORM_ERROR_M,
     CONTROLLER_CLIP_RATIO,
     CONTROLLER_ETA1,

@@ -20,10 +20,14 @@
 //!   that UAVs meeting head-on pass each other; the side flips after a timeout),
 //!   until it has closed `escape_progress_m` on its slot.
 
-use crate::qp::{self, HalfSpace};
+use crate::plan::{PlannerMode, Roadmap, Route};
+
+mod route;
 use crate::world::ObstacleMap;
 use nalgebra::Vector3;
+use route::ROUTE_TURN_FACTOR;
 use skein_vehicle::position::saturate_accel;
+use std::sync::Arc;
 
 /// Which shaping runs on the formation command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -98,6 +102,8 @@ pub struct AvoidanceConfig {
     /// Speed limit while anything is within the sensing range (m/s): the APF's
     /// short influence range can only stop a slow UAV.
     pub max_speed_near_mps: f64,
+    /// Whether the UAV plans its way round the field ([`crate::plan`]).
+    pub planner: PlannerMode,
 }
 
 impl Default for AvoidanceConfig {
@@ -121,6 +127,7 @@ impl Default for AvoidanceConfig {
             escape_timeout_s: 6.0,
             escape_progress_m: 0.5,
             max_speed_near_mps: 2.0,
+            planner: PlannerMode::Auto,
         }
     }
 }
@@ -202,6 +209,9 @@ pub struct AvoidanceOutput {
     /// A stall was detected at this step.
     pub stall_detected: bool,
     pub escaping: bool,
+    /// The roadmap's way replaced the formation's horizontal command (the slot
+    /// is behind something the UAV goes round).
+    pub detouring: bool,
 }
 
 /// What the vehicle can do with an acceleration command: its envelope (horizontal
@@ -237,26 +247,19 @@ pub struct Avoider {
     stalls: u32,
     /// The command of the previous step (still being realised by the inner loops).
     previous_mps2: Vector3<f64>,
+    /// The free-space roadmap, where the UAV plans ([`Avoider::with_roadmap`]).
+    roadmap: Option<Arc<Roadmap>>,
+    /// The last way planned, and when.
+    route: Option<(f64, Route)>,
 }
 
-/// Horizontal acceleration envelope as a regular polygon inscribed in the circle.
 /// What one UAV senses in one step: the obstacles within reach, and the other
 /// UAVs as (unit normal towards this one, gap between bodies, closing speed).
-struct Sensed {
-    obstacles: Vec<crate::world::Proximity>,
-    uavs: Vec<(Vector3<f64>, f64, f64)>,
+pub(crate) struct Sensed {
+    pub(crate) obstacles: Vec<crate::world::Proximity>,
+    pub(crate) uavs: Vec<(Vector3<f64>, f64, f64)>,
 }
 
-const ENVELOPE_SIDES: usize = 16;
-const QP_TOLERANCE: f64 = 1e-6;
-const QP_MAX_SWEEPS: usize = 1000;
-/// Cost of a barrier's slack relative to the command's deviation, when the
-/// barriers conflict: other UAVs', and (if even the obstacles cannot all be kept)
-/// obstacles'.
-const UAV_SLACK_WEIGHT: f64 = 100.0;
-const OBSTACLE_SLACK_WEIGHT: f64 = 1.0e4;
-/// Largest barrier violation accepted from an unconverged QP (m/s²).
-const QP_ACCEPT_MPS2: f64 = 0.01;
 /// How hard the speed limit near obstacles brakes (1/s).
 const SPEED_LIMIT_GAIN_PER_S: f64 = 4.0;
 /// Clearances are floored here inside the repulsion so it stays finite.
@@ -284,7 +287,17 @@ impl Avoider {
             next_side: None,
             stalls: 0,
             previous_mps2: Vector3::zeros(),
+            roadmap: None,
+            route: None,
         }
+    }
+
+    /// The avoider planning its way on `roadmap` (built for this vehicle's body
+    /// and this map): while the straight way to the slot is blocked, it flies
+    /// the roadmap's way in place of the formation's horizontal command.
+    pub fn with_roadmap(mut self, roadmap: Arc<Roadmap>) -> Self {
+        self.roadmap = Some(roadmap);
+        self
     }
 
     pub fn id(&self) -> u32 {
@@ -326,24 +339,44 @@ impl Avoider {
             infeasible: false,
             stall_detected: false,
             escaping: false,
+            detouring: false,
         };
         if cfg.method == AvoidanceMethod::None {
             return out;
         }
+        // On a planned way the repulsion acts only inside the way's own clearance
+        // (the way keeps it; farther out it would push the UAV off the way).
+        let (nominal, influence_m) = match self.follow_route(t_s, own, goal_m, nominal_mps2) {
+            Some((a, clearance_m)) => {
+                out.detouring = true;
+                self.window = None;
+                (a, cfg.influence_range_m.min(clearance_m))
+            }
+            None => (*nominal_mps2, cfg.influence_range_m),
+        };
         let speed = v.norm();
         let near = self.sense(own, speed, others, map);
-        let (mut a, push) = self.repel(nominal_mps2, &near, &mut out);
+        let (mut a, push) = self.repel(&nominal, &near, influence_m, &mut out);
         self.brake(&mut a, v, &near, &mut out);
-        if cfg.escape {
+        // The way is the escape: no stall is looked for while on it.
+        if cfg.escape && !out.detouring {
             self.escape_stall(t_s, &own.position_m, goal_m, &push, &mut a, &mut out);
         }
         // Near anything, slow down to the speed the avoidance can handle.
-        if (!near.obstacles.is_empty() || !near.uavs.is_empty()) && speed > cfg.max_speed_near_mps {
-            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - cfg.max_speed_near_mps) / speed);
+        // A UAV that plans is held to the speed of its widest way there too, so
+        // that it never meets a way it must take faster than it can fly it.
+        let limit = match &self.roadmap {
+            Some(_) => cfg
+                .max_speed_near_mps
+                .min(ROUTE_TURN_FACTOR * self.route_gain_per_s() * cfg.influence_range_m),
+            None => cfg.max_speed_near_mps,
+        };
+        if (!near.obstacles.is_empty() || !near.uavs.is_empty()) && speed > limit {
+            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - limit) / speed);
         }
         a = saturate(a, &self.limits);
         if cfg.method.uses_cbf() {
-            a = self.barrier_filter(a, v, &near, &mut out);
+            a = crate::barrier::filter(&cfg, &self.limits, a, v, &near, &mut out);
         }
         out.accel_mps2 = a;
         self.previous_mps2 = a;
@@ -391,20 +424,21 @@ impl Avoider {
         &self,
         nominal_mps2: &Vector3<f64>,
         near: &Sensed,
+        influence_m: f64,
         out: &mut AvoidanceOutput,
     ) -> (Vector3<f64>, Vector3<f64>) {
         let cfg = self.cfg;
         let mut push = Vector3::zeros();
         let mut a = *nominal_mps2;
         for q in &near.obstacles {
-            if q.clearance_m < cfg.influence_range_m {
+            if q.clearance_m < influence_m {
                 out.engaged = true;
                 if cfg.method.uses_apf() {
-                    let f = khatib(cfg.repulsion_gain, q.clearance_m, cfg.influence_range_m);
+                    let f = khatib(cfg.repulsion_gain, q.clearance_m, influence_m);
                     a += q.normal * f;
                     push += q.normal * f;
                 } else {
-                    push += q.normal * (cfg.influence_range_m - q.clearance_m);
+                    push += q.normal * (influence_m - q.clearance_m);
                 }
             }
         }
@@ -511,77 +545,6 @@ impl Avoider {
         }
     }
 
-    /// The control-barrier-function filter: `a` projected onto the envelope and
-    /// every barrier; where no command meets them all, the inter-UAV barriers give
-    /// first, then (at a far higher cost) the obstacles'.
-    fn barrier_filter(
-        &self,
-        a: Vector3<f64>,
-        v: Vector3<f64>,
-        near: &Sensed,
-        out: &mut AvoidanceOutput,
-    ) -> Vector3<f64> {
-        let cfg = self.cfg;
-        let mut cons = self.envelope();
-        let alpha = cfg.cbf_rate_per_s;
-        for q in &near.obstacles {
-            let h = q.clearance_m - cfg.min_clearance_m;
-            let hdot = q.normal.dot(&v);
-            cons.push(HalfSpace {
-                normal: -q.normal,
-                bound: alpha * alpha * h + 2.0 * alpha * hdot,
-            });
-        }
-        for &(n, gap, closing) in &near.uavs {
-            let h = gap - cfg.min_clearance_m;
-            cons.push(HalfSpace {
-                normal: -n,
-                bound: 0.5 * (alpha * alpha * h + 2.0 * alpha * closing),
-            });
-        }
-        let sol = qp::project(&a, &cons, QP_TOLERANCE, QP_MAX_SWEEPS);
-        // Hildreth converges linearly: slowly where constraints are nearly
-        // parallel. A remaining violation below QP_ACCEPT_MPS2 is accepted.
-        let filtered = if sol.converged || sol.max_violation <= QP_ACCEPT_MPS2 {
-            sol.u
-        } else {
-            // No command within the envelope meets every barrier. Obstacles do
-            // not move out of the way and the other UAVs also avoid, so: keep
-            // the envelope and the obstacle barriers, let the inter-UAV ones
-            // give; if even that fails, let everything but the envelope give,
-            // obstacles at a far higher cost. (A hard projection onto
-            // conflicting barriers would run away.)
-            out.infeasible = true;
-            let n_obstacles = near.obstacles.len();
-            let (hard, uavs) = cons.split_at(ENVELOPE_SIDES + 2 + n_obstacles);
-            let uav_soft: Vec<(HalfSpace, f64)> =
-                uavs.iter().map(|c| (*c, UAV_SLACK_WEIGHT)).collect();
-            let first = qp::project_soft(&a, hard, &uav_soft, QP_TOLERANCE, QP_MAX_SWEEPS);
-            if first.converged {
-                first.u
-            } else {
-                let (envelope, barriers) = cons.split_at(ENVELOPE_SIDES + 2);
-                let soft: Vec<(HalfSpace, f64)> = barriers
-                    .iter()
-                    .enumerate()
-                    .map(|(k, c)| {
-                        let w = if k < n_obstacles {
-                            OBSTACLE_SLACK_WEIGHT
-                        } else {
-                            UAV_SLACK_WEIGHT
-                        };
-                        (*c, w)
-                    })
-                    .collect();
-                let soft = qp::project_soft(&a, envelope, &soft, QP_TOLERANCE, QP_MAX_SWEEPS);
-                saturate(soft.u, &self.limits)
-            }
-        };
-        out.filtered = (filtered - a).norm() > 1e-9;
-        out.engaged |= out.filtered;
-        filtered
-    }
-
     /// How far (clearance or gap) the avoider looks for something approached at
     /// `closing_mps`, braked for by `brakers` vehicles: the sensing range, or
     /// farther when the barrier's first-order condition (ḣ + αh ≥ 0 from |v|/α)
@@ -653,29 +616,6 @@ impl Avoider {
                 self.window = Some((t_s, *p));
             }
         }
-    }
-
-    fn envelope(&self) -> Vec<HalfSpace> {
-        let inscribed =
-            self.limits.horizontal_mps2 * (std::f64::consts::PI / ENVELOPE_SIDES as f64).cos();
-        let mut cons: Vec<HalfSpace> = (0..ENVELOPE_SIDES)
-            .map(|k| {
-                let th = 2.0 * std::f64::consts::PI * k as f64 / ENVELOPE_SIDES as f64;
-                HalfSpace {
-                    normal: Vector3::new(th.cos(), th.sin(), 0.0),
-                    bound: inscribed,
-                }
-            })
-            .collect();
-        cons.push(HalfSpace {
-            normal: Vector3::z(),
-            bound: self.limits.vertical_mps2,
-        });
-        cons.push(HalfSpace {
-            normal: -Vector3::z(),
-            bound: self.limits.vertical_mps2,
-        });
-        cons
     }
 }
 
