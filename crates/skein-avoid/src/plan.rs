@@ -64,6 +64,9 @@ const DISC_NODES: usize = 12;
 /// Nodes stand this fraction outside the polygon that circumscribes the grown
 /// footprint, so a way along the polygon keeps the margin despite rounding.
 const NODE_SLACK: f64 = 0.02;
+/// The first leg of a way, from where the UAV is, may keep this fraction less
+/// than the margin.
+const START_SLACK: f64 = 0.15;
 /// Rounds of pushing a point out of the grown footprints before it counts as
 /// enclosed.
 const FREE_POINT_ROUNDS: usize = 4;
@@ -294,6 +297,29 @@ impl Roadmap {
         }
     }
 
+    /// The roadmap a UAV of `body_radius_m` with the avoider `cfg` plans on in
+    /// `map`, where `cfg.planner` asks for one ([`Self::wanted`]): planned with
+    /// the influence range (a way clear of the repulsion) and, where that has
+    /// none or a far longer one, with twice the barrier clearance, capped at the
+    /// influence range (a narrow way that leaves the barrier room for the
+    /// tracking error).
+    pub fn for_vehicle(
+        cfg: &crate::AvoidanceConfig,
+        map: &ObstacleMap,
+        body_radius_m: f64,
+    ) -> Option<Self> {
+        Self::wanted(cfg.planner, map, body_radius_m, cfg.min_clearance_m).then(|| {
+            let narrow_m = (2.0 * cfg.min_clearance_m).min(cfg.influence_range_m);
+            Self::new(
+                map,
+                &[
+                    body_radius_m + cfg.influence_range_m,
+                    body_radius_m + narrow_m,
+                ],
+            )
+        })
+    }
+
     /// The roadmap of `map` for the margins `grow_m` (each the body radius plus a
     /// clearance; planned with in this order of preference).
     pub fn new(map: &ObstacleMap, grow_m: &[f64]) -> Self {
@@ -446,8 +472,19 @@ impl Layer {
     /// from one that an end already stands closer to, it keeps that end's
     /// clearance (it may leave or reach it, not cross it).
     fn sees(&self, footprints: &[Footprint], a: &Vector2<f64>, b: &Vector2<f64>) -> bool {
+        self.sees_within(footprints, a, b, self.grow_m)
+    }
+
+    /// [`Self::sees`] with the margin `grow_m`.
+    fn sees_within(
+        &self,
+        footprints: &[Footprint],
+        a: &Vector2<f64>,
+        b: &Vector2<f64>,
+        grow_m: f64,
+    ) -> bool {
         footprints.iter().all(|f| {
-            let need = self.grow_m.min(f.distance(a)).min(f.distance(b)) - 1e-9;
+            let need = grow_m.min(f.distance(a)).min(f.distance(b)) - 1e-9;
             f.segment_distance(a, b) >= need
         })
     }
@@ -471,8 +508,11 @@ impl Layer {
         let mut dist = vec![f64::INFINITY; n + 1];
         let mut first = vec![usize::MAX; n + 1];
         let mut heap = BinaryHeap::new();
+        // A UAV flying a way strays inside its polygons' chords; from there the
+        // next node must still be in sight, or it turns back to the last one.
+        let start_grow_m = self.grow_m * (1.0 - START_SLACK);
         for (i, p) in self.nodes.iter().enumerate() {
-            if self.sees(footprints, from, p) {
+            if self.sees_within(footprints, from, p, start_grow_m) {
                 dist[i] = (p - from).norm();
                 first[i] = i;
                 heap.push(Entry(dist[i], i));

@@ -3,7 +3,11 @@
 
 use nalgebra::{Vector2, Vector3};
 use skein_avoid::avoid::AccelLimits;
-use skein_avoid::{AvoidanceConfig, AvoidanceMethod, Avoider, Kinematics, Obstacle, ObstacleMap};
+use skein_avoid::{
+    AvoidanceConfig, AvoidanceMethod, Avoider, Kinematics, Obstacle, ObstacleMap, PlannerMode,
+    Roadmap,
+};
+use std::sync::Arc;
 
 const DT: f64 = 0.01;
 const LIMITS: AccelLimits = AccelLimits {
@@ -45,8 +49,16 @@ fn fly(
             velocity_mps: Vector3::zeros(),
         })
         .collect();
+    // The roadmap where the configuration plans, as the simulator builds it.
+    let roadmap = Roadmap::for_vehicle(&cfg, map, RADIUS_M).map(Arc::new);
     let mut avoiders: Vec<Avoider> = (0..starts.len())
-        .map(|i| Avoider::new(cfg, i as u32 + 1, RADIUS_M, LIMITS))
+        .map(|i| {
+            let a = Avoider::new(cfg, i as u32 + 1, RADIUS_M, LIMITS);
+            match &roadmap {
+                Some(r) => a.with_roadmap(Arc::clone(r)),
+                None => a,
+            }
+        })
         .collect();
     let (mut min_clearance_m, mut min_gap_m) = (f64::INFINITY, f64::INFINITY);
     let steps = (seconds / DT) as usize;
@@ -100,10 +112,12 @@ fn fly(
     }
 }
 
+/// The potential field (and barrier) alone: no roadmap, whatever the map.
 fn cfg(method: AvoidanceMethod, escape: bool) -> AvoidanceConfig {
     AvoidanceConfig {
         method,
         escape,
+        planner: PlannerMode::None,
         ..AvoidanceConfig::default()
     }
 }
@@ -143,6 +157,31 @@ fn every_method_escapes_the_trap_with_the_escape_on() {
         assert!(
             o.final_distance_m < 0.05,
             "{method:?}: stuck at {}",
+            o.final_distance_m
+        );
+        assert!(o.min_clearance_m > 0.0, "{method:?}: collided");
+    }
+}
+
+#[test]
+fn the_roadmap_takes_every_method_round_the_trap_without_a_stall() {
+    // The trap's two columns stand 0.1 m apart: closer than the UAV can pass, so
+    // `auto` plans; the way goes round the wall with no stall and no escape.
+    for method in [
+        AvoidanceMethod::Apf,
+        AvoidanceMethod::Cbf,
+        AvoidanceMethod::ApfCbf,
+    ] {
+        let (map, s, g) = trap();
+        let c = AvoidanceConfig {
+            planner: PlannerMode::Auto,
+            ..cfg(method, false)
+        };
+        let o = fly(c, &map, &s, &g, 25.0);
+        assert_eq!(o.stalls, 0, "{method:?}");
+        assert!(
+            o.final_distance_m < 0.05,
+            "{method:?}: {}",
             o.final_distance_m
         );
         assert!(o.min_clearance_m > 0.0, "{method:?}: collided");

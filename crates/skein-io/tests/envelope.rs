@@ -252,8 +252,9 @@ fn the_m300_plans_round_the_paper_field_and_reaches_its_goal() {
     // Issue 31: the paper's §3.1 field on the M300 stalled twice and ended 8 m
     // short of its goal with the potential field alone; with the roadmap
     // (`avoidance.planner = "auto"`, on here for the narrow gaps) it passes.
-    // docs/avoidance.md reports 0.015 m steady state and 0.11 m clearance for this
-    // run: the bounds are 3× the error and a third of the clearance.
+    // docs/robustness.md reports 0.025 m steady state for this run and
+    // docs/avoidance.md 0.11 m clearance for the file's wind: the bounds are
+    // 1.8× the error and a third of the clearance.
     let s = flown(&on_preset(
         "pair-field-paper.toml",
         skein_vehicle::Preset::M300,

@@ -102,7 +102,9 @@ pub struct AvoidanceConfig {
     /// Speed limit while anything is within the sensing range (m/s): the APF's
     /// short influence range can only stop a slow UAV.
     pub max_speed_near_mps: f64,
-    /// Whether the UAV plans its way round the field ([`crate::plan`]).
+    /// Whether the UAV plans its way round the field ([`crate::plan`]): read by
+    /// whoever builds the avoider ([`Roadmap::wanted`]); an avoider plans only
+    /// once given a roadmap ([`Avoider::with_roadmap`]).
     pub planner: PlannerMode,
 }
 
@@ -363,16 +365,29 @@ impl Avoider {
             self.escape_stall(t_s, &own.position_m, goal_m, &push, &mut a, &mut out);
         }
         // Near anything, slow down to the speed the avoidance can handle.
-        // A UAV that plans is held to the speed of its widest way there too, so
-        // that it never meets a way it must take faster than it can fly it.
-        let limit = match &self.roadmap {
-            Some(_) => cfg
-                .max_speed_near_mps
-                .min(ROUTE_TURN_FACTOR * self.route_gain_per_s() * cfg.influence_range_m),
-            None => cfg.max_speed_near_mps,
-        };
-        if (!near.obstacles.is_empty() || !near.uavs.is_empty()) && speed > limit {
-            a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - limit) / speed);
+        let sensed = !near.obstacles.is_empty() || !near.uavs.is_empty();
+        match &self.roadmap {
+            None => {
+                if sensed && speed > cfg.max_speed_near_mps {
+                    a -= v * (SPEED_LIMIT_GAIN_PER_S * (speed - cfg.max_speed_near_mps) / speed);
+                }
+            }
+            // A UAV that plans is held to the speed of its widest way there, and
+            // as a hard limit (the command along the velocity at most k (limit −
+            // speed)): the formation's catch-up, saturated, would outrun the soft
+            // limit and meet a way faster than it can fly it.
+            Some(_) if sensed && speed > 1e-9 => {
+                let limit = cfg
+                    .max_speed_near_mps
+                    .min(ROUTE_TURN_FACTOR * self.route_gain_per_s() * cfg.influence_range_m);
+                let along = v / speed;
+                let cap = SPEED_LIMIT_GAIN_PER_S * (limit - speed);
+                let ahead = a.dot(&along);
+                if ahead > cap {
+                    a -= along * (ahead - cap);
+                }
+            }
+            Some(_) => {}
         }
         a = saturate(a, &self.limits);
         if cfg.method.uses_cbf() {

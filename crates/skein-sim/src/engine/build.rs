@@ -510,25 +510,14 @@ fn build_outer_loop(
     Ok((law, estimate))
 }
 
-/// The roadmap of `map` for the scenario's vehicle, where `avoidance.planner`
-/// asks for one ([`Roadmap::wanted`]): planned with the avoider's influence range
-/// (a way clear of the repulsion) and, where that has none or a far longer one,
-/// with twice its barrier clearance (a narrow way that still leaves the barrier
-/// room for the tracking error).
+/// The roadmap every avoider of the scenario plans on, where `avoidance.planner`
+/// asks for one ([`Roadmap::for_vehicle`]).
 fn roadmap(scenario: &Scenario, map: &ObstacleMap) -> Option<Arc<Roadmap>> {
     let cfg = &scenario.avoidance.config;
-    let body_m = scenario.vehicle.body_radius_m;
-    (cfg.method != AvoidanceMethod::None
-        && Roadmap::wanted(cfg.planner, map, body_m, cfg.min_clearance_m))
-    .then(|| {
-        Arc::new(Roadmap::new(
-            map,
-            &[
-                body_m + cfg.influence_range_m,
-                body_m + (2.0 * cfg.min_clearance_m).min(cfg.influence_range_m),
-            ],
-        ))
-    })
+    if cfg.method == AvoidanceMethod::None {
+        return None;
+    }
+    Roadmap::for_vehicle(cfg, map, scenario.vehicle.body_radius_m).map(Arc::new)
 }
 
 /// The UAV's avoider, if the scenario avoids.
