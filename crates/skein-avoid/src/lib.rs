@@ -11,7 +11,6 @@
 //! an acceleration command goes out.
 
 pub mod avoid;
-mod barrier;
 pub mod field;
 pub mod plan;
 pub mod qp;

@@ -297,29 +297,6 @@ impl Roadmap {
         }
     }
 
-    /// The roadmap a UAV of `body_radius_m` with the avoider `cfg` plans on in
-    /// `map`, where `cfg.planner` asks for one ([`Self::wanted`]): planned with
-    /// the influence range (a way clear of the repulsion) and, where that has
-    /// none or a far longer one, with twice the barrier clearance, capped at the
-    /// influence range (a narrow way that leaves the barrier room for the
-    /// tracking error).
-    pub fn for_vehicle(
-        cfg: &crate::AvoidanceConfig,
-        map: &ObstacleMap,
-        body_radius_m: f64,
-    ) -> Option<Self> {
-        Self::wanted(cfg.planner, map, body_radius_m, cfg.min_clearance_m).then(|| {
-            let narrow_m = (2.0 * cfg.min_clearance_m).min(cfg.influence_range_m);
-            Self::new(
-                map,
-                &[
-                    body_radius_m + cfg.influence_range_m,
-                    body_radius_m + narrow_m,
-                ],
-            )
-        })
-    }
-
     /// The roadmap of `map` for the margins `grow_m` (each the body radius plus a
     /// clearance; planned with in this order of preference).
     pub fn new(map: &ObstacleMap, grow_m: &[f64]) -> Self {

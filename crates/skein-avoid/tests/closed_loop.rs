@@ -5,7 +5,6 @@ use nalgebra::{Vector2, Vector3};
 use skein_avoid::avoid::AccelLimits;
 use skein_avoid::{
     AvoidanceConfig, AvoidanceMethod, Avoider, Kinematics, Obstacle, ObstacleMap, PlannerMode,
-    Roadmap,
 };
 use std::sync::Arc;
 
@@ -50,7 +49,7 @@ fn fly(
         })
         .collect();
     // The roadmap where the configuration plans, as the simulator builds it.
-    let roadmap = Roadmap::for_vehicle(&cfg, map, RADIUS_M).map(Arc::new);
+    let roadmap = cfg.roadmap(map, RADIUS_M).map(Arc::new);
     let mut avoiders: Vec<Avoider> = (0..starts.len())
         .map(|i| {
             let a = Avoider::new(cfg, i as u32 + 1, RADIUS_M, LIMITS);

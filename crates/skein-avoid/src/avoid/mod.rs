@@ -19,10 +19,14 @@
 //!   on the side of its slot (ties: always the same side relative to the push, so
 //!   that UAVs meeting head-on pass each other; the side flips after a timeout),
 //!   until it has closed `escape_progress_m` on its slot.
+//! - **Planning** (beyond the paper, [`crate::plan`]): given a roadmap, while the
+//!   straight way to the slot is blocked the UAV flies the roadmap's way in place
+//!   of the formation's horizontal command (`route`), and no stall is looked for.
+
+mod barrier;
+mod route;
 
 use crate::plan::{PlannerMode, Roadmap, Route};
-
-mod route;
 use crate::world::ObstacleMap;
 use nalgebra::Vector3;
 use route::ROUTE_TURN_FACTOR;
@@ -391,7 +395,7 @@ impl Avoider {
         }
         a = saturate(a, &self.limits);
         if cfg.method.uses_cbf() {
-            a = crate::barrier::filter(&cfg, &self.limits, a, v, &near, &mut out);
+            a = barrier::filter(&cfg, &self.limits, a, v, &near, &mut out);
         }
         out.accel_mps2 = a;
         self.previous_mps2 = a;

@@ -2,8 +2,9 @@
 //! towards the way's first waypoint in place of the formation's horizontal
 //! command.
 
-use super::{Avoider, Kinematics};
-use crate::plan::Route;
+use super::{AvoidanceConfig, Avoider, Kinematics};
+use crate::plan::{Roadmap, Route};
+use crate::world::ObstacleMap;
 use nalgebra::Vector3;
 
 /// The way is planned again this often (s), and whenever its waypoint is reached
@@ -19,6 +20,26 @@ const ROUTE_GAIN_MAX_PER_S: f64 = 2.0;
 /// velocity loop turning by θ lags the way by about speed / gain × sin θ, and the
 /// roadmap's turns are mostly its polygons' 30°.
 pub(super) const ROUTE_TURN_FACTOR: f64 = 1.5;
+
+impl AvoidanceConfig {
+    /// The roadmap a UAV of `body_radius_m` with this avoider plans on in `map`,
+    /// where `planner` asks for one ([`Roadmap::wanted`]): planned with the
+    /// influence range (a way clear of the repulsion) and, where that has none or
+    /// a far longer one, with twice the barrier clearance, capped at the influence
+    /// range (a narrow way that leaves the barrier room for the tracking error).
+    pub fn roadmap(&self, map: &ObstacleMap, body_radius_m: f64) -> Option<Roadmap> {
+        Roadmap::wanted(self.planner, map, body_radius_m, self.min_clearance_m).then(|| {
+            let narrow_m = (2.0 * self.min_clearance_m).min(self.influence_range_m);
+            Roadmap::new(
+                map,
+                &[
+                    body_radius_m + self.influence_range_m,
+                    body_radius_m + narrow_m,
+                ],
+            )
+        })
+    }
+}
 
 impl Avoider {
     /// The gain of the velocity loop that flies a way (1/s).

@@ -20,7 +20,7 @@ use crate::sensor::DelayLine;
 use crate::status::DivergenceBound;
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::avoid::AccelLimits;
-use skein_avoid::{AvoidanceMethod, Avoider, ObstacleMap, Roadmap};
+use skein_avoid::{AvoidanceMethod, Avoider, ObstacleMap, PlannerMode, Roadmap};
 use skein_formation::design::{MIN_DAMPING, OBSERVER_SEPARATION_MARGIN};
 use skein_formation::{FormationDesign, Graph};
 use skein_law::FlownLaw;
@@ -272,9 +272,13 @@ fn envelope_warnings(scenario: &Scenario) -> Vec<String> {
             })
             .collect();
         format!(
-            "{} gap(s) between listed columns narrower than the {preset} can pass ({:.3} m), which it must go around: {}{}",
+            "{} gap(s) between listed columns narrower than the {preset} can pass ({:.3} m), which it must go around{}: {}{}",
             gaps.len(),
             scenario.passage_width_m(),
+            match scenario.avoidance.config.planner {
+                PlannerMode::None => " (avoidance.planner = \"none\": the potential field alone)",
+                PlannerMode::Auto | PlannerMode::Roadmap => " (planned round: avoidance.planner)",
+            },
             pairs.join(", "),
             if gaps.len() > 5 { ", …" } else { "" }
         )
@@ -511,13 +515,14 @@ fn build_outer_loop(
 }
 
 /// The roadmap every avoider of the scenario plans on, where `avoidance.planner`
-/// asks for one ([`Roadmap::for_vehicle`]).
+/// asks for one ([`skein_avoid::AvoidanceConfig::roadmap`]).
 fn roadmap(scenario: &Scenario, map: &ObstacleMap) -> Option<Arc<Roadmap>> {
     let cfg = &scenario.avoidance.config;
     if cfg.method == AvoidanceMethod::None {
         return None;
     }
-    Roadmap::for_vehicle(cfg, map, scenario.vehicle.body_radius_m).map(Arc::new)
+    cfg.roadmap(map, scenario.vehicle.body_radius_m)
+        .map(Arc::new)
 }
 
 /// The UAV's avoider, if the scenario avoids.

@@ -1,8 +1,8 @@
-//! The control-barrier-function safety filter of the avoider (see [`crate::avoid`]):
+//! The control-barrier-function safety filter of the avoider (see [`super`]):
 //! the command projected onto the vehicle's acceleration envelope and one
 //! second-order barrier per sensed obstacle and UAV.
 
-use crate::avoid::{AccelLimits, AvoidanceConfig, AvoidanceOutput, Sensed};
+use super::{AccelLimits, AvoidanceConfig, AvoidanceOutput, Sensed};
 use crate::qp::{self, HalfSpace};
 use nalgebra::Vector3;
 use skein_vehicle::position::saturate_accel;
