@@ -10,10 +10,12 @@
 //! A query from the UAV to its slot joins both ends to the nodes they see and runs
 //! Dijkstra's search; the first node of the shortest way is where the UAV heads.
 //!
-//! Two margins are planned with: the avoider's influence range (a way that keeps
-//! out of the repulsion entirely) and its barrier clearance (the narrowest way the
-//! vehicle can still pass, [`PlannerMode`]). The wide way is taken unless it is
-//! more than [`WIDE_DETOUR_RATIO`] times as long as the narrow one.
+//! Two margins are planned with (`AvoidanceConfig::roadmap`): the avoider's
+//! influence range (a way that keeps out of the repulsion entirely) and twice its
+//! barrier clearance (a narrow way that leaves the barrier room for the tracking
+//! error). The wide way is taken unless it is more than [`WIDE_DETOUR_RATIO`]
+//! times as long as the narrow one. Where [`PlannerMode::Auto`] plans at all is
+//! decided with the barrier clearance itself (the vehicle's passage width).
 //!
 //! Footprints ignore heights (a column is planned around even where the UAV could
 //! climb over it): conservative, and the field's 3-D shape is still avoided by the
@@ -253,8 +255,8 @@ struct Layer {
 /// Where a query's way goes first.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Route {
-    /// The straight way to the slot keeps the margin (or no way around does
-    /// better): fly the formation's command.
+    /// The straight way to the slot keeps the widest margin, or no way was found
+    /// on any margin: fly the formation's command.
     Direct,
     /// Head for `waypoint_m`; the whole way is `length_m` long and keeps
     /// `margin_m` (body radius and clearance) from every footprint.
