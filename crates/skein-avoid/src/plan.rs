@@ -128,12 +128,7 @@ impl Footprint {
                 if segment_meets_rect(a, b, min_m, max_m) {
                     return 0.0;
                 }
-                let corners = [
-                    *min_m,
-                    Vector2::new(max_m.x, min_m.y),
-                    *max_m,
-                    Vector2::new(min_m.x, max_m.y),
-                ];
+                let corners = rect_corners(min_m, max_m);
                 let to_corners = corners
                     .iter()
                     .map(|c| point_segment_distance(c, a, b))
@@ -201,6 +196,16 @@ impl Footprint {
             }
         }
     }
+}
+
+/// A rectangle's corners, counter-clockwise from `min_m`.
+fn rect_corners(min_m: &Vector2<f64>, max_m: &Vector2<f64>) -> [Vector2<f64>; 4] {
+    [
+        *min_m,
+        Vector2::new(max_m.x, min_m.y),
+        *max_m,
+        Vector2::new(min_m.x, max_m.y),
+    ]
 }
 
 fn point_segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
@@ -289,12 +294,8 @@ impl Roadmap {
             PlannerMode::None => false,
             PlannerMode::Roadmap => !map.is_empty(),
             PlannerMode::Auto => {
-                let width = 2.0 * (body_radius_m + clearance_m);
-                let prints: Vec<Footprint> = map.obstacles().iter().map(Footprint::of).collect();
-                prints
-                    .iter()
-                    .enumerate()
-                    .any(|(i, a)| prints[i + 1..].iter().any(|b| footprint_gap(a, b) < width))
+                let width_m = 2.0 * (body_radius_m + clearance_m);
+                !narrow_pairs(map.obstacles(), width_m).is_empty()
             }
         }
     }
@@ -341,11 +342,23 @@ impl Roadmap {
         }
         best.map_or(Route::Direct, |(_, r)| r)
     }
+}
 
-    /// Nodes of each margin's graph (for tests and plots).
-    pub fn node_counts(&self) -> Vec<usize> {
-        self.layers.iter().map(|l| l.nodes.len()).collect()
+/// Every pair of `obstacles` whose horizontal footprints stand less than
+/// `width_m` apart (surface to surface; touching and overlapping ones too), as
+/// (their indices, the gap), in index order.
+pub fn narrow_pairs(obstacles: &[Obstacle], width_m: f64) -> Vec<([usize; 2], f64)> {
+    let prints: Vec<Footprint> = obstacles.iter().map(Footprint::of).collect();
+    let mut pairs = Vec::new();
+    for (i, a) in prints.iter().enumerate() {
+        for (j, b) in prints.iter().enumerate().skip(i + 1) {
+            let gap_m = footprint_gap(a, b);
+            if gap_m < width_m {
+                pairs.push(([i, j], gap_m));
+            }
+        }
     }
+    pairs
 }
 
 fn footprint_gap(a: &Footprint, b: &Footprint) -> f64 {
@@ -363,12 +376,7 @@ fn footprint_gap(a: &Footprint, b: &Footprint) -> f64 {
         // A rectangle against anything: the distance from its nearest point to the
         // other (exact for a disc, a bound from the corners for two rectangles).
         (Footprint::Rect { min_m, max_m }, other) | (other, Footprint::Rect { min_m, max_m }) => {
-            let corners = [
-                *min_m,
-                Vector2::new(max_m.x, min_m.y),
-                *max_m,
-                Vector2::new(min_m.x, max_m.y),
-            ];
+            let corners = rect_corners(min_m, max_m);
             let edges = (0..4).map(|i| (corners[i], corners[(i + 1) % 4]));
             edges
                 .map(|(p, q)| other.segment_distance(&p, &q))

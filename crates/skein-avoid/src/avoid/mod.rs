@@ -29,7 +29,6 @@ mod route;
 use crate::plan::{PlannerMode, Roadmap, Route};
 use crate::world::ObstacleMap;
 use nalgebra::Vector3;
-use route::ROUTE_TURN_FACTOR;
 use skein_vehicle::position::saturate_accel;
 use std::sync::Arc;
 
@@ -381,9 +380,7 @@ impl Avoider {
             // speed)): the formation's catch-up, saturated, would outrun the soft
             // limit and meet a way faster than it can fly it.
             Some(_) if sensed && speed > 1e-9 => {
-                let limit = cfg
-                    .max_speed_near_mps
-                    .min(ROUTE_TURN_FACTOR * self.route_gain_per_s() * cfg.influence_range_m);
+                let limit = self.way_speed_mps(cfg.influence_range_m);
                 let along = v / speed;
                 let cap = SPEED_LIMIT_GAIN_PER_S * (limit - speed);
                 let ahead = a.dot(&along);

@@ -19,7 +19,7 @@ const ROUTE_GAIN_MAX_PER_S: f64 = 2.0;
 /// The speed on the way is at most this times gain × clearance: a first-order
 /// velocity loop turning by θ lags the way by about speed / gain × sin θ, and the
 /// roadmap's turns are mostly its polygons' 30°.
-pub(super) const ROUTE_TURN_FACTOR: f64 = 1.5;
+const ROUTE_TURN_FACTOR: f64 = 1.5;
 
 impl AvoidanceConfig {
     /// The roadmap a UAV of `body_radius_m` with this avoider plans on in `map`,
@@ -48,6 +48,13 @@ impl Avoider {
             lag if lag > 0.0 => (ROUTE_GAIN_LAG / lag).min(ROUTE_GAIN_MAX_PER_S),
             _ => ROUTE_GAIN_MAX_PER_S,
         }
+    }
+
+    /// The fastest a way keeping `clearance_m` is flown (m/s): no faster than
+    /// the velocity loop can turn within the clearance (it lags the way by speed
+    /// / gain at a corner), nor than the speed allowed near obstacles.
+    pub(super) fn way_speed_mps(&self, clearance_m: f64) -> f64 {
+        (self.cfg.max_speed_near_mps).min(ROUTE_TURN_FACTOR * self.route_gain_per_s() * clearance_m)
     }
 
     /// The command that flies the roadmap's way while the slot is behind
@@ -85,14 +92,12 @@ impl Avoider {
         let cfg = &self.cfg;
         let to = waypoint_m - p;
         let gain = self.route_gain_per_s();
-        // No faster than the velocity loop can turn within the way's clearance
-        // (it lags the way by speed / gain at a corner); slower where the way ends
-        // sooner than that speed brakes, and in its last metres a position loop a
-        // quarter as fast as the velocity loop.
+        // The way's speed; slower where the way ends sooner than that speed
+        // brakes, and in its last metres a position loop a quarter as fast as the
+        // velocity loop.
         let clearance_m = margin_m - self.body_radius_m;
-        let speed = cfg
-            .max_speed_near_mps
-            .min(ROUTE_TURN_FACTOR * gain * clearance_m)
+        let speed = self
+            .way_speed_mps(clearance_m)
             .min((cfg.braking_accel_mps2 * length_m).sqrt())
             .min(0.25 * gain * length_m);
         let wanted = if to.norm() > 1e-9 {

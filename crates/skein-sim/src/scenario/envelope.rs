@@ -238,28 +238,14 @@ impl Scenario {
     /// Pairs of listed columns with a gap the vehicle cannot pass through (it must
     /// go around them), narrowest first.
     pub fn narrow_gaps(&self) -> Vec<NarrowGap> {
-        let width = self.passage_width_m();
-        let columns: Vec<(usize, nalgebra::Vector2<f64>, f64)> = (self.avoidance.obstacles.iter())
-            .enumerate()
-            .filter_map(|(i, o)| match o {
-                skein_avoid::Obstacle::Column {
-                    center_m, radius_m, ..
-                } => Some((i, *center_m, *radius_m)),
-                _ => None,
-            })
-            .collect();
-        let mut gaps: Vec<NarrowGap> = columns
-            .iter()
-            .enumerate()
-            .flat_map(|(k, a)| columns[k + 1..].iter().map(move |b| (a, b)))
-            .filter_map(|(a, b)| {
-                let gap_m = (a.1 - b.1).norm() - a.2 - b.2;
-                (gap_m > 0.0 && gap_m < width).then_some(NarrowGap {
-                    obstacles: [a.0, b.0],
-                    gap_m,
-                })
-            })
-            .collect();
+        let listed = &self.avoidance.obstacles;
+        let column = |i: usize| matches!(listed[i], skein_avoid::Obstacle::Column { .. });
+        let mut gaps: Vec<NarrowGap> =
+            skein_avoid::plan::narrow_pairs(listed, self.passage_width_m())
+                .into_iter()
+                .filter(|&([a, b], gap_m)| column(a) && column(b) && gap_m > 0.0)
+                .map(|(obstacles, gap_m)| NarrowGap { obstacles, gap_m })
+                .collect();
         gaps.sort_by(|a, b| a.gap_m.total_cmp(&b.gap_m));
         gaps
     }
