@@ -91,9 +91,11 @@ impl FormationAgent {
             let lag = self.consensus_transient(t_s, &self.held_feedback);
             let elapsed = since.unwrap_or(0.0);
             let delay = if trigger::h1_trips(&self.held_z, z, g.xi1, tc.floor) {
-                0.0
+                Some(0.0)
             } else {
-                trigger::predictive_delay_s(
+                // Only an earlier instant than the one promised counts: the
+                // prediction stops there.
+                trigger::predictive_delay_before_s(
                     &self.held_z,
                     z,
                     &gin,
@@ -103,11 +105,14 @@ impl FormationAgent {
                     elapsed,
                     tc.max_interval_s,
                     self.transients.as_ref().zip(lag.as_ref()),
+                    self.next_trigger_s - t_s,
                 )
             };
-            let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
-            // Never later than already promised to the neighbours.
-            self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
+            if let Some(delay) = delay {
+                let earliest = self.last_trigger_s.map_or(t_s, |t0| t0 + tc.min_dwell_s);
+                // Never later than already promised to the neighbours.
+                self.next_trigger_s = (t_s + delay).max(earliest).min(self.next_trigger_s);
+            }
         }
         self.fresh_data = false;
         // The predictive rule also checks h1 every step on what the UAV knows

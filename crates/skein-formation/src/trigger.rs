@@ -156,21 +156,88 @@ pub fn predictive_delay_s(
     max_s: f64,
     lag: Option<(&TransientPropagator, &LagTransient)>,
 ) -> f64 {
+    let prediction = Prediction {
+        held_z,
+        z_now,
+        g,
+        xi1,
+        floor,
+        dt_s,
+        lag,
+    };
     let horizon = (max_s - elapsed_s).max(dt_s);
     let steps = (horizon / dt_s).ceil() as usize;
-    let mut transient = lag.map(|(prop, e)| (prop, TransientPropagator::start(e)));
-    for k in 1..=steps {
-        let s = k as f64 * dt_s;
-        let mut z = predict_z(z_now, g, s);
-        if let Some((prop, st)) = &mut transient {
-            prop.advance(st);
-            z += st.position_velocity();
-        }
-        if h1_trips(held_z, &z, xi1, floor) {
-            return s;
-        }
+    prediction.first_crossing_s(steps).unwrap_or(horizon)
+}
+
+/// [`predictive_delay_s`] where only a delay up to `before_s` matters (a re-plan
+/// that may only bring the next instant forward): the same delay when it is at
+/// most `before_s`, None when it is later, found without predicting past
+/// `before_s` plus one step.
+#[allow(clippy::too_many_arguments)]
+pub fn predictive_delay_before_s(
+    held_z: &Vector6<f64>,
+    z_now: &Vector6<f64>,
+    g: &Vector3<f64>,
+    xi1: f64,
+    floor: f64,
+    dt_s: f64,
+    elapsed_s: f64,
+    max_s: f64,
+    lag: Option<(&TransientPropagator, &LagTransient)>,
+    before_s: f64,
+) -> Option<f64> {
+    let prediction = Prediction {
+        held_z,
+        z_now,
+        g,
+        xi1,
+        floor,
+        dt_s,
+        lag,
+    };
+    let horizon = (max_s - elapsed_s).max(dt_s);
+    let steps = (horizon / dt_s).ceil() as usize;
+    // Steps up to the first multiple of dt_s strictly beyond before_s.
+    let needed = ((before_s / dt_s).ceil().max(0.0) as usize).saturating_add(1);
+    match prediction.first_crossing_s(steps.min(needed)) {
+        Some(s) => Some(s),
+        None if needed >= steps => Some(horizon),
+        None => None,
     }
-    horizon
+}
+
+/// What the predictive rule predicts from: the held and the current z, the held
+/// consensus input and the inner loop's transient.
+struct Prediction<'a> {
+    held_z: &'a Vector6<f64>,
+    z_now: &'a Vector6<f64>,
+    g: &'a Vector3<f64>,
+    xi1: f64,
+    floor: f64,
+    dt_s: f64,
+    lag: Option<(&'a TransientPropagator, &'a LagTransient)>,
+}
+
+impl Prediction<'_> {
+    /// The first `k dt_s`, k = 1 … `steps`, at which h1 trips on the prediction.
+    fn first_crossing_s(&self, steps: usize) -> Option<f64> {
+        let mut transient = self
+            .lag
+            .map(|(prop, e)| (prop, TransientPropagator::start(e)));
+        for k in 1..=steps {
+            let s = k as f64 * self.dt_s;
+            let mut z = predict_z(self.z_now, self.g, s);
+            if let Some((prop, st)) = &mut transient {
+                prop.advance(st);
+                z += st.position_velocity();
+            }
+            if h1_trips(self.held_z, &z, self.xi1, self.floor) {
+                return Some(s);
+            }
+        }
+        None
+    }
 }
 
 #[cfg(test)]
@@ -288,5 +355,51 @@ mod tests {
             crossing - without > 0.1,
             "the lag must matter: {without} vs {crossing}"
         );
+    }
+
+    proptest::proptest! {
+        /// A re-plan that stops at `before_s` finds the same delay as the whole
+        /// search whenever that delay is at most `before_s`, and says "later"
+        /// (None) exactly when it is not; with and without the inner loop.
+        #[test]
+        fn the_search_stopped_at_a_deadline_agrees_with_the_whole_search(
+            held in proptest::array::uniform6(-0.3f64..0.3),
+            now in proptest::array::uniform6(-0.3f64..0.3),
+            g in proptest::array::uniform3(-2.0f64..2.0),
+            transient in proptest::array::uniform3(-1.0f64..1.0),
+            elapsed_s in 0.0f64..0.9,
+            before_s in -0.05f64..1.2,
+            through_lag in proptest::bool::ANY,
+        ) {
+            use skein_vehicle::actuation::ActuationLag;
+            use skein_vehicle::params::Preset;
+            let dt = 1e-3;
+            let prop = TransientPropagator::new(
+                &ActuationLag::of_vehicle(&Preset::Iris.params()),
+                dt,
+            )
+            .unwrap();
+            let e = LagTransient {
+                horizontal: [Vector3::from(transient), Vector3::from(transient) * -0.5],
+                vertical: transient[2] * 0.1,
+            };
+            let lag = through_lag.then_some((&prop, &e));
+            let (held, now, g) = (
+                Vector6::from(held),
+                Vector6::from(now),
+                Vector3::from(g),
+            );
+            let whole = predictive_delay_s(&held, &now, &g, 0.2, 0.015, dt, elapsed_s, 1.0, lag);
+            let stopped = predictive_delay_before_s(
+                &held, &now, &g, 0.2, 0.015, dt, elapsed_s, 1.0, lag, before_s,
+            );
+            match stopped {
+                Some(d) => proptest::prop_assert_eq!(d, whole),
+                None => proptest::prop_assert!(whole > before_s, "{whole} <= {before_s}"),
+            }
+            if whole <= before_s {
+                proptest::prop_assert_eq!(stopped, Some(whole));
+            }
+        }
     }
 }

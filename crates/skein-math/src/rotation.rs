@@ -32,10 +32,23 @@ impl EulerZyx {
     ///
     /// Pitch is returned in [−π/2, π/2], roll and yaw in [−π, π].
     pub fn from_world_from_body(r: &Matrix3<f64>) -> Self {
-        let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
-        let roll = r[(2, 1)].atan2(r[(2, 2)]);
-        let yaw = r[(1, 0)].atan2(r[(0, 0)]);
-        Self::new(roll, pitch, yaw)
+        Self::new(Self::roll_of(r), Self::pitch_of(r), Self::yaw_of(r))
+    }
+
+    /// The roll of [`Self::from_world_from_body`] alone (one `atan2`), for a
+    /// caller that needs one angle of many rotations.
+    pub fn roll_of(r: &Matrix3<f64>) -> f64 {
+        r[(2, 1)].atan2(r[(2, 2)])
+    }
+
+    /// The pitch of [`Self::from_world_from_body`] alone (one `asin`).
+    pub fn pitch_of(r: &Matrix3<f64>) -> f64 {
+        (-r[(2, 0)]).clamp(-1.0, 1.0).asin()
+    }
+
+    /// The yaw of [`Self::from_world_from_body`] alone (one `atan2`).
+    pub fn yaw_of(r: &Matrix3<f64>) -> f64 {
+        r[(1, 0)].atan2(r[(0, 0)])
     }
 
     /// Euler angles of a unit quaternion `world_from_body`.

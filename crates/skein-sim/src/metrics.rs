@@ -57,7 +57,8 @@ pub struct UavMetrics {
     attitude_ss_max: Option<f64>,
     attitude_ss_sum_sq: f64,
     attitude_ss_count: u64,
-    max_tilt_rad: f64,
+    /// The least cos of the tilt seen (1 before any sample: no tilt).
+    min_tilt_cos: f64,
     final_error: f64,
     step_test: Option<AttitudeStepTest>,
     comm: Option<CommStats>,
@@ -114,10 +115,15 @@ pub struct AttitudeStepTest {
 pub struct MetricSample {
     pub t_s: f64,
     pub formation_error_m: f64,
-    /// max(|roll − roll_cmd|, |pitch − pitch_cmd|); None on the point-mass plant.
+    /// max(|roll − roll_cmd|, |pitch − pitch_cmd|); None on the point-mass plant,
+    /// and may be None before the steady-state window, where it is not used
+    /// ([`UavMetrics::in_steady_state`]).
     pub roll_pitch_error_rad: Option<f64>,
     pub yaw_error_rad: f64,
-    pub tilt_rad: f64,
+    /// cos of the tilt: the body z axis's upward component, clamped to [−1, 1].
+    /// The maximum tilt is `acos` of the least (acos falls monotonically), taken
+    /// once in the summary instead of once a sample.
+    pub tilt_cos: f64,
 }
 
 impl UavMetrics {
@@ -141,7 +147,7 @@ impl UavMetrics {
             attitude_ss_max: None,
             attitude_ss_sum_sq: 0.0,
             attitude_ss_count: 0,
-            max_tilt_rad: 0.0,
+            min_tilt_cos: 1.0,
             final_error: f64::NAN,
             step_test,
             comm: None,
@@ -272,11 +278,17 @@ impl UavMetrics {
         self.comm.map_or(0, |c| c.transmissions)
     }
 
+    /// Whether a sample at `t_s` falls in the steady-state window (where the
+    /// roll/pitch error is accumulated; before it a sample may leave it out).
+    pub fn in_steady_state(&self, t_s: f64) -> bool {
+        t_s >= self.settle_s - 1e-9
+    }
+
     pub fn observe(&mut self, s: &MetricSample) {
         let e = s.formation_error_m;
         self.max_error = self.max_error.max(e);
         self.final_error = e;
-        if s.t_s >= self.settle_s - 1e-9 {
+        if self.in_steady_state(s.t_s) {
             self.ss_count += 1;
             self.ss_sum_sq += e * e;
             self.ss_max = self.ss_max.max(e);
@@ -289,7 +301,7 @@ impl UavMetrics {
         self.convergence.observe(s.t_s, e < CONVERGENCE_THRESHOLD_M);
         self.yaw
             .observe(s.t_s, s.yaw_error_rad.abs() <= ATTITUDE_BAND_RAD);
-        self.max_tilt_rad = self.max_tilt_rad.max(s.tilt_rad);
+        self.min_tilt_cos = self.min_tilt_cos.min(s.tilt_cos);
     }
 
     /// Inside the convergence band over the whole steady-state window (t ≥ settle_s;
@@ -324,7 +336,7 @@ impl UavMetrics {
             }),
             formation_error_max_m: self.max_error,
             formation_error_final_m: self.final_error,
-            max_tilt_deg: self.max_tilt_rad.to_degrees(),
+            max_tilt_deg: self.min_tilt_cos.acos().to_degrees(),
             transmissions: self.comm.map(|c| c.transmissions),
             undecodable_messages: self.comm.map_or(0, |c| c.undecodable),
             triggers: self.comm.map(|c| c.triggers),
@@ -617,7 +629,7 @@ mod tests {
             formation_error_m: e,
             roll_pitch_error_rad: Some(0.0),
             yaw_error_rad: 0.0,
-            tilt_rad: 0.0,
+            tilt_cos: 1.0,
         }
     }
 

@@ -268,26 +268,38 @@ fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
         }
     }
     let q = a.airframe.attitude();
-    let e = EulerZyx::from_quaternion(&q);
-    let cmd = EulerZyx::from_quaternion(&a.command.setpoint.world_from_body);
+    let world_from_body = q.to_rotation_matrix();
+    let r = world_from_body.matrix();
     let body_z = q * Vector3::z();
+    // Only what the metrics use: the yaw every sample, roll and pitch (of the
+    // vehicle and its setpoint) in the steady-state window, whole Euler angles
+    // for a trajectory row. The same numbers as whole Euler angles every sample.
+    let roll_pitch_error_rad = match a.airframe {
+        Airframe::Quadrotor { .. } if a.metrics.in_steady_state(t) => {
+            let cmd = a.command.setpoint.world_from_body.to_rotation_matrix();
+            let c = cmd.matrix();
+            Some(
+                wrap_angle_rad(EulerZyx::roll_of(r) - EulerZyx::roll_of(c))
+                    .abs()
+                    .max(wrap_angle_rad(EulerZyx::pitch_of(r) - EulerZyx::pitch_of(c)).abs()),
+            )
+        }
+        Airframe::Quadrotor { .. } | Airframe::PointMass { .. } | Airframe::External { .. } => None,
+    };
     let sample = MetricSample {
         t_s: t,
         formation_error_m: error,
-        roll_pitch_error_rad: match a.airframe {
-            Airframe::Quadrotor { .. } => Some(
-                wrap_angle_rad(e.roll_rad - cmd.roll_rad)
-                    .abs()
-                    .max(wrap_angle_rad(e.pitch_rad - cmd.pitch_rad).abs()),
-            ),
-            Airframe::PointMass { .. } | Airframe::External { .. } => None,
-        },
-        yaw_error_rad: wrap_angle_rad(e.yaw_rad - a.reference.yaw_rad),
-        tilt_rad: body_z.z.clamp(-1.0, 1.0).acos(),
+        roll_pitch_error_rad,
+        yaw_error_rad: wrap_angle_rad(EulerZyx::yaw_of(r) - a.reference.yaw_rad),
+        tilt_cos: body_z.z.clamp(-1.0, 1.0),
     };
     a.metrics.observe(&sample);
     a.metrics.observe_attack(t, error, cx.attacked);
-    (cx.log && a.logged).then(|| trajectory_row(a, t, p, &e, &cmd, error))
+    (cx.log && a.logged).then(|| {
+        let e = EulerZyx::from_world_from_body(r);
+        let cmd = EulerZyx::from_quaternion(&a.command.setpoint.world_from_body);
+        trajectory_row(a, t, p, &e, &cmd, error)
+    })
 }
 
 fn trajectory_row(
