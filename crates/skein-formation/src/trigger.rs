@@ -156,18 +156,20 @@ pub fn predictive_delay_s(
     max_s: f64,
     lag: Option<(&TransientPropagator, &LagTransient)>,
 ) -> f64 {
-    let prediction = Prediction {
+    // With no deadline the search runs to the horizon and always answers.
+    predictive_delay_before_s(
         held_z,
         z_now,
         g,
         xi1,
         floor,
         dt_s,
+        elapsed_s,
+        max_s,
         lag,
-    };
-    let horizon = (max_s - elapsed_s).max(dt_s);
-    let steps = (horizon / dt_s).ceil() as usize;
-    prediction.first_crossing_s(steps).unwrap_or(horizon)
+        f64::INFINITY,
+    )
+    .unwrap_or((max_s - elapsed_s).max(dt_s))
 }
 
 /// [`predictive_delay_s`] where only a delay up to `before_s` matters (a re-plan
