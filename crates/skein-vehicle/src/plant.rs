@@ -107,6 +107,13 @@ pub struct QuadrotorPlant {
     gravity_mps2: f64,
     inertia: Vector3<f64>,
     drag: Vector3<f64>,
+    /// Reciprocals of the mass, the inertia and the two motor time constants: the
+    /// derivative multiplies by them (a division costs the divider several times
+    /// a multiplication, and RK4 evaluates the derivative four times a step).
+    inv_mass_per_kg: f64,
+    inv_inertia: Vector3<f64>,
+    inv_tau_up_per_s: f64,
+    inv_tau_down_per_s: f64,
     /// Touch-down speed above which a ground contact is an impact.
     pub max_touchdown_speed_mps: f64,
 }
@@ -118,6 +125,10 @@ impl QuadrotorPlant {
         let inertia = Vector3::from(params.inertia_diag_kg_m2());
         let drag = Vector3::from(params.drag_diag_n_s_per_m());
         Ok(Self {
+            inv_mass_per_kg: 1.0 / params.mass_kg,
+            inv_inertia: inertia.map(|i| 1.0 / i),
+            inv_tau_up_per_s: 1.0 / params.motor_time_constant_up_s,
+            inv_tau_down_per_s: 1.0 / params.motor_time_constant_down_s,
             params,
             rotors,
             gravity_mps2,
@@ -135,6 +146,26 @@ impl QuadrotorPlant {
         self.gravity_mps2
     }
 
+    /// `1/m` as the derivative multiplies by it (the batched kernel takes the same).
+    pub fn inv_mass_per_kg(&self) -> f64 {
+        self.inv_mass_per_kg
+    }
+
+    /// `1/I` per body axis, as the derivative multiplies by it.
+    pub fn inv_inertia(&self) -> Vector3<f64> {
+        self.inv_inertia
+    }
+
+    /// `1/τ` of the motors spinning up, as the derivative multiplies by it.
+    pub fn inv_tau_up_per_s(&self) -> f64 {
+        self.inv_tau_up_per_s
+    }
+
+    /// `1/τ` of the motors spinning down.
+    pub fn inv_tau_down_per_s(&self) -> f64 {
+        self.inv_tau_down_per_s
+    }
+
     /// The rotors in the allocation's order (positions and spins).
     pub fn rotors(&self) -> &[Rotor; 4] {
         &self.rotors
@@ -146,12 +177,12 @@ impl QuadrotorPlant {
             p.rotor_speed_min_radps.min(speed.max(0.0)),
             p.rotor_speed_max_radps,
         );
-        let tau = if target > speed {
-            p.motor_time_constant_up_s
+        let inv_tau = if target > speed {
+            self.inv_tau_up_per_s
         } else {
-            p.motor_time_constant_down_s
+            self.inv_tau_down_per_s
         };
-        (target - speed) / tau
+        (target - speed) * inv_tau
     }
 
     /// Time derivative of the state (Eqs 5, 6, 8 with motors).
@@ -187,7 +218,8 @@ impl QuadrotorPlant {
         );
         let angular_momentum =
             self.inertia.component_mul(&w_b) + Vector3::new(0.0, 0.0, rotor_momentum);
-        let body_rates_dot = (torque - w_b.cross(&angular_momentum)).component_div(&self.inertia);
+        let body_rates_dot =
+            (torque - w_b.cross(&angular_momentum)).component_mul(&self.inv_inertia);
 
         let q = s.world_from_body;
         let accel = self.translational(s, input, thrust);
@@ -220,7 +252,7 @@ impl QuadrotorPlant {
         let air_relative = s.velocity_mps - input.wind_world_mps;
         let force = thrust_world - self.drag.component_mul(&air_relative)
             + Vector3::new(0.0, 0.0, -p.mass_kg * self.gravity_mps2);
-        force / p.mass_kg + input.accel_disturbance_mps2
+        force * self.inv_mass_per_kg + input.accel_disturbance_mps2
     }
 
     /// One RK4 step of `dt_s`, followed by renormalisation and the ground contact.

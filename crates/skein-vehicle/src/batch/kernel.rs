@@ -12,15 +12,17 @@ pub(super) struct Constants {
     thrust_coeff: f64,
     torque_coeff: f64,
     rotor_inertia: f64,
-    tau_up_s: f64,
-    tau_down_s: f64,
+    /// `1/τ` up and down, `1/I`, `1/m`: the single plant's reciprocals.
+    inv_tau_up: f64,
+    inv_tau_down: f64,
     speed_min: f64,
     speed_max: f64,
     /// `l K4`, `l K5`, `K6`, multiplied as the single plant multiplies them.
     damping: [f64; 3],
     inertia: [f64; 3],
+    inv_inertia: [f64; 3],
     drag: [f64; 3],
-    mass_kg: f64,
+    inv_mass: f64,
     /// `(−m) g`, as the single plant forms it.
     weight_z: f64,
     /// Per rotor: `x`, `y` and the spin sign.
@@ -34,8 +36,8 @@ impl Constants {
             thrust_coeff: p.thrust_coeff_n_per_radps2,
             torque_coeff: p.torque_coeff_nm_per_radps2,
             rotor_inertia: p.rotor_inertia_kg_m2,
-            tau_up_s: p.motor_time_constant_up_s,
-            tau_down_s: p.motor_time_constant_down_s,
+            inv_tau_up: plant.inv_tau_up_per_s(),
+            inv_tau_down: plant.inv_tau_down_per_s(),
             speed_min: p.rotor_speed_min_radps,
             speed_max: p.rotor_speed_max_radps,
             damping: [
@@ -44,8 +46,9 @@ impl Constants {
                 p.k6_n_m_s_per_rad,
             ],
             inertia: p.inertia_diag_kg_m2(),
+            inv_inertia: plant.inv_inertia().into(),
             drag: p.drag_diag_n_s_per_m(),
-            mass_kg: p.mass_kg,
+            inv_mass: plant.inv_mass_per_kg(),
             weight_z: -p.mass_kg * plant.gravity_mps2(),
             rotors: plant.rotors().map(|r| [r.x_m, r.y_m, r.spin.sign()]),
         }
@@ -240,9 +243,9 @@ fn derivative(k: &Constants, x: &[V; STATE], u: &InputBlock) -> [V; STATE] {
         let target = V(u.rotor_cmd[i]).zip(lo, |c, lo| if c < lo { lo } else { c });
         let max = k.speed_max;
         let target = target.map(|c| if c > max { max } else { c });
-        let (up, down) = (k.tau_up_s, k.tau_down_s);
-        let tau = target.zip(w, |t, w| if t > w { up } else { down });
-        let accel = (target - w) / tau;
+        let (up, down) = (k.inv_tau_up, k.inv_tau_down);
+        let inv_tau = target.zip(w, |t, w| if t > w { up } else { down });
+        let accel = (target - w) * inv_tau;
         rotor_accel[i] = accel;
         torque[2] = torque[2] - r[2] * k.torque_coeff * w * w;
         spin_up_reaction = spin_up_reaction - r[2] * k.rotor_inertia * accel;
@@ -260,9 +263,9 @@ fn derivative(k: &Constants, x: &[V; STATE], u: &InputBlock) -> [V; STATE] {
     ];
     let gyro = cross(&wb, &h);
     let rates_dot = [
-        (torque[0] - gyro[0]) / k.inertia[0],
-        (torque[1] - gyro[1]) / k.inertia[1],
-        (torque[2] - gyro[2]) / k.inertia[2],
+        (torque[0] - gyro[0]) * k.inv_inertia[0],
+        (torque[1] - gyro[1]) * k.inv_inertia[1],
+        (torque[2] - gyro[2]) * k.inv_inertia[2],
     ];
 
     let (qw, qv) = (x[6], [x[7], x[8], x[9]]);
@@ -308,7 +311,7 @@ fn translational(k: &Constants, a: usize, thrust_world: V, velocity: V, u: &Inpu
     let weight = [0.0, 0.0, k.weight_z];
     let air = velocity - V(u.wind[a]);
     let force = thrust_world - k.drag[a] * air + weight[a];
-    force / k.mass_kg + V(u.accel[a])
+    force * k.inv_mass + V(u.accel[a])
 }
 
 /// nalgebra's cross product, term for term.
