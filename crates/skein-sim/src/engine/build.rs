@@ -168,6 +168,8 @@ impl Simulation {
 }
 
 /// The attitude loop's step response on the true vehicle (quadrotor plant only).
+/// A pure function of the vehicles and the rates, the same for every seed of a
+/// campaign: the last few results are kept per thread ([`STEP_TESTS`]).
 fn attitude_step_test(
     scenario: &Scenario,
     true_vehicle: &VehicleParams,
@@ -175,6 +177,20 @@ fn attitude_step_test(
     let s = &scenario.sim;
     if s.plant != PlantKind::Quadrotor {
         return Ok(None);
+    }
+    // Every input of the test, each f64 in its shortest round-trip form (so
+    // that only the same bits find the same entry).
+    let key = format!(
+        "{:?}|{:?}|{:?}|{}|{}",
+        scenario.vehicle, true_vehicle, s.gravity_mps2, s.plant_rate_hz, s.inner_rate_hz
+    );
+    let known = STEP_TESTS.with(|m| {
+        m.borrow()
+            .iter()
+            .find_map(|(k, test)| (*k == key).then_some(*test))
+    });
+    if let Some(test) = known {
+        return Ok(Some(test));
     }
     let run = |target| {
         attitude_step_response(
@@ -188,10 +204,28 @@ fn attitude_step_test(
         .map(|r| r.settle_s)
         .map_err(|e| ScenarioError::new("vehicle", e.to_string()))
     };
-    Ok(Some(AttitudeStepTest {
+    let test = AttitudeStepTest {
         roll_pitch_settle_s: run(ROLL_PITCH_STEP)?,
         yaw_settle_s: run(YAW_STEP)?,
-    }))
+    };
+    STEP_TESTS.with(|m| {
+        let mut m = m.borrow_mut();
+        if m.len() == STEP_TESTS_KEPT {
+            m.remove(0);
+        }
+        m.push((key, test));
+    });
+    Ok(Some(test))
+}
+
+/// How many step-test results each thread keeps.
+const STEP_TESTS_KEPT: usize = 8;
+
+thread_local! {
+    /// The last step tests this thread ran, by their inputs (a cache of a pure
+    /// function: the results are those the test gives, whatever is kept).
+    static STEP_TESTS: std::cell::RefCell<Vec<(String, AttitudeStepTest)>> =
+        const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// What the user should know about the formation design that did not stop the

@@ -338,6 +338,42 @@ mod tests {
         scenario
     }
 
+    /// The step test is kept per thread by its inputs: a vehicle built after
+    /// another gets its own, and one built again gets the one it had.
+    #[test]
+    fn a_kept_step_test_serves_only_the_vehicle_it_was_run_for() {
+        use skein_vehicle::inner::{attitude_step_response, ROLL_PITCH_STEP};
+        let settle = |scenario: &Scenario| {
+            let sim = Simulation::new(scenario.clone()).unwrap();
+            sim.summary().uavs[0].roll_pitch_settle_s
+        };
+        let direct = |scenario: &Scenario| {
+            let s = &scenario.sim;
+            attitude_step_response(
+                &scenario.vehicle,
+                &scenario.true_vehicle(),
+                s.gravity_mps2,
+                ROLL_PITCH_STEP,
+                s.plant_rate_hz,
+                s.inner_rate_hz,
+            )
+            .unwrap()
+            .settle_s
+        };
+        let iris = pair(ControllerKind::FORMATION);
+        let mut heavier = iris.clone();
+        heavier.disturbance.mass_scale = 1.3;
+        let first = settle(&iris);
+        assert_eq!(settle(&heavier), direct(&heavier));
+        assert_eq!(settle(&iris), first);
+        assert_eq!(first, direct(&iris));
+        assert_ne!(
+            direct(&heavier),
+            direct(&iris),
+            "the case must tell them apart"
+        );
+    }
+
     #[test]
     fn a_tick_runs_the_control_phase_then_the_plant_phase() {
         let mut sim = Simulation::new(pair(ControllerKind::FORMATION)).unwrap();
