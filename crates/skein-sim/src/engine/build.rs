@@ -162,6 +162,7 @@ impl Simulation {
             formation,
             warnings,
             pending_events: Vec::new(),
+            h1_states: Vec::new(),
             mode_changes: Vec::new(),
         })
     }

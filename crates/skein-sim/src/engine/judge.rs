@@ -8,6 +8,7 @@ use super::{FormationRuntime, Simulation};
 use crate::status::{describe_obstacle, CollisionWith, DivergedBecause, RunStatus};
 use crate::vehicle_link::VehicleMode;
 use nalgebra::{Vector3, Vector6};
+use skein_law::EventState;
 
 /// Above this many UAVs, the smallest separation is only measured between UAVs
 /// the collision check's broad phase lists (pairs within two radii + 1 m).
@@ -89,11 +90,11 @@ impl Simulation {
         if !self.fleet.is_whole() {
             return;
         }
-        let states: Vec<_> = self.uavs.iter().map(|a| a.outer.event_state()).collect();
-        let deltas: Vec<Vector6<f64>> = states
-            .iter()
-            .map(|s| s.map_or(Vector6::zeros(), |s| s.delta_hat))
-            .collect();
+        // The snapshot in a buffer kept between control steps (no allocation).
+        let mut states = std::mem::take(&mut self.h1_states);
+        states.clear();
+        states.extend(self.uavs.iter().map(|a| a.outer.event_state()));
+        let delta = |s: &Option<EventState>| s.map_or(Vector6::zeros(), |s| s.delta_hat);
         for (i, a) in self.uavs.iter_mut().enumerate() {
             let Some(state) = states[i] else {
                 continue;
@@ -101,9 +102,9 @@ impl Simulation {
             if a.triggered_now {
                 continue;
             }
-            let mut z = deltas[i] * f.graph.leader_gain(i);
+            let mut z = delta(&states[i]) * f.graph.leader_gain(i);
             for &j in f.graph.neighbours(i) {
-                z += deltas[i] - deltas[j];
+                z += delta(&states[i]) - delta(&states[j]);
             }
             if skein_formation::trigger::h1_trips(
                 &state.held_z,
@@ -114,6 +115,7 @@ impl Simulation {
                 a.metrics.on_h1_violation(t);
             }
         }
+        self.h1_states = states;
     }
 
     /// True geometry after a plant step: bodies against obstacles and each other.

@@ -66,6 +66,9 @@ pub struct Simulation {
     unreachable: Vec<u32>,
     warnings: Vec<String>,
     pending_events: Vec<EventRow>,
+    /// The h1 check's snapshot of every UAV's event state, kept between control
+    /// steps so that the check allocates nothing.
+    h1_states: Vec<Option<skein_law::EventState>>,
     map: ObstacleMap,
     body_radius_m: f64,
     broadphase: Broadphase,

@@ -46,7 +46,11 @@ impl Simulation {
         for a in &mut self.uavs {
             a.measured_position_m = a.disturbances.measure(a.airframe.position());
         }
-        let (kin, sensed) = self.sense_others();
+        // None without avoidance (or alone): nothing sensed, nothing allocated.
+        let sensing = self.sense_others();
+        let sensed = |position: usize| -> &[usize] {
+            sensing.as_ref().map_or(&[], |(_, lists)| &lists[position])
+        };
         let shared = OuterContext {
             t_s: t,
             dt_s: self.clock.control_dt_s,
@@ -68,17 +72,20 @@ impl Simulation {
         // One UAV's outer loop reads only its own UAV and the shared context, and
         // nothing it sends is delivered before the next control step; its inner
         // loops' side of the command touches only itself.
-        let outer = |(a, sensed_here): (&mut Uav, &Vec<usize>)| {
+        let outer = |(a, sensed_here): (&mut Uav, &[usize])| {
             (a.link.mode == VehicleMode::Auto).then(|| {
-                let others: Vec<Kinematics> = sensed_here.iter().map(|&j| kin[j]).collect();
+                let others: Vec<Kinematics> = match &sensing {
+                    Some((kin, _)) => sensed_here.iter().map(|&j| kin[j]).collect(),
+                    None => Vec::new(),
+                };
                 prepare_uav(&shared, a);
                 step_outer_loop(&shared, a, &others)
             })
         };
         if self.uavs.len() < self.parallel_min_uavs {
             // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
-            for (position, (a, sensed_here)) in self.uavs.iter_mut().zip(&sensed).enumerate() {
-                let out = outer((&mut *a, sensed_here));
+            for (position, a) in self.uavs.iter_mut().enumerate() {
+                let out = outer((&mut *a, sensed(position)));
                 let v = finish_control(&mut cx, &shared, position, a, out);
                 a.apply_command(dt, &v);
             }
@@ -87,8 +94,9 @@ impl Simulation {
             // 2. in UAV order, judges, broadcasts sent, vehicle links' commands;
             // 3. the inner loops' side in parallel. The same results as UAV by UAV.
             use rayon::prelude::*;
-            let outs: Vec<Option<FlownStep>> =
-                self.uavs.par_iter_mut().zip(&sensed).map(outer).collect();
+            let outs: Vec<Option<FlownStep>> = (self.uavs.par_iter_mut().enumerate())
+                .map(|(position, a)| outer((a, sensed(position))))
+                .collect();
             let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
                 .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
                 .collect();
@@ -131,10 +139,11 @@ impl Simulation {
 
     /// What each avoider senses of the others: measured positions and velocities
     /// of the UAVs within its range (on-board relative sensing, not the network).
-    fn sense_others(&self) -> (Vec<Kinematics>, Vec<Vec<usize>>) {
+    /// None where nothing is sensed (no avoidance, or one UAV).
+    fn sense_others(&self) -> Option<(Vec<Kinematics>, Vec<Vec<usize>>)> {
         let avoid = self.scenario.avoidance.config;
         if avoid.method == AvoidanceMethod::None || self.uavs.len() <= 1 {
-            return (Vec::new(), vec![Vec::new(); self.uavs.len()]);
+            return None;
         }
         let kin: Vec<Kinematics> = self
             .uavs
@@ -156,7 +165,7 @@ impl Simulation {
             .map_or(0.0, |av| av.reach_m(2.0 * vmax, HEAD_ON_BRAKERS));
         let positions: Vec<Vector3<f64>> = kin.iter().map(|k| k.position_m).collect();
         let lists = neighbour_lists(&positions, 2.0 * self.body_radius_m + range);
-        (kin, lists)
+        Some((kin, lists))
     }
 }
 
