@@ -11,6 +11,7 @@ use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
 use crate::named::{ChosenGain, FlownTrigger};
 use crate::proximity::Broadphase;
+use crate::scenario::envelope::EnvelopeCheck;
 use crate::scenario::keys;
 use crate::scenario::laws::{LawContext, LawSetup};
 use crate::scenario::{
@@ -79,7 +80,7 @@ struct BuildContext<'a> {
 impl Simulation {
     /// Builds the engine; fails with the scenario field that makes it impossible.
     pub fn new(scenario: Scenario) -> Result<Self, ScenarioError> {
-        let (formation_parts, map) = scenario.validated_parts()?;
+        let ((formation_parts, map), envelope) = scenario.validated_parts_and_envelope()?;
         let s = &scenario.sim;
         let control_dt_s = 1.0 / s.control_rate_hz as f64;
         let attack = AttackSchedule::new(&scenario.attack.model, scenario.duration_s)
@@ -98,7 +99,7 @@ impl Simulation {
             .map(|(index, u)| build_uav(&cx, index, u))
             .collect::<Result<Vec<_>, _>>()?;
         let mut warnings = design_warnings(&scenario, formation_parts.as_ref());
-        warnings.extend(envelope_warnings(&scenario));
+        warnings.extend(envelope_warnings(&scenario, envelope.as_ref()));
         let clock = Clock {
             tick: 0,
             total_ticks: (scenario.duration_s * s.plant_rate_hz as f64).round() as u64,
@@ -272,16 +273,15 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
 /// too dense for the vehicle (`sim.allow_beyond_envelope = true`), a transient
 /// before the steady-state window that asks more than the vehicle has, and
 /// listed columns closer than the vehicle can pass between.
-fn envelope_warnings(scenario: &Scenario) -> Vec<String> {
-    let check = scenario.envelope_check();
+fn envelope_warnings(scenario: &Scenario, check: Option<&EnvelopeCheck>) -> Vec<String> {
     let preset = scenario.vehicle_preset.name();
-    let beyond = check.as_ref().and_then(|c| c.beyond_margin()).map(|d| {
+    let beyond = check.and_then(|c| c.beyond_margin()).map(|d| {
         format!(
             "beyond the vehicle's envelope (sim.allow_beyond_envelope = true): {}",
             d.describe(preset)
         )
     });
-    let transient = check.as_ref().and_then(|c| c.saturating_transient()).map(|d| {
+    let transient = check.and_then(|c| c.saturating_transient()).map(|d| {
         format!(
             "before the steady-state window (sim.settle_s = {}), {}: the UAVs trail their slots while it lasts",
             scenario.sim.settle_s,

@@ -1,6 +1,7 @@
 //! [`Scenario::validated_parts`]: the semantic checks of a scenario, one function
 //! per section in the order a file reads, each error naming the offending field.
 
+use super::envelope::EnvelopeCheck;
 use super::margins::{DesignMargins, MarginShortfall};
 use super::{finite3, PlantKind, Scenario, ScenarioError};
 use crate::scenario::keys;
@@ -29,10 +30,18 @@ impl Scenario {
     /// Validates and returns what it built on the way: the formation's graph and
     /// design, and the obstacle map (with the random field drawn once).
     pub fn validated_parts(&self) -> Result<ValidatedParts, ScenarioError> {
+        self.validated_parts_and_envelope().map(|(parts, _)| parts)
+    }
+
+    /// [`Self::validated_parts`] and the envelope check it made (the engine's
+    /// warnings read it instead of sampling the reference again).
+    pub(crate) fn validated_parts_and_envelope(
+        &self,
+    ) -> Result<(ValidatedParts, Option<EnvelopeCheck>), ScenarioError> {
         self.check_run()?;
         self.check_law()?;
         self.check_disturbance()?;
-        self.check_envelope()?;
+        let envelope = self.check_envelope()?;
         self.check_uavs()?;
         self.check_network()?;
         self.check_leader_gains()?;
@@ -45,7 +54,7 @@ impl Scenario {
             None
         };
         self.check_outer_controller()?;
-        Ok((formation, map))
+        Ok(((formation, map), envelope))
     }
 
     /// The law is registered in this process, and its parameters read.
@@ -228,9 +237,9 @@ impl Scenario {
 
     /// What the file asks of the vehicle (the reference, the wind, the gusts)
     /// within the margin of what it can give (`envelope`), unless allowed.
-    fn check_envelope(&self) -> Result<(), ScenarioError> {
+    fn check_envelope(&self) -> Result<Option<EnvelopeCheck>, ScenarioError> {
         let Some(check) = self.envelope_check() else {
-            return Ok(());
+            return Ok(None);
         };
         match check.beyond_margin() {
             Some(demand) if !self.sim.allow_beyond_envelope => Err(ScenarioError::new(
@@ -240,7 +249,7 @@ impl Scenario {
                     demand.describe(self.vehicle_preset.name())
                 ),
             )),
-            _ => Ok(()),
+            _ => Ok(Some(check)),
         }
     }
 
