@@ -14,6 +14,35 @@ pub const CONVERGENCE_THRESHOLD_M: f64 = 0.1;
 /// Band for in-run yaw convergence: |yaw − yaw_ref| ≤ 2° from then on.
 pub const ATTITUDE_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
+/// Whether the yaw of `world_from_body` is within [`ATTITUDE_BAND_RAD`] of
+/// `yaw_ref_rad` (wrapped to ±π): the same answer as
+/// `wrap(EulerZyx::yaw_of(r) − yaw_ref).abs() <= ATTITUDE_BAND_RAD`, which it
+/// computes only near the band's edge. Elsewhere the heading (r₀₀, r₁₀) against
+/// the reference's (cos ψ, sin ψ) decides, with a margin of 1e-6 of the band
+/// (3.5e-8 rad, far beyond the rounding of either form): `h cos Δ` and `h sin Δ`
+/// by two products each, no `atan2`.
+pub fn yaw_in_band(world_from_body: &nalgebra::Matrix3<f64>, yaw_ref_rad: f64) -> bool {
+    let r = world_from_body;
+    let (x, y) = (r[(0, 0)], r[(1, 0)]);
+    let (sin, cos) = yaw_ref_rad.sin_cos();
+    let h_cos = x * cos + y * sin;
+    let h_sin = y * cos - x * sin;
+    let h2 = x * x + y * y;
+    let edge2 = SIN_BAND * SIN_BAND * h2;
+    let s2 = h_sin * h_sin;
+    if h_cos > 0.0 && s2 < edge2 * (1.0 - 2e-6) {
+        return true;
+    }
+    if (h_cos < 0.0 && h2 > 1e-12) || s2 > edge2 * (1.0 + 2e-6) {
+        return false;
+    }
+    let yaw = skein_math::rotation::EulerZyx::yaw_of(r);
+    skein_math::rotation::wrap_angle_rad(yaw - yaw_ref_rad).abs() <= ATTITUDE_BAND_RAD
+}
+
+/// sin of [`ATTITUDE_BAND_RAD`].
+const SIN_BAND: f64 = 0.034_899_496_702_500_97;
+
 /// "Stays inside a band from some time on": remembers the last time outside.
 #[derive(Debug, Clone, Copy, Default)]
 struct SettleTracker {
@@ -119,7 +148,8 @@ pub struct MetricSample {
     /// and may be None before the steady-state window, where it is not used
     /// ([`UavMetrics::in_steady_state`]).
     pub roll_pitch_error_rad: Option<f64>,
-    pub yaw_error_rad: f64,
+    /// |yaw − yaw reference| ≤ [`ATTITUDE_BAND_RAD`] (wrapped): [`yaw_in_band`].
+    pub yaw_in_band: bool,
     /// cos of the tilt: the body z axis's upward component, clamped to [−1, 1].
     /// The maximum tilt is `acos` of the least (acos falls monotonically), taken
     /// once in the summary instead of once a sample.
@@ -299,8 +329,7 @@ impl UavMetrics {
             }
         }
         self.convergence.observe(s.t_s, e < CONVERGENCE_THRESHOLD_M);
-        self.yaw
-            .observe(s.t_s, s.yaw_error_rad.abs() <= ATTITUDE_BAND_RAD);
+        self.yaw.observe(s.t_s, s.yaw_in_band);
         self.min_tilt_cos = self.min_tilt_cos.min(s.tilt_cos);
     }
 
@@ -628,7 +657,7 @@ mod tests {
             t_s: t,
             formation_error_m: e,
             roll_pitch_error_rad: Some(0.0),
-            yaw_error_rad: 0.0,
+            yaw_in_band: true,
             tilt_cos: 1.0,
         }
     }
@@ -664,5 +693,57 @@ mod tests {
         );
         assert_eq!(s.roll_pitch_settle_s, None);
         assert_eq!(s.attitude_error_ss_max_deg, Some(0.0));
+    }
+
+    /// The band test without `atan2` agrees with the exact one: on random
+    /// attitudes and references, and at the band's edge (within a few 1e-9 of
+    /// it, on either side, and within a few ulps, where it must fall back to the
+    /// exact form).
+    #[test]
+    fn the_yaw_band_is_decided_as_the_euler_angles_decide_it() {
+        use nalgebra::UnitQuaternion;
+        use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+        let exact = |r: &nalgebra::Matrix3<f64>, yaw_ref: f64| {
+            wrap_angle_rad(EulerZyx::yaw_of(r) - yaw_ref).abs() <= ATTITUDE_BAND_RAD
+        };
+        assert_eq!(SIN_BAND, ATTITUDE_BAND_RAD.sin());
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move |lo: f64, hi: f64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut inside, mut outside) = (0, 0);
+        for k in 0..20_000 {
+            let yaw_ref = uniform(-20.0, 20.0);
+            let yaw = if k % 2 == 0 {
+                uniform(-4.0, 4.0)
+            } else {
+                // At the edge: the band's width from the reference, ± a few 1e-9
+                // (decided fast) or ± a few ulps (left to the exact form).
+                let side = if k % 4 == 1 { 1.0 } else { -1.0 };
+                let off = if k % 8 < 4 { 4e-9 } else { 4e-15 };
+                yaw_ref + side * ATTITUDE_BAND_RAD * (1.0 + uniform(-off, off))
+            };
+            let (roll, pitch) = (uniform(-1.4, 1.4), uniform(-1.4, 1.4));
+            let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+            let r = q.to_rotation_matrix();
+            let want = exact(r.matrix(), yaw_ref);
+            assert_eq!(
+                yaw_in_band(r.matrix(), yaw_ref),
+                want,
+                "yaw {yaw}, ref {yaw_ref}"
+            );
+            if want {
+                inside += 1;
+            } else {
+                outside += 1;
+            }
+        }
+        assert!(
+            inside > 1000 && outside > 1000,
+            "{inside} inside, {outside} outside"
+        );
     }
 }

@@ -290,7 +290,7 @@ fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
         t_s: t,
         formation_error_m: error,
         roll_pitch_error_rad,
-        yaw_error_rad: wrap_angle_rad(EulerZyx::yaw_of(r) - a.reference.yaw_rad),
+        yaw_in_band: crate::metrics::yaw_in_band(r, a.reference.yaw_rad),
         tilt_cos: body_z.z.clamp(-1.0, 1.0),
     };
     a.metrics.observe(&sample);
