@@ -281,9 +281,6 @@ impl FormationAgent {
     ) -> AgentOutput {
         let g = self.design.gains;
         let (kp, kv) = (self.design.kp, self.design.kv);
-        let law = |z: &Vector6<f64>| -> Vector3<f64> {
-            -(z.fixed_rows::<3>(0) * kp + z.fixed_rows::<3>(3) * kv) * g.eta1
-        };
         self.held_feedback = if self.lost_leader {
             // Safe behaviour: hold the position where the leader was lost.
             let p = est.position_m - self.hold_point_m;
@@ -311,9 +308,9 @@ impl FormationAgent {
                         z += self.delta_hat - dj;
                     }
                     self.z_now = z;
-                    law(&z)
+                    self.consensus_feedback(&z)
                 }
-                DenialEstimator::Paper => law(&trigger::predict_z(
+                DenialEstimator::Paper => self.consensus_feedback(&trigger::predict_z(
                     &self.paper_z,
                     &Vector3::zeros(),
                     t_s - self.denied_since_s,
@@ -451,10 +448,7 @@ impl FormationAgent {
         if self.rejoining && !self.rejoined() {
             // Own slot on the leader's plan (c = 1, no neighbours), nothing sent, until
             // within REJOIN_DISTANCE_M of it; then back into the consensus.
-            let zd = self.delta_hat;
-            self.held_feedback = -(zd.fixed_rows::<3>(0) * self.design.kp
-                + zd.fixed_rows::<3>(3) * self.design.kv)
-                * self.design.gains.eta1;
+            self.held_feedback = self.consensus_feedback(&self.delta_hat);
             return self.output(&est, leader, None, false, shape);
         }
         let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;

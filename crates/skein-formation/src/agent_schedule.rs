@@ -126,16 +126,56 @@ impl FormationAgent {
     }
 
     /// A trigger instant: z held, Eq 18's control updated, the next instant
-    /// scheduled.
+    /// scheduled. With the predictive rule's lead
+    /// ([`crate::design::FormationGains::hold_lead`]) the feedback held is Eq 18's
+    /// at the z predicted that fraction of the planned interval ahead (Eq 18's
+    /// own feedback held over it), and the instant is planned again with the
+    /// feedback now held; h1 still compares with z at the trigger. Not on the
+    /// trigger that follows a denial or a rejoin, where every neighbour
+    /// re-triggers at once and the prediction, which holds their feedbacks, is
+    /// least right.
     pub(super) fn trigger(&mut self, t_s: f64, z: Vector6<f64>) {
+        let returning = self.return_pending;
         self.return_pending = false;
         self.held_z = z;
-        // Eq 18: U = η1 K1 z(t_k), K1 = −[kp I, kv I].
-        let zp = z.fixed_rows::<3>(0);
-        let zv = z.fixed_rows::<3>(3);
-        self.held_feedback = -(zp * self.design.kp + zv * self.design.kv) * self.design.gains.eta1;
+        self.held_feedback = self.consensus_feedback(&z);
         self.last_trigger_s = Some(t_s);
         self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
+        let lead = self.design.gains.hold_lead;
+        if lead > 0.0
+            && !returning
+            && self.cfg.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Predictive)
+        {
+            let steps = (lead * (self.next_trigger_s - t_s) / self.cfg.control_dt_s).round();
+            if steps >= 1.0 {
+                let ahead = self.predicted_z(t_s, &z, steps as usize);
+                self.held_feedback = self.consensus_feedback(&ahead);
+                self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
+            }
+        }
+    }
+
+    /// Eq 18: U = η1 K1 z, K1 = −[kp I, kv I].
+    pub(super) fn consensus_feedback(&self, z: &Vector6<f64>) -> Vector3<f64> {
+        let zp = z.fixed_rows::<3>(0);
+        let zv = z.fixed_rows::<3>(3);
+        -(zp * self.design.kp + zv * self.design.kv) * self.design.gains.eta1
+    }
+
+    /// The z this UAV predicts `steps` control steps after `t_s` from `z`, the
+    /// feedback it holds now held (the predictive rule's model: the double
+    /// integrator and, with the inner loop known, its transient).
+    pub(super) fn predicted_z(&self, t_s: f64, z: &Vector6<f64>, steps: usize) -> Vector6<f64> {
+        let s = steps as f64 * self.cfg.control_dt_s;
+        let gin = self.consensus_input(&self.held_feedback);
+        let mut ahead = trigger::predict_z(z, &gin, s);
+        if let (Some(prop), Some(lag)) = (
+            self.transients.as_ref(),
+            self.consensus_transient(t_s, &self.held_feedback),
+        ) {
+            ahead += prop.after_steps(&lag, steps).position_velocity();
+        }
+        ahead
     }
 
     /// When the configured rule triggers next after a trigger at `t_s` with `z`.

@@ -8,8 +8,12 @@ const DT_S: f64 = 0.01;
 
 /// UAV 2 of a pair: it hears the leader (c = 1) and UAV 1.
 fn agent(mode: TriggerMode) -> FormationAgent {
+    agent_with(mode, FormationGains::default())
+}
+
+fn agent_with(mode: TriggerMode, gains: FormationGains) -> FormationAgent {
     let graph = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 1.0]).unwrap();
-    let design = FormationDesign::new(FormationGains::default(), &graph).unwrap();
+    let design = FormationDesign::new(gains, &graph).unwrap();
     let cfg = AgentConfig {
         id: 2,
         offset_m: Vector3::new(0.0, 1.0, 0.0),
@@ -132,4 +136,65 @@ fn a_departed_uav_tracks_silently_and_rejoins_near_its_slot() {
         }
     }
     assert!(rejoined && !a.is_rejoining());
+}
+
+/// The predictive rule's lead: the feedback held (and sent) is Eq 18's at the z
+/// predicted the lead's fraction of the planned interval ahead, the prediction
+/// and the plan computed here from the public rule; without the lead, Eq 18's at
+/// the trigger's z.
+#[test]
+fn with_a_lead_the_held_feedback_is_eq_18_at_the_predicted_z() {
+    let eq18 = |d: &FormationDesign, z: &Vector6<f64>| -> Vector3<f64> {
+        -(z.fixed_rows::<3>(0) * d.kp + z.fixed_rows::<3>(3) * d.kv) * d.gains.eta1
+    };
+    let mode = TriggerMode::SelfTriggered(SelfTriggerRule::Predictive);
+    let off_slot = Vector3::new(0.4, 1.3, -0.2);
+    for lead in [0.0, 0.125, 0.5] {
+        let mut a = agent_with(
+            mode,
+            FormationGains {
+                hold_lead: lead,
+                ..Default::default()
+            },
+        );
+        let out = a.step(0.0, &off_slot, &hover());
+        let msg = out.broadcast.expect("the first step triggers");
+        let (d, tc) = (a.design.clone(), a.config().trigger);
+        let z = a.held_z();
+        // No message from UAV 1 yet: the consensus input is the own feedback (c = 1).
+        let w0 = eq18(&d, &z);
+        let planned = trigger::predictive_delay_s(
+            &z,
+            &z,
+            &w0,
+            d.gains.xi1,
+            tc.floor,
+            DT_S,
+            0.0,
+            tc.max_interval_s,
+            None,
+        )
+        .max(tc.min_dwell_s);
+        let steps = (lead * planned / DT_S).round();
+        let expected = if steps >= 1.0 {
+            eq18(&d, &trigger::predict_z(&z, &w0, steps * DT_S))
+        } else {
+            w0
+        };
+        let held = Vector3::from_column_slice(&msg.feedback_mps2);
+        assert!(
+            (held - expected).norm() < 1e-12,
+            "lead {lead}: {held} vs {expected}"
+        );
+        assert!(
+            (out.accel_cmd_mps2 - expected).norm() < 1e-12,
+            "lead {lead}"
+        );
+        if lead > 0.0 {
+            assert!(
+                steps >= 1.0 && (held - w0).norm() > 1e-3,
+                "lead {lead}: no lead taken"
+            );
+        }
+    }
 }

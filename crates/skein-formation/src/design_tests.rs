@@ -117,6 +117,7 @@ fn chosen_for(graph: &Graph, vehicle: &LoopModel, settle_by_s: Option<f64>) -> F
     let choose = GainChoice {
         q_weight: true,
         eta1: true,
+        hold_lead: false,
     };
     choose_gains(
         FormationGains::default(),
@@ -323,6 +324,83 @@ fn with_the_realised_input_the_observer_separates() {
         assert!(
             (got - want).abs() < 1e-6,
             "q {q}, ω_n {wn}: {got} vs {want}"
+        );
+    }
+}
+
+/// The predictive trigger's lead is chosen only where the design, chosen or set,
+/// is damped less than the chooser's aim on the vehicle; a lead the file sets is
+/// kept; one outside 0–1 is refused naming the field.
+#[test]
+fn the_chooser_leads_the_hold_only_where_the_loop_lacks_phase() {
+    let (graph, vehicle) = m300_like_pair();
+    let lead_for = |q_weight: Option<f64>, hold_lead: bool| {
+        let gains = choose_gains(
+            FormationGains {
+                q_weight: q_weight.unwrap_or(16.0),
+                hold_lead: 0.3,
+                ..Default::default()
+            },
+            &graph,
+            Some(&vehicle),
+            GainChoice {
+                q_weight: q_weight.is_none(),
+                eta1: true,
+                hold_lead,
+            },
+            true,
+            true,
+            None,
+        )
+        .unwrap();
+        let design = FormationDesign::new(gains, &graph).unwrap();
+        (gains.hold_lead, vehicle.min_damping(&design).unwrap())
+    };
+    // The chooser's own design keeps its aim: no lead.
+    let (lead, damping) = lead_for(None, true);
+    assert!(damping >= CHOSEN_DAMPING && lead == 0.0, "{damping} {lead}");
+    // A faster design set by hand, below the aim: the lead.
+    let (lead, damping) = lead_for(Some(12.0), true);
+    assert!(
+        damping < CHOSEN_DAMPING && lead == CHOSEN_HOLD_LEAD,
+        "{damping} {lead}"
+    );
+    // Set by the file: kept, whatever the damping.
+    assert_eq!(lead_for(Some(12.0), false).0, 0.3);
+    assert_eq!(lead_for(None, false).0, 0.3);
+    // Without an inner loop there is no phase to give back.
+    let gains = choose_gains(
+        FormationGains::default(),
+        &graph,
+        None,
+        GainChoice {
+            hold_lead: true,
+            ..Default::default()
+        },
+        true,
+        false,
+        None,
+    )
+    .unwrap();
+    assert_eq!(gains.hold_lead, 0.0);
+    for bad in [-0.1, 1.5, f64::NAN] {
+        let e = FormationDesign::new(
+            FormationGains {
+                hold_lead: bad,
+                ..Default::default()
+            },
+            &graph,
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                e,
+                DesignError::Invalid {
+                    field: "hold_lead",
+                    ..
+                }
+            ),
+            "{e}"
         );
     }
 }

@@ -173,6 +173,10 @@ fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
         ("pair-field-3d.toml", M300, Within(0.05)),
         ("single-waypoints.toml", M300, Within(0.05)),
         ("single-waypoints.toml", Crazyflie, Within(0.05)),
+        // The directed ring of ten through the M300's slow inner loop: only the
+        // floor's slow design is damped, and the self-trigger holds it with its
+        // lead (without it 0.10 m: the next test).
+        ("ring10-hover-self.toml", M300, Within(0.05)),
     ];
     for (file, preset, expect) in cases {
         let name = format!("{file} on {}", preset.name());
@@ -197,6 +201,30 @@ fn shipped_files_on_other_presets_converge_or_are_refused_naming_the_field() {
             }
         }
     }
+}
+
+/// The ring of ten on the M300 with the chooser: its design is at the damping
+/// floor, below the aim, so the predictive trigger holds its feedback with the
+/// lead; the same file with `hold_lead = 0` (Eq 18 held as written) trails its
+/// slots by twice the claim (docs/control.md, "The held feedback's lead":
+/// 0.038 and 0.103 m over 8 seeds).
+#[test]
+fn the_lead_holds_the_m300_ring_of_ten_and_without_it_the_ring_trails() {
+    let worst = |s: &skein_sim::Summary| {
+        s.uavs
+            .iter()
+            .filter_map(|u| u.formation_error_ss_max_m)
+            .fold(0.0, f64::max)
+    };
+    let text = on_preset("ring10-hover-self.toml", skein_vehicle::Preset::M300);
+    let led = flown(&text).unwrap();
+    let f = led.formation.as_ref().unwrap();
+    assert_eq!(f.hold_lead, skein_formation::design::CHOSEN_HOLD_LEAD);
+    assert!(worst(&led) < 0.05, "{}", worst(&led));
+    let text = text.replace("[controller]", "[controller]\nhold_lead = 0.0");
+    let held = flown(&text).unwrap();
+    assert_eq!(held.formation.as_ref().unwrap().hold_lead, 0.0);
+    assert!(worst(&held) > 0.08, "{}", worst(&held));
 }
 
 #[test]

@@ -595,6 +595,10 @@ pub struct FormationSummary {
     /// holds to 0.1 for either observer input; docs/robustness.md).
     #[serde(default)]
     pub min_damping_full_loop: Option<f64>,
+    /// The predictive self-trigger's lead flown, a fraction of its planned
+    /// interval (0: Eq 18 as written; chosen where the file leaves it out).
+    #[serde(default)]
+    pub hold_lead: f64,
 }
 
 /// The contents of summary.json.

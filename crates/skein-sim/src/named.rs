@@ -248,7 +248,12 @@ mod tests {
     #[test]
     fn chosen_gains_are_named_as_the_design_names_them() {
         for (q_weight, eta1) in [(false, false), (true, false), (false, true), (true, true)] {
-            let choice = skein_formation::design::GainChoice { q_weight, eta1 };
+            // The lead is not a gain of the loop: never named.
+            let choice = skein_formation::design::GainChoice {
+                q_weight,
+                eta1,
+                hold_lead: true,
+            };
             let names: Vec<&str> = ChosenGain::of(choice).iter().map(|g| g.name()).collect();
             assert_eq!(names, choice.names());
         }

@@ -58,6 +58,7 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "eta1": d.gains.eta1,
         "q_weight": d.gains.q_weight,
         "chosen_gains": chosen,
+        "hold_lead": d.gains.hold_lead,
         "observer_input": f.observer_input.name(),
         "eta1_min": d.eta1_min,
         "gain_condition_holds": d.gain_condition_holds(),

@@ -375,6 +375,7 @@ fn build_controller(
         (&mut f.gains.q_weight, c.q_weight),
         (&mut f.gains.observer_omega_radps, c.observer_omega_rad_s),
         (&mut f.gains.observer_damping, c.observer_damping),
+        (&mut f.gains.hold_lead, c.hold_lead),
         (&mut f.trigger.clip_ratio, c.clip_ratio),
         (&mut f.trigger.floor, c.trigger_floor),
         (&mut f.trigger.min_dwell_s, c.min_dwell_s),
@@ -394,10 +395,6 @@ fn build_controller(
             *slot = v;
         }
     }
-    f.choose = GainChoice {
-        q_weight: c.q_weight.is_none(),
-        eta1: c.eta1.is_none(),
-    };
     f.observer_input = match c.observer_input {
         // The vehicle-aware observer, whatever else the file sets; the paper's
         // Eq 12 when the file asks for it (docs/control.md).
@@ -420,6 +417,12 @@ fn build_controller(
         Some(RawTrigger::Event) => TriggerMode::Event {
             use_h2: c.event_use_h2.unwrap_or(false),
         },
+    };
+    f.choose = GainChoice {
+        q_weight: c.q_weight.is_none(),
+        eta1: c.eta1.is_none(),
+        hold_lead: c.hold_lead.is_none()
+            && f.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
     };
     let g = &mut controller.pid;
     for (slot, value) in [

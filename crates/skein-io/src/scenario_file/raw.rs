@@ -341,6 +341,7 @@ pub(super) struct RawController {
     pub(super) trigger_floor: Option<f64>,
     pub(super) min_dwell_s: Option<f64>,
     pub(super) max_interval_s: Option<f64>,
+    pub(super) hold_lead: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, Deserialize)]

@@ -638,6 +638,7 @@ fn formation_runtime(
         separation_ratio: margins.plant_separation_ratio(),
         min_damping: margins.min_damping,
         min_damping_full_loop: margins.min_damping_full_loop,
+        hold_lead: design.gains.hold_lead,
         graph,
     }
 }

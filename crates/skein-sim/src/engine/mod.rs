@@ -128,6 +128,7 @@ struct FormationRuntime {
     separation_ratio: Option<f64>,
     min_damping: Option<f64>,
     min_damping_full_loop: Option<f64>,
+    hold_lead: f64,
 }
 
 impl Simulation {

@@ -153,6 +153,7 @@ impl Simulation {
             separation_ratio: f.separation_ratio,
             min_damping: f.min_damping,
             min_damping_full_loop: f.min_damping_full_loop,
+            hold_lead: f.hold_lead,
         }
     }
 

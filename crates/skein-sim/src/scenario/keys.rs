@@ -26,6 +26,7 @@ pub const CONTROLLER_MAX_CORRECTION_XY_MPS: &str = "controller.max_correction_xy
 pub const CONTROLLER_MAX_CORRECTION_Z_MPS: &str = "controller.max_correction_z_mps";
 pub const CONTROLLER_MAX_INTEGRAL_MPS2: &str = "controller.max_integral_mps2";
 pub const CONTROLLER_MAX_INTERVAL_S: &str = "controller.max_interval_s";
+pub const CONTROLLER_HOLD_LEAD: &str = "controller.hold_lead";
 pub const CONTROLLER_MIN_DWELL_S: &str = "controller.min_dwell_s";
 pub const CONTROLLER_OBSERVER_BANDWIDTH_RADPS: &str = "controller.observer_bandwidth_radps";
 pub const CONTROLLER_OBSERVER_INPUT: &str = "controller.observer_input";
@@ -87,7 +88,7 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 61] = [
+pub const ALL: [&str; 62] = [
     ATTACK_DETECTION_MARGIN_S,
     ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
@@ -100,6 +101,7 @@ pub const ALL: [&str; 61] = [
     AVOIDANCE_REFORM_ERROR_M,
     CONTROLLER_CLIP_RATIO,
     CONTROLLER_ETA1,
+    CONTROLLER_HOLD_LEAD,
     CONTROLLER_MAX_CORRECTION_XY_MPS,
     CONTROLLER_MAX_CORRECTION_Z_MPS,
     CONTROLLER_MAX_INTEGRAL_MPS2,
