@@ -304,6 +304,39 @@ fn the_m300_plans_round_the_paper_field_and_reaches_its_goal() {
     assert!(!s.avoidance.unwrap().reached_goal);
 }
 
+/// The light M300 (20 % lighter than its model) in a 1.5 m/s cross wind in the
+/// paper's field: with the presets' mixer (airmode on roll and pitch) it raises
+/// its collective to keep its attitude while it brakes near a column, climbs and
+/// loses the authority to brake (collision); with PX4's default mixer
+/// (`airmode = "off"`) it gets through (docs/vehicles.md, "Mixer saturation":
+/// 144 of 144 runs of the variation grid against 131).
+#[test]
+fn the_light_m300_in_a_cross_wind_gets_through_the_field_with_px4_s_default_mixer() {
+    let text = on_preset("pair-field-paper.toml", skein_vehicle::Preset::M300)
+        .replace("mass_scale = 1.05", "mass_scale = 0.8")
+        .replace("seed = 3\n", "seed = 11\n");
+    let text = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("wind_mps") {
+                "wind_mps = [0.5, 1.5, 0.0]".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(text.contains("seed = 11") && text.contains("mass_scale = 0.8"));
+    let s = flown(&text).unwrap();
+    assert_eq!(s.status, Outcome::Collision, "{:?}", s.status_detail);
+    let off = text.replace("preset = \"m300\"", "preset = \"m300\"\nairmode = \"off\"");
+    let s = flown(&off).unwrap();
+    let a = s.avoidance.as_ref().unwrap();
+    assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
+    assert_eq!((a.collisions, a.stall_events), (0, 0), "{a:?}");
+    assert!(a.reached_goal, "{a:?}");
+}
+
 #[test]
 fn a_design_that_settles_after_the_window_opens_is_refused_when_chosen_and_warned_when_set() {
     // Issue 31: the ring of five on the Crazyflie with the gains chosen on its

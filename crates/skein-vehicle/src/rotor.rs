@@ -5,7 +5,7 @@
 //! the paper's Eq 7 (multiplied by m, I1, I2, I3) with rotor indices settled; the
 //! `X` layout follows from the same rotor positions rotated. See `docs/model.md`.
 
-use crate::params::{FrameLayout, VehicleParams};
+use crate::params::{Airmode, FrameLayout, VehicleParams};
 use crate::VehicleError;
 use nalgebra::{Matrix4, Vector4};
 
@@ -135,12 +135,15 @@ pub struct MixerOutput {
 }
 
 /// Inverts Eq 7 within the rotor speed limits. Priority: roll and pitch torque first,
-/// then collective thrust, and yaw gives way first.
+/// then collective thrust, and yaw gives way first; with [`Airmode::Off`] (PX4's
+/// default) the collective is never raised for roll and pitch: at the bottom of the
+/// range their torque gives way instead.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mixer {
     allocation: Allocation,
     w_min: f64,
     w_max: f64,
+    airmode: Airmode,
 }
 
 impl Mixer {
@@ -149,6 +152,7 @@ impl Mixer {
             allocation: Allocation::new(params)?,
             w_min: params.rotor_speed_min_radps.powi(2),
             w_max: params.rotor_speed_max_radps.powi(2),
+            airmode: params.airmode,
         })
     }
 
@@ -192,13 +196,30 @@ impl Mixer {
             lo = lo.max((self.w_min - base[i]) / per_newton[i]);
             hi = hi.min((self.w_max - base[i]) / per_newton[i]);
         }
-        let shift = if lo <= hi {
+        let mut shift = if lo <= hi {
             0.0f64.clamp(lo, hi)
         } else {
             0.5 * (lo + hi)
         };
+        if self.airmode == Airmode::Off && shift > 0.0 {
+            // Never raise the collective: the roll/pitch torque gives way, to the
+            // largest fraction that keeps every rotor in range on the requested
+            // collective (none where that collective alone is out of range).
+            shift = 0.0;
+            let mut keep: f64 = 1.0;
+            for i in 0..4 {
+                let (t, r) = (thrust_part[i], rp_part[i]);
+                if r < 0.0 && t + r < self.w_min {
+                    keep = keep.min(((t - self.w_min) / -r).max(0.0));
+                } else if r > 0.0 && t + r > self.w_max {
+                    keep = keep.min(((self.w_max - t) / r).max(0.0));
+                }
+            }
+            rp_part *= keep;
+            roll_pitch_scale *= keep;
+        }
         let thrust_clipped = shift != 0.0;
-        let base = base + per_newton * shift;
+        let base = thrust_part + rp_part + per_newton * shift;
 
         // 3. Yaw: the largest fraction of the request that keeps every rotor in range.
         let mut yaw_scale: f64 = 1.0;
@@ -307,14 +328,68 @@ mod tests {
 
         #[test]
         fn mixer_output_is_always_within_limits(
-            t in -10.0..80.0f64, tx in -20.0..20.0f64, ty in -20.0..20.0f64, tz in -5.0..5.0f64
+            t in -10.0..80.0f64, tx in -20.0..20.0f64, ty in -20.0..20.0f64, tz in -5.0..5.0f64,
+            airmode in proptest::bool::ANY,
         ) {
-            let p = Preset::Iris.params();
+            let mut p = Preset::Iris.params();
+            p.airmode = if airmode { Airmode::RollPitch } else { Airmode::Off };
             let mixer = Mixer::new(&p).unwrap();
             let out = mixer.mix(&Wrench { thrust_n: t, torque_body_nm: [tx, ty, tz] });
             for s in out.rotor_speed_cmd_radps {
                 prop_assert!(s >= p.rotor_speed_min_radps - 1e-9 && s <= p.rotor_speed_max_radps + 1e-9);
             }
         }
+
+        /// PX4's default: the collective delivered is never more than the one
+        /// asked for, or than idle gives where that is less (MC_AIRMODE = 0), and
+        /// whatever roll/pitch torque is delivered keeps the requested direction.
+        #[test]
+        fn without_airmode_the_collective_is_never_raised(
+            t in 0.0..60.0f64, tx in -20.0..20.0f64, ty in -20.0..20.0f64,
+        ) {
+            let mut p = Preset::Iris.params();
+            p.airmode = Airmode::Off;
+            let mixer = Mixer::new(&p).unwrap();
+            let out = mixer.mix(&Wrench { thrust_n: t, torque_body_nm: [tx, ty, 0.0] });
+            let got = mixer.allocation().wrench(&out.rotor_speed_cmd_radps);
+            let idle = 4.0 * p.thrust_coeff_n_per_radps2 * p.rotor_speed_min_radps.powi(2);
+            prop_assert!(got.thrust_n <= t.max(idle) * (1.0 + 1e-9) + 1e-9, "{} > {}", got.thrust_n, t);
+            let (gx, gy) = (got.torque_body_nm[0], got.torque_body_nm[1]);
+            if t >= idle * 1.01 {
+                // Roll and pitch scaled together: the delivered torque is along the request.
+                prop_assert!((gx * ty - gy * tx).abs() <= 1e-6 * (1.0 + tx.abs() + ty.abs()), "{gx} {gy} vs {tx} {ty}");
+                prop_assert!(gx * tx + gy * ty >= -1e-9);
+            }
+        }
+    }
+
+    /// Low collective, a large roll torque: with airmode the mixer raises the
+    /// collective and keeps the whole torque (the vehicle climbs); without it
+    /// (PX4's default) the collective stays and the torque gives way.
+    #[test]
+    fn at_the_bottom_airmode_raises_the_collective_and_px4_s_default_gives_torque_way() {
+        let mut p = Preset::Iris.params();
+        let hover = p.mass_kg * 9.81;
+        let wrench = Wrench {
+            thrust_n: 0.2 * hover,
+            torque_body_nm: [1.2, 0.0, 0.0],
+        };
+        p.airmode = Airmode::RollPitch;
+        let mixer = Mixer::new(&p).unwrap();
+        let out = mixer.mix(&wrench);
+        let got = mixer.allocation().wrench(&out.rotor_speed_cmd_radps);
+        assert!(
+            out.thrust_clipped && got.thrust_n > 0.25 * hover,
+            "{}",
+            got.thrust_n
+        );
+        assert!((got.torque_body_nm[0] - 1.2).abs() < 1e-6);
+        p.airmode = Airmode::Off;
+        let mixer = Mixer::new(&p).unwrap();
+        let out = mixer.mix(&wrench);
+        let got = mixer.allocation().wrench(&out.rotor_speed_cmd_radps);
+        assert!(!out.thrust_clipped && (got.thrust_n - 0.2 * hover).abs() < 1e-6 * hover);
+        assert!(out.roll_pitch_scale < 1.0 && got.torque_body_nm[0] > 0.0);
+        assert!((got.torque_body_nm[0] - 1.2 * out.roll_pitch_scale).abs() < 1e-6);
     }
 }

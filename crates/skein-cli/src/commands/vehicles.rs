@@ -81,14 +81,18 @@ fn preset_table(preset: skein_vehicle::Preset) -> PresetTable {
         .iter()
         .map(|src| {
             let value = lookup(&values, src.field);
-            let text = if src.field == "frame" {
-                params.frame.name().to_string()
-            } else {
-                value.map_or_else(String::new, |v| format!("{v}"))
+            let text = match src.field {
+                "frame" => params.frame.name().to_string(),
+                "airmode" => params.airmode.name().to_string(),
+                _ => value.map_or_else(String::new, |v| format!("{v}")),
             };
             Constant {
                 field: src.field,
-                value: if src.field == "frame" { None } else { value },
+                value: if matches!(src.field, "frame" | "airmode") {
+                    None
+                } else {
+                    value
+                },
                 text,
                 unit: src.unit,
                 source: src.source,

@@ -9,7 +9,7 @@ use skein_formation::Graph;
 use skein_net::{AttackModel, GilbertElliott, LinkModel};
 use skein_sim::scenario::keys;
 use skein_sim::{AttackSpec, AvoidanceSpec, FieldSpec, NetworkSpec, UavSpec};
-use skein_vehicle::params::{FrameLayout, NUMERIC_FIELDS};
+use skein_vehicle::params::{Airmode, FrameLayout, NUMERIC_FIELDS};
 use skein_vehicle::Preset;
 use std::path::Path;
 
@@ -379,13 +379,22 @@ pub(super) fn build_vehicle(
                     }
                 }
             }
+            "airmode" => {
+                params.airmode = value.as_str().and_then(Airmode::named).ok_or_else(|| {
+                    invalid(
+                        path,
+                        &field,
+                        format!("must be \"off\" (PX4's default) or \"roll-pitch\", got {value}"),
+                    )
+                })?
+            }
             name => {
                 let slot = params.numeric_field_mut(name).ok_or_else(|| {
                     invalid(
                         path,
                         &field,
                         format!(
-                            "unknown vehicle field; known: preset, frame, {}",
+                            "unknown vehicle field; known: preset, frame, airmode, {}",
                             NUMERIC_FIELDS.join(", ")
                         ),
                     )
