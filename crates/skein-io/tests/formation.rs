@@ -232,24 +232,38 @@ fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
         ));
     }
     let scenario = parse_scenario(&text, Path::new("par.toml")).unwrap();
-    let run_with = |threshold: usize, single_plant: bool| {
-        let mut sim = Simulation::new(scenario.clone())
-            .unwrap()
-            .with_parallel_threshold(threshold);
+    // Built once each (the design of 300 UAVs is most of a debug build's time).
+    let run_with = |built: &Simulation, threshold: usize, single_plant: bool| {
+        let mut sim = built.clone().with_parallel_threshold(threshold);
         sim.set_single_plant(single_plant);
         let mut rec = MemoryRecorder::default();
         let Ok(summary) = sim.run(&mut rec, |_| true);
         (summary, rec.rows, rec.events)
     };
-    let (s_par, rows_par, ev_par) = run_with(1, false);
-    let (s_seq, rows_seq, ev_seq) = run_with(usize::MAX, false);
+    let built = Simulation::new(scenario.clone()).unwrap();
+    let (s_par, rows_par, ev_par) = run_with(&built, 1, false);
+    let (s_seq, rows_seq, ev_seq) = run_with(&built, usize::MAX, false);
     assert_eq!(s_par, s_seq);
     assert_eq!(rows_par, rows_seq);
     assert_eq!(ev_par, ev_seq);
     // The batched plant against the single one, sequentially: the same run.
-    let (s_one, rows_one, ev_one) = run_with(usize::MAX, true);
+    let (s_one, rows_one, ev_one) = run_with(&built, usize::MAX, true);
     assert_eq!(s_one, s_seq);
     assert_eq!(rows_one, rows_seq);
     assert_eq!(ev_one, ev_seq);
     assert!(!rows_par.is_empty() && !ev_par.is_empty());
+    // A run the divergence judge ends: the same UAV and instant either way.
+    let mut tight = scenario.clone();
+    tight.duration_s = 0.3;
+    tight.sim.divergence_error_m = Some(0.001);
+    let tight = Simulation::new(tight).unwrap();
+    let (d_par, ..) = run_with(&tight, 1, false);
+    let (d_seq, ..) = run_with(&tight, usize::MAX, false);
+    assert_eq!(
+        d_par.status,
+        skein_sim::Outcome::Diverged,
+        "{:?}",
+        d_par.status_detail
+    );
+    assert_eq!(d_par, d_seq);
 }

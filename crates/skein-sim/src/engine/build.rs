@@ -5,7 +5,8 @@
 use super::link_state::LinkState;
 use super::member::Fleet;
 use super::uav::{
-    Airframe, AvoidTrack, Command, Departure, Disturbances, Energy, OwnEstimate, Uav,
+    Airframe, AvoidTrack, Command, Departure, DisturbanceProcesses, Disturbances, Energy,
+    OwnEstimate, Uav,
 };
 use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
@@ -118,7 +119,7 @@ impl Simulation {
             .map(|(graph, design)| formation_runtime(&scenario, graph, &design, &attack));
         // Every quadrotor flies the true vehicle: one batched plant steps them all.
         let batch = uavs.iter().find_map(|a| match &a.airframe {
-            Airframe::Quadrotor { plant, .. } => Some(BatchPlant::new(plant.clone())),
+            Airframe::Quadrotor { plant, .. } => Some(BatchPlant::new((**plant).clone())),
             _ => None,
         });
         let divergence = match scenario.sim.divergence_error_m {
@@ -358,11 +359,15 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
             yaw_rad: u.start_yaw_rad,
             rotor_radps: rotor0,
         },
-        avoider: build_avoider(scenario, u, &inner, cx.roadmap.as_ref()),
-        link: LinkState::new(position_pid(scenario, &inner), u.start_m, u.start_yaw_rad),
+        avoider: build_avoider(scenario, u, &inner, cx.roadmap.as_ref()).map(Box::new),
+        link: Box::new(LinkState::new(
+            position_pid(scenario, &inner),
+            u.start_m,
+            u.start_yaw_rad,
+        )),
         inner,
         outer,
-        estimate,
+        estimate: estimate.map(Box::new),
         disturbances,
         energy: Energy {
             meter: EnergyMeter::default(),
@@ -380,8 +385,8 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
         measured_position_m: u.start_m,
         triggered_now: false,
         denied: false,
-        metrics,
-        track: AvoidTrack::new(),
+        metrics: Box::new(metrics),
+        track: Box::new(AvoidTrack::new()),
         policy_accel_mps2: None,
     })
 }
@@ -402,8 +407,10 @@ fn build_airframe(
                 true_vehicle.rotor_speed_min_radps
             };
             Airframe::Quadrotor {
-                plant: QuadrotorPlant::new(true_vehicle.clone(), g)
-                    .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
+                plant: Box::new(
+                    QuadrotorPlant::new(true_vehicle.clone(), g)
+                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
+                ),
                 state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
             }
         }
@@ -452,7 +459,7 @@ fn build_disturbances(
             seeded_rng(scenario.seed, stream + STREAM_ACCEL_DISTURBANCE),
         )
     });
-    Ok(Disturbances {
+    Ok(Disturbances::new(DisturbanceProcesses {
         position_noise: GaussianNoise::new(
             d.position_noise_m,
             seeded_rng(scenario.seed, stream + STREAM_POSITION_NOISE),
@@ -461,7 +468,7 @@ fn build_disturbances(
         turbulence,
         accel,
         mean_wind_mps: d.wind_mps,
-    })
+    }))
 }
 
 /// The conventional position PID within the vehicle's envelope (the PID outer loop,

@@ -3,7 +3,7 @@
 //! denial belongs to an attack, and true geometry (bodies against obstacles and
 //! each other). None of it feeds back into the controllers.
 
-use super::uav::{Airframe, Uav};
+use super::uav::{each_uav, Airframe, Uav};
 use super::{FormationRuntime, Simulation};
 use crate::status::{describe_obstacle, CollisionWith, DivergedBecause, RunStatus};
 use crate::vehicle_link::VehicleMode;
@@ -95,12 +95,13 @@ impl Simulation {
         states.clear();
         states.extend(self.uavs.iter().map(|a| a.outer.event_state()));
         let delta = |s: &Option<EventState>| s.map_or(Vector6::zeros(), |s| s.delta_hat);
-        for (i, a) in self.uavs.iter_mut().enumerate() {
+        // Each UAV's check reads the snapshot and writes only its own metrics.
+        let check = |(i, a): (usize, &mut Uav)| {
             let Some(state) = states[i] else {
-                continue;
+                return;
             };
             if a.triggered_now {
-                continue;
+                return;
             }
             let mut z = delta(&states[i]) * f.graph.leader_gain(i);
             for &j in f.graph.neighbours(i) {
@@ -114,6 +115,12 @@ impl Simulation {
             ) {
                 a.metrics.on_h1_violation(t);
             }
+        };
+        if self.uavs.len() >= self.parallel_min_uavs {
+            use rayon::prelude::*;
+            self.uavs.par_iter_mut().enumerate().for_each(check);
+        } else {
+            self.uavs.iter_mut().enumerate().for_each(check);
         }
         self.h1_states = states;
     }
@@ -126,22 +133,26 @@ impl Simulation {
     /// offboard flight goes where it is told, not to the slot).
     pub(super) fn divergence_check(&mut self, t_s: f64) -> Option<RunStatus> {
         let bound_m = self.divergence.bound_m();
-        for a in &mut self.uavs {
+        let parallel = self.parallel();
+        each_uav(&mut self.uavs, parallel, |a| {
             a.track.judged_for_divergence &= a.link.mode == VehicleMode::Auto
                 && !matches!(a.airframe, Airframe::External { .. });
-        }
-        self.uavs
-            .iter()
-            .filter(|a| a.track.judged_for_divergence)
-            .find(|a| a.track.slot_error_m > bound_m)
-            .map(|a| RunStatus::Diverged {
-                uav: a.id,
-                t_s,
-                reason: DivergedBecause::FormationError {
-                    error_m: a.track.slot_error_m,
-                    bound: self.divergence,
-                },
-            })
+        });
+        let diverged = |a: &&Uav| a.track.judged_for_divergence && a.track.slot_error_m > bound_m;
+        let first = if parallel {
+            use rayon::prelude::*;
+            self.uavs.par_iter().find_first(diverged)
+        } else {
+            self.uavs.iter().find(diverged)
+        };
+        first.map(|a| RunStatus::Diverged {
+            uav: a.id,
+            t_s,
+            reason: DivergedBecause::FormationError {
+                error_m: a.track.slot_error_m,
+                bound: self.divergence,
+            },
+        })
     }
 
     pub(super) fn geometry_check(&mut self, t_s: f64) -> Option<RunStatus> {

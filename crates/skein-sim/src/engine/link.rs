@@ -287,7 +287,7 @@ impl super::Simulation {
         self.uavs
             .iter_mut()
             .find(|a| a.id == uav)
-            .map(|a| &mut a.link)
+            .map(|a| &mut *a.link)
     }
 
     /// The mode changes since the last call.

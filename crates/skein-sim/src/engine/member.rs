@@ -234,7 +234,7 @@ impl Simulation {
                 world_from_body: a.airframe.attitude(),
             },
         };
-        a.disturbances.position_noise = GaussianNoise::new(0.0, seeded_rng(0, 0));
+        a.disturbances.processes.position_noise = GaussianNoise::new(0.0, seeded_rng(0, 0));
         Ok(sim)
     }
 

@@ -141,6 +141,11 @@ impl Simulation {
         self.uavs.iter().map(|a| a.id).collect()
     }
 
+    /// Whether this formation is large enough to step its UAVs in parallel.
+    fn parallel(&self) -> bool {
+        self.uavs.len() >= self.parallel_min_uavs
+    }
+
     /// Formations of at least `n` UAVs step their plants in parallel (default 256);
     /// `usize::MAX` keeps every run sequential. Results do not depend on it.
     pub fn with_parallel_threshold(mut self, n: usize) -> Self {
@@ -442,5 +447,29 @@ mod tests {
         let summary = sim.run(&mut NullRecorder, |t| t < 0.5).unwrap();
         assert_eq!(summary.status, Outcome::Interrupted);
         assert!(summary.simulated_s >= 0.5 && summary.simulated_s < 1.0);
+    }
+
+    /// Of a large formation's too-close starts (found on a grid) the error names
+    /// the pair an every-pair scan meets first: the smallest later index, then
+    /// the smallest earlier one.
+    #[test]
+    fn too_close_starts_in_a_large_formation_name_the_first_pair() {
+        let mut ys: Vec<f64> = (0..100).map(|k| 2.0 * k as f64).collect();
+        ys[70] = ys[20] + 0.1;
+        ys[50] = ys[90] + 0.1;
+        ys[95] = ys[10] + 0.05;
+        let e = Simulation::new(hover_line(ControllerKind::PID, &ys, 2.0))
+            .expect_err("refused")
+            .to_string();
+        assert!(e.contains("uav[70].start_m"), "{e}");
+        assert!(
+            e.contains("UAV 71 starts 0.100 m from UAV 21 (uav[20])"),
+            "{e}"
+        );
+        // Far enough apart, the same formation flies.
+        ys[70] = 1000.0;
+        ys[50] = 1010.0;
+        ys[95] = 1020.0;
+        assert!(Simulation::new(hover_line(ControllerKind::PID, &ys, 2.0)).is_ok());
     }
 }

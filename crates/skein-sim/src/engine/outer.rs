@@ -4,7 +4,7 @@
 
 use super::autopilot::linked_command;
 use super::member::Fleet;
-use super::uav::Uav;
+use super::uav::{each_uav, Uav};
 use super::{FormationRuntime, Simulation};
 use crate::proximity::neighbour_lists;
 use crate::record::EventRow;
@@ -43,9 +43,11 @@ impl Simulation {
         let leader = self.scenario.leader.sample(t);
         let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
         self.deliver_arrivals(t);
-        for a in &mut self.uavs {
+        // Each UAV's sensor draws from its own generator.
+        let parallel = self.parallel();
+        each_uav(&mut self.uavs, parallel, |a| {
             a.measured_position_m = a.disturbances.measure(a.airframe.position());
-        }
+        });
         // None without avoidance (or alone): nothing sensed, nothing allocated.
         let sensing = self.sense_others();
         let sensed = |position: usize| -> &[usize] {
@@ -112,9 +114,14 @@ impl Simulation {
         if self.status.is_some() {
             return;
         }
-        if let Some((uav, reason)) =
-            (self.uavs.iter()).find_map(|a| a.outer.fault().map(|f| (a.id, f)))
-        {
+        let fault = |a: &Uav| a.outer.fault().map(|f| (a.id, f));
+        let first = if self.parallel() {
+            use rayon::prelude::*;
+            self.uavs.par_iter().find_map_first(fault)
+        } else {
+            self.uavs.iter().find_map(fault)
+        };
+        if let Some((uav, reason)) = first {
             self.status = Some(crate::status::RunStatus::LawFailed { uav, t_s, reason });
         }
     }

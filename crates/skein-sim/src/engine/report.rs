@@ -194,7 +194,7 @@ impl Simulation {
         if !av.reported() {
             return None;
         }
-        let tracks: Vec<&AvoidTrack> = self.uavs.iter().map(|a| &a.track).collect();
+        let tracks: Vec<&AvoidTrack> = self.uavs.iter().map(|a| &*a.track).collect();
         let field_exit_s = tracks
             .iter()
             .filter_map(|t| t.last_engaged_s)

@@ -18,13 +18,13 @@ use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 
-// One value per UAV, built once and never moved in the hot loop: the size difference
-// between the variants costs nothing, boxing would cost a pointer chase per step.
-#[allow(clippy::large_enum_variant)]
+// One value per UAV, built once and never moved in the hot loop. The quadrotor's
+// plant (its constants) is behind a pointer: the batched plant steps with its own
+// copy and reads only the state here, which the plant phase streams every tick.
 #[derive(Debug, Clone)]
 pub(super) enum Airframe {
     Quadrotor {
-        plant: QuadrotorPlant,
+        plant: Box<QuadrotorPlant>,
         state: QuadState,
     },
     PointMass {
@@ -70,9 +70,10 @@ impl Airframe {
     }
 }
 
-/// The seeded disturbances and the position sensor of one UAV.
+/// The seeded random processes and the position sensor of one UAV: read at the
+/// control rate only, so kept apart from the state the plant steps every tick.
 #[derive(Debug, Clone)]
-pub(super) struct Disturbances {
+pub(super) struct DisturbanceProcesses {
     pub(super) position_noise: GaussianNoise,
     /// The measurement's age when the controller gets it.
     pub(super) position_delay: DelayLine,
@@ -81,8 +82,8 @@ pub(super) struct Disturbances {
     pub(super) mean_wind_mps: Vector3<f64>,
 }
 
-impl Disturbances {
-    pub(super) fn wind(&self) -> Vector3<f64> {
+impl DisturbanceProcesses {
+    fn wind(&self) -> Vector3<f64> {
         self.mean_wind_mps
             + self
                 .turbulence
@@ -90,26 +91,58 @@ impl Disturbances {
                 .map_or(Vector3::zeros(), |t| t.gust_world_mps())
     }
 
-    pub(super) fn accel_mps2(&self) -> Vector3<f64> {
+    fn accel_mps2(&self) -> Vector3<f64> {
         self.accel
             .as_ref()
             .map_or(Vector3::zeros(), |d| d.value_mps2())
     }
+}
+
+/// The seeded disturbances and the position sensor of one UAV. The wind and the
+/// disturbing acceleration change only when the processes step (once per control
+/// step), so the plant phase reads them from here, not from the processes.
+#[derive(Debug, Clone)]
+pub(super) struct Disturbances {
+    wind_mps: Vector3<f64>,
+    accel_mps2: Vector3<f64>,
+    pub(super) processes: Box<DisturbanceProcesses>,
+}
+
+impl Disturbances {
+    pub(super) fn new(processes: DisturbanceProcesses) -> Self {
+        Self {
+            wind_mps: processes.wind(),
+            accel_mps2: processes.accel_mps2(),
+            processes: Box::new(processes),
+        }
+    }
+
+    pub(super) fn wind(&self) -> Vector3<f64> {
+        self.wind_mps
+    }
+
+    pub(super) fn accel_mps2(&self) -> Vector3<f64> {
+        self.accel_mps2
+    }
 
     /// The position measurement the controller gets now of the true `position_m`.
     pub(super) fn measure(&mut self, position_m: Vector3<f64>) -> Vector3<f64> {
-        let taken = position_m + self.position_noise.sample3();
-        self.position_delay.push(taken)
+        let p = &mut *self.processes;
+        let taken = position_m + p.position_noise.sample3();
+        p.position_delay.push(taken)
     }
 
     /// Advances the random processes by one control step.
     pub(super) fn step(&mut self) {
-        if let Some(turb) = self.turbulence.as_mut() {
+        let p = &mut *self.processes;
+        if let Some(turb) = p.turbulence.as_mut() {
             turb.step();
         }
-        if let Some(dist) = self.accel.as_mut() {
+        if let Some(dist) = p.accel.as_mut() {
             dist.step();
         }
+        self.wind_mps = p.wind();
+        self.accel_mps2 = p.accel_mps2();
     }
 }
 
@@ -280,6 +313,17 @@ impl OwnEstimate {
     }
 }
 
+/// `f` on every UAV, in parallel when `parallel` (`f` touches only the UAV it is
+/// given, so the order does not change a result).
+pub(super) fn each_uav(uavs: &mut [Uav], parallel: bool, f: impl Fn(&mut Uav) + Sync + Send) {
+    if parallel {
+        use rayon::prelude::*;
+        uavs.par_iter_mut().for_each(f);
+    } else {
+        uavs.iter_mut().for_each(f);
+    }
+}
+
 /// One UAV: airframe, inner and outer loop, disturbances, navigation, energy and
 /// what the engine measures about it.
 #[derive(Debug, Clone)]
@@ -292,22 +336,22 @@ pub(super) struct Uav {
     pub(super) outer: Box<dyn FlownLaw>,
     /// The observer the engine runs for a law without its own (the observation's
     /// position, velocity and disturbance estimate).
-    pub(super) estimate: Option<OwnEstimate>,
+    pub(super) estimate: Option<Box<OwnEstimate>>,
     pub(super) disturbances: Disturbances,
     pub(super) command: Command,
     pub(super) energy: Energy,
     pub(super) departure: Departure,
     /// Who flies it (a vehicle link may take over from the scenario's controller).
-    pub(super) link: LinkState,
-    pub(super) avoider: Option<Avoider>,
+    pub(super) link: Box<LinkState>,
+    pub(super) avoider: Option<Box<Avoider>>,
     /// The slot this UAV flies to now, and its newest position measurement.
     pub(super) reference: ReferenceSample,
     pub(super) measured_position_m: Vector3<f64>,
     /// Set by the control phase for the judges: it triggered now, it was cut off.
     pub(super) triggered_now: bool,
     pub(super) denied: bool,
-    pub(super) metrics: UavMetrics,
-    pub(super) track: AvoidTrack,
+    pub(super) metrics: Box<UavMetrics>,
+    pub(super) track: Box<AvoidTrack>,
     /// An outside policy's acceleration command, in place of the outer loop's
     /// (which still observes, triggers and sends): [`super::Simulation::set_policy_command`].
     pub(super) policy_accel_mps2: Option<Vector3<f64>>,
@@ -444,5 +488,21 @@ impl Uav {
             self.inner
                 .setpoint(&self.command.accel_mps2, self.command.yaw_rad, velocity_est);
         self.disturbances.step();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The plant phase streams every `Uav` each tick: what it does not read at the
+    /// plant rate (the random processes, the link, the avoider, the metrics, the
+    /// engine's own observer) stays behind pointers, so a formation of 10 000 is
+    /// 10 000 × this much and not the 5.3 kB it was with all of it inline.
+    #[test]
+    fn a_uav_keeps_only_its_hot_state_inline() {
+        let bytes = std::mem::size_of::<Uav>();
+        eprintln!("Uav: {bytes} bytes");
+        assert!(bytes <= 1_400, "Uav is {bytes} bytes inline");
     }
 }

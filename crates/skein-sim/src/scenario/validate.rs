@@ -385,6 +385,13 @@ impl Scenario {
     /// Nobody may start inside an obstacle or another UAV.
     fn check_starts(&self, map: &ObstacleMap) -> Result<(), ScenarioError> {
         let r = self.vehicle.body_radius_m;
+        // The pair reported is the one the scan below meets first: the smallest
+        // later index, then the smallest earlier one (found on a grid, not by
+        // checking every pair: a formation of 10 000 has 50 million).
+        let starts: Vec<_> = self.uavs.iter().map(|u| u.start_m).collect();
+        let first_close = crate::proximity::pairs_within(&starts, 2.0 * r)
+            .into_iter()
+            .min_by_key(|&(j, i)| (i, j));
         for (i, u) in self.uavs.iter().enumerate() {
             if let Some(q) = map.nearest(&u.start_m, r, 0.0) {
                 return Err(ScenarioError::new(
@@ -395,19 +402,18 @@ impl Scenario {
                     ),
                 ));
             }
-            for (j, w) in self.uavs.iter().enumerate().take(i) {
+            if let Some((j, _)) = first_close.filter(|&(_, k)| k == i) {
+                let w = &self.uavs[j];
                 let d = (u.start_m - w.start_m).norm();
-                if d < 2.0 * r {
-                    return Err(ScenarioError::new(
-                        format!("uav[{i}].start_m"),
-                        format!(
-                            "UAV {} starts {d:.3} m from UAV {} (uav[{j}]): closer than two body radii ({:.3} m)",
-                            u.id,
-                            w.id,
-                            2.0 * r
-                        ),
-                    ));
-                }
+                return Err(ScenarioError::new(
+                    format!("uav[{i}].start_m"),
+                    format!(
+                        "UAV {} starts {d:.3} m from UAV {} (uav[{j}]): closer than two body radii ({:.3} m)",
+                        u.id,
+                        w.id,
+                        2.0 * r
+                    ),
+                ));
             }
         }
         Ok(())
