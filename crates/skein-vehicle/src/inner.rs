@@ -30,7 +30,7 @@ use crate::plant::{PlantInput, QuadState, QuadrotorPlant};
 use crate::rotor::{Mixer, MixerOutput, Wrench};
 use crate::VehicleError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use skein_math::rotation::{vee, wrap_angle_rad, EulerZyx};
+use skein_math::rotation::{wrap_angle_rad, EulerZyx};
 
 /// What the inner loop holds between two outer-loop updates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -205,9 +205,7 @@ impl InnerLoop {
         body_rates_radps: &Vector3<f64>,
         rotor_speeds_radps: &[f64; 4],
     ) -> Vector3<f64> {
-        let r = world_from_body.to_rotation_matrix();
-        let rd = sp.world_from_body.to_rotation_matrix();
-        let e_r = attitude_error(rd.matrix(), r.matrix());
+        let e_r = attitude_error(&sp.world_from_body, world_from_body);
         let iw = self.inertia.component_mul(body_rates_radps);
         let delivered = Vector3::from(
             self.mixer
@@ -357,9 +355,14 @@ pub fn attitude_from_thrust(thrust_world: &Vector3<f64>, yaw_rad: f64) -> UnitQu
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
-/// `e_R = ½ vee(R_dᵀ R − Rᵀ R_d)` (Lee et al. 2010).
-pub fn attitude_error(rd: &Matrix3<f64>, r: &Matrix3<f64>) -> Vector3<f64> {
-    vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5
+/// `e_R = ½ vee(R_dᵀ R − Rᵀ R_d)` (Lee et al. 2010), from the quaternions:
+/// `R_dᵀ R` is the rotation of `q_e = q_d⁻¹ q = (w, v)`, whose antisymmetric
+/// part `(R − Rᵀ)/2` is `2 w [v]×`, so `e_R = 2 w v` (one quaternion product in
+/// place of two rotation matrices and two matrix products; the matrix form is
+/// the test's reference).
+pub fn attitude_error(desired: &UnitQuaternion<f64>, actual: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let e = desired.inverse() * actual;
+    e.vector() * (2.0 * e.w)
 }
 
 /// Settling of the closed attitude loop after a step, on the full plant.
@@ -457,6 +460,28 @@ mod tests {
     use super::*;
     use crate::params::Preset;
     use skein_math::STANDARD_GRAVITY_MPS2 as G;
+
+    proptest::proptest! {
+        /// The quaternion form of the attitude error is Lee et al.'s matrix form.
+        #[test]
+        fn the_attitude_error_is_lee_s_matrix_form(
+            a in proptest::array::uniform4(-1.0f64..1.0),
+            b in proptest::array::uniform4(-1.0f64..1.0),
+        ) {
+            let quat = |c: [f64; 4]| {
+                let q = nalgebra::Quaternion::new(c[0], c[1], c[2], c[3]);
+                proptest::prop_assume!(q.norm() > 0.1);
+                Ok(UnitQuaternion::from_quaternion(q))
+            };
+            let (qd, q) = (quat(a)?, quat(b)?);
+            let (rd, r) = (qd.to_rotation_matrix(), q.to_rotation_matrix());
+            let (rd, r) = (rd.matrix(), r.matrix());
+            let reference: Vector3<f64> =
+                skein_math::rotation::vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5;
+            let e = attitude_error(&qd, &q);
+            proptest::prop_assert!((e - reference).norm() < 1e-14, "{e} against {reference}");
+        }
+    }
 
     #[test]
     fn hover_command_gives_level_attitude_and_weight() {
