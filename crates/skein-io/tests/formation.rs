@@ -267,3 +267,23 @@ fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
     );
     assert_eq!(d_par, d_seq);
 }
+
+/// A lead set with a trigger that does not use it is flown without one and
+/// says so; the predictive self-trigger takes it without a word.
+#[test]
+fn a_lead_the_trigger_cannot_use_is_reported() {
+    let text = std::fs::read_to_string(scenarios_dir().join("pair-hover-self.toml"))
+        .unwrap()
+        .replace("eta1 = 2.0", "eta1 = 2.0\nhold_lead = 0.125");
+    let warned = |text: &str| {
+        let s = parse_scenario(text, Path::new("lead.toml")).unwrap();
+        Simulation::new(s)
+            .unwrap()
+            .warnings()
+            .iter()
+            .any(|w| w.contains("controller.hold_lead = 0.125 has no effect"))
+    };
+    assert!(!warned(&text));
+    let periodic = text.replace("trigger = \"self\"", "trigger = \"periodic\"");
+    assert!(warned(&periodic));
+}

@@ -261,6 +261,17 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
     if margins.settles_after(scenario.sim.settle_s).is_some() {
         warnings.push(margins.settling_message(scenario, design));
     }
+    let trigger = scenario.controller.formation.trigger.mode;
+    let predictive =
+        skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Predictive);
+    if design.gains.hold_lead > 0.0 && trigger != predictive {
+        warnings.push(format!(
+            "{} = {} has no effect: only the predictive self-trigger leads its hold, and this file's trigger is {}",
+            keys::CONTROLLER_HOLD_LEAD,
+            design.gains.hold_lead,
+            trigger.name()
+        ));
+    }
     if design.eta1_min.is_none() {
         warnings.push(format!(
             "eigenvalues of M not computed for {} UAVs: the gain condition was not checked",
