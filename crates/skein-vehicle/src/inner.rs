@@ -31,6 +31,7 @@ use crate::rotor::{Mixer, MixerOutput, Wrench};
 use crate::VehicleError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+use std::sync::Arc;
 
 /// What the inner loop holds between two outer-loop updates.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,6 +49,14 @@ pub struct AttitudeSetpoint {
 pub struct InnerLoop {
     /// The mass the thrust is computed with: the online estimate.
     mass: MassEstimator,
+    /// The constants, shared by the clones of one loop (a formation's UAVs fly
+    /// one design: 10 000 of them read one copy, not 10 000).
+    design: Arc<InnerDesign>,
+}
+
+/// The inner loop's constants, from the nominal vehicle.
+#[derive(Debug)]
+struct InnerDesign {
     drag: Vector3<f64>,
     inertia: Vector3<f64>,
     gravity_mps2: f64,
@@ -77,28 +86,30 @@ impl InnerLoop {
         let lag_aware = Vector3::new(tau, tau, 0.0);
         Ok(Self {
             mass: MassEstimator::new(nominal.mass_kg),
-            drag: Vector3::from(nominal.drag_diag_n_s_per_m()),
-            inertia,
-            gravity_mps2,
-            tan_max_tilt: nominal.max_tilt_deg.to_radians().tan(),
-            max_thrust_n: 4.0
-                * nominal.thrust_coeff_n_per_radps2
-                * nominal.rotor_speed_max_radps.powi(2),
-            kr: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
-                wi * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
-            })),
-            kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
-                t * wi * wi + 2.0 * z * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
-            })),
-            km: w.zip_map(&lag_aware, |wi, t| {
-                if t > 0.0 {
-                    2.0 * z * wi * t + MOTOR_POLE_RATIO - 1.0
-                } else {
-                    0.0
-                }
+            design: Arc::new(InnerDesign {
+                drag: Vector3::from(nominal.drag_diag_n_s_per_m()),
+                inertia,
+                gravity_mps2,
+                tan_max_tilt: nominal.max_tilt_deg.to_radians().tan(),
+                max_thrust_n: 4.0
+                    * nominal.thrust_coeff_n_per_radps2
+                    * nominal.rotor_speed_max_radps.powi(2),
+                kr: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+                    wi * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+                })),
+                kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+                    t * wi * wi + 2.0 * z * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+                })),
+                km: w.zip_map(&lag_aware, |wi, t| {
+                    if t > 0.0 {
+                        2.0 * z * wi * t + MOTOR_POLE_RATIO - 1.0
+                    } else {
+                        0.0
+                    }
+                }),
+                mixer: Mixer::new(nominal)?,
+                bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
             }),
-            mixer: Mixer::new(nominal)?,
-            bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
         })
     }
 
@@ -106,11 +117,11 @@ impl InnerLoop {
     /// bandwidth of the acceleration the vehicle realises): what outer loops must
     /// stay below (docs/robustness.md).
     pub fn bandwidth_radps(&self) -> f64 {
-        self.bandwidth_radps
+        self.design.bandwidth_radps
     }
 
     pub fn gravity_mps2(&self) -> f64 {
-        self.gravity_mps2
+        self.design.gravity_mps2
     }
 
     /// The mass the thrust is computed with now.
@@ -120,7 +131,11 @@ impl InnerLoop {
 
     /// The collective thrust that rotor speeds deliver, on the nominal Eq 7.
     pub fn delivered_thrust_n(&self, rotor_speeds_radps: &[f64; 4]) -> f64 {
-        self.mixer.allocation().wrench(rotor_speeds_radps).thrust_n
+        self.design
+            .mixer
+            .allocation()
+            .wrench(rotor_speeds_radps)
+            .thrust_n
     }
 
     /// One update of the mass estimate at `dt_s` (see [`MassEstimator::update`]):
@@ -138,22 +153,26 @@ impl InnerLoop {
         body_z_world: &Vector3<f64>,
         velocity_est_mps: &Vector3<f64>,
     ) {
-        let drag_along_body_z_n = -self.drag.component_mul(velocity_est_mps).dot(body_z_world);
+        let drag_along_body_z_n = -self
+            .design
+            .drag
+            .component_mul(velocity_est_mps)
+            .dot(body_z_world);
         self.mass.update(
             dt_s,
             thrust_n + drag_along_body_z_n,
             specific_force_body_z_mps2,
-            self.gravity_mps2,
+            self.design.gravity_mps2,
         );
     }
 
     pub fn mixer(&self) -> &Mixer {
-        &self.mixer
+        &self.design.mixer
     }
 
     /// Largest horizontal acceleration the tilt limit allows at hover thrust.
     pub fn max_horizontal_accel_mps2(&self) -> f64 {
-        self.gravity_mps2 * self.tan_max_tilt
+        self.design.gravity_mps2 * self.design.tan_max_tilt
     }
 
     /// The thrust force that realises `accel_cmd_mps2` on the nominal model
@@ -165,13 +184,13 @@ impl InnerLoop {
         velocity_est_mps: &Vector3<f64>,
     ) -> Vector3<f64> {
         let mass_kg = self.mass.mass_kg();
-        let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.gravity_mps2)) * mass_kg
-            + self.drag.component_mul(velocity_est_mps);
-        let fz_min = 0.1 * mass_kg * self.gravity_mps2;
-        let fz_max = 0.95 * self.max_thrust_n;
+        let mut f = (accel_cmd_mps2 + Vector3::new(0.0, 0.0, self.design.gravity_mps2)) * mass_kg
+            + self.design.drag.component_mul(velocity_est_mps);
+        let fz_min = 0.1 * mass_kg * self.design.gravity_mps2;
+        let fz_max = 0.95 * self.design.max_thrust_n;
         f.z = f.z.clamp(fz_min, fz_max);
         let horizontal_max =
-            (f.z * self.tan_max_tilt).min((fz_max * fz_max - f.z * f.z).max(0.0).sqrt());
+            (f.z * self.design.tan_max_tilt).min((fz_max * fz_max - f.z * f.z).max(0.0).sqrt());
         let h = f.xy().norm();
         if h > horizontal_max {
             let s = horizontal_max / h;
@@ -206,16 +225,17 @@ impl InnerLoop {
         rotor_speeds_radps: &[f64; 4],
     ) -> Vector3<f64> {
         let e_r = attitude_error(&sp.world_from_body, world_from_body);
-        let iw = self.inertia.component_mul(body_rates_radps);
+        let iw = self.design.inertia.component_mul(body_rates_radps);
         let delivered = Vector3::from(
-            self.mixer
+            self.design
+                .mixer
                 .allocation()
                 .wrench(rotor_speeds_radps)
                 .torque_body_nm,
         );
-        -self.kr.component_mul(&e_r)
-            - self.kw.component_mul(body_rates_radps)
-            - self.km.component_mul(&delivered)
+        -self.design.kr.component_mul(&e_r)
+            - self.design.kw.component_mul(body_rates_radps)
+            - self.design.km.component_mul(&delivered)
             + body_rates_radps.cross(&iw)
     }
 
@@ -230,7 +250,7 @@ impl InnerLoop {
         let body_z = world_from_body * Vector3::z();
         let thrust_n = sp.thrust_world_n.dot(&body_z).max(0.0);
         let torque = self.torque(sp, world_from_body, body_rates_radps, rotor_speeds_radps);
-        self.mixer.mix(&Wrench {
+        self.design.mixer.mix(&Wrench {
             thrust_n,
             torque_body_nm: [torque.x, torque.y, torque.z],
         })

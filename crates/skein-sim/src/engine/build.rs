@@ -76,6 +76,8 @@ struct BuildContext<'a> {
     control_dt_s: f64,
     /// The free-space roadmap every avoider plans on, where the map needs it.
     roadmap: Option<Arc<Roadmap>>,
+    /// The inner loop of the nominal vehicle, as built (every UAV's starts as it).
+    inner: InnerLoop,
 }
 
 impl Simulation {
@@ -95,6 +97,8 @@ impl Simulation {
             step_test: attitude_step_test(&scenario, &true_vehicle)?,
             control_dt_s,
             roadmap: roadmap(&scenario, &map),
+            inner: InnerLoop::new(&scenario.vehicle, s.gravity_mps2)
+                .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
         };
         let uavs = (scenario.uavs.iter().enumerate())
             .map(|(index, u)| build_uav(&cx, index, u))
@@ -342,9 +346,8 @@ fn envelope_warnings(scenario: &Scenario, check: Option<&EnvelopeCheck>) -> Vec<
 fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, ScenarioError> {
     let scenario = cx.scenario;
     let s = &scenario.sim;
-    let g = s.gravity_mps2;
-    let inner = InnerLoop::new(&scenario.vehicle, g)
-        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?;
+    // Every UAV flies the nominal vehicle's loop: clones share its constants.
+    let inner = cx.inner.clone();
     let airframe = build_airframe(scenario, cx.true_vehicle, u)?;
     let disturbances = build_disturbances(scenario, index, cx.control_dt_s)?;
     let (outer, estimate) = build_outer_loop(cx, index, u, &inner)?;

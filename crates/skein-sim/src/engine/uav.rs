@@ -497,12 +497,13 @@ mod tests {
 
     /// The plant phase streams every `Uav` each tick: what it does not read at the
     /// plant rate (the random processes, the link, the avoider, the metrics, the
-    /// engine's own observer) stays behind pointers, so a formation of 10 000 is
-    /// 10 000 × this much and not the 5.3 kB it was with all of it inline.
+    /// engine's own observer, the plant's constants) stays behind pointers and the
+    /// inner loop's constants are shared, so a formation of 10 000 streams 10 000
+    /// × this much and not the 5.3 kB it was with all of it inline.
     #[test]
     fn a_uav_keeps_only_its_hot_state_inline() {
         let bytes = std::mem::size_of::<Uav>();
         eprintln!("Uav: {bytes} bytes");
-        assert!(bytes <= 1_400, "Uav is {bytes} bytes inline");
+        assert!(bytes <= 900, "Uav is {bytes} bytes inline");
     }
 }
