@@ -6,7 +6,7 @@ use super::link_state::LinkState;
 use super::member::Fleet;
 use super::uav::{
     Airframe, AvoidTrack, Command, Departure, DisturbanceProcesses, Disturbances, Energy,
-    OwnEstimate, Uav,
+    EnergyModel, OwnEstimate, Uav,
 };
 use super::{Clock, FormationRuntime, Simulation};
 use crate::metrics::{AttitudeStepTest, UavMetrics};
@@ -78,6 +78,8 @@ struct BuildContext<'a> {
     roadmap: Option<Arc<Roadmap>>,
     /// The inner loop of the nominal vehicle, as built (every UAV's starts as it).
     inner: InnerLoop,
+    /// What every UAV's energy meter needs of the true vehicle.
+    energy: Arc<EnergyModel>,
 }
 
 impl Simulation {
@@ -99,6 +101,11 @@ impl Simulation {
             roadmap: roadmap(&scenario, &map),
             inner: InnerLoop::new(&scenario.vehicle, s.gravity_mps2)
                 .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
+            energy: Arc::new(EnergyModel {
+                params: EnergyParams::for_preset(scenario.vehicle_preset),
+                torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
+                thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
+            }),
         };
         let uavs = (scenario.uavs.iter().enumerate())
             .map(|(index, u)| build_uav(&cx, index, u))
@@ -357,7 +364,6 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
             .with_communication()
             .with_faults(cx.attack.last_end_s(), scenario.attack.recovery_bound_m);
     }
-    let true_vehicle = cx.true_vehicle;
     let rotor0 = match &airframe {
         Airframe::Quadrotor { state, .. } => state.rotor_speeds_radps,
         Airframe::PointMass { .. } | Airframe::External { .. } => [f64::NAN; 4],
@@ -385,9 +391,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
         disturbances,
         energy: Energy {
             meter: EnergyMeter::default(),
-            params: EnergyParams::for_preset(scenario.vehicle_preset),
-            torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
-            thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
+            model: cx.energy.clone(),
         },
         departure: Departure {
             window_s: (scenario.attack.departures.iter())

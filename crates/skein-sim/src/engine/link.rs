@@ -310,7 +310,7 @@ impl super::Simulation {
             world_from_body: a.airframe.attitude(),
             body_rates_radps: rates,
             mode: a.link.mode,
-            battery_remaining: a.energy.meter.state_of_charge(&a.energy.params),
+            battery_remaining: a.energy.meter.state_of_charge(&a.energy.model.params),
             energy_j: a.energy.meter.total_j(),
             airborne: a.airframe.position().z > AIRBORNE_ABOVE_M,
         })

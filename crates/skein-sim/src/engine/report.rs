@@ -167,7 +167,7 @@ impl Simulation {
         s.energy_radio_tx_j = e.radio_tx_j;
         s.energy_radio_rx_j = e.radio_rx_j;
         s.mean_power_w = e.total_j() / self.time_s().max(1e-9);
-        s.battery_remaining = e.state_of_charge(&a.energy.params);
+        s.battery_remaining = e.state_of_charge(&a.energy.model.params);
         let tr = &a.track;
         let finite = |x: f64| x.is_finite().then_some(x);
         if !self.map.is_empty() {

@@ -155,31 +155,39 @@ pub(super) struct Command {
     pub(super) rotor_radps: [f64; 4],
 }
 
-/// Energy: the meter and what it needs of the vehicle.
-#[derive(Debug, Clone)]
-pub(super) struct Energy {
-    pub(super) meter: EnergyMeter,
+/// What the energy meter needs of the vehicle: the same for every UAV of a run
+/// (one copy, shared).
+#[derive(Debug)]
+pub(super) struct EnergyModel {
     pub(super) params: EnergyParams,
     pub(super) torque_coeff_nm_per_radps2: f64,
     pub(super) thrust_coeff: f64,
 }
 
+/// Energy: the meter and what it needs of the vehicle.
+#[derive(Debug, Clone)]
+pub(super) struct Energy {
+    pub(super) meter: EnergyMeter,
+    pub(super) model: std::sync::Arc<EnergyModel>,
+}
+
 impl Energy {
     fn add_flight(&mut self, rotor_speeds_radps: &[f64; 4], dt_s: f64) {
+        let m = &*self.model;
         self.meter.add_flight(
-            &self.params,
-            self.torque_coeff_nm_per_radps2,
+            &m.params,
+            m.torque_coeff_nm_per_radps2,
             rotor_speeds_radps,
             dt_s,
         );
     }
 
     pub(super) fn add_sent(&mut self, bytes: usize) {
-        self.meter.add_sent(&self.params, bytes);
+        self.meter.add_sent(&self.model.params, bytes);
     }
 
     pub(super) fn add_received(&mut self, bytes: usize) {
-        self.meter.add_received(&self.params, bytes);
+        self.meter.add_received(&self.model.params, bytes);
     }
 }
 
@@ -379,8 +387,9 @@ impl Uav {
                 let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
                 *state = plant.step(state, &accel, dt);
                 // No rotors: the speeds that would give the commanded thrust.
-                let w =
-                    (cmd.setpoint.thrust_world_n.norm() / (4.0 * self.energy.thrust_coeff)).sqrt();
+                let w = (cmd.setpoint.thrust_world_n.norm()
+                    / (4.0 * self.energy.model.thrust_coeff))
+                    .sqrt();
                 self.energy.add_flight(&[w; 4], dt);
                 state.world_from_body = cmd.setpoint.world_from_body;
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
@@ -504,6 +513,6 @@ mod tests {
     fn a_uav_keeps_only_its_hot_state_inline() {
         let bytes = std::mem::size_of::<Uav>();
         eprintln!("Uav: {bytes} bytes");
-        assert!(bytes <= 900, "Uav is {bytes} bytes inline");
+        assert!(bytes <= 800, "Uav is {bytes} bytes inline");
     }
 }
