@@ -333,21 +333,28 @@ pub(super) fn each_uav(uavs: &mut [Uav], parallel: bool, f: impl Fn(&mut Uav) + 
 }
 
 /// One UAV: airframe, inner and outer loop, disturbances, navigation, energy and
-/// what the engine measures about it.
+/// what the engine measures about it. Laid out in the order written (`repr(C)`):
+/// first what every plant tick reads and writes (state, command, wind, energy,
+/// the inner loop's handle, the id), together in the first few cache lines,
+/// then what only the control tick reads.
 #[derive(Debug, Clone)]
+#[repr(C)]
 pub(super) struct Uav {
+    pub(super) airframe: Airframe,
+    pub(super) command: Command,
+    pub(super) disturbances: Disturbances,
+    pub(super) energy: Energy,
+    pub(super) inner: InnerLoop,
     pub(super) id: u32,
     pub(super) logged: bool,
+    /// Set by the control phase for the judges: it triggered now, it was cut off.
+    pub(super) triggered_now: bool,
+    pub(super) denied: bool,
     pub(super) offset_m: Vector3<f64>,
-    pub(super) airframe: Airframe,
-    pub(super) inner: InnerLoop,
     pub(super) outer: Box<dyn FlownLaw>,
     /// The observer the engine runs for a law without its own (the observation's
     /// position, velocity and disturbance estimate).
     pub(super) estimate: Option<Box<OwnEstimate>>,
-    pub(super) disturbances: Disturbances,
-    pub(super) command: Command,
-    pub(super) energy: Energy,
     pub(super) departure: Departure,
     /// Who flies it (a vehicle link may take over from the scenario's controller).
     pub(super) link: Box<LinkState>,
@@ -355,9 +362,6 @@ pub(super) struct Uav {
     /// The slot this UAV flies to now, and its newest position measurement.
     pub(super) reference: ReferenceSample,
     pub(super) measured_position_m: Vector3<f64>,
-    /// Set by the control phase for the judges: it triggered now, it was cut off.
-    pub(super) triggered_now: bool,
-    pub(super) denied: bool,
     pub(super) metrics: Box<UavMetrics>,
     pub(super) track: Box<AvoidTrack>,
     /// An outside policy's acceleration command, in place of the outer loop's
