@@ -68,7 +68,7 @@ impl Simulation {
                 .map(|a| a.step_plant(dt_s, inner_tick, t_next_s))
                 .fold(None, Option::or),
         };
-        if self.uavs.len() >= self.parallel_min_uavs {
+        if self.parallel() {
             self.uavs
                 .par_chunks_mut(PARALLEL_CHUNK_UAVS)
                 .map(step)

@@ -84,6 +84,7 @@ impl Simulation {
     /// the simulator has). Cost: one pass over the links. Needs the whole formation.
     pub(super) fn check_h1(&mut self) {
         let t = self.time_s();
+        let parallel = self.parallel();
         let Some(f) = self.formation.as_ref() else {
             return;
         };
@@ -116,7 +117,7 @@ impl Simulation {
                 a.metrics.on_h1_violation(t);
             }
         };
-        if self.uavs.len() >= self.parallel_min_uavs {
+        if parallel {
             use rayon::prelude::*;
             self.uavs.par_iter_mut().enumerate().for_each(check);
         } else {

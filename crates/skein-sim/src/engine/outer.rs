@@ -84,7 +84,7 @@ impl Simulation {
                 step_outer_loop(&shared, a, &others)
             })
         };
-        if self.uavs.len() < self.parallel_min_uavs {
+        if !parallel {
             // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
             for (position, a) in self.uavs.iter_mut().enumerate() {
                 let out = outer((&mut *a, sensed(position)));

@@ -31,7 +31,7 @@ impl Simulation {
             log,
             avoidance: &self.scenario.avoidance,
         };
-        if self.uavs.len() >= self.parallel_min_uavs {
+        if self.parallel() {
             // Each UAV's metrics in parallel; the rows go to the recorder in order.
             use rayon::prelude::*;
             let rows: Vec<Option<TrajectoryRow>> = self
