@@ -512,6 +512,7 @@ def _values(name: str, v: Any) -> List[float]:
 _PAPER_TRIGGERS = {
     "self": {"controller.trigger": "self", "controller.self_trigger_rule": "predictive"},
     "self-paper": {"controller.trigger": "self", "controller.self_trigger_rule": "paper"},
+    "self-model": {"controller.trigger": "self", "controller.self_trigger_rule": "model"},
     "event": {"controller.trigger": "event"},
     "periodic": {"controller.trigger": "periodic"},
     "continuous": {"controller.trigger": "continuous"},

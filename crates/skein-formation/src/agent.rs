@@ -115,6 +115,36 @@ pub struct FormationAgent {
     /// When the denial was detected, and the z of the paper's estimator (Eq 22).
     denied_since_s: f64,
     paper_z: Vector6<f64>,
+    /// What this UAV's receivers extrapolate of it: its last message's δ̂,
+    /// feedback and stamp (the model-based rule's reference).
+    sent: Option<SentState>,
+}
+
+/// The part of a sent message its receivers extrapolate the sender with.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SentState {
+    delta_hat: Vector6<f64>,
+    feedback_mps2: Vector3<f64>,
+    stamp_s: f64,
+}
+
+impl SentState {
+    fn of(msg: &StateMessage) -> Self {
+        Self {
+            delta_hat: v6(&msg.delta_hat),
+            feedback_mps2: Vector3::from_column_slice(&msg.feedback_mps2),
+            stamp_s: msg.stamp_s,
+        }
+    }
+
+    /// What the receivers make of the sender at `t_s` ([`FormationAgent::neighbour_delta`]).
+    fn extrapolated(&self, t_s: f64) -> Vector6<f64> {
+        trigger::predict_z(
+            &self.delta_hat,
+            &self.feedback_mps2,
+            (t_s - self.stamp_s).max(0.0),
+        )
+    }
 }
 
 /// A UAV back from a departure rejoins the consensus within this distance (m) and
@@ -184,6 +214,7 @@ impl FormationAgent {
             hold_point_m: Vector3::zeros(),
             denied_since_s: 0.0,
             paper_z: Vector6::zeros(),
+            sent: None,
         })
     }
 
@@ -328,7 +359,7 @@ impl FormationAgent {
             self.last_trigger_s = Some(t_s);
             self.next_trigger_s = t_s + heartbeat_s;
             self.seq += 1;
-            broadcast = Some(StateMessage {
+            let msg = StateMessage {
                 sender: self.cfg.id,
                 seq: self.seq,
                 stamp_s: t_s,
@@ -338,7 +369,9 @@ impl FormationAgent {
                 feedback_mps2: self.held_feedback.into(),
                 output_error_m: self.output_error.into(),
                 next_due_s: t_s + heartbeat_s,
-            });
+            };
+            self.sent = Some(SentState::of(&msg));
+            broadcast = Some(msg);
         }
         self.output(est, leader, broadcast, due, shape)
     }
@@ -462,6 +495,9 @@ impl FormationAgent {
         }
         // All UAVs re-trigger when communication returns (after the dwell time).
         self.return_pending |= was_denied;
+        if self.cfg.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Model) {
+            return self.step_model(t_s, &est, z, leader, shape);
+        }
         let triggered = self.is_trigger_instant(t_s, &z);
         if triggered {
             self.trigger(t_s, z);
@@ -534,7 +570,7 @@ impl FormationAgent {
     fn message(&mut self, t_s: f64, triggered: bool) -> StateMessage {
         let tc = &self.cfg.trigger;
         self.seq += 1;
-        StateMessage {
+        let msg = StateMessage {
             sender: self.cfg.id,
             seq: self.seq,
             stamp_s: t_s,
@@ -552,7 +588,11 @@ impl FormationAgent {
                 TriggerMode::Continuous | TriggerMode::Event { .. } => t_s + self.cfg.control_dt_s,
                 _ => self.next_trigger_s.min(t_s + tc.max_interval_s),
             },
+        };
+        if triggered {
+            self.sent = Some(SentState::of(&msg));
         }
+        msg
     }
 }
 

@@ -178,6 +178,83 @@ impl FormationAgent {
         ahead
     }
 
+    /// A control step of the model-based rule ([`SelfTriggerRule::Model`]): Eq 18's
+    /// feedback on the live z (own estimate now, the neighbours extrapolated from
+    /// their messages), and a message when the promise falls due, or (after the
+    /// dwell time) when the own estimate has left what the receivers extrapolate
+    /// of it or communication has just come back.
+    pub(super) fn step_model(
+        &mut self,
+        t_s: f64,
+        est: &TranslationalEstimate,
+        z: Vector6<f64>,
+        leader: &ReferenceSample,
+        shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
+    ) -> AgentOutput {
+        let tc = self.cfg.trigger;
+        let since = self.last_trigger_s.map(|t0| t_s - t0);
+        let dwell_ok = since.is_none_or(|s| s >= tc.min_dwell_s - TIME_EPS_S);
+        let promised = since.is_none() || t_s >= self.next_trigger_s - TIME_EPS_S;
+        let left = self.sent.is_some_and(|sent| {
+            trigger::broadcast_error_trips(
+                &self.delta_hat,
+                &sent.extrapolated(t_s),
+                &z,
+                self.design.gains.xi1,
+                tc.floor,
+            )
+        });
+        let triggered = promised || (dwell_ok && (self.return_pending || left));
+        self.fresh_data = false;
+        self.held_feedback = self.consensus_feedback(&z);
+        let mut out = self.output(est, leader, None, triggered, shape);
+        if triggered {
+            // What the receivers extrapolate this UAV with is the feedback it
+            // flies: Eq 18's, saturated to the envelope and shaped by the avoider.
+            self.held_feedback = out.accel_cmd_mps2 - self.command_bias_mps2;
+            self.return_pending = false;
+            self.held_z = z;
+            self.last_trigger_s = Some(t_s);
+            self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
+            out.broadcast = Some(self.message(t_s, true));
+        }
+        out
+    }
+
+    /// The model-based rule's next promise from now, the feedback just set
+    /// ([`trigger::model_delay_s`] over the neighbours with live data, as z
+    /// counts them).
+    fn model_promise_s(&self, t_s: f64) -> f64 {
+        let neighbours: Vec<(Vector6<f64>, Vector3<f64>)> = self
+            .neighbours
+            .iter()
+            .filter_map(|n| n.latest.filter(|m| self.is_live(m, t_s)))
+            .map(|m| {
+                (
+                    Self::neighbour_delta(&m, t_s),
+                    Vector3::from_column_slice(&m.feedback_mps2),
+                )
+            })
+            .collect();
+        let g = &self.design.gains;
+        let plan = trigger::ModelPlan {
+            own: self.delta_hat,
+            feedback: self.held_feedback,
+            neighbours: &neighbours,
+            leader_gain: self.cfg.leader_gain,
+            kp: self.design.kp,
+            kv: self.design.kv,
+            eta1: g.eta1,
+            xi: g.xi1,
+            floor: self.cfg.trigger.floor,
+        };
+        trigger::model_delay_s(
+            &plan,
+            self.cfg.control_dt_s,
+            self.cfg.trigger.max_interval_s,
+        )
+    }
+
     /// When the configured rule triggers next after a trigger at `t_s` with `z`.
     pub(super) fn next_instant_after_trigger(&self, t_s: f64, z: &Vector6<f64>) -> f64 {
         let tc = &self.cfg.trigger;
@@ -205,6 +282,9 @@ impl FormationAgent {
                     dt,
                 );
                 t_s + tau.clamp(tc.min_dwell_s, tc.max_interval_s)
+            }
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model) => {
+                t_s + self.model_promise_s(t_s).max(tc.min_dwell_s)
             }
             TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => {
                 let gin = self.consensus_input(&self.held_feedback);

@@ -15,6 +15,12 @@ pub enum SelfTriggerRule {
     /// Skein's rule: predict z over the coming interval from the model and schedule
     /// the first instant at which the event condition h1 would trip.
     Predictive,
+    /// Model-based (not in the paper; docs/control.md): the UAV feeds its own live
+    /// estimate back every control step, its neighbours' extrapolated from their
+    /// last messages as they do, and talks when its own estimate leaves what its
+    /// neighbours extrapolate of it ([`broadcast_error_trips`]); each message
+    /// promises the next at the instant [`model_delay_s`] predicts.
+    Model,
 }
 
 /// When to trigger.
@@ -41,6 +47,7 @@ impl TriggerMode {
             TriggerMode::Event { .. } => "event",
             TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => "self-paper",
             TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => "self-predictive",
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model) => "self-model",
         }
     }
 }
@@ -83,6 +90,75 @@ pub fn h1_trips(held_z: &Vector6<f64>, z_now: &Vector6<f64>, xi1: f64, floor: f6
 /// The event condition h2 (Eq 20): ‖Ỹ(t)‖ ≥ ξ2 ‖z(t)‖ + floor.
 pub fn h2_trips(output_error: &Vector3<f64>, z_now: &Vector6<f64>, xi2: f64, floor: f64) -> bool {
     output_error.norm() >= xi2 * z_now.norm() + floor
+}
+
+/// The floor of the model-based rule when a scenario gives none: its threshold is
+/// on the UAV's own broadcast error, which position noise moves less than it moves
+/// z (docs/control.md).
+pub const DEFAULT_MODEL_FLOOR: f64 = 0.005;
+
+/// The model-based rule's event (docs/control.md): the UAV's own estimate `own`
+/// has left what its receivers extrapolate of it, `extrapolated`, by the relative
+/// threshold on its consensus error `z_now` plus the floor:
+/// ‖δ̂_i(t) − δ̂_i^ext(t)‖ ≥ ξ ‖z_i(t)‖ + floor.
+pub fn broadcast_error_trips(
+    own: &Vector6<f64>,
+    extrapolated: &Vector6<f64>,
+    z_now: &Vector6<f64>,
+    xi: f64,
+    floor: f64,
+) -> bool {
+    (own - extrapolated).norm() >= xi * z_now.norm() + floor
+}
+
+/// What the model-based rule plans from at a trigger instant: the own estimate
+/// (which is also what the receivers will extrapolate, with `feedback`), the
+/// neighbours' extrapolated estimates and held feedbacks, and the law's gains.
+#[derive(Debug, Clone, Copy)]
+pub struct ModelPlan<'a> {
+    pub own: Vector6<f64>,
+    pub feedback: Vector3<f64>,
+    pub neighbours: &'a [(Vector6<f64>, Vector3<f64>)],
+    pub leader_gain: f64,
+    pub kp: f64,
+    pub kv: f64,
+    pub eta1: f64,
+    pub xi: f64,
+    pub floor: f64,
+}
+
+/// The model-based rule's promise: the first multiple of `dt_s` at which
+/// [`broadcast_error_trips`] would trip on the model (each UAV a double
+/// integrator; the own feedback Eq 18's on the live z, recomputed every step; the
+/// neighbours and the own message extrapolated with their held feedbacks),
+/// capped at `max_s`.
+pub fn model_delay_s(plan: &ModelPlan<'_>, dt_s: f64, max_s: f64) -> f64 {
+    let steps = (max_s / dt_s).ceil().max(1.0) as usize;
+    let c_plus_n = plan.leader_gain + plan.neighbours.len() as f64;
+    let mut own = plan.own;
+    let mut neighbours_sum = plan
+        .neighbours
+        .iter()
+        .fold(Vector6::zeros(), |acc, (d, _)| acc + d);
+    let neighbours_accel = plan
+        .neighbours
+        .iter()
+        .fold(Vector3::zeros(), |acc, (_, w)| acc + w);
+    let mut z = own * c_plus_n - neighbours_sum;
+    for k in 1..=steps {
+        let s = k as f64 * dt_s;
+        let zp = z.fixed_rows::<3>(0);
+        let zv = z.fixed_rows::<3>(3);
+        let u = -(zp * plan.kp + zv * plan.kv) * plan.eta1;
+        own = predict_z(&own, &u, dt_s);
+        neighbours_sum = predict_z(&neighbours_sum, &neighbours_accel, dt_s);
+        z = own * c_plus_n - neighbours_sum;
+        let extrapolated = predict_z(&plan.own, &plan.feedback, s);
+        if broadcast_error_trips(&own, &extrapolated, &z, plan.xi, plan.floor) {
+            return s;
+        }
+    }
+    max_s.max(dt_s)
 }
 
 /// What a neighbour last told us, as the paper's rule uses it.
@@ -357,6 +433,90 @@ mod tests {
             crossing - without > 0.1,
             "the lag must matter: {without} vs {crossing}"
         );
+    }
+
+    /// The model rule's promise against the same model stepped independently:
+    /// each neighbour and the own message extrapolated on their own with the
+    /// matrix exponential of the double integrator, the own UAV under Eq 18's
+    /// feedback on the live z, and the first step at which the broadcast error
+    /// trips.
+    #[test]
+    fn the_model_promise_is_the_first_crossing_of_the_stepped_model() {
+        use nalgebra::{Matrix2, Vector2};
+        let dt = 1e-3;
+        // Per axis: [p; v]' = Φ [p; v] + Γ u over one step.
+        let phi = Matrix2::new(1.0, dt, 0.0, 1.0);
+        let gamma = Vector2::new(0.5 * dt * dt, dt);
+        let axis = |d: &Vector6<f64>, k: usize| Vector2::new(d[k], d[k + 3]);
+        let own0 = Vector6::new(0.2, -0.1, 0.05, 0.0, 0.1, 0.0);
+        let feedback = Vector3::new(-0.3, 0.2, 0.0);
+        let neighbours = [
+            (
+                Vector6::new(0.1, 0.0, 0.0, -0.05, 0.0, 0.0),
+                Vector3::new(0.1, 0.0, 0.0),
+            ),
+            (
+                Vector6::new(-0.1, 0.2, 0.0, 0.0, 0.0, 0.02),
+                Vector3::new(0.0, -0.1, 0.05),
+            ),
+        ];
+        let (kp, kv, eta1, c) = (1.0, 1.7, 2.0, 1.0);
+        let plan = ModelPlan {
+            own: own0,
+            feedback,
+            neighbours: &neighbours,
+            leader_gain: c,
+            kp,
+            kv,
+            eta1,
+            xi: 0.4,
+            floor: 0.005,
+        };
+        let promise = model_delay_s(&plan, dt, 1.0);
+        let mut own = [0, 1, 2].map(|k| axis(&own0, k));
+        let mut sent = own;
+        let mut nb = neighbours.map(|(d, _)| [0, 1, 2].map(|k| axis(&d, k)));
+        let mut crossing = None;
+        for step in 1..=1000 {
+            let mut e = Vector6::zeros();
+            let mut z = Vector6::zeros();
+            for k in 0..3 {
+                let mut zk = own[k] * (c + 2.0);
+                for n in &nb {
+                    zk -= n[k];
+                }
+                let u = -eta1 * (kp * zk[0] + kv * zk[1]);
+                own[k] = phi * own[k] + gamma * u;
+                sent[k] = phi * sent[k] + gamma * feedback[k];
+                for (n, (_, w)) in nb.iter_mut().zip(&neighbours) {
+                    n[k] = phi * n[k] + gamma * w[k];
+                }
+                let mut zk = own[k] * (c + 2.0);
+                for n in &nb {
+                    zk -= n[k];
+                }
+                (z[k], z[k + 3]) = (zk[0], zk[1]);
+                (e[k], e[k + 3]) = (own[k][0] - sent[k][0], own[k][1] - sent[k][1]);
+            }
+            if e.norm() >= 0.4 * z.norm() + 0.005 {
+                crossing = Some(step as f64 * dt);
+                break;
+            }
+        }
+        let crossing = crossing.expect("the model crosses within 1 s");
+        assert!(
+            (promise - crossing).abs() < 0.5 * dt,
+            "{promise} vs {crossing}"
+        );
+        assert!(promise > 5.0 * dt, "a promise of {promise} s says nothing");
+        // Where nothing moves the extrapolation stays exact: the promise is the cap.
+        let still = ModelPlan {
+            own: Vector6::zeros(),
+            feedback: Vector3::zeros(),
+            neighbours: &[],
+            ..plan
+        };
+        assert_eq!(model_delay_s(&still, dt, 1.0), 1.0);
     }
 
     proptest::proptest! {

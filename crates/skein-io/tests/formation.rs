@@ -287,3 +287,37 @@ fn a_lead_the_trigger_cannot_use_is_reported() {
     let periodic = text.replace("trigger = \"self\"", "trigger = \"periodic\"");
     assert!(warned(&periodic));
 }
+
+/// Issue 30's saving with the model-based rule, on the shipped files' own seeds:
+/// at most 5 messages per UAV per second (5 % of periodic 100 Hz) at no more than
+/// 1.1× the periodic law's steady-state error (measured, docs/control.md: hover
+/// 4.2 per second at 0.86×, tracking 4.25 at 1.00×). The rule's floor defaults to
+/// its own when the file gives none.
+#[test]
+fn the_model_rule_saves_95_percent_of_the_messages_at_the_periodic_error() {
+    for file in ["pair-hover-model.toml", "pair-track-model.toml"] {
+        let base = load(file);
+        assert_eq!(
+            base.controller.formation.trigger.mode,
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model)
+        );
+        assert_eq!(
+            base.controller.formation.trigger.floor,
+            skein_formation::trigger::DEFAULT_MODEL_FLOOR
+        );
+        let model = run(base.clone());
+        assert_eq!(model.status, Outcome::Completed, "{file}");
+        let mut periodic = base.clone();
+        periodic.controller.formation.trigger.mode = TriggerMode::Periodic { rate_hz: 100.0 };
+        let periodic = run(periodic);
+        let f = model.formation.as_ref().unwrap();
+        let rate = f.transmissions_total as f64 / (model.uavs.len() as f64 * base.duration_s);
+        assert!(rate <= 5.0, "{file}: {rate} messages per UAV per second");
+        assert!(
+            rate >= 1.0,
+            "{file}: {rate}: the heartbeat alone is 1 per second"
+        );
+        let (m, p) = (ss_max(&model), ss_max(&periodic));
+        assert!(m <= 1.10 * p, "{file}: {m} against periodic {p}");
+    }
+}

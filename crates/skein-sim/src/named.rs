@@ -104,6 +104,7 @@ named!(
         FlownTrigger::Event,
         FlownTrigger::SelfPaper,
         FlownTrigger::SelfPredictive,
+        FlownTrigger::SelfModel,
         FlownTrigger::LeaderFollower,
         FlownTrigger::Own
     ]

@@ -20,6 +20,8 @@ pub enum CompareController {
     SelfPredictive,
     /// The paper's formation law, the paper's self-trigger (Eqs 25–28).
     SelfPaper,
+    /// The formation law with the model-based rule (own estimate fed back live).
+    SelfModel,
     /// The paper's formation law, event trigger (Eqs 19–20).
     Event,
     /// The paper's formation law, periodic messages at periodic_rate_hz.
@@ -43,6 +45,7 @@ impl std::str::FromStr for CompareController {
         let fixed = [
             SelfPredictive,
             SelfPaper,
+            SelfModel,
             Event,
             Periodic,
             Continuous,
@@ -70,6 +73,7 @@ impl CompareController {
         match self {
             CompareController::SelfPredictive => "self",
             CompareController::SelfPaper => "self-paper",
+            CompareController::SelfModel => "self-model",
             CompareController::Event => "event",
             CompareController::Periodic => "periodic",
             CompareController::Continuous => "continuous",
@@ -94,6 +98,9 @@ impl CompareController {
             }
             CompareController::SelfPaper => {
                 "the paper's formation law, the paper's self-trigger (Eqs 25–28)"
+            }
+            CompareController::SelfModel => {
+                "the formation law with the model-based rule: own estimate fed back live, a message when it leaves what the neighbours extrapolate (the file's trigger_floor)"
             }
             CompareController::Event => {
                 "the paper's formation law, event trigger (Eqs 19–20), monitoring every step"
@@ -140,6 +147,9 @@ impl CompareController {
             CompareController::SelfPaper => {
                 formation(&mut s, TriggerMode::SelfTriggered(SelfTriggerRule::Paper))
             }
+            CompareController::SelfModel => {
+                formation(&mut s, TriggerMode::SelfTriggered(SelfTriggerRule::Model))
+            }
             CompareController::Event => formation(&mut s, TriggerMode::Event { use_h2: false }),
             CompareController::Periodic => {
                 formation(&mut s, TriggerMode::Periodic { rate_hz: periodic })
@@ -158,7 +168,7 @@ impl CompareController {
 #[derive(clap::Args)]
 pub struct Args {
     pub scenario: PathBuf,
-    /// Comma-separated: self, self-paper, event, periodic, continuous,
+    /// Comma-separated: self, self-paper, self-model, event, periodic, continuous,
     /// leader-follower, pid, or any registered law's name.
     #[arg(
         long,

@@ -406,6 +406,7 @@ fn build_controller(
             TriggerMode::SelfTriggered(match c.self_trigger_rule {
                 None | Some(RawSelfRule::Predictive) => SelfTriggerRule::Predictive,
                 Some(RawSelfRule::Paper) => SelfTriggerRule::Paper,
+                Some(RawSelfRule::Model) => SelfTriggerRule::Model,
             })
         }
         Some(RawTrigger::Continuous) => TriggerMode::Continuous,
@@ -418,6 +419,13 @@ fn build_controller(
             use_h2: c.event_use_h2.unwrap_or(false),
         },
     };
+    if c.trigger_floor.is_none()
+        && f.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Model)
+    {
+        // The model-based rule's threshold is on the own broadcast error, which
+        // position noise moves less than it moves z (docs/control.md).
+        f.trigger.floor = skein_formation::trigger::DEFAULT_MODEL_FLOOR;
+    }
     f.choose = GainChoice {
         q_weight: c.q_weight.is_none(),
         eta1: c.eta1.is_none(),

@@ -366,4 +366,5 @@ pub(super) enum RawTrigger {
 pub(super) enum RawSelfRule {
     Paper,
     Predictive,
+    Model,
 }

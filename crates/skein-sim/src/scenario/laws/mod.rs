@@ -70,6 +70,7 @@ pub enum FlownTrigger {
     Event,
     SelfPaper,
     SelfPredictive,
+    SelfModel,
     LeaderFollower,
     /// A registered law's own rule (whatever it sends, when it chooses).
     Own,
@@ -83,6 +84,7 @@ impl FlownTrigger {
             FlownTrigger::Event => "event",
             FlownTrigger::SelfPaper => "self-paper",
             FlownTrigger::SelfPredictive => "self-predictive",
+            FlownTrigger::SelfModel => "self-model",
             FlownTrigger::LeaderFollower => "leader-follower",
             FlownTrigger::Own => "own",
         }
@@ -96,6 +98,7 @@ impl FlownTrigger {
             TriggerMode::Event { .. } => FlownTrigger::Event,
             TriggerMode::SelfTriggered(SelfTriggerRule::Paper) => FlownTrigger::SelfPaper,
             TriggerMode::SelfTriggered(SelfTriggerRule::Predictive) => FlownTrigger::SelfPredictive,
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model) => FlownTrigger::SelfModel,
         }
     }
 }
