@@ -97,10 +97,18 @@ pub fn h2_trips(output_error: &Vector3<f64>, z_now: &Vector6<f64>, xi2: f64, flo
 /// z (docs/control.md).
 pub const DEFAULT_MODEL_FLOOR: f64 = 0.005;
 
+/// The largest relative part of the model-based rule's threshold (units of z):
+/// however far the formation is from its slots, a receiver's data of this UAV is
+/// never more than this plus the floor wrong, so that no message makes its
+/// feedback jump by more than about η1 (kp, kv) times it. Without it the
+/// relative part (40 % of a 10 m take-off error) let the light, slow iris corner
+/// of the robustness grid oscillate for 20 s (docs/control.md).
+pub const MODEL_RELATIVE_CAP: f64 = 0.1;
+
 /// The model-based rule's event (docs/control.md): the UAV's own estimate `own`
 /// has left what its receivers extrapolate of it, `extrapolated`, by the relative
-/// threshold on its consensus error `z_now` plus the floor:
-/// ‖δ̂_i(t) − δ̂_i^ext(t)‖ ≥ ξ ‖z_i(t)‖ + floor.
+/// threshold on its consensus error `z_now` (at most [`MODEL_RELATIVE_CAP`]) plus
+/// the floor: ‖δ̂_i(t) − δ̂_i^ext(t)‖ ≥ min(ξ ‖z_i(t)‖, cap) + floor.
 pub fn broadcast_error_trips(
     own: &Vector6<f64>,
     extrapolated: &Vector6<f64>,
@@ -108,7 +116,7 @@ pub fn broadcast_error_trips(
     xi: f64,
     floor: f64,
 ) -> bool {
-    (own - extrapolated).norm() >= xi * z_now.norm() + floor
+    (own - extrapolated).norm() >= (xi * z_now.norm()).min(MODEL_RELATIVE_CAP) + floor
 }
 
 /// What the model-based rule plans from at a trigger instant: the own estimate
@@ -498,7 +506,7 @@ mod tests {
                 (z[k], z[k + 3]) = (zk[0], zk[1]);
                 (e[k], e[k + 3]) = (own[k][0] - sent[k][0], own[k][1] - sent[k][1]);
             }
-            if e.norm() >= 0.4 * z.norm() + 0.005 {
+            if e.norm() >= (0.4 * z.norm()).min(MODEL_RELATIVE_CAP) + 0.005 {
                 crossing = Some(step as f64 * dt);
                 break;
             }
