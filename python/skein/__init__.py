@@ -528,7 +528,8 @@ def compare(scenario: Union[Scenario, PathLike],
     ``controller``, ``formation_error_ss_max_m``, ``formation_error_ss_rms_m``,
     ``messages_per_uav_per_s``, ``energy_j`` and ``energy_radio_j`` (every UAV),
     ``collisions`` and ``status``. ``controllers``: the paper's law under a
-    trigger (``self``, ``self-paper``, ``event``, ``periodic``, ``continuous``),
+    trigger (``self``, ``self-paper``, ``self-model``, ``event``, ``periodic``,
+    ``continuous``),
     any registered law's name, or a Controller class; ``params`` maps a law's
     name to its ``[controller.params]`` (a law not in it keeps the file's when
     the file names it, else its defaults)."""

@@ -126,3 +126,14 @@ class BadParams(Consensus):
 def test_bad_parameters_name_the_field():
     with pytest.raises(skein.ScenarioError, match="controller.params"):
         skein.run(PAIR, controller=BadParams, params={"k_p_per_s2": "fast"})
+
+
+def test_compare_flies_the_model_rule_on_a_file_written_for_the_held_rules():
+    """``self-model`` on the pair hover as it is (ξ1 0.2, the short dwell; the
+    model files' settings are not asked for): a tenth of periodic's messages
+    (measured 10.1 per UAV per second over the 50 s, take-off included, against
+    100), the file's accuracy (measured 0.013 m)."""
+    model, periodic = skein.compare(short(), ["self-model", "periodic"])
+    assert model["controller"] == "self-model" and model["status"] == "completed"
+    assert model["messages_per_uav_per_s"] < 0.15 * periodic["messages_per_uav_per_s"], model
+    assert model["formation_error_ss_max_m"] < 0.03, model

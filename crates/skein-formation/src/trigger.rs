@@ -52,6 +52,21 @@ impl TriggerMode {
     }
 }
 
+/// The floor of the rules on z when a scenario gives none (units of z).
+pub const DEFAULT_FLOOR: f64 = 0.015;
+
+impl TriggerMode {
+    /// This rule's floor when a scenario gives none: [`DEFAULT_MODEL_FLOOR`] for
+    /// the model-based rule, whose threshold is on the own broadcast error, else
+    /// [`DEFAULT_FLOOR`].
+    pub fn default_floor(&self) -> f64 {
+        match self {
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model) => DEFAULT_MODEL_FLOOR,
+            _ => DEFAULT_FLOOR,
+        }
+    }
+}
+
 /// The periodic rule's rate when a scenario gives none (Hz): one message per
 /// control step of the default 100 Hz outer loop, the densest periodic schedule.
 pub const DEFAULT_PERIODIC_RATE_HZ: f64 = 100.0;
@@ -74,7 +89,7 @@ impl Default for TriggerConfig {
     fn default() -> Self {
         Self {
             mode: TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
-            floor: 0.015,
+            floor: DEFAULT_FLOOR,
             min_dwell_s: 0.01,
             max_interval_s: 1.0,
             clip_ratio: 2.0,

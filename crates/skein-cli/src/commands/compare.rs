@@ -100,7 +100,7 @@ impl CompareController {
                 "the paper's formation law, the paper's self-trigger (Eqs 25–28)"
             }
             CompareController::SelfModel => {
-                "the formation law with the model-based rule: own estimate fed back live, a message when it leaves what the neighbours extrapolate (the file's trigger_floor)"
+                "the formation law with the model-based rule: own estimate fed back live, a message when it leaves what the neighbours extrapolate (the file's trigger_floor, else the rule's own)"
             }
             CompareController::Event => {
                 "the paper's formation law, event trigger (Eqs 19–20), monitoring every step"
@@ -137,7 +137,8 @@ impl CompareController {
         s.controller.params = Default::default();
         let formation = |s: &mut Scenario, mode| {
             s.controller.kind = ControllerKind::FORMATION;
-            s.controller.formation.trigger.mode = mode;
+            // The floor as the file gives it, else the rule's own.
+            s.controller.formation.fly_trigger(mode);
         };
         match self {
             CompareController::SelfPredictive => formation(
@@ -460,5 +461,28 @@ mod tests {
         assert_eq!(keys, columns);
         assert_eq!(value["uav"], "1");
         assert_eq!(serde_json::to_value(&rows[2]).unwrap()["uav"], "all");
+    }
+
+    /// `self-model` against a file written for the rules on z: the model rule's
+    /// own floor where the file leaves the floor out (as the parser and Python's
+    /// `compare` resolve it), the file's where it sets one, and back.
+    #[test]
+    fn each_rule_gets_its_own_floor_unless_the_file_sets_one() {
+        use skein_formation::trigger::{DEFAULT_FLOOR, DEFAULT_MODEL_FLOOR};
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let held = skein_io::parse_scenario(&text, &path).unwrap();
+        let floor = |s: &Scenario| s.controller.formation.trigger.floor;
+        assert_eq!(floor(&held), DEFAULT_FLOOR);
+        let model = CompareController::SelfModel.apply(&held);
+        assert_eq!(floor(&model), DEFAULT_MODEL_FLOOR);
+        assert_eq!(
+            floor(&CompareController::SelfPredictive.apply(&model)),
+            DEFAULT_FLOOR
+        );
+        let set = text.replace("clip_ratio = 2.0", "clip_ratio = 2.0\ntrigger_floor = 0.02");
+        let set = skein_io::parse_scenario(&set, &path).unwrap();
+        assert_eq!(floor(&CompareController::SelfModel.apply(&set)), 0.02);
     }
 }

@@ -419,13 +419,11 @@ fn build_controller(
             use_h2: c.event_use_h2.unwrap_or(false),
         },
     };
-    if c.trigger_floor.is_none()
-        && f.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Model)
-    {
-        // The model-based rule's threshold is on the own broadcast error, which
-        // position noise moves less than it moves z (docs/control.md).
-        f.trigger.floor = skein_formation::trigger::DEFAULT_MODEL_FLOOR;
-    }
+    // Left out, the floor is the rule's own (the model-based rule's threshold is
+    // on the own broadcast error, which noise moves less than it moves z).
+    f.trigger_floor_given = c.trigger_floor.is_some();
+    let mode = f.trigger.mode;
+    f.fly_trigger(mode);
     f.choose = GainChoice {
         q_weight: c.q_weight.is_none(),
         eta1: c.eta1.is_none(),

@@ -193,6 +193,21 @@ pub struct FormationSpec {
     /// The gains the scenario left to the design: chosen from the vehicle and the
     /// graph ([`skein_formation::design::choose_gains`]) when the design is built.
     pub choose: GainChoice,
+    /// The scenario set `trigger.floor` itself: kept whatever rule is flown
+    /// ([`Self::fly_trigger`]); else each rule's own default floor.
+    pub trigger_floor_given: bool,
+}
+
+impl FormationSpec {
+    /// Flies `mode`: where the scenario left the floor to the rule, the floor
+    /// becomes `mode`'s default ([`TriggerMode::default_floor`]), as the file
+    /// parser resolves it.
+    pub fn fly_trigger(&mut self, mode: skein_formation::TriggerMode) {
+        self.trigger.mode = mode;
+        if !self.trigger_floor_given {
+            self.trigger.floor = mode.default_floor();
+        }
+    }
 }
 
 /// What the formation observer is propagated with.
@@ -237,6 +252,7 @@ impl Default for FormationSpec {
             observer_input: ObserverInput::Realised,
             allow_fast_design: false,
             choose: GainChoice::default(),
+            trigger_floor_given: false,
         }
     }
 }
