@@ -237,15 +237,67 @@ pub fn sender_of_key(key: &str) -> Option<u32> {
     }
 }
 
-/// A TCP port on the loopback interface that was free a moment ago.
+/// A port on the loopback interface that was free for both TCP and UDP a moment
+/// ago, chosen below the kernel's ephemeral range: a port the kernel hands out
+/// itself (`127.0.0.1:0`) can be given to another socket, a QUIC or TCP client's,
+/// before the listener it was chosen for binds it ("Address already in use"
+/// seen in the TLS test, where five agents' QUIC listeners and two client
+/// sessions start together). Falls back to a kernel-chosen port where the range
+/// leaves no room below it.
 pub fn free_loopback_port() -> Result<u16> {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static NEXT: AtomicU32 = AtomicU32::new(0);
+    const LOWEST: u32 = 10_000;
+    let ephemeral_lo = ephemeral_port_range().map_or(32_768, |(lo, _)| u32::from(lo));
+    if ephemeral_lo > LOWEST + 1_000 {
+        let span = ephemeral_lo - LOWEST;
+        // Different processes start at different places, one process walks on.
+        let start = std::process::id().wrapping_mul(7_919).wrapping_add(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.subsec_nanos()),
+        );
+        for _ in 0..span {
+            let n = NEXT.fetch_add(1, Ordering::Relaxed);
+            let port = (LOWEST + start.wrapping_add(n) % span) as u16;
+            let free = std::net::TcpListener::bind(("127.0.0.1", port)).is_ok()
+                && std::net::UdpSocket::bind(("127.0.0.1", port)).is_ok();
+            if free {
+                return Ok(port);
+            }
+        }
+    }
     let l = std::net::TcpListener::bind("127.0.0.1:0")?;
     Ok(l.local_addr()?.port())
+}
+
+/// The kernel's ephemeral port range (Linux), where it numbers client sockets.
+fn ephemeral_port_range() -> Option<(u16, u16)> {
+    let text = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range").ok()?;
+    let mut it = text.split_whitespace().map(|x| x.parse::<u16>().ok());
+    Some((it.next()??, it.next()??))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Each port is free for TCP and UDP and lies below the ephemeral range,
+    /// and a process asking again gets another one.
+    #[test]
+    fn free_ports_are_free_for_both_protocols_and_outside_the_ephemeral_range() {
+        let (lo, _) = ephemeral_port_range().expect("a Linux port range");
+        let ports: Vec<u16> = (0..20).map(|_| free_loopback_port().unwrap()).collect();
+        for &p in &ports {
+            assert!(p < lo, "{p} is in the ephemeral range from {lo}");
+            std::net::TcpListener::bind(("127.0.0.1", p)).unwrap();
+            std::net::UdpSocket::bind(("127.0.0.1", p)).unwrap();
+        }
+        let mut unique = ports.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        assert_eq!(unique.len(), ports.len(), "{ports:?}");
+    }
 
     #[test]
     fn tls_over_tcp_is_refused_and_quic_needs_certificates() {
