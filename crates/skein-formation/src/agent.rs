@@ -115,36 +115,9 @@ pub struct FormationAgent {
     /// When the denial was detected, and the z of the paper's estimator (Eq 22).
     denied_since_s: f64,
     paper_z: Vector6<f64>,
-    /// What this UAV's receivers extrapolate of it: its last message's δ̂,
-    /// feedback and stamp (the model-based rule's reference).
-    sent: Option<SentState>,
-}
-
-/// The part of a sent message its receivers extrapolate the sender with.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct SentState {
-    delta_hat: Vector6<f64>,
-    feedback_mps2: Vector3<f64>,
-    stamp_s: f64,
-}
-
-impl SentState {
-    fn of(msg: &StateMessage) -> Self {
-        Self {
-            delta_hat: v6(&msg.delta_hat),
-            feedback_mps2: Vector3::from_column_slice(&msg.feedback_mps2),
-            stamp_s: msg.stamp_s,
-        }
-    }
-
-    /// What the receivers make of the sender at `t_s` ([`FormationAgent::neighbour_delta`]).
-    fn extrapolated(&self, t_s: f64) -> Vector6<f64> {
-        trigger::predict_z(
-            &self.delta_hat,
-            &self.feedback_mps2,
-            (t_s - self.stamp_s).max(0.0),
-        )
-    }
+    /// This UAV's last message: what its receivers extrapolate it from
+    /// ([`Self::neighbour_delta`]; the model-based rule's reference).
+    sent: Option<StateMessage>,
 }
 
 /// A UAV back from a departure rejoins the consensus within this distance (m) and
@@ -370,7 +343,7 @@ impl FormationAgent {
                 output_error_m: self.output_error.into(),
                 next_due_s: t_s + heartbeat_s,
             };
-            self.sent = Some(SentState::of(&msg));
+            self.sent = Some(msg);
             broadcast = Some(msg);
         }
         self.output(est, leader, broadcast, due, shape)
@@ -590,7 +563,7 @@ impl FormationAgent {
             },
         };
         if triggered {
-            self.sent = Some(SentState::of(&msg));
+            self.sent = Some(msg);
         }
         msg
     }

@@ -198,7 +198,7 @@ impl FormationAgent {
         let left = self.sent.is_some_and(|sent| {
             trigger::broadcast_error_trips(
                 &self.delta_hat,
-                &sent.extrapolated(t_s),
+                &Self::neighbour_delta(&sent, t_s),
                 &z,
                 self.design.gains.xi1,
                 tc.floor,
