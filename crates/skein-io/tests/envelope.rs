@@ -305,11 +305,11 @@ fn the_m300_plans_round_the_paper_field_and_reaches_its_goal() {
 }
 
 /// The light M300 (20 % lighter than its model) in a 1.5 m/s cross wind in the
-/// paper's field: with the presets' mixer (airmode on roll and pitch) it raises
-/// its collective to keep its attitude while it brakes near a column, climbs and
-/// loses the authority to brake (collision); with PX4's default mixer
-/// (`airmode = "off"`) it gets through (docs/vehicles.md, "Mixer saturation":
-/// 144 of 144 runs of the variation grid against 131).
+/// paper's field: with airmode on roll and pitch the mixer raises its collective
+/// to keep its attitude while it brakes near a column, the vehicle climbs and
+/// loses the authority to brake (collision); with the presets' mixer, PX4's
+/// default (`airmode = "off"`), it gets through (docs/vehicles.md, "Mixer
+/// saturation": 144 of 144 runs of the variation grid against 131).
 #[test]
 fn the_light_m300_in_a_cross_wind_gets_through_the_field_with_px4_s_default_mixer() {
     let text = on_preset("pair-field-paper.toml", skein_vehicle::Preset::M300)
@@ -327,10 +327,36 @@ fn the_light_m300_in_a_cross_wind_gets_through_the_field_with_px4_s_default_mixe
         .collect::<Vec<_>>()
         .join("\n");
     assert!(text.contains("seed = 11") && text.contains("mass_scale = 0.8"));
-    let s = flown(&text).unwrap();
+    assert_gets_through(&text);
+    let airmode = text.replace(
+        "preset = \"m300\"",
+        "preset = \"m300\"\nairmode = \"roll-pitch\"",
+    );
+    let s = flown(&airmode).unwrap();
     assert_eq!(s.status, Outcome::Collision, "{:?}", s.status_detail);
-    let off = text.replace("preset = \"m300\"", "preset = \"m300\"\nairmode = \"off\"");
-    let s = flown(&off).unwrap();
+}
+
+/// The same on the iris, the paper's own file (its own seed) 20 % lighter: with
+/// airmode on roll and pitch 10 of 20 seeds collided (the collective raised for
+/// the braking torque, 14.5 N against the 4–7 N asked, the vehicle 0.4 m high
+/// and its horizontal authority cut by the descent it then commands).
+#[test]
+fn the_light_iris_gets_through_the_paper_s_field_with_px4_s_default_mixer() {
+    let text = std::fs::read_to_string(common::scenarios_dir().join("pair-field-paper.toml"))
+        .unwrap()
+        .replace("mass_scale = 1.05", "mass_scale = 0.8");
+    assert!(text.contains("seed = 3") && text.contains("mass_scale = 0.8"));
+    assert_gets_through(&text);
+    let airmode = text.replace(
+        "preset = \"iris\"",
+        "preset = \"iris\"\nairmode = \"roll-pitch\"",
+    );
+    let s = flown(&airmode).unwrap();
+    assert_eq!(s.status, Outcome::Collision, "{:?}", s.status_detail);
+}
+
+fn assert_gets_through(text: &str) {
+    let s = flown(text).unwrap();
     let a = s.avoidance.as_ref().unwrap();
     assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
     assert_eq!((a.collisions, a.stall_events), (0, 0), "{a:?}");

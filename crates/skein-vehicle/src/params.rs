@@ -33,16 +33,15 @@ impl FrameLayout {
 /// `MC_AIRMODE` (src/lib/mixer_module/params.c).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Airmode {
-    /// PX4's default (`MC_AIRMODE` = 0): the collective is never raised to make
-    /// room for roll and pitch; at the bottom of the rotors' range the torque
-    /// gives way, at the top the collective may still be lowered. PX4 pairs it
-    /// with a collective floor (`MPC_THR_MIN`) that Skein's position loop does
-    /// not have: without one a hard braking command can cost the attitude
-    /// (docs/vehicles.md, "Mixer saturation").
+    /// PX4's default (`MC_AIRMODE` = 0), every preset's: the collective is never
+    /// raised to make room for roll and pitch; at the bottom of the rotors'
+    /// range the torque gives way, at the top the collective may still be
+    /// lowered (docs/vehicles.md, "Mixer saturation").
     Off,
-    /// `MC_AIRMODE` = 1, every preset's: the collective moves either way to keep
-    /// the whole roll and pitch torque (at low thrust the vehicle climbs while
-    /// it holds its attitude).
+    /// `MC_AIRMODE` = 1: the collective moves either way to keep the whole roll
+    /// and pitch torque (at low thrust the vehicle climbs while it holds its
+    /// attitude, and a vehicle braking hard at low collective loses the
+    /// vertical control its braking needs).
     RollPitch,
 }
 
@@ -175,7 +174,7 @@ const IRIS_SOURCES: &[ParamSource] = &[
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "PX4-SITL_gazebo iris.sdf base_link iyy" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "PX4-SITL_gazebo iris.sdf base_link izz" },
     ParamSource { field: "frame", unit: "-", source: "iris.sdf rotor poses (±0.13, ±0.22/0.20) m: an X layout" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4 MC_AIRMODE = 1 (roll/pitch); PX4's default 0 (`off`) needs a collective floor Skein's position loop lacks (docs/vehicles.md)" },
+    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: the paper's field at mass 0.8 collided in 7–13 of 20 seeds (docs/vehicles.md, \"Mixer saturation\")" },
     ParamSource { field: "arm_length_m", unit: "m", source: "iris.sdf front rotor pose (0.13, 0.22): √(0.13² + 0.22²); rear arms (0.20 m lateral) averaged to the front geometry" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "atan2(0.22, 0.13) from the iris.sdf rotor poses" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "iris.sdf motorConstant 5.84e-06" },
@@ -204,7 +203,7 @@ const M300_SOURCES: &[ParamSource] = &[
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "as ixx (symmetric X frame)" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "estimate: same lumped model" },
     ParamSource { field: "frame", unit: "-", source: "DJI M300 RTK: symmetric X quadrotor" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4 MC_AIRMODE = 1 (roll/pitch); PX4's default 0 (`off`) needs a collective floor Skein's position loop lacks (docs/vehicles.md)" },
+    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: the paper's field at mass 0.8 collided in 7–13 of 20 seeds (docs/vehicles.md, \"Mixer saturation\")" },
     ParamSource { field: "arm_length_m", unit: "m", source: "DJI M300 RTK specifications: diagonal wheelbase 895 mm / 2" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "symmetric X frame" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "estimate: 21-inch (2110) propeller, C_T ≈ 0.11 (UIUC database, comparable low-pitch props), T = C_T ρ n² D⁴; hover at ≈ 237 rad/s" },
@@ -233,7 +232,7 @@ const CRAZYFLIE_SOURCES: &[ParamSource] = &[
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Iyy 1.43e-5 (Förster 2015: 1.436e-5)" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Izz 2.89e-5 (Förster 2015: 2.173e-5)" },
     ParamSource { field: "frame", unit: "-", source: "Crazyflie 2.1: X quadrotor, motors on the diagonals" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4 MC_AIRMODE = 1 (roll/pitch); PX4's default 0 (`off`) needs a collective floor Skein's position loop lacks (docs/vehicles.md)" },
+    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: the paper's field at mass 0.8 collided in 7–13 of 20 seeds (docs/vehicles.md, \"Mixer saturation\")" },
     ParamSource { field: "arm_length_m", unit: "m", source: "Bitcraze: 92 mm motor to motor diagonal / 2 = 0.046 m (RotorPy arm_length 0.046)" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "symmetric X frame" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "RotorPy / MEAM 620 k_thrust 2.3e-8, from 14.5 g thrust per rotor at 2500 rad/s (Bitcraze thrust investigations)" },
@@ -306,7 +305,7 @@ impl Preset {
                 iyy_kg_m2: 0.029125,
                 izz_kg_m2: 0.055225,
                 frame: FrameLayout::X,
-                airmode: Airmode::RollPitch,
+                airmode: Airmode::Off,
                 arm_length_m: 0.2555,
                 arm_angle_deg: 59.42,
                 thrust_coeff_n_per_radps2: 5.84e-6,
@@ -334,7 +333,7 @@ impl Preset {
                 iyy_kg_m2: 0.24,
                 izz_kg_m2: 0.465,
                 frame: FrameLayout::X,
-                airmode: Airmode::RollPitch,
+                airmode: Airmode::Off,
                 arm_length_m: 0.4475,
                 arm_angle_deg: 45.0,
                 thrust_coeff_n_per_radps2: 2.76e-4,
@@ -362,7 +361,7 @@ impl Preset {
                 iyy_kg_m2: 1.43e-5,
                 izz_kg_m2: 2.89e-5,
                 frame: FrameLayout::X,
-                airmode: Airmode::RollPitch,
+                airmode: Airmode::Off,
                 arm_length_m: 0.046,
                 arm_angle_deg: 45.0,
                 thrust_coeff_n_per_radps2: 2.3e-8,
