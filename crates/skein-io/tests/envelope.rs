@@ -328,12 +328,7 @@ fn the_light_m300_in_a_cross_wind_gets_through_the_field_with_px4_s_default_mixe
         .join("\n");
     assert!(text.contains("seed = 11") && text.contains("mass_scale = 0.8"));
     assert_gets_through(&text);
-    let airmode = text.replace(
-        "preset = \"m300\"",
-        "preset = \"m300\"\nairmode = \"roll-pitch\"",
-    );
-    let s = flown(&airmode).unwrap();
-    assert_eq!(s.status, Outcome::Collision, "{:?}", s.status_detail);
+    assert_collides_with_roll_pitch(&text, "m300");
 }
 
 /// The same on the iris, the paper's own file (its own seed) 20 % lighter: with
@@ -347,10 +342,14 @@ fn the_light_iris_gets_through_the_paper_s_field_with_px4_s_default_mixer() {
         .replace("mass_scale = 1.05", "mass_scale = 0.8");
     assert!(text.contains("seed = 3") && text.contains("mass_scale = 0.8"));
     assert_gets_through(&text);
-    let airmode = text.replace(
-        "preset = \"iris\"",
-        "preset = \"iris\"\nairmode = \"roll-pitch\"",
-    );
+    assert_collides_with_roll_pitch(&text, "iris");
+}
+
+/// The same file with the old mixer (`airmode = "roll-pitch"`) collides.
+fn assert_collides_with_roll_pitch(text: &str, preset: &str) {
+    let line = format!("preset = \"{preset}\"");
+    assert!(text.contains(&line), "{preset}");
+    let airmode = text.replace(&line, &format!("{line}\nairmode = \"roll-pitch\""));
     let s = flown(&airmode).unwrap();
     assert_eq!(s.status, Outcome::Collision, "{:?}", s.status_detail);
 }
