@@ -30,16 +30,28 @@ fn ss_rms(s: &Summary) -> f64 {
 #[test]
 fn hover_pair_meets_the_paper_and_saves_messages() {
     let base = load("pair-hover-self.toml");
-    let predictive = run(base.clone());
+    // Seeds 1-10 of each schedule; the file's own seed (3) is among them.
+    let over_seeds = |mode: TriggerMode| -> Vec<Summary> {
+        (1..=10)
+            .map(|seed| {
+                let mut s = base.clone();
+                s.seed = seed;
+                s.controller.formation.trigger.mode = mode;
+                run(s)
+            })
+            .collect()
+    };
+    assert!((1..=10).contains(&base.seed), "seed {}", base.seed);
+    let own_seed = |runs: &[Summary]| runs[(base.seed - 1) as usize].clone();
+    let self_runs = over_seeds(base.controller.formation.trigger.mode);
+    let periodic_runs = over_seeds(TriggerMode::Periodic { rate_hz: 100.0 });
+    let (predictive, periodic) = (own_seed(&self_runs), own_seed(&periodic_runs));
     assert_eq!(predictive.status, Outcome::Completed);
     assert!(
         ss_max(&predictive) < 0.03,
         "hover error {}",
         ss_max(&predictive)
     );
-    let mut periodic = base.clone();
-    periodic.controller.formation.trigger.mode = TriggerMode::Periodic { rate_hz: 100.0 };
-    let periodic = run(periodic);
     let (fp, fq) = (
         predictive.formation.as_ref().unwrap(),
         periodic.formation.as_ref().unwrap(),
@@ -54,21 +66,8 @@ fn hover_pair_meets_the_paper_and_saves_messages() {
     // realisation of a chaotic take-off (seed 3 with PX4's default mixer:
     // 0.0172 against 0.0136 m), the mean over seeds 1-10 is 1.07× periodic
     // (docs/control.md).
-    let mean_over_seeds = |mode: TriggerMode| {
-        let errors: Vec<f64> = (1..=10)
-            .map(|seed| {
-                let mut s = base.clone();
-                s.seed = seed;
-                s.controller.formation.trigger.mode = mode;
-                ss_max(&run(s))
-            })
-            .collect();
-        errors.iter().sum::<f64>() / errors.len() as f64
-    };
-    let (mean_self, mean_periodic) = (
-        mean_over_seeds(base.controller.formation.trigger.mode),
-        mean_over_seeds(TriggerMode::Periodic { rate_hz: 100.0 }),
-    );
+    let mean = |runs: &[Summary]| runs.iter().map(ss_max).sum::<f64>() / runs.len() as f64;
+    let (mean_self, mean_periodic) = (mean(&self_runs), mean(&periodic_runs));
     assert!(
         mean_self <= 1.15 * mean_periodic,
         "{mean_self} vs {mean_periodic}"

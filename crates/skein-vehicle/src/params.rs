@@ -168,13 +168,16 @@ pub const NUMERIC_FIELDS: &[&str] = &[
 
 const PX4_IRIS: &str = "PX4-SITL_gazebo models/iris/iris.sdf";
 
+/// Every preset's mixer policy and why (the same for the three).
+const AIRMODE_SOURCE: &str = "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: in the paper's field the iris at mass 0.8 collided in 9–12 of 20 seeds, the M300 at mass 0.8 in a cross wind in 17 of 32 runs (docs/vehicles.md, \"Mixer saturation\")";
+
 const IRIS_SOURCES: &[ParamSource] = &[
     ParamSource { field: "mass_kg", unit: "kg", source: "PX4-SITL_gazebo iris.sdf: base_link 1.5 kg + 4 rotors × 0.005 kg" },
     ParamSource { field: "ixx_kg_m2", unit: "kg m²", source: "PX4-SITL_gazebo iris.sdf base_link ixx (rotor links neglected)" },
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "PX4-SITL_gazebo iris.sdf base_link iyy" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "PX4-SITL_gazebo iris.sdf base_link izz" },
     ParamSource { field: "frame", unit: "-", source: "iris.sdf rotor poses (±0.13, ±0.22/0.20) m: an X layout" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: in the paper's field the iris at mass 0.8 collided in 9–12 of 20 seeds, the M300 at mass 0.8 in a cross wind in 17 of 32 runs (docs/vehicles.md, \"Mixer saturation\")" },
+    ParamSource { field: "airmode", unit: "-", source: AIRMODE_SOURCE },
     ParamSource { field: "arm_length_m", unit: "m", source: "iris.sdf front rotor pose (0.13, 0.22): √(0.13² + 0.22²); rear arms (0.20 m lateral) averaged to the front geometry" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "atan2(0.22, 0.13) from the iris.sdf rotor poses" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "iris.sdf motorConstant 5.84e-06" },
@@ -203,7 +206,7 @@ const M300_SOURCES: &[ParamSource] = &[
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "as ixx (symmetric X frame)" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "estimate: same lumped model" },
     ParamSource { field: "frame", unit: "-", source: "DJI M300 RTK: symmetric X quadrotor" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: in the paper's field the iris at mass 0.8 collided in 9–12 of 20 seeds, the M300 at mass 0.8 in a cross wind in 17 of 32 runs (docs/vehicles.md, \"Mixer saturation\")" },
+    ParamSource { field: "airmode", unit: "-", source: AIRMODE_SOURCE },
     ParamSource { field: "arm_length_m", unit: "m", source: "DJI M300 RTK specifications: diagonal wheelbase 895 mm / 2" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "symmetric X frame" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "estimate: 21-inch (2110) propeller, C_T ≈ 0.11 (UIUC database, comparable low-pitch props), T = C_T ρ n² D⁴; hover at ≈ 237 rad/s" },
@@ -232,7 +235,7 @@ const CRAZYFLIE_SOURCES: &[ParamSource] = &[
     ParamSource { field: "iyy_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Iyy 1.43e-5 (Förster 2015: 1.436e-5)" },
     ParamSource { field: "izz_kg_m2", unit: "kg m²", source: "RotorPy crazyflie Izz 2.89e-5 (Förster 2015: 2.173e-5)" },
     ParamSource { field: "frame", unit: "-", source: "Crazyflie 2.1: X quadrotor, motors on the diagonals" },
-    ParamSource { field: "airmode", unit: "-", source: "PX4's default MC_AIRMODE = 0 (src/lib/mixer_module/params.c); with MC_AIRMODE = 1 a braking vehicle at low collective has it raised for torque, climbs and loses its braking: in the paper's field the iris at mass 0.8 collided in 9–12 of 20 seeds, the M300 at mass 0.8 in a cross wind in 17 of 32 runs (docs/vehicles.md, \"Mixer saturation\")" },
+    ParamSource { field: "airmode", unit: "-", source: AIRMODE_SOURCE },
     ParamSource { field: "arm_length_m", unit: "m", source: "Bitcraze: 92 mm motor to motor diagonal / 2 = 0.046 m (RotorPy arm_length 0.046)" },
     ParamSource { field: "arm_angle_deg", unit: "deg", source: "symmetric X frame" },
     ParamSource { field: "thrust_coeff_n_per_radps2", unit: "N/(rad/s)²", source: "RotorPy / MEAM 620 k_thrust 2.3e-8, from 14.5 g thrust per rotor at 2500 rad/s (Bitcraze thrust investigations)" },
