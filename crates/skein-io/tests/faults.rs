@@ -115,6 +115,20 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     assert!(ring_max < 0.1, "ring {ring_max}");
 }
 
+/// Seed 16 of the bursty pair threw UAV 2 past 90° in its take-off (t = 5.2 s)
+/// once PX4's default mixer flew it: the projected collective fell to zero, and
+/// the roll and pitch torque with it. The least collective
+/// (`skein_vehicle::inner::MIN_COLLECTIVE_FRACTION`, PX4's `MPC_THR_MIN`) keeps
+/// the torque to turn back (docs/vehicles.md).
+#[test]
+fn the_bursty_pair_keeps_its_attitude_on_the_seed_that_flipped() {
+    let mut s = load("pair-bursty-30.toml");
+    s.seed = 16;
+    let pair = run(s);
+    assert_eq!(pair.status, Outcome::Completed, "{:?}", pair.status_detail);
+    assert!(ss_max(&pair) < 0.05, "{}", ss_max(&pair));
+}
+
 #[test]
 fn bad_attack_sections_are_refused() {
     let text = std::fs::read_to_string(

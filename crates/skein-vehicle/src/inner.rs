@@ -248,7 +248,10 @@ impl InnerLoop {
         rotor_speeds_radps: &[f64; 4],
     ) -> MixerOutput {
         let body_z = world_from_body * Vector3::z();
-        let thrust_n = sp.thrust_world_n.dot(&body_z).max(0.0);
+        let thrust_n = sp
+            .thrust_world_n
+            .dot(&body_z)
+            .max(MIN_COLLECTIVE_FRACTION * self.design.max_thrust_n);
         let torque = self.torque(sp, world_from_body, body_rates_radps, rotor_speeds_radps);
         self.design.mixer.mix(&Wrench {
             thrust_n,
@@ -256,6 +259,16 @@ impl InnerLoop {
         })
     }
 }
+
+/// The least collective thrust the attitude loop commands, a fraction of the
+/// rotors' maximum: PX4's `MPC_THR_MIN` (default 0.12, the multicopter position
+/// controller's minimum collective thrust). The thrust is the setpoint's
+/// projection on the body z axis (Lee et al. 2010), which falls to zero as the
+/// attitude error nears 90°; with PX4's default mixer ([`crate::params::Airmode::Off`])
+/// the roll and pitch torque then gives way too, and a UAV thrown past 90° could not
+/// turn back: the shipped `pair-bursty-30` flipped on seed 16 of 20. With the floor
+/// every rotor keeps some range for the torque (docs/vehicles.md).
+pub const MIN_COLLECTIVE_FRACTION: f64 = 0.12;
 
 /// Where the design puts the third closed-loop pole, in units of the motor's own
 /// pole 1/τ: 4 drives the torque loop four times faster than the bare motors (a
@@ -525,6 +538,32 @@ mod tests {
             );
             let z = q * Vector3::z();
             assert!((z - Vector3::new(fx, fy, 12.0).normalize()).norm() < 1e-12);
+        }
+    }
+
+    /// A UAV thrown past 90° from its setpoint keeps the least collective and
+    /// with it torque to turn back, with PX4's default mixer on every preset
+    /// (the projected thrust alone would be zero, and the torque with it).
+    #[test]
+    fn a_uav_thrown_past_90_degrees_keeps_torque_to_turn_back() {
+        for preset in Preset::ALL {
+            let p = preset.params();
+            assert_eq!(p.airmode, crate::params::Airmode::Off);
+            let inner = InnerLoop::new(&p, G).unwrap();
+            let sp = inner.setpoint(&Vector3::zeros(), 0.0, &Vector3::zeros());
+            let rolled = UnitQuaternion::from_euler_angles(2.2, 0.0, 0.0);
+            let hover = (p.mass_kg * G / (4.0 * p.thrust_coeff_n_per_radps2)).sqrt();
+            let out = inner.rotor_commands(&sp, &rolled, &Vector3::zeros(), &[hover; 4]);
+            let w = inner
+                .mixer()
+                .allocation()
+                .wrench(&out.rotor_speed_cmd_radps);
+            let floor = MIN_COLLECTIVE_FRACTION * inner.design.max_thrust_n;
+            assert!(w.thrust_n >= floor * (1.0 - 1e-9), "{preset:?}: {w:?}");
+            assert!(
+                w.torque_body_nm[0] < -0.05 * floor * p.arm_length_m,
+                "{preset:?}: no torque back towards level: {w:?}"
+            );
         }
     }
 
