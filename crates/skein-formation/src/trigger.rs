@@ -65,6 +65,49 @@ impl TriggerMode {
             _ => DEFAULT_FLOOR,
         }
     }
+
+    /// This rule's shortest time between triggers when a scenario gives none,
+    /// before the design is known: [`DEFAULT_MODEL_MIN_DWELL_S`] for the
+    /// model-based rule (shortened from the design by [`model_min_dwell_s`]),
+    /// else [`DEFAULT_MIN_DWELL_S`].
+    pub fn default_min_dwell_s(&self) -> f64 {
+        match self {
+            TriggerMode::SelfTriggered(SelfTriggerRule::Model) => DEFAULT_MODEL_MIN_DWELL_S,
+            _ => DEFAULT_MIN_DWELL_S,
+        }
+    }
+}
+
+/// The shortest time between triggers when a scenario gives none (s).
+pub const DEFAULT_MIN_DWELL_S: f64 = 0.01;
+
+/// The model-based rule's longest default dwell (s): at most ten messages per
+/// second while the formation assembles. Its own loop is closed every step, so
+/// the dwell only spaces the neighbours' data; against 0.05 s it cut the tracking
+/// pair's messages from 5.0–5.1 to 4.5–4.7 per UAV per second at the same error
+/// on every preset (docs/control.md). A design with faster consensus modes gets a
+/// shorter one ([`model_min_dwell_s`]).
+pub const DEFAULT_MODEL_MIN_DWELL_S: f64 = 0.1;
+
+/// The largest phase the model rule's default dwell may span of the consensus
+/// loop's fastest mode (rad): dwell ≤ this / ω_fast. Measured on the shipped
+/// ring of five with the commanded observer (ω_fast 22.7 rad/s), five seeds: a
+/// dwell of 0.05 / 0.065 / 0.08 s (1.1 / 1.5 / 1.8 rad) held 0.014 / 0.013 /
+/// 0.015 m, 0.1 s (2.3 rad) lost the formation (0.82 m); the pairs fly 13.2 rad/s
+/// at 0.1 s (1.3 rad; docs/control.md).
+pub const MODEL_DWELL_PHASE_RAD: f64 = 1.4;
+
+/// The model rule's dwell when the scenario gives none: the longest
+/// ([`DEFAULT_MODEL_MIN_DWELL_S`]), shortened so that it spans at most
+/// [`MODEL_DWELL_PHASE_RAD`] of the consensus loop's fastest mode; never below
+/// the other rules' default. Without a computed mode, the longest.
+pub fn model_min_dwell_s(fastest_mode_radps: Option<f64>) -> f64 {
+    match fastest_mode_radps {
+        Some(w) if w.is_finite() && w > 0.0 => {
+            (MODEL_DWELL_PHASE_RAD / w).clamp(DEFAULT_MIN_DWELL_S, DEFAULT_MODEL_MIN_DWELL_S)
+        }
+        _ => DEFAULT_MODEL_MIN_DWELL_S,
+    }
 }
 
 /// The periodic rule's rate when a scenario gives none (Hz): one message per
@@ -90,7 +133,7 @@ impl Default for TriggerConfig {
         Self {
             mode: TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
             floor: DEFAULT_FLOOR,
-            min_dwell_s: 0.01,
+            min_dwell_s: DEFAULT_MIN_DWELL_S,
             max_interval_s: 1.0,
             clip_ratio: 2.0,
         }
@@ -346,6 +389,22 @@ mod tests {
     use super::*;
     use crate::design::FormationGains;
     use crate::graph::Graph;
+
+    /// The model rule's default dwell: the longest for the pairs' 13.2 rad/s
+    /// design, shortened for the commanded ring's 22.7 rad/s below the 0.08 s it
+    /// was measured to hold (0.1 s lost it), never below the other rules' default,
+    /// the longest where no mode was computed.
+    #[test]
+    fn the_model_dwell_spans_a_bounded_phase_of_the_fastest_mode() {
+        assert_eq!(model_min_dwell_s(Some(13.226)), DEFAULT_MODEL_MIN_DWELL_S);
+        let ring = model_min_dwell_s(Some(22.723));
+        assert!((ring - MODEL_DWELL_PHASE_RAD / 22.723).abs() < 1e-15);
+        assert!(ring < 0.08 && ring > 0.05, "{ring}");
+        assert_eq!(model_min_dwell_s(Some(1e6)), DEFAULT_MIN_DWELL_S);
+        for none in [None, Some(f64::NAN), Some(0.0), Some(-1.0)] {
+            assert_eq!(model_min_dwell_s(none), DEFAULT_MODEL_MIN_DWELL_S);
+        }
+    }
 
     #[test]
     fn prediction_is_exact_for_the_double_integrator() {

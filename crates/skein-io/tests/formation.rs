@@ -305,26 +305,31 @@ fn a_lead_the_trigger_cannot_use_is_reported() {
 }
 
 /// Issue 30's saving with the model-based rule, on the shipped files' own seeds,
-/// against periodic 100 Hz: the hover at most 5 messages per UAV per second (5 %
-/// of periodic; measured 4.7), the tracking pair, whose 60 s include the take-off,
-/// at most 5.5 (measured 5.1, 4.0 after `settle_s`), each at no more than 1.1×
-/// the periodic law's steady-state error (measured 1.08× and 0.77×;
-/// docs/control.md). The rule's floor defaults to its own when the file gives
-/// none.
+/// against periodic 100 Hz: the hover, the tracking pair (whose 60 s include the
+/// take-off) and the ring of five each at most 5 messages per UAV per second (5 %
+/// of periodic; measured 4.3, 4.6 and 3.9), each at no more than 1.1× the
+/// periodic law's steady-state error (measured 0.89×, 0.78× and 0.96×;
+/// docs/control.md). The rule's floor and dwell default to its own when the file
+/// gives none.
 #[test]
 fn the_model_rule_saves_95_percent_of_the_messages_at_the_periodic_error() {
     for (file, most_per_s) in [
         ("pair-hover-model.toml", 5.0),
-        ("pair-track-model.toml", 5.5),
+        ("pair-track-model.toml", 5.0),
+        ("ring5-hover-model.toml", 5.0),
     ] {
         let base = load(file);
         assert_eq!(
             base.controller.formation.trigger.mode,
             TriggerMode::SelfTriggered(SelfTriggerRule::Model)
         );
+        let trigger = &base.controller.formation.trigger;
         assert_eq!(
-            base.controller.formation.trigger.floor,
-            skein_formation::trigger::DEFAULT_MODEL_FLOOR
+            (trigger.floor, trigger.min_dwell_s),
+            (
+                skein_formation::trigger::DEFAULT_MODEL_FLOOR,
+                skein_formation::trigger::DEFAULT_MODEL_MIN_DWELL_S
+            )
         );
         let model = run(base.clone());
         assert_eq!(model.status, Outcome::Completed, "{file}");

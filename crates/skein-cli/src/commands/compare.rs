@@ -465,24 +465,38 @@ mod tests {
 
     /// `self-model` against a file written for the rules on z: the model rule's
     /// own floor where the file leaves the floor out (as the parser and Python's
-    /// `compare` resolve it), the file's where it sets one, and back.
+    /// `compare` resolve it), the file's where it sets one, and back; the dwell too.
     #[test]
-    fn each_rule_gets_its_own_floor_unless_the_file_sets_one() {
-        use skein_formation::trigger::{DEFAULT_FLOOR, DEFAULT_MODEL_FLOOR};
+    fn each_rule_gets_its_own_floor_and_dwell_unless_the_file_sets_them() {
+        use skein_formation::trigger::{
+            DEFAULT_FLOOR, DEFAULT_MIN_DWELL_S, DEFAULT_MODEL_FLOOR, DEFAULT_MODEL_MIN_DWELL_S,
+        };
         let path =
             Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/pair-hover-self.toml");
         let text = std::fs::read_to_string(&path).unwrap();
         let held = skein_io::parse_scenario(&text, &path).unwrap();
         let floor = |s: &Scenario| s.controller.formation.trigger.floor;
-        assert_eq!(floor(&held), DEFAULT_FLOOR);
-        let model = CompareController::SelfModel.apply(&held);
-        assert_eq!(floor(&model), DEFAULT_MODEL_FLOOR);
+        let dwell = |s: &Scenario| s.controller.formation.trigger.min_dwell_s;
         assert_eq!(
-            floor(&CompareController::SelfPredictive.apply(&model)),
-            DEFAULT_FLOOR
+            (floor(&held), dwell(&held)),
+            (DEFAULT_FLOOR, DEFAULT_MIN_DWELL_S)
         );
-        let set = text.replace("clip_ratio = 2.0", "clip_ratio = 2.0\ntrigger_floor = 0.02");
+        let model = CompareController::SelfModel.apply(&held);
+        assert_eq!(
+            (floor(&model), dwell(&model)),
+            (DEFAULT_MODEL_FLOOR, DEFAULT_MODEL_MIN_DWELL_S)
+        );
+        let back = CompareController::SelfPredictive.apply(&model);
+        assert_eq!(
+            (floor(&back), dwell(&back)),
+            (DEFAULT_FLOOR, DEFAULT_MIN_DWELL_S)
+        );
+        let set = text.replace(
+            "clip_ratio = 2.0",
+            "clip_ratio = 2.0\ntrigger_floor = 0.02\nmin_dwell_s = 0.03",
+        );
         let set = skein_io::parse_scenario(&set, &path).unwrap();
-        assert_eq!(floor(&CompareController::SelfModel.apply(&set)), 0.02);
+        let set_model = CompareController::SelfModel.apply(&set);
+        assert_eq!((floor(&set_model), dwell(&set_model)), (0.02, 0.03));
     }
 }

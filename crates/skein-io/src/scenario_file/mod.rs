@@ -419,9 +419,11 @@ fn build_controller(
             use_h2: c.event_use_h2.unwrap_or(false),
         },
     };
-    // Left out, the floor is the rule's own (the model-based rule's threshold is
-    // on the own broadcast error, which noise moves less than it moves z).
+    // Left out, the floor and the dwell are the rule's own (the model-based
+    // rule's threshold is on the own broadcast error, which noise moves less than
+    // it moves z; its own loop is closed every step, so its dwell can be longer).
     f.trigger_floor_given = c.trigger_floor.is_some();
+    f.trigger_dwell_given = c.min_dwell_s.is_some();
     let mode = f.trigger.mode;
     f.fly_trigger(mode);
     f.choose = GainChoice {

@@ -196,17 +196,40 @@ pub struct FormationSpec {
     /// The scenario set `trigger.floor` itself: kept whatever rule is flown
     /// ([`Self::fly_trigger`]); else each rule's own default floor.
     pub trigger_floor_given: bool,
+    /// The scenario set `trigger.min_dwell_s` itself: kept whatever rule is
+    /// flown; else each rule's own default dwell.
+    pub trigger_dwell_given: bool,
 }
 
 impl FormationSpec {
-    /// Flies `mode`: where the scenario left the floor to the rule, the floor
-    /// becomes `mode`'s default ([`TriggerMode::default_floor`]), as the file
-    /// parser resolves it.
+    /// Flies `mode`: where the scenario left the floor or the dwell to the rule,
+    /// they become `mode`'s defaults ([`TriggerMode::default_floor`],
+    /// [`TriggerMode::default_min_dwell_s`]), as the file parser resolves them.
     pub fn fly_trigger(&mut self, mode: skein_formation::TriggerMode) {
         self.trigger.mode = mode;
         if !self.trigger_floor_given {
             self.trigger.floor = mode.default_floor();
         }
+        if !self.trigger_dwell_given {
+            self.trigger.min_dwell_s = mode.default_min_dwell_s();
+        }
+    }
+
+    /// The triggering the agents fly with `design`: where the scenario left the
+    /// model rule's dwell to it, the dwell spans at most
+    /// [`skein_formation::trigger::MODEL_DWELL_PHASE_RAD`] of the design's
+    /// fastest consensus mode ([`skein_formation::trigger::model_min_dwell_s`]).
+    pub fn flown_trigger(&self, design: &FormationDesign) -> TriggerConfig {
+        let mut t = self.trigger;
+        if !self.trigger_dwell_given
+            && t.mode
+                == skein_formation::TriggerMode::SelfTriggered(
+                    skein_formation::SelfTriggerRule::Model,
+                )
+        {
+            t.min_dwell_s = skein_formation::trigger::model_min_dwell_s(design.fastest_mode_radps);
+        }
+        t
     }
 }
 
@@ -253,6 +276,7 @@ impl Default for FormationSpec {
             allow_fast_design: false,
             choose: GainChoice::default(),
             trigger_floor_given: false,
+            trigger_dwell_given: false,
         }
     }
 }

@@ -132,7 +132,7 @@ impl LawFactory for Paper {
             offset_m: u.offset_m,
             leader_gain: u.leader_gain,
             neighbour_ids: setup.in_neighbours.clone(),
-            trigger: f.trigger,
+            trigger: f.flown_trigger(design),
             control_dt_s: setup.control_dt_s,
             leader_feedforward: f.leader_feedforward,
             disturbance_compensation: f.disturbance_compensation,
