@@ -492,7 +492,8 @@ pub fn settling_time_s(slowest_decay_per_s: f64) -> Option<f64> {
 #[path = "design_choose.rs"]
 mod choose;
 pub use choose::{
-    choose_gains, GainChoice, CHOSEN_DAMPING, CHOSEN_HOLD_LEAD, MAX_CHOSEN_Q, MIN_CHOSEN_Q,
+    choose_gains, GainChoice, CHOSEN_DAMPING, CHOSEN_HOLD_LEAD, CHOSEN_MODEL_XI1,
+    CHOSEN_MODEL_XI1_LIGHT, MAX_CHOSEN_Q, MIN_CHOSEN_Q,
 };
 
 #[cfg(test)]

@@ -20,6 +20,9 @@ pub struct GainChoice {
     /// The predictive self-trigger's lead ([`FormationGains::hold_lead`]); only
     /// where that rule flies (the others have no planned interval to lead by).
     pub hold_lead: bool,
+    /// The model-based rule's relative threshold ([`FormationGains::xi1`]); only
+    /// where that rule flies (the others keep the paper's default).
+    pub model_xi1: bool,
 }
 
 impl GainChoice {
@@ -28,12 +31,17 @@ impl GainChoice {
         self.q_weight || self.eta1
     }
 
-    /// The scenario fields left to the design, by name.
+    /// The scenario fields left to the design, by name (the lead is not named:
+    /// it is not a gain of the loop).
     pub fn names(self) -> Vec<&'static str> {
-        [("q_weight", self.q_weight), ("eta1", self.eta1)]
-            .into_iter()
-            .filter_map(|(name, chosen)| chosen.then_some(name))
-            .collect()
+        [
+            ("q_weight", self.q_weight),
+            ("eta1", self.eta1),
+            ("xi1", self.model_xi1),
+        ]
+        .into_iter()
+        .filter_map(|(name, chosen)| chosen.then_some(name))
+        .collect()
     }
 }
 
@@ -57,6 +65,19 @@ pub const CHOSEN_DAMPING: f64 = 0.15;
 /// lacks phase.
 pub const CHOSEN_HOLD_LEAD: f64 = 0.125;
 
+/// The model-based rule's relative threshold ξ1 the chooser gives a design whose
+/// whole loop on the vehicle keeps [`CHOSEN_DAMPING`] (or has no loop to check):
+/// its neighbours' data of a UAV may be 40 % of its consensus error wrong
+/// (docs/control.md: 4.3–4.6 messages per UAV per second on the pairs at the
+/// periodic law's error).
+pub const CHOSEN_MODEL_XI1: f64 = 0.4;
+
+/// The same below [`CHOSEN_DAMPING`]: a loop near its damping floor settles
+/// late with data that wrong. Measured (docs/control.md, the ring of ten on the
+/// M300, ζ 0.100, 4 runs): ξ1 0.4 / 0.2 / 0.1 held 0.059 / 0.034 / 0.034 m mean
+/// (periodic 0.038) at 4.2 / 6.8 / 8.1 messages per UAV per second.
+pub const CHOSEN_MODEL_XI1_LIGHT: f64 = 0.2;
+
 /// Fills in the gains marked in `choose` from the vehicle and the graph: η1 the
 /// larger of `base.eta1` and the gain condition's 1/(2 min Re λ(M)); `q_weight` the
 /// largest in [[`MIN_CHOSEN_Q`], [`MAX_CHOSEN_Q`]] whose whole loop on the vehicle
@@ -71,7 +92,8 @@ pub const CHOSEN_HOLD_LEAD: f64 = 0.125;
 /// [`MAX_CHOSEN_Q`], the default; without an inner loop (`vehicle = None`: the
 /// analysis model realises a command at once) it stays as given. `hold_lead`
 /// [`CHOSEN_HOLD_LEAD`] when the resulting design's whole loop on the vehicle is
-/// damped less than [`CHOSEN_DAMPING`], else 0 (also without an inner loop).
+/// damped less than [`CHOSEN_DAMPING`], else 0 (also without an inner loop);
+/// `model_xi1` [`CHOSEN_MODEL_XI1_LIGHT`] there, else [`CHOSEN_MODEL_XI1`].
 pub fn choose_gains(
     base: FormationGains,
     graph: &Graph,
@@ -90,17 +112,24 @@ pub fn choose_gains(
         allow_fast,
         settle_by_s,
     )?;
-    if choose.hold_lead {
-        // The lead where the design, chosen or set, lacks phase on this vehicle.
+    if choose.hold_lead || choose.model_xi1 {
+        // The lead where the design, chosen or set, lacks phase on this vehicle;
+        // the model rule's threshold tighter there.
         let damping = match vehicle {
             Some(v) => v.min_damping(&FormationDesign::new(gains, graph)?),
             None => None,
         };
-        gains.hold_lead = if damping.is_some_and(|z| z < CHOSEN_DAMPING) {
-            CHOSEN_HOLD_LEAD
-        } else {
-            0.0
-        };
+        let light = damping.is_some_and(|z| z < CHOSEN_DAMPING);
+        if choose.hold_lead {
+            gains.hold_lead = if light { CHOSEN_HOLD_LEAD } else { 0.0 };
+        }
+        if choose.model_xi1 {
+            gains.xi1 = if light {
+                CHOSEN_MODEL_XI1_LIGHT
+            } else {
+                CHOSEN_MODEL_XI1
+            };
+        }
     }
     Ok(gains)
 }

@@ -117,7 +117,7 @@ fn chosen_for(graph: &Graph, vehicle: &LoopModel, settle_by_s: Option<f64>) -> F
     let choose = GainChoice {
         q_weight: true,
         eta1: true,
-        hold_lead: false,
+        ..Default::default()
     };
     choose_gains(
         FormationGains::default(),
@@ -347,6 +347,7 @@ fn the_chooser_leads_the_hold_only_where_the_loop_lacks_phase() {
                 q_weight: q_weight.is_none(),
                 eta1: true,
                 hold_lead,
+                model_xi1: false,
             },
             true,
             true,
@@ -403,4 +404,51 @@ fn the_chooser_leads_the_hold_only_where_the_loop_lacks_phase() {
             "{e}"
         );
     }
+}
+
+/// The model rule's ξ1, where the file leaves it out: the chooser's own design
+/// keeps its aim and gets [`CHOSEN_MODEL_XI1`]; a faster one set by hand, below
+/// the aim, the tighter [`CHOSEN_MODEL_XI1_LIGHT`]; without an inner loop the
+/// first; a ξ1 the file sets is kept.
+#[test]
+fn the_model_rule_s_threshold_is_tighter_where_the_loop_lacks_damping() {
+    use super::{CHOSEN_MODEL_XI1, CHOSEN_MODEL_XI1_LIGHT};
+    let (graph, vehicle) = m300_like_pair();
+    let xi1_for = |q_weight: Option<f64>, model_xi1: bool, vehicle: Option<&LoopModel>| {
+        let gains = choose_gains(
+            FormationGains {
+                q_weight: q_weight.unwrap_or(16.0),
+                xi1: 0.3,
+                ..Default::default()
+            },
+            &graph,
+            vehicle,
+            GainChoice {
+                q_weight: q_weight.is_none(),
+                eta1: true,
+                model_xi1,
+                ..Default::default()
+            },
+            true,
+            true,
+            None,
+        )
+        .unwrap();
+        let damping =
+            vehicle.and_then(|v| v.min_damping(&FormationDesign::new(gains, &graph).unwrap()));
+        (gains.xi1, damping)
+    };
+    let (xi1, damping) = xi1_for(None, true, Some(&vehicle));
+    assert!(
+        damping.unwrap() >= CHOSEN_DAMPING && xi1 == CHOSEN_MODEL_XI1,
+        "{damping:?} {xi1}"
+    );
+    let (xi1, damping) = xi1_for(Some(12.0), true, Some(&vehicle));
+    assert!(
+        damping.unwrap() < CHOSEN_DAMPING && xi1 == CHOSEN_MODEL_XI1_LIGHT,
+        "{damping:?} {xi1}"
+    );
+    assert_eq!(xi1_for(Some(12.0), true, None).0, CHOSEN_MODEL_XI1);
+    assert_eq!(xi1_for(Some(12.0), false, Some(&vehicle)).0, 0.3);
+    assert_eq!(xi1_for(None, false, Some(&vehicle)).0, 0.3);
 }

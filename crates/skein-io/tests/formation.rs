@@ -310,7 +310,7 @@ fn a_lead_the_trigger_cannot_use_is_reported() {
 /// of periodic; measured 4.3, 4.6 and 3.9), each at no more than 1.1× the
 /// periodic law's steady-state error (measured 0.89×, 0.78× and 0.96×;
 /// docs/control.md). The rule's floor and dwell default to its own when the file
-/// gives none.
+/// gives none, and its ξ1 is chosen with the design.
 #[test]
 fn the_model_rule_saves_95_percent_of_the_messages_at_the_periodic_error() {
     for (file, most_per_s) in [
@@ -330,6 +330,10 @@ fn the_model_rule_saves_95_percent_of_the_messages_at_the_periodic_error() {
                 skein_formation::trigger::DEFAULT_MODEL_FLOOR,
                 skein_formation::trigger::DEFAULT_MODEL_MIN_DWELL_S
             )
+        );
+        assert!(
+            base.controller.formation.choose.model_xi1,
+            "{file}: ξ1 chosen"
         );
         let model = run(base.clone());
         assert_eq!(model.status, Outcome::Completed, "{file}");

@@ -109,7 +109,11 @@ named!(
         FlownTrigger::Own
     ]
 );
-named!(ChosenGain, "gain", [ChosenGain::QWeight, ChosenGain::Eta1]);
+named!(
+    ChosenGain,
+    "gain",
+    [ChosenGain::QWeight, ChosenGain::Eta1, ChosenGain::Xi1]
+);
 
 impl std::fmt::Display for FlownTrigger {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -123,6 +127,8 @@ impl std::fmt::Display for FlownTrigger {
 pub enum ChosenGain {
     QWeight,
     Eta1,
+    /// The model-based rule's relative threshold.
+    Xi1,
 }
 
 impl ChosenGain {
@@ -130,6 +136,7 @@ impl ChosenGain {
         match self {
             ChosenGain::QWeight => "q_weight",
             ChosenGain::Eta1 => "eta1",
+            ChosenGain::Xi1 => "xi1",
         }
     }
 
@@ -138,6 +145,7 @@ impl ChosenGain {
         [
             (ChosenGain::QWeight, choice.q_weight),
             (ChosenGain::Eta1, choice.eta1),
+            (ChosenGain::Xi1, choice.model_xi1),
         ]
         .into_iter()
         .filter_map(|(gain, chosen)| chosen.then_some(gain))
@@ -248,12 +256,18 @@ mod tests {
 
     #[test]
     fn chosen_gains_are_named_as_the_design_names_them() {
-        for (q_weight, eta1) in [(false, false), (true, false), (false, true), (true, true)] {
+        for (q_weight, eta1, model_xi1) in [
+            (false, false, false),
+            (true, false, true),
+            (false, true, false),
+            (true, true, true),
+        ] {
             // The lead is not a gain of the loop: never named.
             let choice = skein_formation::design::GainChoice {
                 q_weight,
                 eta1,
                 hold_lead: true,
+                model_xi1,
             };
             let names: Vec<&str> = ChosenGain::of(choice).iter().map(|g| g.name()).collect();
             assert_eq!(names, choice.names());

@@ -465,7 +465,8 @@ mod tests {
 
     /// `self-model` against a file written for the rules on z: the model rule's
     /// own floor where the file leaves the floor out (as the parser and Python's
-    /// `compare` resolve it), the file's where it sets one, and back; the dwell too.
+    /// `compare` resolve it), the file's where it sets one, and back; the dwell and
+    /// the model rule's chosen ξ1 too.
     #[test]
     fn each_rule_gets_its_own_floor_and_dwell_unless_the_file_sets_them() {
         use skein_formation::trigger::{
@@ -498,5 +499,16 @@ mod tests {
         let set = skein_io::parse_scenario(&set, &path).unwrap();
         let set_model = CompareController::SelfModel.apply(&set);
         assert_eq!((floor(&set_model), dwell(&set_model)), (0.02, 0.03));
+        // ξ1: the file's (0.2) kept; left out, the model rule's chosen with the
+        // design, and the paper's default again for the rules on z.
+        let chosen = |s: &Scenario| s.controller.formation.choose.model_xi1;
+        assert!(!chosen(&model));
+        let open = skein_io::parse_scenario(&text.replace("xi1 = 0.2\n", ""), &path).unwrap();
+        assert!(!chosen(&open));
+        let open_model = CompareController::SelfModel.apply(&open);
+        assert!(chosen(&open_model));
+        assert!(!chosen(
+            &CompareController::SelfPredictive.apply(&open_model)
+        ));
     }
 }

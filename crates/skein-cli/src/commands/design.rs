@@ -59,6 +59,7 @@ pub fn design_json(scenario: &Scenario) -> Result<serde_json::Value, ScenarioErr
         "q_weight": d.gains.q_weight,
         "chosen_gains": chosen,
         "hold_lead": d.gains.hold_lead,
+        "xi1": d.gains.xi1,
         "trigger_min_dwell_s": f.flown_trigger(&d).min_dwell_s,
         "observer_input": f.observer_input.name(),
         "eta1_min": d.eta1_min,

@@ -424,14 +424,18 @@ fn build_controller(
     // it moves z; its own loop is closed every step, so its dwell can be longer).
     f.trigger_floor_given = c.trigger_floor.is_some();
     f.trigger_dwell_given = c.min_dwell_s.is_some();
-    let mode = f.trigger.mode;
-    f.fly_trigger(mode);
+    f.xi1_given = c.xi1.is_some();
     f.choose = GainChoice {
         q_weight: c.q_weight.is_none(),
         eta1: c.eta1.is_none(),
         hold_lead: c.hold_lead.is_none()
             && f.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
+        model_xi1: false,
     };
+    // The rule's own floor, dwell and (the model rule's) ξ1 where the file
+    // leaves them out.
+    let mode = f.trigger.mode;
+    f.fly_trigger(mode);
     let g = &mut controller.pid;
     for (slot, value) in [
         (

@@ -199,12 +199,18 @@ pub struct FormationSpec {
     /// The scenario set `trigger.min_dwell_s` itself: kept whatever rule is
     /// flown; else each rule's own default dwell.
     pub trigger_dwell_given: bool,
+    /// The scenario set `xi1` itself: kept whatever rule is flown; else the
+    /// model rule's is chosen from the design (`choose.model_xi1`).
+    pub xi1_given: bool,
 }
 
 impl FormationSpec {
     /// Flies `mode`: where the scenario left the floor or the dwell to the rule,
     /// they become `mode`'s defaults ([`TriggerMode::default_floor`],
-    /// [`TriggerMode::default_min_dwell_s`]), as the file parser resolves them.
+    /// [`TriggerMode::default_min_dwell_s`]), and where it left ξ1 out, the
+    /// model rule's is chosen with the design
+    /// ([`skein_formation::design::CHOSEN_MODEL_XI1`]), as the file parser
+    /// resolves them.
     pub fn fly_trigger(&mut self, mode: skein_formation::TriggerMode) {
         self.trigger.mode = mode;
         if !self.trigger_floor_given {
@@ -213,6 +219,9 @@ impl FormationSpec {
         if !self.trigger_dwell_given {
             self.trigger.min_dwell_s = mode.default_min_dwell_s();
         }
+        let model = mode
+            == skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Model);
+        self.choose.model_xi1 = model && !self.xi1_given;
     }
 
     /// The triggering the agents fly with `design`: where the scenario left the
@@ -277,6 +286,7 @@ impl Default for FormationSpec {
             choose: GainChoice::default(),
             trigger_floor_given: false,
             trigger_dwell_given: false,
+            xi1_given: false,
         }
     }
 }
