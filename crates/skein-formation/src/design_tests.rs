@@ -328,6 +328,27 @@ fn with_the_realised_input_the_observer_separates() {
     }
 }
 
+/// The chooser on `base` with η1 chosen and q chosen where `q_weight` is None
+/// (else set to it), the rest of `choice` as given; fast designs allowed.
+fn choose_with_q(
+    graph: &Graph,
+    vehicle: Option<&LoopModel>,
+    q_weight: Option<f64>,
+    base: FormationGains,
+    choice: GainChoice,
+) -> FormationGains {
+    let base = FormationGains {
+        q_weight: q_weight.unwrap_or(16.0),
+        ..base
+    };
+    let choice = GainChoice {
+        q_weight: q_weight.is_none(),
+        eta1: true,
+        ..choice
+    };
+    choose_gains(base, graph, vehicle, choice, true, true, None).unwrap()
+}
+
 /// The predictive trigger's lead is chosen only where the design, chosen or set,
 /// is damped less than the chooser's aim on the vehicle; a lead the file sets is
 /// kept; one outside 0–1 is refused naming the field.
@@ -335,25 +356,19 @@ fn with_the_realised_input_the_observer_separates() {
 fn the_chooser_leads_the_hold_only_where_the_loop_lacks_phase() {
     let (graph, vehicle) = m300_like_pair();
     let lead_for = |q_weight: Option<f64>, hold_lead: bool| {
-        let gains = choose_gains(
+        let gains = choose_with_q(
+            &graph,
+            Some(&vehicle),
+            q_weight,
             FormationGains {
-                q_weight: q_weight.unwrap_or(16.0),
                 hold_lead: 0.3,
                 ..Default::default()
             },
-            &graph,
-            Some(&vehicle),
             GainChoice {
-                q_weight: q_weight.is_none(),
-                eta1: true,
                 hold_lead,
-                model_xi1: false,
+                ..Default::default()
             },
-            true,
-            true,
-            None,
-        )
-        .unwrap();
+        );
         let design = FormationDesign::new(gains, &graph).unwrap();
         (gains.hold_lead, vehicle.min_damping(&design).unwrap())
     };
@@ -415,25 +430,19 @@ fn the_model_rule_s_threshold_is_tighter_where_the_loop_lacks_damping() {
     use super::{CHOSEN_MODEL_XI1, CHOSEN_MODEL_XI1_LIGHT};
     let (graph, vehicle) = m300_like_pair();
     let xi1_for = |q_weight: Option<f64>, model_xi1: bool, vehicle: Option<&LoopModel>| {
-        let gains = choose_gains(
+        let gains = choose_with_q(
+            &graph,
+            vehicle,
+            q_weight,
             FormationGains {
-                q_weight: q_weight.unwrap_or(16.0),
                 xi1: 0.3,
                 ..Default::default()
             },
-            &graph,
-            vehicle,
             GainChoice {
-                q_weight: q_weight.is_none(),
-                eta1: true,
                 model_xi1,
                 ..Default::default()
             },
-            true,
-            true,
-            None,
-        )
-        .unwrap();
+        );
         let damping =
             vehicle.and_then(|v| v.min_damping(&FormationDesign::new(gains, &graph).unwrap()));
         (gains.xi1, damping)

@@ -82,12 +82,15 @@ fn hover_pair_meets_the_paper_and_saves_messages() {
     }
 }
 
+/// Light turbulence with the file's 6 rad/s disturbance observer: 0.023 m
+/// steady-state max, 0.0098 m rms on its seed (docs/control.md; 0.034 and
+/// 0.015 m at the calm files' 4 rad/s); the bounds within 3× of those.
 #[test]
-fn hover_pair_in_light_turbulence_stays_near_the_physical_limit() {
+fn hover_pair_in_light_turbulence_holds_the_claim() {
     let s = run(load("pair-hover-light.toml"));
     assert_eq!(s.status, Outcome::Completed);
-    assert!(ss_max(&s) <= 0.08, "max {}", ss_max(&s));
-    assert!(ss_rms(&s) <= 0.035, "rms {}", ss_rms(&s));
+    assert!(ss_max(&s) <= 0.05, "max {}", ss_max(&s));
+    assert!(ss_rms(&s) <= 0.025, "rms {}", ss_rms(&s));
 }
 
 #[test]
