@@ -307,6 +307,50 @@ fn a_lead_the_trigger_cannot_use_is_reported() {
     assert!(warned(&periodic));
 }
 
+/// The model rule flown beyond what its defaults hold warns, naming the field:
+/// a 0.1 s dwell on the commanded ring of five (22.7 rad/s fastest mode: 2.3
+/// rad, where it lost its formation) and ξ1 = 0.4 on the M300's ring of ten
+/// (the chooser's design at the damping floor, 0.100); left out, neither warns.
+#[test]
+fn the_model_rule_beyond_its_measured_bounds_warns_naming_the_field() {
+    let warnings = |file: &str, edits: &[(&str, &str)]| -> Vec<String> {
+        let path = scenarios_dir().join(file);
+        let mut text = std::fs::read_to_string(&path).unwrap();
+        text = text.replace(
+            "self_trigger_rule = \"predictive\"",
+            "self_trigger_rule = \"model\"",
+        );
+        for (from, to) in edits {
+            assert!(text.contains(from), "{file}: {from}");
+            text = text.replace(from, to);
+        }
+        let s = parse_scenario(&text, &path).unwrap();
+        Simulation::new(s).unwrap().warnings().to_vec()
+    };
+    let about = |w: &[String], key: &str| w.iter().any(|w| w.contains(key));
+    let ring5 = warnings(
+        "ring5-hover-self.toml",
+        &[("xi1 = 0.2", "xi1 = 0.2\nmin_dwell_s = 0.1")],
+    );
+    assert!(
+        about(&ring5, "controller.min_dwell_s = 0.1 spans 2.27 rad"),
+        "{ring5:?}"
+    );
+    let ring5 = warnings("ring5-hover-self.toml", &[]);
+    assert!(!about(&ring5, "controller.min_dwell_s"), "{ring5:?}");
+    let m300 = [
+        ("preset = \"iris\"", "preset = \"m300\""),
+        ("xi1 = 0.2", "xi1 = 0.4"),
+    ];
+    let ring10 = warnings("ring10-hover-self.toml", &m300);
+    assert!(
+        about(&ring10, "controller.xi1 = 0.4 with the model rule"),
+        "{ring10:?}"
+    );
+    let ring10 = warnings("ring10-hover-self.toml", &[m300[0], ("xi1 = 0.2\n", "")]);
+    assert!(!about(&ring10, "controller.xi1"), "{ring10:?}");
+}
+
 /// Issue 30's saving with the model-based rule, on the shipped files' own seeds,
 /// against periodic 100 Hz: the hover, the tracking pair (whose 60 s include the
 /// take-off) and the ring of five each at most 5 messages per UAV per second (5 %

@@ -272,6 +272,7 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
     if margins.settles_after(scenario.sim.settle_s).is_some() {
         warnings.push(margins.settling_message(scenario, design));
     }
+    warnings.extend(margins.model_trigger_warnings(scenario, design));
     let trigger = scenario.controller.formation.trigger.mode;
     let predictive =
         skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Predictive);

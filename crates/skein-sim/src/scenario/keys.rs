@@ -38,6 +38,7 @@ pub const CONTROLLER_Q_WEIGHT: &str = "controller.q_weight";
 pub const CONTROLLER_TRIGGER_FLOOR: &str = "controller.trigger_floor";
 pub const CONTROLLER_VEL_I_XY_PER_S2: &str = "controller.vel_i_xy_per_s2";
 pub const CONTROLLER_VEL_I_Z_PER_S2: &str = "controller.vel_i_z_per_s2";
+pub const CONTROLLER_XI1: &str = "controller.xi1";
 pub const CONTROLLER_VEL_P_XY_PER_S: &str = "controller.vel_p_xy_per_s";
 pub const CONTROLLER_VEL_P_Z_PER_S: &str = "controller.vel_p_z_per_s";
 
@@ -88,7 +89,7 @@ pub const UAV_LEADER_GAIN: &str = "uav.leader_gain";
 pub const VEHICLE_PRESET: &str = "vehicle.preset";
 
 /// Every key above.
-pub const ALL: [&str; 62] = [
+pub const ALL: [&str; 63] = [
     ATTACK_DETECTION_MARGIN_S,
     ATTACK_DETECTION_MISSES,
     ATTACK_LINKS,
@@ -117,6 +118,7 @@ pub const ALL: [&str; 62] = [
     CONTROLLER_TRIGGER_FLOOR,
     CONTROLLER_VEL_I_XY_PER_S2,
     CONTROLLER_VEL_I_Z_PER_S2,
+    CONTROLLER_XI1,
     CONTROLLER_VEL_P_XY_PER_S,
     CONTROLLER_VEL_P_Z_PER_S,
     DISTURBANCE_ACCEL_NOISE_CORRELATION_S,

@@ -136,6 +136,50 @@ impl DesignMargins {
         )
     }
 
+    /// The model rule flown beyond what its defaults were measured to hold, with
+    /// the field named: a dwell the file sets that spans more than
+    /// [`skein_formation::trigger::MODEL_DWELL_PHASE_RAD`] of the consensus
+    /// loop's fastest mode, or a ξ1 the file sets above
+    /// [`skein_formation::design::CHOSEN_MODEL_XI1_LIGHT`] on a whole loop damped
+    /// less than the chooser's aim (docs/control.md, "The dwell from the design").
+    pub fn model_trigger_warnings(
+        &self,
+        scenario: &Scenario,
+        design: &FormationDesign,
+    ) -> Vec<String> {
+        use skein_formation::design::{CHOSEN_DAMPING, CHOSEN_MODEL_XI1_LIGHT};
+        use skein_formation::trigger::{model_min_dwell_s, MODEL_DWELL_PHASE_RAD};
+        let f = &scenario.controller.formation;
+        let model =
+            skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Model);
+        let mut warnings = Vec::new();
+        if f.trigger.mode != model {
+            return warnings;
+        }
+        let dwell = f.trigger.min_dwell_s;
+        if let Some(w) = self.consensus_fastest_mode_radps {
+            if f.trigger_dwell_given && dwell * w > MODEL_DWELL_PHASE_RAD {
+                warnings.push(format!(
+                    "{} = {dwell} spans {:.2} rad of the consensus loop's fastest mode ({w:.2} rad/s), beyond the model rule's {MODEL_DWELL_PHASE_RAD} (a ring of five lost its formation at 2.3 rad); left out it would be {:.3} s (docs/control.md)",
+                    super::keys::CONTROLLER_MIN_DWELL_S,
+                    dwell * w,
+                    model_min_dwell_s(Some(w)),
+                ));
+            }
+        }
+        let damping = self.min_damping_full_loop.filter(|_| self.applies);
+        if let Some(z) = damping.filter(|z| *z < CHOSEN_DAMPING) {
+            if f.xi1_given && design.gains.xi1 > CHOSEN_MODEL_XI1_LIGHT {
+                warnings.push(format!(
+                    "{} = {} with the model rule on a whole loop damped {z:.3}, below the chooser's aim {CHOSEN_DAMPING}: data that wrong settles such a loop late (the M300's ring of ten: 0.059 m at 0.4, 0.034 m at {CHOSEN_MODEL_XI1_LIGHT}); left out it would be {CHOSEN_MODEL_XI1_LIGHT} (docs/control.md)",
+                    super::keys::CONTROLLER_XI1,
+                    design.gains.xi1,
+                ));
+            }
+        }
+        warnings
+    }
+
     /// The separation ratio as the summary reports it: only where the plant has
     /// the inner loop.
     pub fn plant_separation_ratio(&self) -> Option<f64> {
