@@ -110,9 +110,10 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
     // neighbour out make a UAV hold its position until it hears it again.
     let ring = run(load("ring5-bursty-30.toml"));
     assert_eq!(ring.status, Outcome::Completed);
-    // docs/faults.md: 0.038 m steady-state max (the bound is within 3× of it).
+    // docs/faults.md: 0.017 m steady-state max on the file's seed, 0.029 m the
+    // worst of 20 seeds (the bound is within 3× of the first).
     let ring_max = ss_max(&ring);
-    assert!(ring_max < 0.1, "ring {ring_max}");
+    assert!(ring_max < 0.05, "ring {ring_max}");
 }
 
 /// Seed 16 of the bursty pair threw UAV 2 past 90° in its take-off (t = 5.2 s)
@@ -124,6 +125,9 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
 fn the_bursty_pair_keeps_its_attitude_on_the_seed_that_flipped() {
     let mut s = load("pair-bursty-30.toml");
     s.seed = 16;
+    // The file as it flipped: the default neighbour timeout, before the file
+    // shortened it.
+    s.attack.neighbour_timeout_s = 1.0;
     let pair = run(s);
     assert_eq!(pair.status, Outcome::Completed, "{:?}", pair.status_detail);
     assert!(ss_max(&pair) < 0.05, "{}", ss_max(&pair));
