@@ -74,7 +74,13 @@ impl LinkArgs {
             if !(h.is_finite() && h > 0.0) {
                 bail!("--heartbeat-ms must be a positive number of milliseconds, got {h}");
             }
-            let t = &mut sc.controller.formation.trigger;
+            let f = &mut sc.controller.formation;
+            let t = &mut f.trigger;
+            if !f.trigger_dwell_given {
+                // A dwell left to the rule (the model rule's 0.1 s at most)
+                // gives way to the heartbeat; one the file sets does not.
+                t.min_dwell_s = t.min_dwell_s.min(h * 1e-3);
+            }
             t.max_interval_s = t.max_interval_s.min(h * 1e-3).max(t.min_dwell_s);
         }
         if let Some(m) = misses {
@@ -118,6 +124,32 @@ mod tests {
             "/../../scenarios/ring5-hover-self.toml"
         );
         skein_io::load_scenario(std::path::Path::new(p)).unwrap()
+    }
+
+    /// The model rule's dwell, left to it, gives way to the lossy heartbeat (it
+    /// would otherwise hold the heartbeat at 0.1 s); a dwell the file sets is kept.
+    #[test]
+    fn the_lossy_heartbeat_shortens_a_dwell_left_to_the_rule() {
+        let p = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/pair-hover-model.toml"
+        );
+        let text = std::fs::read_to_string(p).unwrap();
+        let path = std::path::Path::new(p);
+        let mut sc = skein_io::parse_scenario(&text, path).unwrap();
+        LinkArgs::default()
+            .apply(&mut sc, LinkProfile::Lossy)
+            .unwrap();
+        let t = sc.controller.formation.trigger;
+        assert!((t.max_interval_s - 0.035).abs() < 1e-12, "{t:?}");
+        assert!((t.min_dwell_s - 0.035).abs() < 1e-12, "{t:?}");
+        let set = text.replace("clip_ratio = 2.0", "clip_ratio = 2.0\nmin_dwell_s = 0.05");
+        let mut sc = skein_io::parse_scenario(&set, path).unwrap();
+        LinkArgs::default()
+            .apply(&mut sc, LinkProfile::Lossy)
+            .unwrap();
+        let t = sc.controller.formation.trigger;
+        assert_eq!((t.min_dwell_s, t.max_interval_s), (0.05, 0.05));
     }
 
     #[test]

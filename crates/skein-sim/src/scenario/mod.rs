@@ -227,7 +227,9 @@ impl FormationSpec {
     /// The triggering the agents fly with `design`: where the scenario left the
     /// model rule's dwell to it, the dwell spans at most
     /// [`skein_formation::trigger::MODEL_DWELL_PHASE_RAD`] of the design's
-    /// fastest consensus mode ([`skein_formation::trigger::model_min_dwell_s`]).
+    /// fastest consensus mode ([`skein_formation::trigger::model_min_dwell_s`]),
+    /// and no more than the dwell it resolved to (which a runtime heartbeat may
+    /// have shortened).
     pub fn flown_trigger(&self, design: &FormationDesign) -> TriggerConfig {
         let mut t = self.trigger;
         if !self.trigger_dwell_given
@@ -236,7 +238,11 @@ impl FormationSpec {
                     skein_formation::SelfTriggerRule::Model,
                 )
         {
-            t.min_dwell_s = skein_formation::trigger::model_min_dwell_s(design.fastest_mode_radps);
+            t.min_dwell_s = t
+                .min_dwell_s
+                .min(skein_formation::trigger::model_min_dwell_s(
+                    design.fastest_mode_radps,
+                ));
         }
         t
     }
