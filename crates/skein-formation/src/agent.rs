@@ -468,7 +468,7 @@ impl FormationAgent {
         }
         // All UAVs re-trigger when communication returns (after the dwell time).
         self.return_pending |= was_denied;
-        if self.cfg.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Model) {
+        if self.cfg.trigger.mode.is_model() {
             return self.step_model(t_s, &est, z, leader, shape);
         }
         let triggered = self.is_trigger_instant(t_s, &z);

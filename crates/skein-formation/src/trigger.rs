@@ -56,6 +56,12 @@ impl TriggerMode {
 pub const DEFAULT_FLOOR: f64 = 0.015;
 
 impl TriggerMode {
+    /// Whether this is the model-based self-trigger, whose defaults (floor,
+    /// dwell, ξ1) and control step are its own.
+    pub fn is_model(&self) -> bool {
+        matches!(self, TriggerMode::SelfTriggered(SelfTriggerRule::Model))
+    }
+
     /// This rule's floor when a scenario gives none: [`DEFAULT_MODEL_FLOOR`] for
     /// the model-based rule, whose threshold is on the own broadcast error, else
     /// [`DEFAULT_FLOOR`].

@@ -150,10 +150,8 @@ impl DesignMargins {
         use skein_formation::design::{CHOSEN_DAMPING, CHOSEN_MODEL_XI1_LIGHT};
         use skein_formation::trigger::{model_min_dwell_s, MODEL_DWELL_PHASE_RAD};
         let f = &scenario.controller.formation;
-        let model =
-            skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Model);
         let mut warnings = Vec::new();
-        if f.trigger.mode != model {
+        if !f.trigger.mode.is_model() {
             return warnings;
         }
         let dwell = f.trigger.min_dwell_s;

@@ -219,9 +219,7 @@ impl FormationSpec {
         if !self.trigger_dwell_given {
             self.trigger.min_dwell_s = mode.default_min_dwell_s();
         }
-        let model = mode
-            == skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Model);
-        self.choose.model_xi1 = model && !self.xi1_given;
+        self.choose.model_xi1 = mode.is_model() && !self.xi1_given;
     }
 
     /// The triggering the agents fly with `design`: where the scenario left the
@@ -232,12 +230,7 @@ impl FormationSpec {
     /// have shortened).
     pub fn flown_trigger(&self, design: &FormationDesign) -> TriggerConfig {
         let mut t = self.trigger;
-        if !self.trigger_dwell_given
-            && t.mode
-                == skein_formation::TriggerMode::SelfTriggered(
-                    skein_formation::SelfTriggerRule::Model,
-                )
-        {
+        if !self.trigger_dwell_given && t.mode.is_model() {
             t.min_dwell_s = t
                 .min_dwell_s
                 .min(skein_formation::trigger::model_min_dwell_s(
