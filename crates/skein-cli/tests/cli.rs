@@ -172,11 +172,14 @@ fn ctrl_c_ends_the_run_with_a_summary() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// An attitude loop far faster than the motors can follow does not settle its
+/// step: refused naming the field, before anything is written. (It went unstable
+/// in flight and ended `attitude_limit`; with the rate shaping it would limit-cycle
+/// and complete 0.96 m off its slot.)
 #[test]
-fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
+fn an_unstable_attitude_design_is_refused_naming_the_field() {
     let dir = temp_dir("unstable");
     let file = dir.join("unstable.toml");
-    // An attitude loop far faster than the motors can follow goes unstable.
     let text = std::fs::read_to_string(scenario("hover-yaw.toml"))
         .unwrap()
         .replace(
@@ -186,24 +189,14 @@ fn an_unstable_vehicle_ends_with_a_status_not_a_panic() {
         .replace("start_m = [0.0, 0.0, 0.0]", "start_m = [0.0, 0.0, 10.0]");
     std::fs::write(&file, text).unwrap();
     let out = run_to(&dir.join("out"), &file, &[]);
-    assert_eq!(
-        out.status.code(),
-        Some(1),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary = read_json(&dir.join("out/summary.json"));
-    let status = summary["status"].as_str().unwrap();
+    assert_ne!(out.status.code(), Some(0));
+    let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        ["attitude_limit", "diverged", "collision"].contains(&status),
-        "{status}"
+        stderr.contains("vehicle.attitude_natural_freq_radps")
+            && stderr.contains("does not settle"),
+        "{stderr}"
     );
-    assert!(summary["status_detail"].as_str().unwrap().contains("UAV 1"));
-    assert!(summary["simulated_s"].as_f64().unwrap() < 20.0);
-    assert!(summary["uavs"][0]["roll_pitch_settle_s"].is_null());
-    // The trajectory up to the end is kept and ends on a whole row.
-    let csv = std::fs::read_to_string(dir.join("out/trajectory.csv")).unwrap();
-    assert!(csv.lines().count() > 10 && csv.ends_with('\n'));
+    assert!(!dir.join("out/summary.json").exists());
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

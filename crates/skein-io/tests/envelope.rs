@@ -334,7 +334,10 @@ fn the_light_m300_in_a_cross_wind_gets_through_the_field_with_px4_s_default_mixe
 /// The same on the iris, the paper's own file (its own seed) 20 % lighter: with
 /// airmode on roll and pitch 10 of 20 seeds collided (the collective raised for
 /// the braking torque, 14.5 N against the 4–7 N asked, the vehicle 0.4 m high
-/// and its horizontal authority cut by the descent it then commands).
+/// and its horizontal authority cut by the descent it then commands). Since the
+/// attitude loop's rate shaping this seed gets through with either mixer
+/// (docs/vehicles.md, "Turning no faster than it can stop"), so only the
+/// presets' mixer is asserted here.
 #[test]
 fn the_light_iris_gets_through_the_paper_s_field_with_px4_s_default_mixer() {
     let text = std::fs::read_to_string(common::scenarios_dir().join("pair-field-paper.toml"))
@@ -342,7 +345,6 @@ fn the_light_iris_gets_through_the_paper_s_field_with_px4_s_default_mixer() {
         .replace("mass_scale = 1.05", "mass_scale = 0.8");
     assert!(text.contains("seed = 3") && text.contains("mass_scale = 0.8"));
     assert_gets_through(&text);
-    assert_collides_with_roll_pitch(&text, "iris");
 }
 
 /// The same file with the old mixer (`airmode = "roll-pitch"`) collides.

@@ -68,6 +68,9 @@ struct InnerDesign {
     km: Vector3<f64>,
     mixer: Mixer,
     bandwidth_radps: f64,
+    /// The largest roll and pitch acceleration the rotors can give at any
+    /// collective (rad/s²): below it the rate shaping never binds.
+    max_roll_pitch_accel_radps2: [f64; 2],
 }
 
 impl InnerLoop {
@@ -80,6 +83,7 @@ impl InnerLoop {
             nominal.attitude_damping_ratio,
         );
         let tau = motor_lag_s(nominal);
+        let mixer = Mixer::new(nominal)?;
         let w = Vector3::new(wn, wn, wy);
         // Yaw is slow against the motors (ω_ψ τ ≈ 0.2) and limited by its torque
         // authority, not by the lag: it keeps the plain PD.
@@ -107,7 +111,18 @@ impl InnerLoop {
                         0.0
                     }
                 }),
-                mixer: Mixer::new(nominal)?,
+                max_roll_pitch_accel_radps2: {
+                    let hover_range_n = 0.5
+                        * (4.0 * nominal.thrust_coeff_n_per_radps2)
+                        * (nominal.rotor_speed_max_radps.powi(2)
+                            + nominal.rotor_speed_min_radps.powi(2));
+                    let most = mixer.roll_pitch_authority_nm(hover_range_n);
+                    [
+                        RATE_SHAPING_AUTHORITY_FRACTION * most[0] / inertia[0],
+                        RATE_SHAPING_AUTHORITY_FRACTION * most[1] / inertia[1],
+                    ]
+                },
+                mixer,
                 bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
             }),
         })
@@ -233,10 +248,48 @@ impl InnerLoop {
                 .wrench(rotor_speeds_radps)
                 .torque_body_nm,
         );
-        -self.design.kr.component_mul(&e_r)
-            - self.design.kw.component_mul(body_rates_radps)
-            - self.design.km.component_mul(&delivered)
-            + body_rates_radps.cross(&iw)
+        let (kr, kw) = (&self.design.kr, &self.design.kw);
+        let mut pd = -kr.component_mul(&e_r) - kw.component_mul(body_rates_radps);
+        // Roll and pitch turn towards the setpoint no faster than the torque at
+        // this collective can stop them at it (ArduPilot's square-root shaping):
+        // the PD alone, on a large error at low collective, overshoots the tilt limit.
+        let mut accel_radps2 = None;
+        for axis in 0..2 {
+            let rate_radps = kr[axis] / kw[axis] * e_r[axis];
+            let ceiling = 2.0 * self.design.max_roll_pitch_accel_radps2[axis] * e_r[axis].abs();
+            if rate_radps * rate_radps <= ceiling {
+                continue;
+            }
+            // The angular acceleration the rotors can give along the error's
+            // direction (roll and pitch share the rotors).
+            let most_radps2 = *accel_radps2.get_or_insert_with(|| {
+                let norm = e_r.xy().norm();
+                let (ux, uy) = (e_r.x / norm, e_r.y / norm);
+                let j = &self.design.inertia;
+                let collective_n = self.collective_n(sp, world_from_body);
+                RATE_SHAPING_AUTHORITY_FRACTION
+                    * self
+                        .design
+                        .mixer
+                        .torque_authority_nm(collective_n, [j.x * ux, j.y * uy])
+            });
+            let share = e_r[axis].abs() / e_r.xy().norm();
+            let most_radps = (2.0 * most_radps2 * share * e_r[axis].abs()).sqrt();
+            if rate_radps.abs() > most_radps {
+                let wanted_radps = -most_radps * rate_radps.signum();
+                pd[axis] = kw[axis] * (wanted_radps - body_rates_radps[axis]);
+            }
+        }
+        pd - self.design.km.component_mul(&delivered) + body_rates_radps.cross(&iw)
+    }
+
+    /// The collective thrust the attitude loop commands: the setpoint's thrust on
+    /// the body z axis, at least the least collective.
+    fn collective_n(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>) -> f64 {
+        let body_z = world_from_body * Vector3::z();
+        sp.thrust_world_n
+            .dot(&body_z)
+            .max(MIN_COLLECTIVE_FRACTION * self.design.max_thrust_n)
     }
 
     /// Rotor speed commands for the current attitude, rates and rotor speeds.
@@ -247,11 +300,7 @@ impl InnerLoop {
         body_rates_radps: &Vector3<f64>,
         rotor_speeds_radps: &[f64; 4],
     ) -> MixerOutput {
-        let body_z = world_from_body * Vector3::z();
-        let thrust_n = sp
-            .thrust_world_n
-            .dot(&body_z)
-            .max(MIN_COLLECTIVE_FRACTION * self.design.max_thrust_n);
+        let thrust_n = self.collective_n(sp, world_from_body);
         let torque = self.torque(sp, world_from_body, body_rates_radps, rotor_speeds_radps);
         self.design.mixer.mix(&Wrench {
             thrust_n,
@@ -269,6 +318,11 @@ impl InnerLoop {
 /// turn back: the shipped `pair-bursty-30` flipped on seed 16 of 20. With the floor
 /// every rotor keeps some range for the torque (docs/vehicles.md).
 pub const MIN_COLLECTIVE_FRACTION: f64 = 0.12;
+
+/// The share of the roll or pitch torque the rotors have at the commanded
+/// collective that the attitude loop counts on to stop a rotation at its setpoint
+/// (the rest covers the motor lag and the torque the rate damping takes).
+pub const RATE_SHAPING_AUTHORITY_FRACTION: f64 = 0.3;
 
 /// Where the design puts the third closed-loop pole, in units of the motor's own
 /// pole 1/τ: 4 drives the torque loop four times faster than the bare motors (a
@@ -489,146 +543,5 @@ pub const ROLL_PITCH_STEP: EulerZyx =
 pub const YAW_STEP: EulerZyx = EulerZyx::new(0.0, 0.0, 1.047_197_551_196_597_6);
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::params::Preset;
-    use skein_math::STANDARD_GRAVITY_MPS2 as G;
-
-    proptest::proptest! {
-        /// The quaternion form of the attitude error is Lee et al.'s matrix form.
-        #[test]
-        fn the_attitude_error_is_lee_s_matrix_form(
-            a in proptest::array::uniform4(-1.0f64..1.0),
-            b in proptest::array::uniform4(-1.0f64..1.0),
-        ) {
-            let quat = |c: [f64; 4]| {
-                let q = nalgebra::Quaternion::new(c[0], c[1], c[2], c[3]);
-                proptest::prop_assume!(q.norm() > 0.1);
-                Ok(UnitQuaternion::from_quaternion(q))
-            };
-            let (qd, q) = (quat(a)?, quat(b)?);
-            let (rd, r) = (qd.to_rotation_matrix(), q.to_rotation_matrix());
-            let (rd, r) = (rd.matrix(), r.matrix());
-            let reference: Vector3<f64> =
-                skein_math::rotation::vee(&(rd.transpose() * r - r.transpose() * rd)) * 0.5;
-            let e = attitude_error(&qd, &q);
-            proptest::prop_assert!((e - reference).norm() < 1e-14, "{e} against {reference}");
-        }
-    }
-
-    #[test]
-    fn hover_command_gives_level_attitude_and_weight() {
-        let p = Preset::Iris.params();
-        let inner = InnerLoop::new(&p, G).unwrap();
-        let sp = inner.setpoint(&Vector3::zeros(), 0.4, &Vector3::zeros());
-        let e = EulerZyx::from_quaternion(&sp.world_from_body);
-        assert!(e.roll_rad.abs() < 1e-12 && e.pitch_rad.abs() < 1e-12);
-        assert!((e.yaw_rad - 0.4).abs() < 1e-12);
-        assert!((sp.thrust_world_n.z - p.mass_kg * G).abs() < 1e-9);
-    }
-
-    #[test]
-    fn desired_attitude_keeps_the_commanded_yaw_when_tilted() {
-        for (fx, fy, yaw) in [(3.0, -2.0, 0.7), (-4.0, 1.0, -2.5), (0.0, 5.0, 3.0)] {
-            let q = attitude_from_thrust(&Vector3::new(fx, fy, 12.0), yaw);
-            let e = EulerZyx::from_quaternion(&q);
-            assert!(
-                wrap_angle_rad(e.yaw_rad - yaw).abs() < 1e-12,
-                "{e:?} vs {yaw}"
-            );
-            let z = q * Vector3::z();
-            assert!((z - Vector3::new(fx, fy, 12.0).normalize()).norm() < 1e-12);
-        }
-    }
-
-    /// A UAV thrown past 90° from its setpoint keeps the least collective and
-    /// with it torque to turn back, with PX4's default mixer on every preset
-    /// (the projected thrust alone would be zero, and the torque with it).
-    #[test]
-    fn a_uav_thrown_past_90_degrees_keeps_torque_to_turn_back() {
-        for preset in Preset::ALL {
-            let p = preset.params();
-            assert_eq!(p.airmode, crate::params::Airmode::Off);
-            let inner = InnerLoop::new(&p, G).unwrap();
-            let sp = inner.setpoint(&Vector3::zeros(), 0.0, &Vector3::zeros());
-            let rolled = UnitQuaternion::from_euler_angles(2.2, 0.0, 0.0);
-            let hover = (p.mass_kg * G / (4.0 * p.thrust_coeff_n_per_radps2)).sqrt();
-            let out = inner.rotor_commands(&sp, &rolled, &Vector3::zeros(), &[hover; 4]);
-            let w = inner
-                .mixer()
-                .allocation()
-                .wrench(&out.rotor_speed_cmd_radps);
-            let floor = MIN_COLLECTIVE_FRACTION * inner.design.max_thrust_n;
-            assert!(w.thrust_n >= floor * (1.0 - 1e-9), "{preset:?}: {w:?}");
-            assert!(
-                w.torque_body_nm[0] < -0.05 * floor * p.arm_length_m,
-                "{preset:?}: no torque back towards level: {w:?}"
-            );
-        }
-    }
-
-    #[test]
-    fn tilt_limit_is_respected() {
-        let p = Preset::Iris.params();
-        let inner = InnerLoop::new(&p, G).unwrap();
-        let sp = inner.setpoint(&Vector3::new(50.0, 0.0, 0.0), 0.0, &Vector3::zeros());
-        let tilt = sp
-            .thrust_world_n
-            .xy()
-            .norm()
-            .atan2(sp.thrust_world_n.z)
-            .to_degrees();
-        assert!(tilt <= p.max_tilt_deg + 1e-9, "{tilt}");
-    }
-
-    #[test]
-    fn roll_and_pitch_steps_settle_within_3_s_on_both_presets() {
-        for preset in Preset::ALL {
-            let p = preset.params();
-            let r = attitude_step_response(&p, &p, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
-            let t = r.settle_s.expect("settles");
-            assert!(
-                t > 0.05 && t < 3.0,
-                "{}: roll/pitch settle {t} s",
-                preset.name()
-            );
-            assert!(
-                r.roll_overshoot < 0.15,
-                "{}: overshoot {}",
-                preset.name(),
-                r.roll_overshoot
-            );
-            // Still within the claim with the model errors of the example scenario.
-            let mut truth = p.clone();
-            truth.mass_kg *= 1.1;
-            truth.ixx_kg_m2 *= 1.2;
-            truth.iyy_kg_m2 *= 1.2;
-            let r = attitude_step_response(&p, &truth, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
-            assert!(
-                r.settle_s.expect("settles") < 3.0,
-                "{}: mismatched roll/pitch settle {:?} s",
-                preset.name(),
-                r.settle_s
-            );
-        }
-    }
-
-    #[test]
-    fn an_unstable_attitude_loop_never_settles() {
-        let mut p = Preset::Iris.params();
-        p.attitude_natural_freq_radps = 300.0;
-        p.attitude_damping_ratio = 0.05;
-        let r = attitude_step_response(&p, &p, G, ROLL_PITCH_STEP, 1000, 500).unwrap();
-        assert_eq!(r.settle_s, None);
-    }
-
-    #[test]
-    fn yaw_step_converges_within_2_s_on_both_presets() {
-        for preset in Preset::ALL {
-            let p = preset.params();
-            let r = attitude_step_response(&p, &p, G, YAW_STEP, 1000, 500).unwrap();
-            let t = r.settle_s.expect("settles");
-            assert!(t > 0.05 && t < 2.0, "{}: yaw settle {t} s", preset.name());
-        }
-    }
-}
+#[path = "inner_tests.rs"]
+mod tests;

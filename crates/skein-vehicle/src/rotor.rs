@@ -160,6 +160,32 @@ impl Mixer {
         &self.allocation
     }
 
+    /// The largest roll and pitch torque (N·m) the rotors can give about each axis
+    /// alone, either way, without leaving their speed range around the collective
+    /// `thrust_n` (zero where the collective alone is out of range).
+    pub fn roll_pitch_authority_nm(&self, thrust_n: f64) -> [f64; 2] {
+        [
+            self.torque_authority_nm(thrust_n, [1.0, 0.0]),
+            self.torque_authority_nm(thrust_n, [0.0, 1.0]),
+        ]
+    }
+
+    /// The largest `s` for which the roll and pitch torque `s · direction_nm` (N·m
+    /// per unit `s`), either way, keeps every rotor in its speed range around the
+    /// collective `thrust_n` (zero where the collective alone is out of range).
+    pub fn torque_authority_nm(&self, thrust_n: f64, direction_nm: [f64; 2]) -> f64 {
+        let inv = &self.allocation.inverse;
+        let mut most = f64::INFINITY;
+        for i in 0..4 {
+            let t = inv[(i, 0)] * thrust_n;
+            let c = (inv[(i, 1)] * direction_nm[0] + inv[(i, 2)] * direction_nm[1]).abs();
+            if c > 0.0 {
+                most = most.min((self.w_max - t).min(t - self.w_min) / c);
+            }
+        }
+        most.max(0.0)
+    }
+
     pub fn mix(&self, requested: &Wrench) -> MixerOutput {
         let inv = &self.allocation.inverse;
         let req = requested.to_vector();

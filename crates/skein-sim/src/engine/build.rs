@@ -204,7 +204,7 @@ fn attitude_step_test(
             .find_map(|(k, test)| (*k == key).then_some(*test))
     });
     if let Some(test) = known {
-        return Ok(Some(test));
+        return settled(scenario, test).map(Some);
     }
     let run = |target| {
         attitude_step_response(
@@ -229,7 +229,24 @@ fn attitude_step_test(
         }
         m.push((key, test));
     });
-    Ok(Some(test))
+    settled(scenario, test).map(Some)
+}
+
+/// The step test, or the refusal of an attitude loop that does not settle its
+/// step on the vehicle it flies: in flight its rate shaping would bound the
+/// instability to a limit cycle that completes a run metres off its slot.
+fn settled(scenario: &Scenario, test: AttitudeStepTest) -> Result<AttitudeStepTest, ScenarioError> {
+    if test.roll_pitch_settle_s.is_some() {
+        return Ok(test);
+    }
+    let v = &scenario.vehicle;
+    Err(ScenarioError::new(
+        "vehicle.attitude_natural_freq_radps",
+        format!(
+            "the attitude loop ({} rad/s, damping {}) does not settle the Fig 6 step (roll 20°, pitch −15°) within 6 s on this vehicle: too fast for its motors or too lightly damped",
+            v.attitude_natural_freq_radps, v.attitude_damping_ratio
+        ),
+    ))
 }
 
 /// How many step-test results each thread keeps.
