@@ -347,6 +347,27 @@ fn the_light_iris_gets_through_the_paper_s_field_with_px4_s_default_mixer() {
     assert_gets_through(&text);
 }
 
+/// The paper's field in grid C's wind (docs/avoidance.md): the light iris stalls
+/// behind a column, escapes along it, and the escape's push took it at 2 m/s
+/// into the next column (obstacle[2] at 6.40 s). The escape is held to the
+/// braking curves too: it gets through.
+#[test]
+fn an_escape_along_one_column_does_not_run_into_the_next() {
+    let text = std::fs::read_to_string(common::scenarios_dir().join("pair-field-paper.toml"))
+        .unwrap()
+        .replace("seed = 3\n", "seed = 21\n")
+        .replace("mass_scale = 1.05", "mass_scale = 0.8")
+        .replace("wind_mps = [0.5, 0.0, 0.0]", "wind_mps = [2.0, -2.0, 0.0]")
+        .replace("latency_ms = 2.0", "latency_ms = 20.0");
+    assert!(text.contains("seed = 21") && text.contains("[2.0, -2.0, 0.0]"));
+    assert!(text.contains("latency_ms = 20.0") && text.contains("mass_scale = 0.8"));
+    let s = flown(&text).unwrap();
+    let a = s.avoidance.as_ref().unwrap();
+    assert_eq!(s.status, Outcome::Completed, "{:?}", s.status_detail);
+    assert!(a.stall_events >= 1, "the case is the escape's: {a:?}");
+    assert!(a.reached_goal && a.collisions == 0, "{a:?}");
+}
+
 /// The same file with the old mixer (`airmode = "roll-pitch"`) collides.
 fn assert_collides_with_roll_pitch(text: &str, preset: &str) {
     let line = format!("preset = \"{preset}\"");

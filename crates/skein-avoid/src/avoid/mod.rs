@@ -366,6 +366,12 @@ impl Avoider {
         // The way is the escape: no stall is looked for while on it.
         if cfg.escape && !out.detouring {
             self.escape_stall(t_s, &own.position_m, goal_m, &push, &mut a, &mut out);
+            // The escape's push along the boundary is held to the braking curves
+            // too: it must not drive the UAV into the next obstacle faster than
+            // it can stop.
+            if out.escaping {
+                self.brake(&mut a, v, &near, &mut out);
+            }
         }
         // Near anything, slow down to the speed the avoidance can handle.
         let sensed = !near.obstacles.is_empty() || !near.uavs.is_empty();
