@@ -120,7 +120,10 @@ fn bursty_loss_keeps_the_formation_and_is_seen_as_false_alarms() {
 /// once PX4's default mixer flew it: the projected collective fell to zero, and
 /// the roll and pitch torque with it. The least collective
 /// (`skein_vehicle::inner::MIN_COLLECTIVE_FRACTION`, PX4's `MPC_THR_MIN`) keeps
-/// the torque to turn back (docs/vehicles.md).
+/// the torque to turn back (docs/vehicles.md). Since the attitude loop's rate
+/// shaping this seed no longer nears 90° (41.6° at most even without the floor,
+/// measured), so the run guards against both coming undone; the floor alone is
+/// tested in `skein_vehicle::inner` (`a_uav_thrown_past_90_degrees_…`).
 #[test]
 fn the_bursty_pair_keeps_its_attitude_on_the_seed_that_flipped() {
     let mut s = load("pair-bursty-30.toml");
