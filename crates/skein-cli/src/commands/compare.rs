@@ -465,8 +465,8 @@ mod tests {
 
     /// `self-model` against a file written for the rules on z: the model rule's
     /// own floor where the file leaves the floor out (as the parser and Python's
-    /// `compare` resolve it), the file's where it sets one, and back; the dwell and
-    /// the model rule's chosen ξ1 too.
+    /// `compare` resolve it), the file's where it sets one, and back; the dwell,
+    /// the model rule's chosen ξ1 and the predictive rule's chosen lead too.
     #[test]
     fn each_rule_gets_its_own_floor_and_dwell_unless_the_file_sets_them() {
         use skein_formation::trigger::{
@@ -510,5 +510,29 @@ mod tests {
         assert!(!chosen(
             &CompareController::SelfPredictive.apply(&open_model)
         ));
+        // The predictive rule's lead: chosen where the file leaves it out,
+        // whichever rule the file flies; never for the other rules; the file's
+        // kept.
+        let lead = |s: &Scenario| s.controller.formation.choose.hold_lead;
+        assert!(lead(&held) && !lead(&model));
+        let model_file = skein_io::parse_scenario(
+            &text.replace(
+                "self_trigger_rule = \"predictive\"",
+                "self_trigger_rule = \"model\"",
+            ),
+            &path,
+        )
+        .unwrap();
+        assert!(!lead(&model_file));
+        assert!(lead(&CompareController::SelfPredictive.apply(&model_file)));
+        let given = skein_io::parse_scenario(
+            &text.replace("clip_ratio = 2.0", "clip_ratio = 2.0\nhold_lead = 0.25"),
+            &path,
+        )
+        .unwrap();
+        let given_back =
+            CompareController::SelfPredictive.apply(&CompareController::SelfModel.apply(&given));
+        assert!(!lead(&given_back));
+        assert_eq!(given_back.controller.formation.gains.hold_lead, 0.25);
     }
 }

@@ -425,11 +425,11 @@ fn build_controller(
     f.trigger_floor_given = c.trigger_floor.is_some();
     f.trigger_dwell_given = c.min_dwell_s.is_some();
     f.xi1_given = c.xi1.is_some();
+    f.hold_lead_given = c.hold_lead.is_some();
     f.choose = GainChoice {
         q_weight: c.q_weight.is_none(),
         eta1: c.eta1.is_none(),
-        hold_lead: c.hold_lead.is_none()
-            && f.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Predictive),
+        hold_lead: false,
         model_xi1: false,
     };
     // The rule's own floor, dwell and (the model rule's) ξ1 where the file

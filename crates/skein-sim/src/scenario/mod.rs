@@ -202,14 +202,19 @@ pub struct FormationSpec {
     /// The scenario set `xi1` itself: kept whatever rule is flown; else the
     /// model rule's is chosen from the design (`choose.model_xi1`).
     pub xi1_given: bool,
+    /// The scenario set `hold_lead` itself: kept whatever rule is flown; else
+    /// the predictive rule's is chosen from the design (`choose.hold_lead`).
+    pub hold_lead_given: bool,
 }
 
 impl FormationSpec {
     /// Flies `mode`: where the scenario left the floor or the dwell to the rule,
     /// they become `mode`'s defaults ([`TriggerMode::default_floor`],
-    /// [`TriggerMode::default_min_dwell_s`]), and where it left ξ1 out, the
+    /// [`TriggerMode::default_min_dwell_s`]), where it left ξ1 out, the
     /// model rule's is chosen with the design
-    /// ([`skein_formation::design::CHOSEN_MODEL_XI1`]), as the file parser
+    /// ([`skein_formation::design::CHOSEN_MODEL_XI1`]), and where it left the
+    /// lead out, the predictive rule's
+    /// ([`skein_formation::design::CHOSEN_HOLD_LEAD`]), as the file parser
     /// resolves them.
     pub fn fly_trigger(&mut self, mode: skein_formation::TriggerMode) {
         self.trigger.mode = mode;
@@ -220,6 +225,10 @@ impl FormationSpec {
             self.trigger.min_dwell_s = mode.default_min_dwell_s();
         }
         self.choose.model_xi1 = mode.is_model() && !self.xi1_given;
+        self.choose.hold_lead =
+            mode == skein_formation::TriggerMode::SelfTriggered(
+                skein_formation::SelfTriggerRule::Predictive,
+            ) && !self.hold_lead_given;
     }
 
     /// The triggering the agents fly with `design`: where the scenario left the
@@ -286,6 +295,7 @@ impl Default for FormationSpec {
             trigger_floor_given: false,
             trigger_dwell_given: false,
             xi1_given: false,
+            hold_lead_given: false,
         }
     }
 }
