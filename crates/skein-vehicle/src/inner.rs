@@ -498,17 +498,7 @@ pub fn attitude_step_response(
     let mut cmd = PlantInput::default();
     let steps = 6 * plant_rate_hz as usize;
     for k in 0..steps {
-        if k % div == 0 {
-            cmd.rotor_speed_cmd_radps = inner
-                .rotor_commands(
-                    &sp,
-                    &s.world_from_body,
-                    &s.body_rates_radps,
-                    &s.rotor_speeds_radps,
-                )
-                .rotor_speed_cmd_radps;
-        }
-        s = plant.step(&s, &cmd, dt).0;
+        s = hold_attitude_step(&inner, &plant, &sp, &s, &mut cmd, k % div == 0, dt);
         let e = s.euler();
         let errs = [
             e.roll_rad - target.roll_rad,
@@ -534,6 +524,30 @@ pub fn attitude_step_response(
         settle_s: (!outside_at_end).then_some(last_outside),
         roll_overshoot,
     })
+}
+
+/// One plant step of `inner` holding `sp` from `s`, the rotor commands `cmd`
+/// renewed first where `renew` (the attitude loop's tick).
+pub(crate) fn hold_attitude_step(
+    inner: &InnerLoop,
+    plant: &QuadrotorPlant,
+    sp: &AttitudeSetpoint,
+    s: &QuadState,
+    cmd: &mut PlantInput,
+    renew: bool,
+    dt_s: f64,
+) -> QuadState {
+    if renew {
+        cmd.rotor_speed_cmd_radps = inner
+            .rotor_commands(
+                sp,
+                &s.world_from_body,
+                &s.body_rates_radps,
+                &s.rotor_speeds_radps,
+            )
+            .rotor_speed_cmd_radps;
+    }
+    plant.step(s, cmd, dt_s).0
 }
 
 /// The Fig 6 roll/pitch step used in summaries: roll 20°, pitch −15°.

@@ -100,17 +100,7 @@ fn peak_tilt_deg(preset: Preset, tilt_deg: f64, collective: f64) -> f64 {
     let mut cmd = PlantInput::default();
     let mut peak: f64 = 0.0;
     for k in 0..2000 {
-        if k % 2 == 0 {
-            cmd.rotor_speed_cmd_radps = inner
-                .rotor_commands(
-                    &sp,
-                    &s.world_from_body,
-                    &s.body_rates_radps,
-                    &s.rotor_speeds_radps,
-                )
-                .rotor_speed_cmd_radps;
-        }
-        s = plant.step(&s, &cmd, 1e-3).0;
+        s = hold_attitude_step(&inner, &plant, &sp, &s, &mut cmd, k % 2 == 0, 1e-3);
         peak = peak.max((s.world_from_body * Vector3::z()).z.acos().to_degrees());
     }
     peak
