@@ -68,9 +68,13 @@ struct InnerDesign {
     km: Vector3<f64>,
     mixer: Mixer,
     bandwidth_radps: f64,
-    /// The largest roll and pitch acceleration the rotors can give at any
-    /// collective (rad/s²): below it the rate shaping never binds.
-    max_roll_pitch_accel_radps2: [f64; 2],
+    /// The PD's rate towards the setpoint per unit of attitude error, kr / kw,
+    /// for roll and pitch (1/s).
+    rate_per_error_per_s: [f64; 2],
+    /// The roll and pitch errors at or below which the rate shaping cannot bind
+    /// at any collective: 2 α_max / (kr / kw)², α_max the largest acceleration
+    /// the rotors give (times the shaping's fraction).
+    shaping_free_error: [f64; 2],
 }
 
 impl InnerLoop {
@@ -88,6 +92,12 @@ impl InnerLoop {
         // Yaw is slow against the motors (ω_ψ τ ≈ 0.2) and limited by its torque
         // authority, not by the lag: it keeps the plain PD.
         let lag_aware = Vector3::new(tau, tau, 0.0);
+        let kr = inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+            wi * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+        }));
+        let kw = inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
+            t * wi * wi + 2.0 * z * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
+        }));
         Ok(Self {
             mass: MassEstimator::new(nominal.mass_kg),
             design: Arc::new(InnerDesign {
@@ -98,12 +108,6 @@ impl InnerLoop {
                 max_thrust_n: 4.0
                     * nominal.thrust_coeff_n_per_radps2
                     * nominal.rotor_speed_max_radps.powi(2),
-                kr: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
-                    wi * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
-                })),
-                kw: inertia.component_mul(&w.zip_map(&lag_aware, |wi, t| {
-                    t * wi * wi + 2.0 * z * wi * if t > 0.0 { MOTOR_POLE_RATIO } else { 1.0 }
-                })),
                 km: w.zip_map(&lag_aware, |wi, t| {
                     if t > 0.0 {
                         2.0 * z * wi * t + MOTOR_POLE_RATIO - 1.0
@@ -111,17 +115,21 @@ impl InnerLoop {
                         0.0
                     }
                 }),
-                max_roll_pitch_accel_radps2: {
-                    let hover_range_n = 0.5
+                rate_per_error_per_s: std::array::from_fn(|i| kr[i] / kw[i]),
+                shaping_free_error: {
+                    // The authority is largest with the collective mid-range.
+                    let mid_range_n = 0.5
                         * (4.0 * nominal.thrust_coeff_n_per_radps2)
                         * (nominal.rotor_speed_max_radps.powi(2)
                             + nominal.rotor_speed_min_radps.powi(2));
-                    let most = mixer.roll_pitch_authority_nm(hover_range_n);
-                    [
-                        RATE_SHAPING_AUTHORITY_FRACTION * most[0] / inertia[0],
-                        RATE_SHAPING_AUTHORITY_FRACTION * most[1] / inertia[1],
-                    ]
+                    let most = mixer.roll_pitch_authority_nm(mid_range_n);
+                    std::array::from_fn(|i| {
+                        let accel = RATE_SHAPING_AUTHORITY_FRACTION * most[i] / inertia[i];
+                        2.0 * accel / (kr[i] / kw[i]).powi(2)
+                    })
                 },
+                kr,
+                kw,
                 mixer,
                 bandwidth_radps: attitude_bandwidth_radps(wn, z, tau),
             }),
@@ -253,34 +261,48 @@ impl InnerLoop {
         // Roll and pitch turn towards the setpoint no faster than the torque at
         // this collective can stop them at it (ArduPilot's square-root shaping):
         // the PD alone, on a large error at low collective, overshoots the tilt limit.
-        let mut accel_radps2 = None;
+        let free = &self.design.shaping_free_error;
+        if e_r.x.abs() > free[0] || e_r.y.abs() > free[1] {
+            self.shape_rates(&mut pd, &e_r, sp, world_from_body, body_rates_radps);
+        }
+        pd - self.design.km.component_mul(&delivered) + body_rates_radps.cross(&iw)
+    }
+
+    /// The square-root shaping of the roll and pitch rates in the PD `pd`
+    /// ([`Self::torque`]), on the axes whose error `e_r` it may bind on.
+    #[cold]
+    #[inline(never)]
+    fn shape_rates(
+        &self,
+        pd: &mut Vector3<f64>,
+        e_r: &Vector3<f64>,
+        sp: &AttitudeSetpoint,
+        world_from_body: &UnitQuaternion<f64>,
+        body_rates_radps: &Vector3<f64>,
+    ) {
+        // The angular acceleration the rotors can give along the error's
+        // direction (roll and pitch share the rotors).
+        let norm = e_r.xy().norm();
+        let (ux, uy) = (e_r.x / norm, e_r.y / norm);
+        let j = &self.design.inertia;
+        let collective_n = self.collective_n(sp, world_from_body);
+        let most_radps2 = RATE_SHAPING_AUTHORITY_FRACTION
+            * self
+                .design
+                .mixer
+                .torque_authority_nm(collective_n, [j.x * ux, j.y * uy]);
         for axis in 0..2 {
-            let rate_radps = kr[axis] / kw[axis] * e_r[axis];
-            let ceiling = 2.0 * self.design.max_roll_pitch_accel_radps2[axis] * e_r[axis].abs();
-            if rate_radps * rate_radps <= ceiling {
+            if e_r[axis].abs() <= self.design.shaping_free_error[axis] {
                 continue;
             }
-            // The angular acceleration the rotors can give along the error's
-            // direction (roll and pitch share the rotors).
-            let most_radps2 = *accel_radps2.get_or_insert_with(|| {
-                let norm = e_r.xy().norm();
-                let (ux, uy) = (e_r.x / norm, e_r.y / norm);
-                let j = &self.design.inertia;
-                let collective_n = self.collective_n(sp, world_from_body);
-                RATE_SHAPING_AUTHORITY_FRACTION
-                    * self
-                        .design
-                        .mixer
-                        .torque_authority_nm(collective_n, [j.x * ux, j.y * uy])
-            });
-            let share = e_r[axis].abs() / e_r.xy().norm();
+            let rate_radps = self.design.rate_per_error_per_s[axis] * e_r[axis];
+            let share = e_r[axis].abs() / norm;
             let most_radps = (2.0 * most_radps2 * share * e_r[axis].abs()).sqrt();
             if rate_radps.abs() > most_radps {
                 let wanted_radps = -most_radps * rate_radps.signum();
-                pd[axis] = kw[axis] * (wanted_radps - body_rates_radps[axis]);
+                pd[axis] = self.design.kw[axis] * (wanted_radps - body_rates_radps[axis]);
             }
         }
-        pd - self.design.km.component_mul(&delivered) + body_rates_radps.cross(&iw)
     }
 
     /// The collective thrust the attitude loop commands: the setpoint's thrust on
