@@ -142,10 +142,7 @@ impl FormationAgent {
         self.last_trigger_s = Some(t_s);
         self.next_trigger_s = self.next_instant_after_trigger(t_s, &z);
         let lead = self.design.gains.hold_lead;
-        if lead > 0.0
-            && !returning
-            && self.cfg.trigger.mode == TriggerMode::SelfTriggered(SelfTriggerRule::Predictive)
-        {
+        if lead > 0.0 && !returning && self.cfg.trigger.mode.is_predictive() {
             let steps = (lead * (self.next_trigger_s - t_s) / self.cfg.control_dt_s).round();
             if steps >= 1.0 {
                 let ahead = self.predicted_z(t_s, &z, steps as usize);

@@ -62,6 +62,15 @@ impl TriggerMode {
         matches!(self, TriggerMode::SelfTriggered(SelfTriggerRule::Model))
     }
 
+    /// Whether this is the predictive self-trigger, the one rule that leads its
+    /// hold ([`crate::design::FormationGains::hold_lead`]).
+    pub fn is_predictive(&self) -> bool {
+        matches!(
+            self,
+            TriggerMode::SelfTriggered(SelfTriggerRule::Predictive)
+        )
+    }
+
     /// This rule's floor when a scenario gives none: [`DEFAULT_MODEL_FLOOR`] for
     /// the model-based rule, whose threshold is on the own broadcast error, else
     /// [`DEFAULT_FLOOR`].

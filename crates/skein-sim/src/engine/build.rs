@@ -291,9 +291,7 @@ fn design_warnings(scenario: &Scenario, parts: Option<&(Graph, FormationDesign)>
     }
     warnings.extend(margins.model_trigger_warnings(scenario, design));
     let trigger = scenario.controller.formation.trigger.mode;
-    let predictive =
-        skein_formation::TriggerMode::SelfTriggered(skein_formation::SelfTriggerRule::Predictive);
-    if design.gains.hold_lead > 0.0 && trigger != predictive {
+    if design.gains.hold_lead > 0.0 && !trigger.is_predictive() {
         warnings.push(format!(
             "{} = {} has no effect: only the predictive self-trigger leads its hold, and this file's trigger is {}",
             keys::CONTROLLER_HOLD_LEAD,

@@ -225,10 +225,7 @@ impl FormationSpec {
             self.trigger.min_dwell_s = mode.default_min_dwell_s();
         }
         self.choose.model_xi1 = mode.is_model() && !self.xi1_given;
-        self.choose.hold_lead =
-            mode == skein_formation::TriggerMode::SelfTriggered(
-                skein_formation::SelfTriggerRule::Predictive,
-            ) && !self.hold_lead_given;
+        self.choose.hold_lead = mode.is_predictive() && !self.hold_lead_given;
     }
 
     /// The triggering the agents fly with `design`: where the scenario left the
