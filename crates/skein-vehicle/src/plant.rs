@@ -116,6 +116,10 @@ pub struct QuadrotorPlant {
     inv_tau_down_per_s: f64,
     /// Touch-down speed above which a ground contact is an impact.
     pub max_touchdown_speed_mps: f64,
+    /// The constants as the RK4 kernel reads them, and the kernel's compilation
+    /// this processor runs.
+    kernel: crate::batch::Constants,
+    kernel_isa: crate::batch::Kernel,
 }
 
 impl QuadrotorPlant {
@@ -124,7 +128,7 @@ impl QuadrotorPlant {
         let rotors = Allocation::new(&params)?.rotors;
         let inertia = Vector3::from(params.inertia_diag_kg_m2());
         let drag = Vector3::from(params.drag_diag_n_s_per_m());
-        Ok(Self {
+        let mut plant = Self {
             inv_mass_per_kg: 1.0 / params.mass_kg,
             inv_inertia: inertia.map(|i| 1.0 / i),
             inv_tau_up_per_s: 1.0 / params.motor_time_constant_up_s,
@@ -135,7 +139,11 @@ impl QuadrotorPlant {
             inertia,
             drag,
             max_touchdown_speed_mps: 3.0,
-        })
+            kernel: crate::batch::Constants::UNSET,
+            kernel_isa: crate::batch::Kernel::detect(),
+        };
+        plant.kernel = crate::batch::Constants::of(&plant);
+        Ok(plant)
     }
 
     pub fn params(&self) -> &VehicleParams {
@@ -257,6 +265,39 @@ impl QuadrotorPlant {
 
     /// One RK4 step of `dt_s`, followed by renormalisation and the ground contact.
     pub fn step(&self, s: &QuadState, input: &PlantInput, dt_s: f64) -> (QuadState, GroundContact) {
+        self.step_on(self.kernel_isa, s, input, dt_s)
+    }
+
+    /// [`Self::step`] on the kernel compiled for `isa` (one the processor has).
+    pub(crate) fn step_on(
+        &self,
+        isa: crate::batch::Kernel,
+        s: &QuadState,
+        input: &PlantInput,
+        dt_s: f64,
+    ) -> (QuadState, GroundContact) {
+        let mut x = crate::batch::packed(s);
+        let u = crate::batch::OneInput {
+            rotor_cmd: input.rotor_speed_cmd_radps,
+            wind: input.wind_world_mps.into(),
+            accel: input.accel_disturbance_mps2.into(),
+        };
+        crate::batch::rk4_one(isa, &self.kernel, &mut x, &u, dt_s);
+        let mut next = crate::batch::unpacked(&x);
+        let contact = self.ground_contact(&mut next);
+        (next, contact)
+    }
+
+    /// [`Self::step`] as written first: nalgebra's RK4 (`skein_math::integrate`)
+    /// on [`Self::derivative`]. The reference the kernel is held to bit for bit
+    /// (`batch::tests`); `step` runs the kernel on one lane, with fewer
+    /// instructions and the same numbers.
+    pub fn step_reference(
+        &self,
+        s: &QuadState,
+        input: &PlantInput,
+        dt_s: f64,
+    ) -> (QuadState, GroundContact) {
         let f = |_t: f64, x: &Packed| {
             let st = QuadState::unpack_raw(x);
             self.derivative(&st, input).pack()

@@ -3,12 +3,12 @@
 //! time by [`super::BatchPlant`]). Every expression is the single plant's, in its
 //! order, so the results are bit-identical (see the module above).
 
-use super::{InputBlock, Lane, StateBlock, LANES, STATE};
+use super::{InputBlock, StateBlock, STATE};
 use crate::plant::QuadrotorPlant;
 
 /// The plant constants the kernel reads, taken once from a [`QuadrotorPlant`].
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Constants {
+pub(crate) struct Constants {
     thrust_coeff: f64,
     torque_coeff: f64,
     rotor_inertia: f64,
@@ -30,7 +30,25 @@ pub(super) struct Constants {
 }
 
 impl Constants {
-    pub(super) fn of(plant: &QuadrotorPlant) -> Self {
+    /// Zero constants, for a plant being built (replaced before any step).
+    pub(crate) const UNSET: Self = Self {
+        thrust_coeff: 0.0,
+        torque_coeff: 0.0,
+        rotor_inertia: 0.0,
+        inv_tau_up: 0.0,
+        inv_tau_down: 0.0,
+        speed_min: 0.0,
+        speed_max: 0.0,
+        damping: [0.0; 3],
+        inertia: [0.0; 3],
+        inv_inertia: [0.0; 3],
+        drag: [0.0; 3],
+        inv_mass: 0.0,
+        weight_z: 0.0,
+        rotors: [[0.0; 3]; 4],
+    };
+
+    pub(crate) fn of(plant: &QuadrotorPlant) -> Self {
         let p = plant.params();
         Self {
             thrust_coeff: p.thrust_coeff_n_per_radps2,
@@ -65,6 +83,85 @@ pub(super) unsafe fn rk4_avx512(k: &Constants, s: &mut StateBlock, u: &InputBloc
 #[target_feature(enable = "avx2")]
 pub(super) unsafe fn rk4_avx2(k: &Constants, s: &mut StateBlock, u: &InputBlock, dt: f64) {
     rk4(k, s, u, dt)
+}
+
+/// The block's RK4 step on the lanes of the block.
+#[inline(always)]
+pub(super) fn rk4(k: &Constants, s: &mut StateBlock, u: &InputBlock, dt: f64) {
+    rk4_lanes(k, &mut s.x, &Inputs::of(u), dt)
+}
+
+/// One vehicle's RK4 step: the kernel on a single lane, scalar code with the
+/// block's operations (and so the single plant's numbers), without the
+/// block's gather and scatter. `x` is the packed state in the block's order.
+/// Compiled for AVX2 and AVX-512 too (the same scalar operations; the VEX
+/// encoding's three operands save the register copies SSE needs).
+pub(crate) fn rk4_one(
+    kernel: super::Kernel,
+    k: &Constants,
+    x: &mut [f64; STATE],
+    u: &OneInput,
+    dt: f64,
+) {
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the plant took `kernel` from `Kernel::detect` on this processor.
+        super::Kernel::Avx512 => unsafe { rk4_one_avx512(k, x, u, dt) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above.
+        super::Kernel::Avx2 => unsafe { rk4_one_avx2(k, x, u, dt) },
+        _ => rk4_one_lane(k, x, u, dt),
+    }
+}
+
+/// One vehicle's input in the kernel's order: rotor commands, wind, disturbance.
+pub(crate) struct OneInput {
+    pub(crate) rotor_cmd: [f64; 4],
+    pub(crate) wind: [f64; 3],
+    pub(crate) accel: [f64; 3],
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn rk4_one_avx512(k: &Constants, x: &mut [f64; STATE], u: &OneInput, dt: f64) {
+    rk4_one_lane(k, x, u, dt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn rk4_one_avx2(k: &Constants, x: &mut [f64; STATE], u: &OneInput, dt: f64) {
+    rk4_one_lane(k, x, u, dt)
+}
+
+#[inline(always)]
+fn rk4_one_lane(k: &Constants, x: &mut [f64; STATE], u: &OneInput, dt: f64) {
+    let (rotor_cmd, wind, accel) = (&u.rotor_cmd, &u.wind, &u.accel);
+    let mut lanes: [[f64; 1]; STATE] = x.map(|v| [v]);
+    let inputs = Inputs {
+        rotor_cmd: rotor_cmd.map(|v| [v]),
+        wind: wind.map(|v| [v]),
+        accel: accel.map(|v| [v]),
+    };
+    rk4_lanes(k, &mut lanes, &inputs, dt);
+    *x = lanes.map(|[v]| v);
+}
+
+/// The inputs of `N` lanes, one array per component.
+struct Inputs<const N: usize> {
+    rotor_cmd: [[f64; N]; 4],
+    wind: [[f64; N]; 3],
+    accel: [[f64; N]; 3],
+}
+
+impl Inputs<{ super::LANES }> {
+    #[inline(always)]
+    fn of(u: &InputBlock) -> Self {
+        Self {
+            rotor_cmd: u.rotor_cmd,
+            wind: u.wind,
+            accel: u.accel,
+        }
+    }
 }
 
 /// `[f(0), f(1), …, f(16)]` written out, one statement per state component: a
@@ -149,21 +246,21 @@ macro_rules! per_component {
 /// stages `x + k h`, then `x + (k1 + 2 k2 + 2 k3 + k4) (dt / 6)`; the quaternion
 /// is renormalised at the end.
 #[inline(always)]
-pub(super) fn rk4(k: &Constants, s: &mut StateBlock, u: &InputBlock, dt: f64) {
+fn rk4_lanes<const N: usize>(k: &Constants, s: &mut [[f64; N]; STATE], u: &Inputs<N>, dt: f64) {
     let half = 0.5 * dt;
-    let x: [V; STATE] = per_component!(|i| V(s.x[i]));
+    let x: [V<N>; STATE] = per_component!(|i| V(s[i]));
     let k1 = derivative(k, &x, u);
     let k2 = derivative(k, &per_component!(|i| x[i] + k1[i] * half), u);
     let k3 = derivative(k, &per_component!(|i| x[i] + k2[i] * half), u);
     let k4 = derivative(k, &per_component!(|i| x[i] + k3[i] * dt), u);
     let sixth = dt / 6.0;
-    let next: [V; STATE] =
+    let next: [V<N>; STATE] =
         per_component!(|i| x[i] + (k1[i] + k2[i] * 2.0 + k3[i] * 2.0 + k4[i]) * sixth);
     // UnitQuaternion::from_quaternion: divide by the norm, which nalgebra sums as
     // (i² + k²) + (j² + w²).
     let (w, i, j, kk) = (next[6], next[7], next[8], next[9]);
     let n = ((i * i + kk * kk) + (j * j + w * w)).map(f64::sqrt);
-    s.x = per_component!(|c| if (6..10).contains(&c) {
+    *s = per_component!(|c| if (6..10).contains(&c) {
         (next[c] / n).0
     } else {
         next[c].0
@@ -175,43 +272,43 @@ pub(super) fn rk4(k: &Constants, s: &mut StateBlock, u: &InputBlock, dt: f64) {
 /// compiler turns into vector instructions.
 #[derive(Clone, Copy)]
 #[repr(C, align(64))]
-struct V(Lane);
+struct V<const N: usize>([f64; N]);
 
-impl V {
+impl<const N: usize> V<N> {
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        V([v; LANES])
+        V([v; N])
     }
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
         V(self.0.map(f))
     }
     #[inline(always)]
-    fn zip(self, o: V, f: impl Fn(f64, f64) -> f64) -> Self {
+    fn zip(self, o: V<N>, f: impl Fn(f64, f64) -> f64) -> Self {
         V(std::array::from_fn(|l| f(self.0[l], o.0[l])))
     }
 }
 
 macro_rules! lane_op {
     ($tr:ident, $m:ident, $op:tt) => {
-        impl std::ops::$tr for V {
-            type Output = V;
+        impl<const N: usize> std::ops::$tr for V<N> {
+            type Output = V<N>;
             #[inline(always)]
-            fn $m(self, o: V) -> V {
+            fn $m(self, o: V<N>) -> V<N> {
                 self.zip(o, |a, b| a $op b)
             }
         }
-        impl std::ops::$tr<f64> for V {
-            type Output = V;
+        impl<const N: usize> std::ops::$tr<f64> for V<N> {
+            type Output = V<N>;
             #[inline(always)]
-            fn $m(self, o: f64) -> V {
+            fn $m(self, o: f64) -> V<N> {
                 self.map(|a| a $op o)
             }
         }
-        impl std::ops::$tr<V> for f64 {
-            type Output = V;
+        impl<const N: usize> std::ops::$tr<V<N>> for f64 {
+            type Output = V<N>;
             #[inline(always)]
-            fn $m(self, o: V) -> V {
+            fn $m(self, o: V<N>) -> V<N> {
                 o.map(|b| self $op b)
             }
         }
@@ -225,7 +322,7 @@ lane_op!(Div, div, /);
 /// `QuadrotorPlant::derivative` on the block (see there for the physics); every
 /// expression is the single plant's, in its order.
 #[inline(always)]
-fn derivative(k: &Constants, x: &[V; STATE], u: &InputBlock) -> [V; STATE] {
+fn derivative<const N: usize>(k: &Constants, x: &[V<N>; STATE], u: &Inputs<N>) -> [V<N>; STATE] {
     let mut rotor_accel = [V::splat(0.0); 4];
     let mut thrust = V::splat(0.0);
     let mut torque = [V::splat(0.0); 3];
@@ -307,7 +404,13 @@ fn derivative(k: &Constants, x: &[V; STATE], u: &InputBlock) -> [V; STATE] {
 
 /// Axis `a` of the acceleration: thrust, drag against the air, weight, disturbance.
 #[inline(always)]
-fn translational(k: &Constants, a: usize, thrust_world: V, velocity: V, u: &InputBlock) -> V {
+fn translational<const N: usize>(
+    k: &Constants,
+    a: usize,
+    thrust_world: V<N>,
+    velocity: V<N>,
+    u: &Inputs<N>,
+) -> V<N> {
     let weight = [0.0, 0.0, k.weight_z];
     let air = velocity - V(u.wind[a]);
     let force = thrust_world - k.drag[a] * air + weight[a];
@@ -316,7 +419,7 @@ fn translational(k: &Constants, a: usize, thrust_world: V, velocity: V, u: &Inpu
 
 /// nalgebra's cross product, term for term.
 #[inline(always)]
-fn cross(a: &[V; 3], b: &[V; 3]) -> [V; 3] {
+fn cross<const N: usize>(a: &[V<N>; 3], b: &[V<N>; 3]) -> [V<N>; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
         a[2] * b[0] - a[0] * b[2],

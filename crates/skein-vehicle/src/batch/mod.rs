@@ -20,9 +20,10 @@
 mod kernel;
 
 use crate::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
-use kernel::{rk4, Constants};
+use kernel::rk4;
 #[cfg(target_arch = "x86_64")]
 use kernel::{rk4_avx2, rk4_avx512};
+pub(crate) use kernel::{rk4_one, Constants, OneInput};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Vehicles per block: four `f64` are one AVX2 register. Eight (one AVX-512
@@ -88,45 +89,54 @@ impl StateBlock {
     }
 
     pub fn set(&mut self, lane: usize, s: &QuadState) {
-        let q = s.world_from_body.quaternion();
-        let v = [
-            s.position_m.x,
-            s.position_m.y,
-            s.position_m.z,
-            s.velocity_mps.x,
-            s.velocity_mps.y,
-            s.velocity_mps.z,
-            q.w,
-            q.i,
-            q.j,
-            q.k,
-            s.body_rates_radps.x,
-            s.body_rates_radps.y,
-            s.body_rates_radps.z,
-            s.rotor_speeds_radps[0],
-            s.rotor_speeds_radps[1],
-            s.rotor_speeds_radps[2],
-            s.rotor_speeds_radps[3],
-        ];
-        for (row, value) in self.x.iter_mut().zip(v) {
+        for (row, value) in self.x.iter_mut().zip(packed(s)) {
             row[lane] = value;
         }
     }
 
     pub fn get(&self, lane: usize) -> QuadState {
-        let x = |i: usize| self.x[i][lane];
-        QuadState {
-            position_m: Vector3::new(x(0), x(1), x(2)),
-            velocity_mps: Vector3::new(x(3), x(4), x(5)),
-            world_from_body: UnitQuaternion::new_unchecked(Quaternion::new(x(6), x(7), x(8), x(9))),
-            body_rates_radps: Vector3::new(x(10), x(11), x(12)),
-            rotor_speeds_radps: [x(13), x(14), x(15), x(16)],
-        }
+        unpacked(&std::array::from_fn(|i| self.x[i][lane]))
     }
 
     /// Height of the vehicle in `lane` (the ground is at z = 0).
     pub fn height_m(&self, lane: usize) -> f64 {
         self.x[2][lane]
+    }
+}
+
+/// `s` in the kernel's order of the state components.
+pub(crate) fn packed(s: &QuadState) -> [f64; STATE] {
+    let q = s.world_from_body.quaternion();
+    [
+        s.position_m.x,
+        s.position_m.y,
+        s.position_m.z,
+        s.velocity_mps.x,
+        s.velocity_mps.y,
+        s.velocity_mps.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k,
+        s.body_rates_radps.x,
+        s.body_rates_radps.y,
+        s.body_rates_radps.z,
+        s.rotor_speeds_radps[0],
+        s.rotor_speeds_radps[1],
+        s.rotor_speeds_radps[2],
+        s.rotor_speeds_radps[3],
+    ]
+}
+
+/// The state of [`packed`] components (the quaternion taken as it is: the
+/// kernel leaves it normalised).
+pub(crate) fn unpacked(x: &[f64; STATE]) -> QuadState {
+    QuadState {
+        position_m: Vector3::new(x[0], x[1], x[2]),
+        velocity_mps: Vector3::new(x[3], x[4], x[5]),
+        world_from_body: UnitQuaternion::new_unchecked(Quaternion::new(x[6], x[7], x[8], x[9])),
+        body_rates_radps: Vector3::new(x[10], x[11], x[12]),
+        rotor_speeds_radps: [x[13], x[14], x[15], x[16]],
     }
 }
 

@@ -1,4 +1,5 @@
-//! The batched plant held to the single plant, bit for bit.
+//! The batched plant, and the single plant's one-lane kernel, held to the
+//! reference step (nalgebra's RK4 on the derivative), bit for bit.
 
 use super::*;
 use crate::params::Preset;
@@ -74,9 +75,19 @@ proptest! {
             let mut contacts = [GroundContact::Airborne; LANES];
             batch.step(&mut sb, &ub, dt_s, &mut contacts);
             for (l, (s, u)) in lanes.iter().enumerate() {
-                let (want, contact) = plant.step(s, u, dt_s);
+                let (want, contact) = plant.step_reference(s, u, dt_s);
                 prop_assert_eq!(bits(&sb.get(l)), bits(&want), "lane {} {:?}", l, kernel);
                 prop_assert_eq!(contacts[l], contact);
+            }
+        }
+        // The single plant's own step, the kernel on one lane, each compilation.
+        for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
+            let isa = BatchPlant::new(plant.clone()).with_kernel(kernel).kernel();
+            for (s, u) in &lanes {
+                let (got, got_contact) = plant.step_on(isa, s, u, dt_s);
+                let (want, contact) = plant.step_reference(s, u, dt_s);
+                prop_assert_eq!(bits(&got), bits(&want), "{:?}", isa);
+                prop_assert_eq!(got_contact, contact);
             }
         }
     }
@@ -104,7 +115,8 @@ fn a_batch_flies_like_its_vehicles_alone_through_ground_contact() {
                 ..Default::default()
             };
             batch.set_input(i, &input);
-            let (next, contact) = plant.step(s, &input, 0.001);
+            let (next, contact) = plant.step_reference(s, &input, 0.001);
+            assert_eq!(bits(&plant.step(s, &input, 0.001).0), bits(&next));
             *s = next;
             contacts.push(contact);
         }
