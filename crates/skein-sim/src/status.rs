@@ -295,6 +295,12 @@ pub fn check_finite(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> O
             reason: DivergedBecause::NonFinite,
         });
     }
+    check_range(uav, t_s, p, v)
+}
+
+/// Position and velocity (finite) within the bounds of a run that has not
+/// run away.
+fn check_range(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option<RunStatus> {
     if p.norm() > DIVERGED_POSITION_M || v.norm() > DIVERGED_SPEED_MPS {
         return Some(RunStatus::Diverged {
             uav,
@@ -323,7 +329,7 @@ pub fn check_quadrotor(
             reason: DivergedBecause::NonFinite,
         });
     }
-    if let Some(st) = check_finite(uav, t_s, &s.position_m, &s.velocity_mps) {
+    if let Some(st) = check_range(uav, t_s, &s.position_m, &s.velocity_mps) {
         return Some(st);
     }
     if let GroundContact::Impact { vertical_speed_mps } = contact {

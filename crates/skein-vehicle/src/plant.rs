@@ -45,11 +45,16 @@ impl QuadState {
     }
 
     pub fn is_finite(&self) -> bool {
-        self.position_m.iter().all(|v| v.is_finite())
-            && self.velocity_mps.iter().all(|v| v.is_finite())
-            && self.world_from_body.coords.iter().all(|v| v.is_finite())
-            && self.body_rates_radps.iter().all(|v| v.is_finite())
-            && self.rotor_speeds_radps.iter().all(|v| v.is_finite())
+        // `v * 0` is ±0 for a finite `v` and NaN otherwise, and a NaN carries
+        // through the sum: every component finite exactly when the sum is 0,
+        // decided without a branch per component.
+        let zero = |v: &[f64]| v.iter().fold(0.0, |acc, v| acc + v * 0.0);
+        let sum = zero(self.position_m.as_slice())
+            + zero(self.velocity_mps.as_slice())
+            + zero(self.world_from_body.coords.as_slice())
+            + zero(self.body_rates_radps.as_slice())
+            + zero(&self.rotor_speeds_radps);
+        sum == 0.0
     }
 
     fn pack(&self) -> Packed {
@@ -388,6 +393,28 @@ mod tests {
 
     fn plant(preset: Preset) -> QuadrotorPlant {
         QuadrotorPlant::new(preset.params(), G).unwrap()
+    }
+
+    /// The branch-free finiteness test decides as a test of each component
+    /// does: every component, each non-finite value, and finite extremes.
+    #[test]
+    fn a_state_is_finite_exactly_when_every_component_is() {
+        let base = QuadState::at_rest(Vector3::new(1.0, -2.0, 3.0), 0.3, 500.0);
+        assert!(base.is_finite());
+        for c in 0..17 {
+            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX, 1e-310] {
+                let mut x = base.pack();
+                x[c] = bad;
+                let s = QuadState::unpack_raw(&x);
+                let each = x.iter().all(|v| v.is_finite());
+                assert_eq!(s.is_finite(), each, "component {c} = {bad}");
+            }
+        }
+        // Finite values whose sum would overflow are still finite.
+        let mut x = base.pack();
+        x[0] = f64::MAX;
+        x[1] = f64::MAX;
+        assert!(QuadState::unpack_raw(&x).is_finite());
     }
 
     #[test]
