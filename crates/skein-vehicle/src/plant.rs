@@ -8,6 +8,7 @@
 //! ≈ Euler rates), plus the rotor gyroscopic and spin-up reaction terms that Eq 8
 //! drops by assuming Ω ≈ 0.
 
+use crate::batch::kernel::STATE as KERNEL_STATE;
 use crate::params::VehicleParams;
 use crate::rotor::{Allocation, Rotor};
 use crate::VehicleError;
@@ -58,19 +59,7 @@ impl QuadState {
     }
 
     fn pack(&self) -> Packed {
-        let q = self.world_from_body.quaternion();
-        let mut x = Packed::zeros();
-        x.fixed_rows_mut::<3>(0).copy_from(&self.position_m);
-        x.fixed_rows_mut::<3>(3).copy_from(&self.velocity_mps);
-        x[6] = q.w;
-        x[7] = q.i;
-        x[8] = q.j;
-        x[9] = q.k;
-        x.fixed_rows_mut::<3>(10).copy_from(&self.body_rates_radps);
-        for i in 0..4 {
-            x[13 + i] = self.rotor_speeds_radps[i];
-        }
-        x
+        Packed::from(packed(self))
     }
 
     /// Unpacks and renormalises the quaternion (after a completed step).
@@ -123,8 +112,8 @@ pub struct QuadrotorPlant {
     pub max_touchdown_speed_mps: f64,
     /// The constants as the RK4 kernel reads them, and the kernel's compilation
     /// this processor runs.
-    kernel: crate::batch::Constants,
-    kernel_isa: crate::batch::Kernel,
+    kernel: crate::batch::kernel::Constants,
+    kernel_isa: crate::batch::kernel::Kernel,
 }
 
 impl QuadrotorPlant {
@@ -144,10 +133,11 @@ impl QuadrotorPlant {
             inertia,
             drag,
             max_touchdown_speed_mps: 3.0,
-            kernel: crate::batch::Constants::UNSET,
-            kernel_isa: crate::batch::Kernel::detect(),
+            kernel: crate::batch::kernel::Constants::UNSET,
+            kernel_isa: crate::batch::kernel::Kernel::detect(),
         };
-        plant.kernel = crate::batch::Constants::of(&plant);
+        plant.kernel =
+            crate::batch::kernel::Constants::of(&plant.params, &plant.rotors, gravity_mps2);
         Ok(plant)
     }
 
@@ -276,27 +266,28 @@ impl QuadrotorPlant {
     /// [`Self::step`] on the kernel compiled for `isa` (one the processor has).
     pub(crate) fn step_on(
         &self,
-        isa: crate::batch::Kernel,
+        isa: crate::batch::kernel::Kernel,
         s: &QuadState,
         input: &PlantInput,
         dt_s: f64,
     ) -> (QuadState, GroundContact) {
-        let mut x = crate::batch::packed(s);
-        let u = crate::batch::OneInput {
+        let mut x = packed(s);
+        let u = crate::batch::kernel::OneInput {
             rotor_cmd: input.rotor_speed_cmd_radps,
             wind: input.wind_world_mps.into(),
             accel: input.accel_disturbance_mps2.into(),
         };
-        crate::batch::rk4_one(isa, &self.kernel, &mut x, &u, dt_s);
-        let mut next = crate::batch::unpacked(&x);
+        crate::batch::kernel::rk4_one(isa, &self.kernel, &mut x, &u, dt_s);
+        let mut next = unpacked(&x);
         let contact = self.ground_contact(&mut next);
         (next, contact)
     }
 
     /// [`Self::step`] as written first: nalgebra's RK4 (`skein_math::integrate`)
-    /// on [`Self::derivative`]. The reference the kernel is held to bit for bit
-    /// (`batch::tests`); `step` runs the kernel on one lane, with fewer
-    /// instructions and the same numbers.
+    /// on [`Self::derivative`]. The reference the kernel is held to (within
+    /// 1.8e-15 of each component's size, `batch::tests`); `step` runs the kernel
+    /// on one lane, with fused multiply-adds and half the instructions, and so
+    /// rounds differently.
     pub fn step_reference(
         &self,
         s: &QuadState,
@@ -342,6 +333,42 @@ impl QuadrotorPlant {
     }
 }
 
+/// `s` in the kernel's order of the state components.
+pub(crate) fn packed(s: &QuadState) -> [f64; KERNEL_STATE] {
+    let q = s.world_from_body.quaternion();
+    [
+        s.position_m.x,
+        s.position_m.y,
+        s.position_m.z,
+        s.velocity_mps.x,
+        s.velocity_mps.y,
+        s.velocity_mps.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k,
+        s.body_rates_radps.x,
+        s.body_rates_radps.y,
+        s.body_rates_radps.z,
+        s.rotor_speeds_radps[0],
+        s.rotor_speeds_radps[1],
+        s.rotor_speeds_radps[2],
+        s.rotor_speeds_radps[3],
+    ]
+}
+
+/// The state of [`packed`] components (the quaternion taken as it is: the
+/// kernel leaves it normalised).
+pub(crate) fn unpacked(x: &[f64; KERNEL_STATE]) -> QuadState {
+    QuadState {
+        position_m: Vector3::new(x[0], x[1], x[2]),
+        velocity_mps: Vector3::new(x[3], x[4], x[5]),
+        world_from_body: UnitQuaternion::new_unchecked(Quaternion::new(x[6], x[7], x[8], x[9])),
+        body_rates_radps: Vector3::new(x[10], x[11], x[12]),
+        rotor_speeds_radps: [x[13], x[14], x[15], x[16]],
+    }
+}
+
 /// Time derivative of [`QuadState`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QuadDerivative {
@@ -373,14 +400,7 @@ impl QuadDerivative {
 impl QuadState {
     /// Unpacks without renormalising (inside an RK4 stage the quaternion is used as is).
     fn unpack_raw(x: &Packed) -> Self {
-        let q = Quaternion::new(x[6], x[7], x[8], x[9]);
-        Self {
-            position_m: x.fixed_rows::<3>(0).into_owned(),
-            velocity_mps: x.fixed_rows::<3>(3).into_owned(),
-            world_from_body: UnitQuaternion::new_unchecked(q),
-            body_rates_radps: x.fixed_rows::<3>(10).into_owned(),
-            rotor_speeds_radps: [x[13], x[14], x[15], x[16]],
-        }
+        unpacked(&(*x).into())
     }
 }
 
@@ -402,7 +422,14 @@ mod tests {
         let base = QuadState::at_rest(Vector3::new(1.0, -2.0, 3.0), 0.3, 500.0);
         assert!(base.is_finite());
         for c in 0..17 {
-            for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, -f64::MAX, 1e-310] {
+            for bad in [
+                f64::NAN,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::MAX,
+                -f64::MAX,
+                1e-310,
+            ] {
                 let mut x = base.pack();
                 x[c] = bad;
                 let s = QuadState::unpack_raw(&x);

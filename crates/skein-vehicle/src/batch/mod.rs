@@ -7,24 +7,28 @@
 //! baseline and for AVX2 and AVX-512, the widest the processor has chosen at run
 //! time ([`Kernel::detect`]).
 //!
-//! **Same numbers as the single-vehicle plant.** The kernel performs exactly the
-//! floating-point operations of [`QuadrotorPlant::step`], in the same order (the
-//! nalgebra formulas for the cross product, the quaternion rotation, the Hamilton
-//! product and the norm spelled out), and Rust never contracts `a * b + c` into a
-//! fused multiply-add on its own. So a batched step gives bit-for-bit the state
-//! the single plant gives; the tests here hold it to that on random states and
-//! inputs, and the engine's recorded outputs (`scripts/behaviour-check`) did not
-//! change when the engine moved to it. The ground contact, which only a vehicle at
-//! or below z = 0 needs, runs the single plant's own code lane by lane.
+//! **Same numbers as the single-vehicle plant.** [`QuadrotorPlant::step`] runs
+//! this kernel on one lane, so a batched step gives bit for bit the state the
+//! single plant gives, on every kernel: the arithmetic is IEEE's (the fused
+//! multiply-adds are written out as `mul_add`, correctly rounded on every
+//! processor; Rust never contracts `a * b + c` on its own). The kernel is the
+//! physics of [`QuadrotorPlant::derivative`] written for the machine (sums of
+//! products fused, products with a zero factor left out), so it differs from
+//! nalgebra's RK4 on that derivative ([`QuadrotorPlant::step_reference`]) in the
+//! last digits; the tests here hold the kernels to each other bit for bit and to
+//! the reference within a bound, on random states and inputs. The ground
+//! contact, which only a vehicle at or below z = 0 needs, runs the single
+//! plant's own code lane by lane.
 
-mod kernel;
+pub(crate) mod kernel;
 
-use crate::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
+use crate::plant::{packed, unpacked, GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use kernel::rk4;
+pub use kernel::Kernel;
 #[cfg(target_arch = "x86_64")]
 use kernel::{rk4_avx2, rk4_avx512};
-pub(crate) use kernel::{rk4_one, Constants, OneInput};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use kernel::{Constants, STATE};
+use nalgebra::Vector3;
 
 /// Vehicles per block: four `f64` are one AVX2 register. Eight (one AVX-512
 /// register) ran slower on AVX2, the kernel's state no longer fitting the registers.
@@ -32,10 +36,6 @@ pub const LANES: usize = 4;
 
 /// One component across the vehicles of a block.
 type Lane = [f64; LANES];
-
-/// Number of packed state components (position 3, velocity 3, quaternion 4, body
-/// rates 3, rotor speeds 4) in the order of the single plant's RK4 vector.
-const STATE: usize = 17;
 
 /// The state of a block of vehicles, one array per component.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,42 +104,6 @@ impl StateBlock {
     }
 }
 
-/// `s` in the kernel's order of the state components.
-pub(crate) fn packed(s: &QuadState) -> [f64; STATE] {
-    let q = s.world_from_body.quaternion();
-    [
-        s.position_m.x,
-        s.position_m.y,
-        s.position_m.z,
-        s.velocity_mps.x,
-        s.velocity_mps.y,
-        s.velocity_mps.z,
-        q.w,
-        q.i,
-        q.j,
-        q.k,
-        s.body_rates_radps.x,
-        s.body_rates_radps.y,
-        s.body_rates_radps.z,
-        s.rotor_speeds_radps[0],
-        s.rotor_speeds_radps[1],
-        s.rotor_speeds_radps[2],
-        s.rotor_speeds_radps[3],
-    ]
-}
-
-/// The state of [`packed`] components (the quaternion taken as it is: the
-/// kernel leaves it normalised).
-pub(crate) fn unpacked(x: &[f64; STATE]) -> QuadState {
-    QuadState {
-        position_m: Vector3::new(x[0], x[1], x[2]),
-        velocity_mps: Vector3::new(x[3], x[4], x[5]),
-        world_from_body: UnitQuaternion::new_unchecked(Quaternion::new(x[6], x[7], x[8], x[9])),
-        body_rates_radps: Vector3::new(x[10], x[11], x[12]),
-        rotor_speeds_radps: [x[13], x[14], x[15], x[16]],
-    }
-}
-
 impl InputBlock {
     pub fn get(&self, lane: usize) -> PlantInput {
         PlantInput {
@@ -168,42 +132,10 @@ pub struct BatchPlant {
     kernel: Kernel,
 }
 
-/// Which compilation of the kernel this processor runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernel {
-    Avx512,
-    Avx2,
-    Baseline,
-}
-
-impl Kernel {
-    /// The widest the processor running this supports.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Kernel::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Kernel::Avx2;
-            }
-        }
-        Kernel::Baseline
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Kernel::Avx512 => "avx512",
-            Kernel::Avx2 => "avx2",
-            Kernel::Baseline => "baseline",
-        }
-    }
-}
-
 impl BatchPlant {
     pub fn new(plant: QuadrotorPlant) -> Self {
         Self {
-            constants: Constants::of(&plant),
+            constants: Constants::of(plant.params(), plant.rotors(), plant.gravity_mps2()),
             plant,
             kernel: Kernel::detect(),
         }

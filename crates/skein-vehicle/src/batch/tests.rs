@@ -1,8 +1,10 @@
-//! The batched plant, and the single plant's one-lane kernel, held to the
-//! reference step (nalgebra's RK4 on the derivative), bit for bit.
+//! The batched plant and the single plant's one-lane kernel held to each other
+//! bit for bit on every compilation, and to the reference step (nalgebra's RK4
+//! on the derivative, as the plant was first written) within a bound.
 
 use super::*;
 use crate::params::Preset;
+use nalgebra::{Quaternion, UnitQuaternion};
 use proptest::prelude::*;
 use skein_math::STANDARD_GRAVITY_MPS2 as G;
 
@@ -53,10 +55,55 @@ fn bits(s: &QuadState) -> Vec<u64> {
         .collect()
 }
 
+/// The largest difference of `got` from `want`, component by component, each
+/// relative to the larger of 1 and the component's size before and after the
+/// step (a rotor speed of 1 000 rad/s, a position of 50 m, a body rate near 0).
+fn relative_gap(from: &QuadState, got: &QuadState, want: &QuadState) -> f64 {
+    let values = |s: &QuadState| {
+        let q = s.world_from_body.quaternion();
+        s.position_m
+            .iter()
+            .chain(s.velocity_mps.iter())
+            .chain([q.w, q.i, q.j, q.k].iter())
+            .chain(s.body_rates_radps.iter())
+            .chain(s.rotor_speeds_radps.iter())
+            .copied()
+            .collect::<Vec<f64>>()
+    };
+    let (x0, g, w) = (values(from), values(got), values(want));
+    (0..x0.len())
+        .map(|c| (g[c] - w[c]).abs() / x0[c].abs().max(w[c].abs()).max(1.0))
+        .fold(0.0, f64::max)
+}
+
+/// The same contact, an impact's speed within [`REFERENCE_GAP`] (it is the
+/// step's vertical speed).
+fn same_contact(got: GroundContact, want: GroundContact) -> bool {
+    match (got, want) {
+        (
+            GroundContact::Impact {
+                vertical_speed_mps: a,
+            },
+            GroundContact::Impact {
+                vertical_speed_mps: b,
+            },
+        ) => (a - b).abs() <= REFERENCE_GAP * b.abs().max(1.0),
+        _ => got == want,
+    }
+}
+
+/// How far a kernel step may fall from the reference: the kernel fuses its
+/// products and drops the zero ones, so it rounds differently. The largest gap
+/// measured, over 2 000 cases of the test below (24 000 steps), is 5.9e-16
+/// (docs/performance.md); the bound is 3× that.
+const REFERENCE_GAP: f64 = 1.8e-15;
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
-    /// Every kernel gives the single plant's state, bit for bit, and its contact.
+    /// Every kernel gives, lane by lane, the single plant's state bit for bit
+    /// and its contact, the same on every compilation; and a step within
+    /// [`REFERENCE_GAP`] of the reference's, with the same contact.
     #[test]
     fn batched_step_is_the_single_step_bit_for_bit(
         preset in prop::sample::select(Preset::ALL.to_vec()),
@@ -64,6 +111,7 @@ proptest! {
         dt_s in prop::sample::select(vec![0.0005, 0.001, 0.002, 0.004]),
     ) {
         let plant = QuadrotorPlant::new(preset.params(), G).unwrap();
+        let baseline = BatchPlant::new(plant.clone()).with_kernel(Kernel::Baseline).kernel();
         for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
             let batch = BatchPlant::new(plant.clone()).with_kernel(kernel);
             let mut sb = StateBlock::splat(&lanes[0].0);
@@ -75,19 +123,22 @@ proptest! {
             let mut contacts = [GroundContact::Airborne; LANES];
             batch.step(&mut sb, &ub, dt_s, &mut contacts);
             for (l, (s, u)) in lanes.iter().enumerate() {
-                let (want, contact) = plant.step_reference(s, u, dt_s);
+                let (want, contact) = plant.step_on(baseline, s, u, dt_s);
                 prop_assert_eq!(bits(&sb.get(l)), bits(&want), "lane {} {:?}", l, kernel);
                 prop_assert_eq!(contacts[l], contact);
             }
         }
-        // The single plant's own step, the kernel on one lane, each compilation.
+        // The single plant's own step, the kernel on one lane, each compilation,
+        // against the reference.
         for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
             let isa = BatchPlant::new(plant.clone()).with_kernel(kernel).kernel();
             for (s, u) in &lanes {
                 let (got, got_contact) = plant.step_on(isa, s, u, dt_s);
+                prop_assert_eq!(bits(&got), bits(&plant.step_on(baseline, s, u, dt_s).0));
                 let (want, contact) = plant.step_reference(s, u, dt_s);
-                prop_assert_eq!(bits(&got), bits(&want), "{:?}", isa);
-                prop_assert_eq!(got_contact, contact);
+                let gap = relative_gap(s, &got, &want);
+                prop_assert!(gap <= REFERENCE_GAP, "{:?}: {:e} from the reference", isa, gap);
+                prop_assert!(same_contact(got_contact, contact), "{:?} {:?}", got_contact, contact);
             }
         }
     }
@@ -115,8 +166,10 @@ fn a_batch_flies_like_its_vehicles_alone_through_ground_contact() {
                 ..Default::default()
             };
             batch.set_input(i, &input);
-            let (next, contact) = plant.step_reference(s, &input, 0.001);
-            assert_eq!(bits(&plant.step(s, &input, 0.001).0), bits(&next));
+            let (next, contact) = plant.step(s, &input, 0.001);
+            let (reference, reference_contact) = plant.step_reference(s, &input, 0.001);
+            assert!(relative_gap(s, &next, &reference) <= REFERENCE_GAP);
+            assert!(same_contact(contact, reference_contact));
             *s = next;
             contacts.push(contact);
         }
