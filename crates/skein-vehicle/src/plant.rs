@@ -45,17 +45,14 @@ impl QuadState {
         EulerZyx::from_quaternion(&self.world_from_body)
     }
 
+    /// Every component finite: `|v| ≤ f64::MAX` is false exactly for a NaN or
+    /// an infinity, and the tests are joined with `&`, not `&&`, so that they
+    /// run side by side without a branch per component.
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        // `v * 0` is ±0 for a finite `v` and NaN otherwise, and a NaN carries
-        // through the sum: every component finite exactly when the sum is 0,
-        // decided without a branch per component.
-        let zero = |v: &[f64]| v.iter().fold(0.0, |acc, v| acc + v * 0.0);
-        let sum = zero(self.position_m.as_slice())
-            + zero(self.velocity_mps.as_slice())
-            + zero(self.world_from_body.coords.as_slice())
-            + zero(self.body_rates_radps.as_slice())
-            + zero(&self.rotor_speeds_radps);
-        sum == 0.0
+        packed(self)
+            .iter()
+            .fold(true, |all, v| all & (v.abs() <= f64::MAX))
     }
 
     fn pack(&self) -> Packed {
@@ -271,6 +268,24 @@ impl QuadrotorPlant {
         input: &PlantInput,
         dt_s: f64,
     ) -> (QuadState, GroundContact) {
+        let mut next = *s;
+        let contact = self.step_in_place_on(isa, &mut next, input, dt_s);
+        (next, contact)
+    }
+
+    /// [`Self::step`] on the state where it is (the same numbers, without the
+    /// copies of a state returned).
+    pub fn step_in_place(&self, s: &mut QuadState, input: &PlantInput, dt_s: f64) -> GroundContact {
+        self.step_in_place_on(self.kernel_isa, s, input, dt_s)
+    }
+
+    fn step_in_place_on(
+        &self,
+        isa: crate::batch::kernel::Kernel,
+        s: &mut QuadState,
+        input: &PlantInput,
+        dt_s: f64,
+    ) -> GroundContact {
         let mut x = packed(s);
         let u = crate::batch::kernel::OneInput {
             rotor_cmd: input.rotor_speed_cmd_radps,
@@ -278,9 +293,8 @@ impl QuadrotorPlant {
             accel: input.accel_disturbance_mps2.into(),
         };
         crate::batch::kernel::rk4_one(isa, &self.kernel, &mut x, &u, dt_s);
-        let mut next = unpacked(&x);
-        let contact = self.ground_contact(&mut next);
-        (next, contact)
+        *s = unpacked(&x);
+        self.ground_contact(s)
     }
 
     /// [`Self::step`] as written first: nalgebra's RK4 (`skein_math::integrate`)

@@ -276,6 +276,20 @@ impl AvoidTrack {
 
 /// The attitude loop's rotor commands when it is due (`inner_tick`), and the
 /// plant input of this step.
+/// After a quadrotor's plant step to `state`: its energy metered, the state
+/// checked.
+fn stepped_quadrotor(
+    energy: &mut Energy,
+    id: u32,
+    state: &QuadState,
+    contact: GroundContact,
+    dt: f64,
+    t_next: f64,
+) -> Option<RunStatus> {
+    energy.add_flight(&state.rotor_speeds_radps, dt);
+    check_quadrotor(id, t_next, state, contact)
+}
+
 fn quadrotor_input(
     inner: &InnerLoop,
     cmd: &mut Command,
@@ -384,8 +398,8 @@ impl Uav {
             Airframe::Quadrotor { plant, state } => {
                 let input =
                     quadrotor_input(&self.inner, cmd, &self.disturbances, state, inner_tick);
-                let (next, contact) = plant.step(state, &input, dt);
-                self.take_quadrotor_state(next, contact, dt, t_next)
+                let contact = plant.step_in_place(state, &input, dt);
+                stepped_quadrotor(&mut self.energy, self.id, state, contact, dt, t_next)
             }
             Airframe::PointMass { plant, state } => {
                 let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
@@ -457,8 +471,7 @@ impl Uav {
             return None;
         };
         *state = next;
-        self.energy.add_flight(&next.rotor_speeds_radps, dt);
-        check_quadrotor(self.id, t_next, &next, contact)
+        stepped_quadrotor(&mut self.energy, self.id, state, contact, dt, t_next)
     }
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust
