@@ -43,34 +43,15 @@ fn input_strategy() -> impl Strategy<Value = PlantInput> {
         })
 }
 
-fn bits(s: &QuadState) -> Vec<u64> {
-    let q = s.world_from_body.quaternion();
-    s.position_m
-        .iter()
-        .chain(s.velocity_mps.iter())
-        .chain([q.w, q.i, q.j, q.k].iter())
-        .chain(s.body_rates_radps.iter())
-        .chain(s.rotor_speeds_radps.iter())
-        .map(|v| v.to_bits())
-        .collect()
+fn bits(s: &QuadState) -> [u64; 17] {
+    packed(s).map(f64::to_bits)
 }
 
 /// The largest difference of `got` from `want`, component by component, each
 /// relative to the larger of 1 and the component's size before and after the
 /// step (a rotor speed of 1 000 rad/s, a position of 50 m, a body rate near 0).
 fn relative_gap(from: &QuadState, got: &QuadState, want: &QuadState) -> f64 {
-    let values = |s: &QuadState| {
-        let q = s.world_from_body.quaternion();
-        s.position_m
-            .iter()
-            .chain(s.velocity_mps.iter())
-            .chain([q.w, q.i, q.j, q.k].iter())
-            .chain(s.body_rates_radps.iter())
-            .chain(s.rotor_speeds_radps.iter())
-            .copied()
-            .collect::<Vec<f64>>()
-    };
-    let (x0, g, w) = (values(from), values(got), values(want));
+    let (x0, g, w) = (packed(from), packed(got), packed(want));
     (0..x0.len())
         .map(|c| (g[c] - w[c]).abs() / x0[c].abs().max(w[c].abs()).max(1.0))
         .fold(0.0, f64::max)
