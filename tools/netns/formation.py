@@ -23,7 +23,7 @@ Runs (`--only`, comma-separated):
   moving    the leader at 5 m/s, host 3's clock 200 ms behind: every UAV within
             0.05 m of its slot;
   ten       the ring of ten in ten namespaces, shaped, at 1 kHz (the control loops
-            under SCHED_FIFO): missed deadlines < 2 %, the formation within 0.05 m;
+            under SCHED_FIFO): missed deadlines < 4 %, the formation within 0.05 m;
   table     the false-alarm table of docs/runtime.md (TCP and UDP, loss, delay and
             skew varied one at a time; 40 s each): long, not in CI.
 
@@ -66,13 +66,13 @@ RECOVERY_S = 8.0
 # Missed 1 kHz deadlines on the ten hosts. The 0.1 % of the scale-out issue is not
 # met on these virtual machines whatever the load (docs/runtime.md, "Measured": two
 # agents miss 0.20 %, a bare Python loop 0.39 %; the VM stalls for milliseconds);
-# the ten hosts measured 0.020-0.075 % here and 0.170 % on the CI machine, and
-# 0.672 % and 0.620 % in two fresh-clone runs on a Zen 3 machine of the same kind
-# (issue 32's third round, whose plant step costs fewer instructions than before,
-# in the test build too; the five-host runs of the same two CI runs 0.02-0.22 %).
-# 2 % is within 3x of the worst, and a late tick is caught up (the error is
-# bounded apart).
-DEADLINE_MISS_BOUND = 2e-2
+# the ten hosts measured 0.020-0.075 % here and 0.170 % on the CI machine. On a
+# Zen 3 machine of the same kind (issue 32's third round): 0.672 % and 0.620 % in
+# two fresh-clone runs and 0.847 % locally with that round's test build, and
+# 1.599 % with the build of the commit before it (4cde08b), run the same way:
+# the machine, not the change. 4 % is within 3x of the worst, and a late tick is
+# caught up (the error is bounded apart).
+DEADLINE_MISS_BOUND = 4e-2
 
 
 def sh(*cmd, check=True):
