@@ -119,7 +119,8 @@ impl QuadrotorPlant {
         let rotors = Allocation::new(&params)?.rotors;
         let inertia = Vector3::from(params.inertia_diag_kg_m2());
         let drag = Vector3::from(params.drag_diag_n_s_per_m());
-        let mut plant = Self {
+        let kernel = crate::batch::kernel::Constants::of(&params, &rotors, gravity_mps2);
+        Ok(Self {
             inv_mass_per_kg: 1.0 / params.mass_kg,
             inv_inertia: inertia.map(|i| 1.0 / i),
             inv_tau_up_per_s: 1.0 / params.motor_time_constant_up_s,
@@ -130,12 +131,9 @@ impl QuadrotorPlant {
             inertia,
             drag,
             max_touchdown_speed_mps: 3.0,
-            kernel: crate::batch::kernel::Constants::UNSET,
+            kernel,
             kernel_isa: crate::batch::kernel::Kernel::detect(),
-        };
-        plant.kernel =
-            crate::batch::kernel::Constants::of(&plant.params, &plant.rotors, gravity_mps2);
-        Ok(plant)
+        })
     }
 
     pub fn params(&self) -> &VehicleParams {

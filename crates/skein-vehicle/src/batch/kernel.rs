@@ -46,8 +46,9 @@ impl Kernel {
     }
 }
 
-/// The plant constants the kernel reads, taken once from a [`QuadrotorPlant`],
-/// with the signs and products the kernel would otherwise form every stage.
+/// The plant constants the kernel reads, taken once from the vehicle's
+/// parameters, with the signs and products the kernel would otherwise form
+/// every stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Constants {
     thrust_coeff: f64,
@@ -81,27 +82,6 @@ struct RotorConstants {
 }
 
 impl Constants {
-    /// Zero constants, for a plant being built (replaced before any step).
-    pub(crate) const UNSET: Self = Self {
-        thrust_coeff: 0.0,
-        inv_tau_up: 0.0,
-        inv_tau_down: 0.0,
-        speed_min: 0.0,
-        speed_max: 0.0,
-        minus_damping: [0.0; 3],
-        inertia: [0.0; 3],
-        inv_inertia: [0.0; 3],
-        minus_drag: [0.0; 3],
-        inv_mass: 0.0,
-        weight_z: 0.0,
-        rotors: [RotorConstants {
-            y: 0.0,
-            minus_x: 0.0,
-            drag_torque: 0.0,
-            spin_inertia: 0.0,
-        }; 4],
-    };
-
     /// The constants of a plant of `p` with `rotors` under `gravity_mps2`, the
     /// reciprocals formed as [`crate::plant::QuadrotorPlant`] forms them.
     pub(crate) fn of(p: &VehicleParams, rotors: &[Rotor; 4], gravity_mps2: f64) -> Self {
