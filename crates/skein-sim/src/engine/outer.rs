@@ -74,21 +74,26 @@ impl Simulation {
         // One UAV's outer loop reads only its own UAV and the shared context, and
         // nothing it sends is delivered before the next control step; its inner
         // loops' side of the command touches only itself.
-        let outer = |(a, sensed_here): (&mut Uav, &[usize])| {
-            (a.link.mode == VehicleMode::Auto).then(|| {
-                let others: Vec<Kinematics> = match &sensing {
-                    Some((kin, _)) => sensed_here.iter().map(|&j| kin[j]).collect(),
-                    None => Vec::new(),
-                };
-                prepare_uav(&shared, a);
-                step_outer_loop(&shared, a, &others)
-            })
+        // The law's step of a UAV in Auto (a vehicle link flies the others).
+        let outer = |a: &mut Uav, sensed_here: &[usize]| {
+            let others: Vec<Kinematics> = match &sensing {
+                Some((kin, _)) => sensed_here.iter().map(|&j| kin[j]).collect(),
+                None => Vec::new(),
+            };
+            prepare_uav(&shared, a);
+            step_outer_loop(&shared, a, &others)
         };
         if !parallel {
             // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
+            // The step is used where it is made (no copy of its envelope into an
+            // Option).
             for (position, a) in self.uavs.iter_mut().enumerate() {
-                let out = outer((&mut *a, sensed(position)));
-                let v = finish_control(&mut cx, &shared, position, a, out);
+                let v = if a.link.mode == VehicleMode::Auto {
+                    let out = outer(a, sensed(position));
+                    finish_control(&mut cx, &shared, position, a, Some(&out))
+                } else {
+                    finish_control(&mut cx, &shared, position, a, None)
+                };
                 a.apply_command(dt, &v);
             }
         } else {
@@ -97,10 +102,14 @@ impl Simulation {
             // 3. the inner loops' side in parallel. The same results as UAV by UAV.
             use rayon::prelude::*;
             let outs: Vec<Option<FlownStep>> = (self.uavs.par_iter_mut().enumerate())
-                .map(|(position, a)| outer((a, sensed(position))))
+                .map(|(position, a)| {
+                    (a.link.mode == VehicleMode::Auto).then(|| outer(a, sensed(position)))
+                })
                 .collect();
-            let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(outs).enumerate())
-                .map(|(position, (a, out))| finish_control(&mut cx, &shared, position, a, out))
+            let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(&outs).enumerate())
+                .map(|(position, (a, out))| {
+                    finish_control(&mut cx, &shared, position, a, out.as_ref())
+                })
                 .collect();
             (self.uavs.par_iter_mut().zip(&velocities)).for_each(|(a, v)| a.apply_command(dt, v));
         }
@@ -197,13 +206,13 @@ fn finish_control(
     shared: &OuterContext<'_>,
     position: usize,
     a: &mut Uav,
-    out: Option<FlownStep>,
+    out: Option<&FlownStep>,
 ) -> Vector3<f64> {
     let (t, dt) = (cx.t_s, cx.dt_s);
     match out {
         Some(out) => {
             let node = cx.fleet.node(position);
-            record_outer_output(cx, a, node, &out);
+            record_outer_output(cx, a, node, out);
             if let Some(accel) = a.policy_accel_mps2 {
                 a.command.accel_mps2 =
                     super::link::level_on_the_ground(accel, a.airframe.position().z);
@@ -290,9 +299,9 @@ fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, ou
     if out.triggered {
         a.metrics.on_trigger(t);
     }
-    if let (Some(msg), Some(f)) = (out.broadcast, cx.formation.as_deref_mut()) {
+    if let (Some(msg), Some(f)) = (&out.broadcast, cx.formation.as_deref_mut()) {
         a.metrics.on_transmission();
         a.energy.add_sent(msg.air_bytes());
-        cx.fleet.send(f, cx.pending_events, t, node, &msg);
+        cx.fleet.send(f, cx.pending_events, t, node, msg);
     }
 }
