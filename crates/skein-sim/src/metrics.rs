@@ -22,9 +22,38 @@ pub const ATTITUDE_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 /// (3.5e-8 rad, far beyond the rounding of either form): `h cos Δ` and `h sin Δ`
 /// by two products each, no `atan2`.
 pub fn yaw_in_band(world_from_body: &nalgebra::Matrix3<f64>, yaw_ref_rad: f64) -> bool {
+    yaw_in_band_of(world_from_body, &YawTrig::of(yaw_ref_rad))
+}
+
+/// A yaw reference with its sine and cosine: [`UavMetrics`] keeps the last one,
+/// so a reference that holds (a hover, a straight leg) costs no `sin_cos` a sample.
+#[derive(Debug, Clone, Copy)]
+struct YawTrig {
+    yaw_rad: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl YawTrig {
+    /// None yet: the first reference is computed.
+    const UNSEEN: YawTrig = YawTrig {
+        yaw_rad: f64::NAN,
+        sin: f64::NAN,
+        cos: f64::NAN,
+    };
+
+    fn of(yaw_rad: f64) -> Self {
+        let (sin, cos) = yaw_rad.sin_cos();
+        Self { yaw_rad, sin, cos }
+    }
+}
+
+/// [`yaw_in_band`] with the reference's sine and cosine given.
+fn yaw_in_band_of(world_from_body: &nalgebra::Matrix3<f64>, yaw_ref: &YawTrig) -> bool {
     let r = world_from_body;
+    let yaw_ref_rad = yaw_ref.yaw_rad;
     let (x, y) = (r[(0, 0)], r[(1, 0)]);
-    let (sin, cos) = yaw_ref_rad.sin_cos();
+    let (sin, cos) = (yaw_ref.sin, yaw_ref.cos);
     let h_cos = x * cos + y * sin;
     let h_sin = y * cos - x * sin;
     let h2 = x * x + y * y;
@@ -96,6 +125,8 @@ pub struct UavMetrics {
     lost_leader_time_s: f64,
     absent_time_s: f64,
     lost_cause: Option<&'static str>,
+    /// The last yaw reference and its sine and cosine ([`UavMetrics::yaw_in_band`]).
+    yaw_ref: YawTrig,
 }
 
 /// Fault statistics of one UAV under an attack schedule.
@@ -186,7 +217,21 @@ impl UavMetrics {
             lost_leader_time_s: 0.0,
             absent_time_s: 0.0,
             lost_cause: None,
+            yaw_ref: YawTrig::UNSEEN,
         }
+    }
+
+    /// [`yaw_in_band`], the reference's sine and cosine computed only when it
+    /// changes (compared bit for bit, so the answer is the same).
+    pub fn yaw_in_band(
+        &mut self,
+        world_from_body: &nalgebra::Matrix3<f64>,
+        yaw_ref_rad: f64,
+    ) -> bool {
+        if self.yaw_ref.yaw_rad.to_bits() != yaw_ref_rad.to_bits() {
+            self.yaw_ref = YawTrig::of(yaw_ref_rad);
+        }
+        yaw_in_band_of(world_from_body, &self.yaw_ref)
     }
 
     /// This UAV was out of the formation (departed) for one control step of `dt_s`.

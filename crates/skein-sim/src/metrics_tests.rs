@@ -68,6 +68,7 @@ fn the_yaw_band_is_decided_as_the_euler_angles_decide_it() {
         lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
     };
     let (mut inside, mut outside) = (0, 0);
+    let mut cached = UavMetrics::new(1, 0.0, 0.1, None);
     for k in 0..20_000 {
         let yaw_ref = uniform(-20.0, 20.0);
         let yaw = if k % 2 == 0 {
@@ -88,6 +89,12 @@ fn the_yaw_band_is_decided_as_the_euler_angles_decide_it() {
             want,
             "yaw {yaw}, ref {yaw_ref}"
         );
+        // A UAV's metrics keep the reference's sine and cosine: the same answer
+        // with the reference new, held, and back after another.
+        for held in [yaw_ref, yaw_ref, yaw_ref + 1.0, yaw_ref] {
+            let want = exact(r.matrix(), held);
+            assert_eq!(cached.yaw_in_band(r.matrix(), held), want, "ref {held}");
+        }
         if want {
             inside += 1;
         } else {

@@ -58,6 +58,11 @@ pub trait Recorder {
     fn event(&mut self, _event: &EventRow) -> Result<(), Self::Error> {
         Ok(())
     }
+    /// Whether [`Recorder::record`] keeps rows at all: `false` lets a run skip
+    /// building them (their Euler angles; the metrics do not change).
+    fn wants_rows(&self) -> bool {
+        true
+    }
 }
 
 /// Discards everything (benchmarks, validation runs).
@@ -68,6 +73,9 @@ impl Recorder for NullRecorder {
     type Error = std::convert::Infallible;
     fn record(&mut self, _row: &TrajectoryRow) -> Result<(), Self::Error> {
         Ok(())
+    }
+    fn wants_rows(&self) -> bool {
+        false
     }
 }
 
@@ -100,6 +108,9 @@ impl<R: Recorder + ?Sized> Recorder for &mut R {
     fn event(&mut self, event: &EventRow) -> Result<(), Self::Error> {
         (**self).event(event)
     }
+    fn wants_rows(&self) -> bool {
+        (**self).wants_rows()
+    }
 }
 
 /// A recorder that may be absent (an output the run was not asked for).
@@ -110,6 +121,9 @@ impl<R: Recorder> Recorder for Option<R> {
     }
     fn event(&mut self, event: &EventRow) -> Result<(), Self::Error> {
         self.as_mut().map_or(Ok(()), |r| r.event(event))
+    }
+    fn wants_rows(&self) -> bool {
+        self.as_ref().is_some_and(Recorder::wants_rows)
     }
 }
 
@@ -156,6 +170,9 @@ impl<A: Recorder, B: Recorder> Recorder for Tee<A, B> {
     fn event(&mut self, event: &EventRow) -> Result<(), Self::Error> {
         self.0.event(event).map_err(TeeError::First)?;
         self.1.event(event).map_err(TeeError::Second)
+    }
+    fn wants_rows(&self) -> bool {
+        self.0.wants_rows() || self.1.wants_rows()
     }
 }
 
@@ -238,5 +255,16 @@ mod tests {
         let mut tee = Tee(Full { accept: 0 }, MemoryRecorder::default());
         assert!(matches!(tee.record(&row(0.0)), Err(TeeError::First(_))));
         assert!(tee.1.rows.is_empty());
+    }
+
+    #[test]
+    fn rows_are_wanted_unless_every_recorder_discards_them() {
+        assert!(!NullRecorder.wants_rows());
+        assert!(!(&mut NullRecorder).wants_rows());
+        assert!(!None::<MemoryRecorder>.wants_rows());
+        assert!(Some(MemoryRecorder::default()).wants_rows());
+        assert!(!Tee(NullRecorder, NullRecorder).wants_rows());
+        assert!(Tee(NullRecorder, MemoryRecorder::default()).wants_rows());
+        assert!(Tee(Full { accept: 0 }, NullRecorder).wants_rows());
     }
 }

@@ -305,4 +305,27 @@ mod tests {
             json(&[alone.run(&mut NullRecorder, |_| true).unwrap()])
         );
     }
+
+    /// A recorder that keeps no rows lets the run skip building them
+    /// (`Recorder::wants_rows`); the metrics are the same as a logged run's.
+    #[test]
+    fn a_run_without_rows_gives_the_summary_of_a_logged_run() {
+        use crate::record::{MemoryRecorder, Recorder};
+        assert!(!NullRecorder.wants_rows());
+        assert!(MemoryRecorder::default().wants_rows());
+        for kind in [ControllerKind::FORMATION, ControllerKind::PID] {
+            let scenario = trio(4, kind);
+            let mut memory = MemoryRecorder::default();
+            let logged = Simulation::new(scenario.clone())
+                .unwrap()
+                .run(&mut memory, |_| true)
+                .unwrap();
+            assert!(!memory.rows.is_empty());
+            let bare = Simulation::new(scenario)
+                .unwrap()
+                .run(&mut NullRecorder, |_| true)
+                .unwrap();
+            assert_eq!(json(&[logged]), json(&[bare]));
+        }
+    }
 }

@@ -28,7 +28,7 @@ impl Simulation {
             leader_position_m: leader.position_m,
             goal_m: self.goal_m,
             attacked,
-            log,
+            log: log && recorder.wants_rows(),
             avoidance: &self.scenario.avoidance,
         };
         if self.parallel() {
@@ -291,7 +291,7 @@ fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
         t_s: t,
         formation_error_m: error,
         roll_pitch_error_rad,
-        yaw_in_band: crate::metrics::yaw_in_band(r, a.reference.yaw_rad),
+        yaw_in_band: a.metrics.yaw_in_band(r, a.reference.yaw_rad),
         tilt_cos: body_z.z.clamp(-1.0, 1.0),
     };
     a.metrics.observe(&sample);
