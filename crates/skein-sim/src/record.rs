@@ -260,7 +260,11 @@ mod tests {
     #[test]
     fn rows_are_wanted_unless_every_recorder_discards_them() {
         assert!(!NullRecorder.wants_rows());
-        assert!(!(&mut NullRecorder).wants_rows());
+        fn lent<R: Recorder>(r: R) -> bool {
+            r.wants_rows()
+        }
+        assert!(!lent(&mut NullRecorder));
+        assert!(lent(&mut MemoryRecorder::default()));
         assert!(!None::<MemoryRecorder>.wants_rows());
         assert!(Some(MemoryRecorder::default()).wants_rows());
         assert!(!Tee(NullRecorder, NullRecorder).wants_rows());
