@@ -69,6 +69,27 @@ fn yaw_in_band_of(world_from_body: &nalgebra::Matrix3<f64>, yaw_ref: &YawTrig) -
     skein_math::rotation::wrap_angle_rad(yaw - yaw_ref_rad).abs() <= ATTITUDE_BAND_RAD
 }
 
+/// The larger of the roll and the pitch errors (ZYX Euler angles) of the
+/// attitude `world_from_body` against `setpoint`, each wrapped to ±π: the
+/// metrics' attitude error. The roll error is one `atan2` of the cross and dot
+/// products of the two (r₂₂, r₂₁) directions (the same angle as the
+/// difference of the two rolls, wrapped, without a second `atan2` and the
+/// wrap's remainder); the pitch error the difference of the two pitches,
+/// which lies within ±π already. Where a roll is undefined (pitch ±90°, r₂₁ =
+/// r₂₂ = 0) its error is 0.
+pub fn roll_pitch_error_rad(
+    world_from_body: &nalgebra::Matrix3<f64>,
+    setpoint: &nalgebra::Matrix3<f64>,
+) -> f64 {
+    let (r, c) = (world_from_body, setpoint);
+    let (ry, rx) = (r[(2, 1)], r[(2, 2)]);
+    let (cy, cx) = (c[(2, 1)], c[(2, 2)]);
+    let roll = (ry * cx - rx * cy).atan2(rx * cx + ry * cy);
+    let pitch =
+        skein_math::rotation::EulerZyx::pitch_of(r) - skein_math::rotation::EulerZyx::pitch_of(c);
+    roll.abs().max(pitch.abs())
+}
+
 /// sin of [`ATTITUDE_BAND_RAD`].
 const SIN_BAND: f64 = 0.034_899_496_702_500_97;
 

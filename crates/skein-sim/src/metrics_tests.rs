@@ -106,3 +106,66 @@ fn the_yaw_band_is_decided_as_the_euler_angles_decide_it() {
         "{inside} inside, {outside} outside"
     );
 }
+
+/// The roll and pitch error with one `atan2` agrees with the error of the whole
+/// Euler angles (each difference wrapped): on random attitudes and setpoints,
+/// near level and across the roll's ±π seam, within a few ulps of π.
+#[test]
+fn the_roll_pitch_error_is_the_euler_angles_error() {
+    use nalgebra::UnitQuaternion;
+    use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+    let euler = |r: &nalgebra::Matrix3<f64>, c: &nalgebra::Matrix3<f64>| {
+        wrap_angle_rad(EulerZyx::roll_of(r) - EulerZyx::roll_of(c))
+            .abs()
+            .max(wrap_angle_rad(EulerZyx::pitch_of(r) - EulerZyx::pitch_of(c)).abs())
+    };
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut uniform = move |lo: f64, hi: f64| {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        lo + (hi - lo) * (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut worst: f64 = 0.0;
+    for k in 0..20_000 {
+        let spread = match k % 3 {
+            0 => 0.05,
+            1 => 1.5,
+            _ => 3.1,
+        };
+        let mut angles = || {
+            (
+                uniform(-spread, spread),
+                uniform(-1.5, 1.5).min(spread),
+                uniform(-4.0, 4.0),
+            )
+        };
+        let (r0, p0, y0) = angles();
+        let (r1, p1, y1) = angles();
+        // Every fifth pair straddles the roll's seam at ±π.
+        let (r0, r1) = if k % 5 == 0 {
+            (3.1 + 0.04 * r0.signum(), -3.1 - 0.04 * r1.signum())
+        } else {
+            (r0, r1)
+        };
+        let a = UnitQuaternion::from_euler_angles(r0, p0, y0).to_rotation_matrix();
+        let b = UnitQuaternion::from_euler_angles(r1, p1, y1).to_rotation_matrix();
+        let (want, got) = (
+            euler(a.matrix(), b.matrix()),
+            roll_pitch_error_rad(a.matrix(), b.matrix()),
+        );
+        worst = worst.max((got - want).abs());
+        // Measured: 1.4e-15 at worst (the wrap's rounding of the old form).
+        assert!(
+            (got - want).abs() <= 4.0 * f64::EPSILON * std::f64::consts::PI,
+            "k {k}: {got} against {want}"
+        );
+    }
+    assert!(
+        worst > 0.0,
+        "the two forms should differ somewhere in their last digits"
+    );
+    // Level attitudes and equal ones: exactly zero.
+    let level = nalgebra::Matrix3::identity();
+    assert_eq!(roll_pitch_error_rad(&level, &level), 0.0);
+}

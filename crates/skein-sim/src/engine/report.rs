@@ -7,7 +7,7 @@ use crate::metrics::{AvoidanceSummary, CollisionReport, FormationSummary, Metric
 use crate::record::{Recorder, TrajectoryRow};
 use crate::SCHEMA_VERSION;
 use nalgebra::Vector3;
-use skein_math::rotation::{wrap_angle_rad, EulerZyx};
+use skein_math::rotation::EulerZyx;
 
 impl Simulation {
     /// The metrics of every UAV at the current time, and its trajectory row when
@@ -272,18 +272,14 @@ fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
     let world_from_body = q.to_rotation_matrix();
     let r = world_from_body.matrix();
     let body_z = q * Vector3::z();
-    // Only what the metrics use: the yaw every sample, roll and pitch (of the
-    // vehicle and its setpoint) in the steady-state window, whole Euler angles
-    // for a trajectory row. The same numbers as whole Euler angles every sample.
+    // Only what the metrics use: the yaw band every sample, the roll and pitch
+    // errors against the setpoint in the steady-state window (one atan2 for the
+    // roll error, metrics::roll_pitch_error_rad), whole Euler angles only for a
+    // trajectory row.
     let roll_pitch_error_rad = match a.airframe {
         Airframe::Quadrotor { .. } if a.metrics.in_steady_state(t) => {
             let cmd = a.command.setpoint.world_from_body.to_rotation_matrix();
-            let c = cmd.matrix();
-            Some(
-                wrap_angle_rad(EulerZyx::roll_of(r) - EulerZyx::roll_of(c))
-                    .abs()
-                    .max(wrap_angle_rad(EulerZyx::pitch_of(r) - EulerZyx::pitch_of(c)).abs()),
-            )
+            Some(crate::metrics::roll_pitch_error_rad(r, cmd.matrix()))
         }
         Airframe::Quadrotor { .. } | Airframe::PointMass { .. } | Airframe::External { .. } => None,
     };
