@@ -10,7 +10,6 @@
 
 use nalgebra::Vector3;
 use skein_avoid::ObstacleMap;
-use std::collections::HashMap;
 
 /// Candidates are what can touch within this margin (m).
 pub const BROADPHASE_MARGIN_M: f64 = 1.0;
@@ -34,22 +33,26 @@ pub fn pairs_within(positions: &[Vector3<f64>], reach_m: f64) -> Vec<(usize, usi
         }
         return out;
     }
+    // A grid of square cells of side reach_m in x and y: every pair within
+    // reach lies in the same or neighbouring cells. The points sorted by cell
+    // (x, then y), the three cells of a neighbouring column are one run of the
+    // sorted list, found by two binary searches: no hashing, no list per cell.
     let cell = reach_m.max(1e-3);
     let key = |p: &Vector3<f64>| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
-    let mut grid: HashMap<(i64, i64), Vec<usize>> = HashMap::new();
-    for (i, p) in positions.iter().enumerate() {
-        grid.entry(key(p)).or_default().push(i);
-    }
+    let mut sorted: Vec<((i64, i64), usize)> = positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p), i))
+        .collect();
+    sorted.sort_unstable();
     for (i, p) in positions.iter().enumerate() {
         let (cx, cy) = key(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                if let Some(list) = grid.get(&(cx + dx, cy + dy)) {
-                    for &j in list {
-                        if j > i && (p - positions[j]).norm() < reach_m {
-                            out.push((i, j));
-                        }
-                    }
+        for column in cx.saturating_sub(1)..=cx.saturating_add(1) {
+            let from = sorted.partition_point(|&(k, _)| k < (column, cy.saturating_sub(1)));
+            let to = sorted.partition_point(|&(k, _)| k <= (column, cy.saturating_add(1)));
+            for &(_, j) in &sorted[from..to] {
+                if j > i && (p - positions[j]).norm() < reach_m {
+                    out.push((i, j));
                 }
             }
         }
@@ -136,5 +139,29 @@ mod tests {
             }
             prop_assert_eq!(got, want);
         }
+    }
+
+    /// Points at the edge of the grid's range (cells at i64's limits) and points
+    /// sharing a cell: each pair once, as the brute force finds them.
+    #[test]
+    fn grid_pairs_at_the_limits_are_found_once() {
+        let mut positions: Vec<Vector3<f64>> = (0..70)
+            .map(|i| Vector3::new(0.3 * (i % 7) as f64, 0.3 * (i / 7) as f64, 0.0))
+            .collect();
+        positions.push(Vector3::new(-1e300, -1e300, 0.0));
+        positions.push(Vector3::new(-1e300, -1e300, 0.5));
+        positions.push(Vector3::new(1e300, 1e300, 0.0));
+        positions.push(Vector3::new(1e300, 1e300, 0.25));
+        let got = pairs_within(&positions, 1.0);
+        let mut want = Vec::new();
+        for i in 0..positions.len() {
+            for j in i + 1..positions.len() {
+                if (positions[i] - positions[j]).norm() < 1.0 {
+                    want.push((i, j));
+                }
+            }
+        }
+        assert_eq!(got, want);
+        assert!(want.contains(&(70, 71)) && want.contains(&(72, 73)));
     }
 }
