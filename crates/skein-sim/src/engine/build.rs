@@ -176,6 +176,7 @@ impl Simulation {
             warnings,
             pending_events: Vec::new(),
             h1_states: Vec::new(),
+            parallel_steps: Default::default(),
             mode_changes: Vec::new(),
         })
     }

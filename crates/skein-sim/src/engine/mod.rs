@@ -69,6 +69,10 @@ pub struct Simulation {
     /// The h1 check's snapshot of every UAV's event state, kept between control
     /// steps so that the check allocates nothing.
     h1_states: Vec<Option<skein_law::EventState>>,
+    /// A large formation's control step: each UAV's outer-loop step and its
+    /// inner loop's velocity estimate, kept between control steps so that the
+    /// three phases reuse their buffers.
+    parallel_steps: ParallelSteps,
     map: ObstacleMap,
     body_radius_m: f64,
     broadphase: Broadphase,
@@ -81,6 +85,13 @@ pub struct Simulation {
     fleet: Fleet,
     /// Flight-mode changes not yet taken by the caller.
     mode_changes: Vec<ModeChange>,
+}
+
+/// The buffers of a large formation's control step (see `parallel_steps`).
+#[derive(Debug, Clone, Default)]
+struct ParallelSteps {
+    outer: Vec<Option<skein_law::FlownStep>>,
+    velocities: Vec<Vector3<f64>>,
 }
 
 /// The tick counter and the rates of the loops, as dividers of the plant rate.

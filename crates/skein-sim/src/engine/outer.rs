@@ -100,18 +100,24 @@ impl Simulation {
             // A large formation in three phases: 1. the outer loops in parallel;
             // 2. in UAV order, judges, broadcasts sent, vehicle links' commands;
             // 3. the inner loops' side in parallel. The same results as UAV by UAV.
+            // The buffers are the last step's (no allocation per step).
             use rayon::prelude::*;
-            let outs: Vec<Option<FlownStep>> = (self.uavs.par_iter_mut().enumerate())
+            let steps = &mut self.parallel_steps;
+            (self.uavs.par_iter_mut().enumerate())
                 .map(|(position, a)| {
                     (a.link.mode == VehicleMode::Auto).then(|| outer(a, sensed(position)))
                 })
-                .collect();
-            let velocities: Vec<Vector3<f64>> = (self.uavs.iter_mut().zip(&outs).enumerate())
-                .map(|(position, (a, out))| {
-                    finish_control(&mut cx, &shared, position, a, out.as_ref())
-                })
-                .collect();
-            (self.uavs.par_iter_mut().zip(&velocities)).for_each(|(a, v)| a.apply_command(dt, v));
+                .collect_into_vec(&mut steps.outer);
+            steps.velocities.clear();
+            steps
+                .velocities
+                .extend((self.uavs.iter_mut().zip(&steps.outer).enumerate()).map(
+                    |(position, (a, out))| {
+                        finish_control(&mut cx, &shared, position, a, out.as_ref())
+                    },
+                ));
+            (self.uavs.par_iter_mut().zip(&steps.velocities))
+                .for_each(|(a, v)| a.apply_command(dt, v));
         }
         self.check_h1();
         self.check_reachability(t);
