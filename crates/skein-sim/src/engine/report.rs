@@ -31,7 +31,13 @@ impl Simulation {
             log: log && recorder.wants_rows(),
             avoidance: &self.scenario.avoidance,
         };
-        if self.parallel() {
+        if self.parallel() && !cx.log {
+            // Each UAV's metrics in parallel, no row to keep.
+            use rayon::prelude::*;
+            self.uavs.par_iter_mut().for_each(|a| {
+                observe_uav(&cx, a);
+            });
+        } else if self.parallel() {
             // Each UAV's metrics in parallel; the rows go to the recorder in order.
             use rayon::prelude::*;
             let rows: Vec<Option<TrajectoryRow>> = self
