@@ -40,6 +40,7 @@ pub(super) fn attack_under_way(schedule: &skein_net::AttackSchedule, t_s: f64) -
 /// The UAV's own view of the network, judged: a denial it detects now is matched to
 /// the attack under way, and time without the leader is split by whether its own
 /// radio was dead.
+#[inline]
 pub(super) fn judge_detection(
     a: &mut Uav,
     formation: Option<&FormationRuntime>,
