@@ -147,7 +147,7 @@ impl AutopilotLink {
     }
 
     /// The vehicle's latest state in Skein's frames, dead-reckoned to `now` with its
-    /// reported velocity, and the age of the position report [s].
+    /// reported velocity, and the age of the position report \[s\].
     pub fn state(&self, now: Instant) -> Option<(ExternalState, f64)> {
         let (at, local) = self.local.as_ref()?;
         let (_, att) = self.attitude.as_ref()?;
@@ -225,11 +225,11 @@ impl FailsafeAction {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FailsafeConfig {
     pub action: FailsafeAction,
-    /// Telemetry older than this means the autopilot is lost [s].
+    /// Telemetry older than this means the autopilot is lost \[s\].
     pub telemetry_timeout_s: f64,
     /// Faster than this is divergence [m/s].
     pub max_speed_mps: f64,
-    /// Farther than this from its slot is divergence [m].
+    /// Farther than this from its slot is divergence \[m\].
     pub max_slot_distance_m: f64,
 }
 

@@ -60,7 +60,7 @@ pub fn frd_from_flu(rates: &Vector3<f64>) -> Vector3<f64> {
     Vector3::new(rates.x, -rates.y, -rates.z)
 }
 
-/// WGS-84 equatorial radius [m], for the local tangent-plane approximation.
+/// WGS-84 equatorial radius \[m\], for the local tangent-plane approximation.
 pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
 
 /// Where a local frame's origin is on the Earth.
@@ -84,7 +84,7 @@ impl Default for GeoOrigin {
 }
 
 impl GeoOrigin {
-    /// Latitude, longitude [deg] and altitude [m] of a point `enu_m` from the
+    /// Latitude, longitude \[deg\] and altitude \[m\] of a point `enu_m` from the
     /// origin, on the tangent plane (good to centimetres within a few kilometres).
     pub fn geodetic(&self, enu_m: &Vector3<f64>) -> (f64, f64, f64) {
         let lat0 = self.lat_deg.to_radians();

@@ -44,11 +44,11 @@ pub struct AutopilotIdentity {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HomeReport {
     /// In Skein's world frame (ENU): the message's local x, y, z (NED from the
-    /// vehicle's local origin) placed at the link's origin [m].
+    /// vehicle's local origin) placed at the link's origin \[m\].
     pub position_m: [f64; 3],
     pub latitude_deg: f64,
     pub longitude_deg: f64,
-    /// Above mean sea level [m].
+    /// Above mean sea level \[m\].
     pub altitude_m: f64,
 }
 
@@ -133,7 +133,7 @@ pub fn home_in_world(m: &HOME_POSITION_DATA, origin_m: &Vector3<f64>) -> HomeRep
 }
 
 /// A home this far (horizontally) from the UAV's start in the scenario means
-/// the vehicle's local origin is not where the scenario starts it [m].
+/// the vehicle's local origin is not where the scenario starts it \[m\].
 pub const HOME_FROM_START_WARN_M: f64 = 2.0;
 
 /// What is wrong with an autopilot for the bridge, if anything: it does not

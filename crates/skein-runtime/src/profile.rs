@@ -41,14 +41,14 @@ pub struct LinkArgs {
     /// file's own settings.
     #[arg(long, value_enum)]
     pub link_profile: Option<LinkProfile>,
-    /// The longest a UAV stays silent [ms] (caps `controller.max_interval_s`).
+    /// The longest a UAV stays silent \[ms\] (caps `controller.max_interval_s`).
     #[arg(long)]
     pub heartbeat_ms: Option<f64>,
     /// Missing frames in a row before a UAV switches to its denial estimator
     /// (`attack.detection_misses`).
     #[arg(long)]
     pub detection_misses: Option<u32>,
-    /// How long past a promised frame a UAV waits [ms] (`attack.detection_margin_s`).
+    /// How long past a promised frame a UAV waits \[ms\] (`attack.detection_margin_s`).
     #[arg(long)]
     pub detection_margin_ms: Option<f64>,
 }

@@ -31,7 +31,7 @@ impl Pacer {
     }
 
     /// Sleeps until tick `tick` is due (not at all when it is late: late ticks
-    /// run at once, none is skipped). Returns when it started and how late [s].
+    /// run at once, none is skipped). Returns when it started and how late \[s\].
     pub fn wait(&self, tick: u64) -> (Instant, f64) {
         let due = self.epoch + Duration::from_nanos(tick * self.period_ns);
         let now = Instant::now();

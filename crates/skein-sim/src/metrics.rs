@@ -521,7 +521,7 @@ pub struct UavSummary {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CollisionReport {
     pub uav: u32,
-    /// Written "obstacle[3] (column at (0.90, 3.10))", "UAV 2" or "the ground".
+    /// Written `obstacle[3] (column at (0.90, 3.10))`, "UAV 2" or "the ground".
     #[serde(with = "crate::status::collision_with")]
     pub with: CollisionWith,
     pub t_s: f64,

@@ -104,7 +104,7 @@ impl fmt::Display for CollisionWith {
 
 impl CollisionWith {
     /// The value `text` (as written by [`fmt::Display`]) names: "the ground",
-    /// "UAV 2", or an obstacle's description ("obstacle[3] (column at …)").
+    /// "UAV 2", or an obstacle's description (`obstacle[3] (column at …)`).
     pub fn from_text(text: &str) -> Option<Self> {
         if text == "the ground" {
             return Some(CollisionWith::Ground);

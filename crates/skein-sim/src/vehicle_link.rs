@@ -54,7 +54,7 @@ pub const OFFBOARD_TIMEOUT_S: f64 = 0.5;
 pub const SETPOINT_VELOCITY_GAIN_PER_S: f64 = 2.0;
 
 /// Integral gain of that velocity loop [1/s²] (it carries the weight a model error
-/// adds), and the bound on the integrated velocity error [m].
+/// adds), and the bound on the integrated velocity error \[m\].
 pub const SETPOINT_VELOCITY_INTEGRAL_PER_S2: f64 = 1.0;
 pub const VELOCITY_INTEGRAL_MAX_M: f64 = 3.0;
 

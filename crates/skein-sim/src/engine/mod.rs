@@ -4,14 +4,14 @@
 //! A tick is a pipeline of phases over state the caller can see, each in its own
 //! module (docs: ARCHITECTURE.md):
 //!
-//! - [`outer`]: the control phase — deliver messages, sense, one
+//! - `outer`: the control phase — deliver messages, sense, one
 //!   [`FlownLaw::step`](skein_law::FlownLaw::step) per UAV, send;
-//! - [`judge`]: what the UAVs do not see — the h1 oracle, the leader's
+//! - `judge`: what the UAVs do not see — the h1 oracle, the leader's
 //!   reachability, detection judging and true geometry;
-//! - [`report`]: metrics, the trajectory log and the [`Summary`];
-//! - the plant phase, [`uav::Uav::step_plant`] on every UAV.
+//! - `report`: metrics, the trajectory log and the [`Summary`];
+//! - the plant phase, `uav::Uav::step_plant` on every UAV.
 //!
-//! [`build`] constructs all of it from a [`Scenario`]; [`member`] flies one UAV of
+//! `build` constructs all of it from a [`Scenario`]; `member` flies one UAV of
 //! a distributed formation (its messages in and out through the caller) or a real
 //! vehicle. The clock and the order of the phases are here.
 

@@ -209,8 +209,10 @@ pub struct FormationSpec {
 
 impl FormationSpec {
     /// Flies `mode`: where the scenario left the floor or the dwell to the rule,
-    /// they become `mode`'s defaults ([`TriggerMode::default_floor`],
-    /// [`TriggerMode::default_min_dwell_s`]), where it left ξ1 out, the
+    /// they become `mode`'s defaults
+    /// ([`default_floor`](skein_formation::TriggerMode::default_floor),
+    /// [`default_min_dwell_s`](skein_formation::TriggerMode::default_min_dwell_s)),
+    /// where it left ξ1 out, the
     /// model rule's is chosen with the design
     /// ([`skein_formation::design::CHOSEN_MODEL_XI1`]), and where it left the
     /// lead out, the predictive rule's
