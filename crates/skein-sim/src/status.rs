@@ -3,6 +3,7 @@
 
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
+use skein_vehicle::batch::PlainBounds;
 use skein_vehicle::plant::{GroundContact, QuadState};
 use std::fmt;
 
@@ -314,6 +315,20 @@ fn check_range(uav: u32, t_s: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Option
     None
 }
 
+/// The screen the plant phase runs across a block of lanes before
+/// [`check_quadrotor`] ([`skein_vehicle::batch::StateBlock::plainly_within`]):
+/// a lane inside it, without a ground impact, passes the check, so the check
+/// runs only on the others. The bounds sit a part in 10⁹ inside the check's, so
+/// that no rounding of a squared norm lets through a state the check would stop.
+pub const QUADROTOR_SCREEN: PlainBounds = {
+    let position_m = DIVERGED_POSITION_M * (1.0 - 1e-9);
+    let speed_mps = DIVERGED_SPEED_MPS * (1.0 - 1e-9);
+    PlainBounds {
+        position_sq_m2: position_m * position_m,
+        speed_sq_m2ps2: speed_mps * speed_mps,
+    }
+};
+
 /// A quadrotor's state after a step: finite, on or above the ground without an
 /// impact, within assumption (7)'s attitude limits.
 pub fn check_quadrotor(
@@ -389,6 +404,105 @@ pub fn describe_obstacle(index: usize, o: &skein_avoid::Obstacle) -> CollisionWi
 mod tests {
     use super::*;
     use nalgebra::UnitQuaternion;
+    use proptest::prelude::*;
+    use skein_vehicle::batch::{StateBlock, LANES};
+
+    /// A component: ordinary, zero (so that a vector's norm is often one
+    /// component's), at one of the check's bounds (within a few parts in 10⁹
+    /// either side, where squaring rounds), or not finite.
+    fn component(bound: f64) -> impl Strategy<Value = f64> {
+        prop_oneof![
+            3 => -0.7 * bound..0.7 * bound,
+            3 => Just(0.0),
+            2 => (-3e-9..3e-9f64).prop_map(move |d| bound * (1.0 + d)),
+            1 => Just(f64::NAN),
+            1 => Just(f64::INFINITY),
+        ]
+    }
+
+    fn state() -> impl Strategy<Value = QuadState> {
+        let v = |b: f64| [component(b), component(b), component(b)];
+        (
+            v(DIVERGED_POSITION_M),
+            v(DIVERGED_SPEED_MPS),
+            [0.0..1.0f64, -0.6..0.6f64, -0.6..0.6f64, -0.6..0.6f64],
+            v(50.0),
+            (
+                component(2000.0),
+                0.0..2000.0f64,
+                0.0..2000.0f64,
+                0.0..2000.0f64,
+            ),
+        )
+            .prop_map(|(p, v, q, w, (r0, r1, r2, r3))| QuadState {
+                position_m: Vector3::from(p),
+                velocity_mps: Vector3::from(v),
+                world_from_body: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    q[0] + 1e-3,
+                    q[1],
+                    q[2],
+                    q[3],
+                )),
+                body_rates_radps: Vector3::from(w),
+                rotor_speeds_radps: [r0, r1, r2, r3],
+            })
+    }
+
+    proptest! {
+        /// The block screen never passes a state the check would stop: for an
+        /// airborne step, a lane it finds plainly inside is one `check_quadrotor`
+        /// passes (and it does pass ordinary states, or it would save nothing).
+        #[test]
+        fn a_screened_lane_passes_the_check(states in prop::array::uniform4(state())) {
+            let mut block = StateBlock::default();
+            for (lane, s) in states.iter().enumerate().take(LANES) {
+                block.set(lane, s);
+            }
+            let inside = block.plainly_within(&QUADROTOR_SCREEN);
+            for (lane, s) in states.iter().enumerate().take(LANES) {
+                let checked = check_quadrotor(1, 0.0, s, GroundContact::Airborne);
+                if inside[lane] {
+                    prop_assert_eq!(checked, None, "lane {} passed the screen: {:?}", lane, s);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_screen_passes_a_hover_and_stops_what_the_check_stops() {
+        let hover = QuadState {
+            position_m: Vector3::new(3.0, -2.0, 10.0),
+            ..QuadState::default()
+        };
+        let block = StateBlock::splat(&hover);
+        assert!(block.plainly_within(&QUADROTOR_SCREEN).iter().all(|&ok| ok));
+        let cases = [
+            QuadState {
+                position_m: Vector3::new(DIVERGED_POSITION_M, 0.0, 0.0),
+                ..hover
+            },
+            QuadState {
+                velocity_mps: Vector3::new(0.0, 0.0, -DIVERGED_SPEED_MPS),
+                ..hover
+            },
+            QuadState {
+                body_rates_radps: Vector3::new(f64::NAN, 0.0, 0.0),
+                ..hover
+            },
+            QuadState {
+                world_from_body: UnitQuaternion::from_euler_angles(1.5, 0.0, 0.0),
+                ..hover
+            },
+            QuadState {
+                world_from_body: UnitQuaternion::from_euler_angles(0.0, 1.2, 0.0),
+                ..hover
+            },
+        ];
+        for s in cases {
+            let inside = StateBlock::splat(&s).plainly_within(&QUADROTOR_SCREEN);
+            assert!(inside.iter().all(|&ok| !ok), "{s:?} passed the screen");
+        }
+    }
 
     #[test]
     fn the_attitude_check_without_angles_decides_as_the_euler_check() {

@@ -9,7 +9,7 @@ use super::uav::Uav;
 use super::Simulation;
 use crate::metrics::Summary;
 use crate::record::NullRecorder;
-use crate::status::RunStatus;
+use crate::status::{RunStatus, QUADROTOR_SCREEN};
 use skein_vehicle::batch::{BatchPlant, InputBlock, StateBlock, LANES};
 use skein_vehicle::plant::GroundContact;
 
@@ -117,10 +117,18 @@ fn step_block(plant: &BatchPlant, lanes: &mut Lanes<'_>, tick: PlantTick) -> Lan
             plant.step(&mut states, &inputs, dt_s, &mut contacts);
         }
     }
+    let inside = plant.plainly_within(&states, &QUADROTOR_SCREEN);
     for (lane, a) in lanes.iter_mut().enumerate() {
         let slot = slot_of[lane];
         if let (Some(a), true) = (a, slot < n) {
-            failures[lane] = a.finish_quadrotor_step(&states, slot, contacts[slot], dt_s, t_next_s);
+            failures[lane] = a.finish_quadrotor_step(
+                &states,
+                slot,
+                contacts[slot],
+                inside[slot],
+                dt_s,
+                t_next_s,
+            );
         }
     }
     failures

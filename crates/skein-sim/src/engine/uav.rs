@@ -446,16 +446,28 @@ impl Uav {
     }
 
     /// A quadrotor's side of the plant step after the batched plant: the new state
-    /// taken from `lane`.
+    /// taken from `lane`, energy metered, and the state checked unless the block's
+    /// screen found it `plainly_inside` ([`crate::status::QUADROTOR_SCREEN`]) and
+    /// it did not hit the ground (the check would pass it).
     pub(super) fn finish_quadrotor_step(
         &mut self,
         states: &StateBlock,
         lane: usize,
         contact: GroundContact,
+        plainly_inside: bool,
         dt: f64,
         t_next: f64,
     ) -> Option<RunStatus> {
-        self.take_quadrotor_state(states.get(lane), contact, dt, t_next)
+        if !plainly_inside || matches!(contact, GroundContact::Impact { .. }) {
+            return self.take_quadrotor_state(states.get(lane), contact, dt, t_next);
+        }
+        let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
+            return None;
+        };
+        *state = states.get(lane);
+        self.energy.add_flight(&state.rotor_speeds_radps, dt);
+        debug_assert_eq!(check_quadrotor(self.id, t_next, state, contact), None);
+        None
     }
 
     /// A quadrotor's plant step done (by the single or the batched plant): the new

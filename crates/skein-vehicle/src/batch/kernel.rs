@@ -126,6 +126,24 @@ pub(super) unsafe fn rk4_avx2(k: &Constants, s: &mut StateBlock, u: &InputBlock,
     rk4(k, s, u, dt)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn plainly_within_avx512(
+    s: &StateBlock,
+    bounds: &super::PlainBounds,
+) -> [bool; super::LANES] {
+    s.plainly_within(bounds)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn plainly_within_avx2(
+    s: &StateBlock,
+    bounds: &super::PlainBounds,
+) -> [bool; super::LANES] {
+    s.plainly_within(bounds)
+}
+
 /// The block's RK4 step on the lanes of the block.
 #[inline(always)]
 pub(super) fn rk4(k: &Constants, s: &mut StateBlock, u: &InputBlock, dt: f64) {

@@ -102,6 +102,49 @@ impl StateBlock {
     pub fn height_m(&self, lane: usize) -> f64 {
         self.x[2][lane]
     }
+
+    /// Which lanes hold a state plainly inside `bounds`, worked out across the
+    /// lanes at once: every component finite, the squared distance from the
+    /// origin and the squared speed (x² + y² + z², in that order) within their
+    /// bounds, and the body z axis well up (of the quaternion as the lane holds
+    /// it, r₂₂ = 1 − 2(i² + j²) > 0.1 and |r₂₀| = |2(ik − wj)| < 0.9: roll under
+    /// 85°, pitch under 65°). A screen for per-vehicle checks: a lane it passes
+    /// needs no closer look. [`BatchPlant::plainly_within`] runs it on the
+    /// plant's vector kernel.
+    #[inline(always)]
+    pub fn plainly_within(&self, bounds: &PlainBounds) -> [bool; LANES] {
+        let x = &self.x;
+        // 0·v is ±0 for a finite v and NaN for an infinite or NaN one; the sum
+        // of them is ±0 exactly when every component is finite (straight-line
+        // arithmetic on whole lanes, which the compiler keeps in vectors).
+        let mut not_finite = [0.0; LANES];
+        for row in x {
+            for l in 0..LANES {
+                not_finite[l] += row[l] * 0.0;
+            }
+        }
+        let (w, i, j, k) = (&x[6], &x[7], &x[8], &x[9]);
+        std::array::from_fn(|l| {
+            let position_sq = x[0][l] * x[0][l] + x[1][l] * x[1][l] + x[2][l] * x[2][l];
+            let speed_sq = x[3][l] * x[3][l] + x[4][l] * x[4][l] + x[5][l] * x[5][l];
+            let r22 = 1.0 - 2.0 * (i[l] * i[l] + j[l] * j[l]);
+            let r20 = 2.0 * (i[l] * k[l] - w[l] * j[l]);
+            (not_finite[l] == 0.0)
+                & (position_sq <= bounds.position_sq_m2)
+                & (speed_sq <= bounds.speed_sq_m2ps2)
+                & (r22 > 0.1)
+                & (r20.abs() < 0.9)
+        })
+    }
+}
+
+/// The bounds of [`StateBlock::plainly_within`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlainBounds {
+    /// The largest squared distance from the origin, m².
+    pub position_sq_m2: f64,
+    /// The largest squared speed, m²/s².
+    pub speed_sq_m2ps2: f64,
 }
 
 impl InputBlock {
@@ -159,6 +202,20 @@ impl BatchPlant {
 
     pub fn plant(&self) -> &QuadrotorPlant {
         &self.plant
+    }
+
+    /// [`StateBlock::plainly_within`] compiled for the processor's vector unit
+    /// (the kernel this plant steps on), the same answer.
+    pub fn plainly_within(&self, state: &StateBlock, bounds: &PlainBounds) -> [bool; LANES] {
+        match self.kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::detect` found the feature on this processor.
+            Kernel::Avx512 => unsafe { kernel::plainly_within_avx512(state, bounds) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Kernel::Avx2 => unsafe { kernel::plainly_within_avx2(state, bounds) },
+            _ => state.plainly_within(bounds),
+        }
     }
 
     /// One RK4 step of `dt_s` for every lane of a block, then renormalisation and

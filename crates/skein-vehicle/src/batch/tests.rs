@@ -125,6 +125,73 @@ proptest! {
     }
 }
 
+/// A component for the screen: ordinary, zero, or at a bound.
+fn screened_component() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -300.0..300.0f64,
+        2 => Just(0.0),
+        1 => Just(400.0),
+        1 => Just(500.0),
+    ]
+}
+
+/// A lane of the screen's test: 17 components (the quaternion's replaced by
+/// `q`), one of which may be made infinite or NaN.
+type ScreenedLane = ([f64; 17], [f64; 4], Option<(usize, f64)>);
+
+fn screened_lane() -> impl Strategy<Value = ScreenedLane> {
+    let poison = prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)];
+    (
+        prop::array::uniform17(screened_component()),
+        prop::array::uniform4(-1.0..1.0f64),
+        prop::option::of((0..17usize, poison)),
+    )
+}
+
+proptest! {
+    /// The screen gives the same lanes on every compilation, and the lanes a
+    /// component-by-component reading of its rule gives.
+    #[test]
+    fn the_screen_is_its_rule_on_every_kernel(
+        lanes in prop::collection::vec(screened_lane(), LANES),
+    ) {
+        let bounds = PlainBounds { position_sq_m2: 500.0 * 500.0, speed_sq_m2ps2: 400.0 * 400.0 };
+        let mut sb = StateBlock::default();
+        let states: Vec<[f64; 17]> = lanes
+            .iter()
+            .map(|(x, q, poison)| {
+                let mut x = *x;
+                x[6..10].copy_from_slice(q);
+                if let Some((c, v)) = poison {
+                    x[*c] = *v;
+                }
+                x
+            })
+            .collect();
+        for (l, x) in states.iter().enumerate() {
+            sb.x.iter_mut().zip(x).for_each(|(row, v)| row[l] = *v);
+        }
+        let rule: Vec<bool> = states
+            .iter()
+            .map(|x| {
+                let (w, i, j, k) = (x[6], x[7], x[8], x[9]);
+                let norm_sq = |v: &[f64]| v.iter().map(|c| c * c).sum::<f64>();
+                x.iter().all(|v| v.is_finite())
+                    && norm_sq(&x[0..3]) <= bounds.position_sq_m2
+                    && norm_sq(&x[3..6]) <= bounds.speed_sq_m2ps2
+                    && 1.0 - 2.0 * (i * i + j * j) > 0.1
+                    && (2.0 * (i * k - w * j)).abs() < 0.9
+            })
+            .collect();
+        prop_assert_eq!(sb.plainly_within(&bounds).to_vec(), rule.clone());
+        let plant = QuadrotorPlant::new(Preset::ALL[0].params(), G).unwrap();
+        for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
+            let batch = BatchPlant::new(plant.clone()).with_kernel(kernel);
+            prop_assert_eq!(batch.plainly_within(&sb, &bounds).to_vec(), rule.clone(), "{:?}", kernel);
+        }
+    }
+}
+
 #[test]
 fn a_batch_flies_like_its_vehicles_alone_through_ground_contact() {
     // Mixed vehicles: some hovering, one falling onto the ground, one resting.
