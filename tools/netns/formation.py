@@ -72,6 +72,10 @@ RECOVERY_S = 8.0
 # 1.599 % with the build of the commit before it (4cde08b), run the same way:
 # the machine, not the change. 4 % is within 3x of the worst, and a late tick is
 # caught up (the error is bounded apart).
+# On a Zen 5 machine (issue 32's fifth round) a fresh-clone run missed 0.28 %, the
+# next one 9.165 % (formation within 0.0135 m, no false switch; the VM had lost
+# 4.5 % of its CPU to steal since boot), and the same stage by hand right after
+# 0.95 % and 1.38 %: the bound is left where it is on one sample (CHANGELOG).
 DEADLINE_MISS_BOUND = 4e-2
 
 
