@@ -251,12 +251,17 @@ pub fn free_loopback_port() -> Result<u16> {
     let ephemeral_lo = ephemeral_port_range().map_or(32_768, |(lo, _)| u32::from(lo));
     if ephemeral_lo > LOWEST + 1_000 {
         let span = ephemeral_lo - LOWEST;
-        // Different processes start at different places, one process walks on.
-        let start = std::process::id().wrapping_mul(7_919).wrapping_add(
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map_or(0, |d| d.subsec_nanos()),
-        );
+        // Different processes start at different places, one process walks on
+        // from its own start (taken once: a start drawn afresh on every call
+        // let two calls of one process land on the same port).
+        static START: std::sync::OnceLock<u32> = std::sync::OnceLock::new();
+        let start = *START.get_or_init(|| {
+            std::process::id().wrapping_mul(7_919).wrapping_add(
+                std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0, |d| d.subsec_nanos()),
+            )
+        });
         for _ in 0..span {
             let n = NEXT.fetch_add(1, Ordering::Relaxed);
             let port = (LOWEST + start.wrapping_add(n) % span) as u16;
