@@ -458,31 +458,15 @@ impl Uav {
         dt: f64,
         t_next: f64,
     ) -> Option<RunStatus> {
-        if !plainly_inside || matches!(contact, GroundContact::Impact { .. }) {
-            return self.take_quadrotor_state(states.get(lane), contact, dt, t_next);
-        }
         let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
             return None;
         };
         *state = states.get(lane);
-        self.energy.add_flight(&state.rotor_speeds_radps, dt);
-        debug_assert_eq!(check_quadrotor(self.id, t_next, state, contact), None);
-        None
-    }
-
-    /// A quadrotor's plant step done (by the single or the batched plant): the new
-    /// state taken, energy metered, the state checked.
-    fn take_quadrotor_state(
-        &mut self,
-        next: QuadState,
-        contact: GroundContact,
-        dt: f64,
-        t_next: f64,
-    ) -> Option<RunStatus> {
-        let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
+        if plainly_inside && !matches!(contact, GroundContact::Impact { .. }) {
+            self.energy.add_flight(&state.rotor_speeds_radps, dt);
+            debug_assert_eq!(check_quadrotor(self.id, t_next, state, contact), None);
             return None;
-        };
-        *state = next;
+        }
         stepped_quadrotor(&mut self.energy, self.id, state, contact, dt, t_next)
     }
 
