@@ -5,7 +5,7 @@
 use super::link_state::LinkState;
 use crate::metrics::UavMetrics;
 use crate::sensor::DelayLine;
-use crate::status::{check_finite, check_quadrotor, RunStatus};
+use crate::status::{check_finite, check_quadrotor, RunStatus, QUADROTOR_SCREEN};
 use nalgebra::{UnitQuaternion, Vector3};
 use skein_avoid::{AvoidanceOutput, Avoider};
 use skein_law::FlownLaw;
@@ -274,22 +274,28 @@ impl AvoidTrack {
     }
 }
 
-/// The attitude loop's rotor commands when it is due (`inner_tick`), and the
-/// plant input of this step.
-/// After a quadrotor's plant step to `state`: its energy metered, the state
-/// checked.
+/// After a quadrotor's plant step to `state`: its energy metered, and the state
+/// checked unless the screen found it `plainly_inside`
+/// ([`crate::status::QUADROTOR_SCREEN`]) and it did not hit the ground (the
+/// check would pass it).
 fn stepped_quadrotor(
     energy: &mut Energy,
     id: u32,
     state: &QuadState,
     contact: GroundContact,
-    dt: f64,
-    t_next: f64,
+    plainly_inside: bool,
+    (dt, t_next): (f64, f64),
 ) -> Option<RunStatus> {
     energy.add_flight(&state.rotor_speeds_radps, dt);
+    if plainly_inside && !matches!(contact, GroundContact::Impact { .. }) {
+        debug_assert_eq!(check_quadrotor(id, t_next, state, contact), None);
+        return None;
+    }
     check_quadrotor(id, t_next, state, contact)
 }
 
+/// The attitude loop's rotor commands when it is due (`inner_tick`), and the
+/// plant input of this step.
 fn quadrotor_input(
     inner: &InnerLoop,
     cmd: &mut Command,
@@ -384,7 +390,8 @@ pub(super) struct Uav {
 }
 
 impl Uav {
-    /// One plant step (with the attitude loop when it is due) and its validity check.
+    /// One plant step (with the attitude loop when it is due) and its validity
+    /// check, behind the same screen as the batched plant's.
     pub(super) fn step_plant(
         &mut self,
         dt: f64,
@@ -399,7 +406,15 @@ impl Uav {
                 let input =
                     quadrotor_input(&self.inner, cmd, &self.disturbances, state, inner_tick);
                 let contact = plant.step_in_place(state, &input, dt);
-                stepped_quadrotor(&mut self.energy, self.id, state, contact, dt, t_next)
+                let inside = state.plainly_within(&QUADROTOR_SCREEN);
+                stepped_quadrotor(
+                    &mut self.energy,
+                    self.id,
+                    state,
+                    contact,
+                    inside,
+                    (dt, t_next),
+                )
             }
             Airframe::PointMass { plant, state } => {
                 let accel = plant.acceleration(state, &cmd.setpoint.thrust_world_n, &wind, &dist);
@@ -461,13 +476,15 @@ impl Uav {
         let Airframe::Quadrotor { state, .. } = &mut self.airframe else {
             return None;
         };
-        *state = states.get(lane);
-        if plainly_inside && !matches!(contact, GroundContact::Impact { .. }) {
-            self.energy.add_flight(&state.rotor_speeds_radps, dt);
-            debug_assert_eq!(check_quadrotor(self.id, t_next, state, contact), None);
-            return None;
-        }
-        stepped_quadrotor(&mut self.energy, self.id, state, contact, dt, t_next)
+        states.get_into(lane, state);
+        stepped_quadrotor(
+            &mut self.energy,
+            self.id,
+            state,
+            contact,
+            plainly_inside,
+            (dt, t_next),
+        )
     }
 
     /// What the vehicle's own sensors tell its inner loop about its mass: the thrust

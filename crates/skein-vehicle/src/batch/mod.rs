@@ -28,7 +28,7 @@ pub use kernel::Kernel;
 #[cfg(target_arch = "x86_64")]
 use kernel::{rk4_avx2, rk4_avx512};
 use kernel::{Constants, STATE};
-use nalgebra::Vector3;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
 /// Vehicles per block: four `f64` are one AVX2 register. Eight (one AVX-512
 /// register) ran slower on AVX2, the kernel's state no longer fitting the registers.
@@ -98,6 +98,18 @@ impl StateBlock {
         unpacked(&std::array::from_fn(|i| self.x[i][lane]))
     }
 
+    /// [`Self::get`] written into `s` field by field (no state-sized copy
+    /// through the stack).
+    #[inline]
+    pub fn get_into(&self, lane: usize, s: &mut QuadState) {
+        let x = |i: usize| self.x[i][lane];
+        s.position_m = Vector3::new(x(0), x(1), x(2));
+        s.velocity_mps = Vector3::new(x(3), x(4), x(5));
+        s.world_from_body = UnitQuaternion::new_unchecked(Quaternion::new(x(6), x(7), x(8), x(9)));
+        s.body_rates_radps = Vector3::new(x(10), x(11), x(12));
+        s.rotor_speeds_radps = [x(13), x(14), x(15), x(16)];
+    }
+
     /// Height of the vehicle in `lane` (the ground is at z = 0).
     pub fn height_m(&self, lane: usize) -> f64 {
         self.x[2][lane]
@@ -114,28 +126,55 @@ impl StateBlock {
     #[inline(always)]
     pub fn plainly_within(&self, bounds: &PlainBounds) -> [bool; LANES] {
         let x = &self.x;
-        // 0·v is ±0 for a finite v and NaN for an infinite or NaN one; the sum
-        // of them is ±0 exactly when every component is finite (straight-line
-        // arithmetic on whole lanes, which the compiler keeps in vectors).
+        // Straight-line arithmetic on whole lanes, which the compiler keeps in
+        // vectors (see `plain_rule` for the components it adds up).
         let mut not_finite = [0.0; LANES];
-        for row in x {
+        for row in &x[UNSCREENED_BY_THE_RULE] {
             for l in 0..LANES {
                 not_finite[l] += row[l] * 0.0;
             }
         }
-        let (w, i, j, k) = (&x[6], &x[7], &x[8], &x[9]);
-        std::array::from_fn(|l| {
-            let position_sq = x[0][l] * x[0][l] + x[1][l] * x[1][l] + x[2][l] * x[2][l];
-            let speed_sq = x[3][l] * x[3][l] + x[4][l] * x[4][l] + x[5][l] * x[5][l];
-            let r22 = 1.0 - 2.0 * (i[l] * i[l] + j[l] * j[l]);
-            let r20 = 2.0 * (i[l] * k[l] - w[l] * j[l]);
-            (not_finite[l] == 0.0)
-                & (position_sq <= bounds.position_sq_m2)
-                & (speed_sq <= bounds.speed_sq_m2ps2)
-                & (r22 > 0.1)
-                & (r20.abs() < 0.9)
-        })
+        std::array::from_fn(|l| plain_rule(|c| x[c][l], not_finite[l], bounds))
     }
+}
+
+impl QuadState {
+    /// [`StateBlock::plainly_within`] for one state, the same rule on the same
+    /// packed components (so the same answer as the state in any lane of a
+    /// block): the single plant's screen.
+    #[inline]
+    pub fn plainly_within(&self, bounds: &PlainBounds) -> bool {
+        let x = packed(self);
+        let not_finite = x[UNSCREENED_BY_THE_RULE]
+            .iter()
+            .fold(0.0, |sum, v| sum + v * 0.0);
+        plain_rule(|c| x[c], not_finite, bounds)
+    }
+}
+
+/// The packed components (body rates, rotor speeds) that [`plain_rule`]'s
+/// bounds do not already find not finite.
+const UNSCREENED_BY_THE_RULE: std::ops::Range<usize> = 10..STATE;
+
+/// The screen's rule on one state's packed components `x(0..17)`, given
+/// `not_finite`, the sum of `0 · x(c)` over [`UNSCREENED_BY_THE_RULE`]: 0·v is
+/// ±0 for a finite v and NaN for an infinite or NaN one, so the sum is ±0
+/// exactly when all of them are finite. The other ten need no such sum: a NaN
+/// or an infinity among them fails a bound (the squared norms are then NaN or
+/// +∞; r₂₂ is NaN or −∞ for i or j; r₂₀ is NaN or ±∞ for w or k, 0·∞ being
+/// NaN), so the rule is "every component finite and within the bounds".
+#[inline(always)]
+fn plain_rule(x: impl Fn(usize) -> f64, not_finite: f64, bounds: &PlainBounds) -> bool {
+    let position_sq = x(0) * x(0) + x(1) * x(1) + x(2) * x(2);
+    let speed_sq = x(3) * x(3) + x(4) * x(4) + x(5) * x(5);
+    let (w, i, j, k) = (x(6), x(7), x(8), x(9));
+    let r22 = 1.0 - 2.0 * (i * i + j * j);
+    let r20 = 2.0 * (i * k - w * j);
+    (not_finite == 0.0)
+        & (position_sq <= bounds.position_sq_m2)
+        & (speed_sq <= bounds.speed_sq_m2ps2)
+        & (r22 > 0.1)
+        & (r20.abs() < 0.9)
 }
 
 /// The bounds of [`StateBlock::plainly_within`].

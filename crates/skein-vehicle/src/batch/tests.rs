@@ -106,6 +106,9 @@ proptest! {
             for (l, (s, u)) in lanes.iter().enumerate() {
                 let (want, contact) = plant.step_on(baseline, s, u, dt_s);
                 prop_assert_eq!(bits(&sb.get(l)), bits(&want), "lane {} {:?}", l, kernel);
+                let mut into = lanes[(l + 1) % LANES].0;
+                sb.get_into(l, &mut into);
+                prop_assert_eq!(bits(&into), bits(&want), "get_into, lane {}", l);
                 prop_assert_eq!(contacts[l], contact);
             }
         }
@@ -150,7 +153,8 @@ fn screened_lane() -> impl Strategy<Value = ScreenedLane> {
 
 proptest! {
     /// The screen gives the same lanes on every compilation, and the lanes a
-    /// component-by-component reading of its rule gives.
+    /// component-by-component reading of its rule gives; one state screened
+    /// alone gets its lane's answer.
     #[test]
     fn the_screen_is_its_rule_on_every_kernel(
         lanes in prop::collection::vec(screened_lane(), LANES),
@@ -184,10 +188,49 @@ proptest! {
             })
             .collect();
         prop_assert_eq!(sb.plainly_within(&bounds).to_vec(), rule.clone());
+        // One state alone (the single plant's screen): the same answer.
+        for (x, &want) in states.iter().zip(&rule) {
+            let x: [f64; STATE] = x.as_slice().try_into().unwrap();
+            prop_assert_eq!(unpacked(&x).plainly_within(&bounds), want, "{:?}", x);
+        }
         let plant = QuadrotorPlant::new(Preset::ALL[0].params(), G).unwrap();
         for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
             let batch = BatchPlant::new(plant.clone()).with_kernel(kernel);
             prop_assert_eq!(batch.plainly_within(&sb, &bounds).to_vec(), rule.clone(), "{:?}", kernel);
+        }
+    }
+}
+
+/// The rule leaves the finiteness of the first ten components to its bounds
+/// (`plain_rule`): an infinity or NaN in any component fails the screen, also
+/// where it meets a zero (0·∞ in r₂₀ at hover, where i = j = k = 0).
+#[test]
+fn a_component_not_finite_fails_the_screen_whatever_the_others() {
+    let bounds = PlainBounds {
+        position_sq_m2: 500.0 * 500.0,
+        speed_sq_m2ps2: 400.0 * 400.0,
+    };
+    let hover = QuadState::at_rest(Vector3::new(0.0, 0.0, 5.0), 0.0, 400.0);
+    let mut moving = QuadState::at_rest(Vector3::new(3.0, -4.0, 5.0), 0.7, 420.0);
+    moving.velocity_mps = Vector3::new(1.0, -2.0, 0.5);
+    moving.world_from_body = UnitQuaternion::from_euler_angles(0.2, -0.1, 0.7);
+    moving.body_rates_radps = Vector3::new(0.3, 0.0, -0.2);
+    let plant = QuadrotorPlant::new(Preset::ALL[0].params(), G).unwrap();
+    for base in [hover, moving] {
+        assert!(base.plainly_within(&bounds));
+        for c in 0..STATE {
+            for poison in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                let mut x = packed(&base);
+                x[c] = poison;
+                let s = unpacked(&x);
+                assert!(!s.plainly_within(&bounds), "component {c} = {poison}");
+                let block = StateBlock::splat(&s);
+                assert_eq!(block.plainly_within(&bounds), [false; LANES]);
+                for kernel in [Kernel::Avx512, Kernel::Avx2, Kernel::Baseline] {
+                    let batch = BatchPlant::new(plant.clone()).with_kernel(kernel);
+                    assert_eq!(batch.plainly_within(&block, &bounds), [false; LANES]);
+                }
+            }
         }
     }
 }
