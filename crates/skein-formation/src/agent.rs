@@ -346,17 +346,22 @@ impl FormationAgent {
             self.sent = Some(msg);
             broadcast = Some(msg);
         }
-        self.output(est, leader, broadcast, due, shape)
+        let mut out = self.output(est, leader, due, shape);
+        if let Some(msg) = broadcast {
+            out.broadcast = Some(msg);
+        }
+        out
     }
 
     /// The command from the held feedback, the leader feed-forward and the local
     /// disturbance cancellation, saturated, then shaped (and saturated again); the
-    /// observer is propagated with the result.
+    /// observer is propagated with the result. Nothing to broadcast: a caller
+    /// with a message sets it in the output, so that a step without one copies
+    /// no message.
     fn output(
         &mut self,
         est: &TranslationalEstimate,
         leader: &ReferenceSample,
-        broadcast: Option<StateMessage>,
         triggered: bool,
         shape: &mut dyn FnMut(&Vector3<f64>, &TranslationalEstimate) -> Vector3<f64>,
     ) -> AgentOutput {
@@ -390,7 +395,7 @@ impl FormationAgent {
         self.propagate(&accel);
         AgentOutput {
             accel_cmd_mps2: accel,
-            broadcast,
+            broadcast: None,
             triggered,
         }
     }
@@ -455,7 +460,7 @@ impl FormationAgent {
             // Own slot on the leader's plan (c = 1, no neighbours), nothing sent, until
             // within REJOIN_DISTANCE_M of it; then back into the consensus.
             self.held_feedback = self.consensus_feedback(&self.delta_hat);
-            return self.output(&est, leader, None, false, shape);
+            return self.output(&est, leader, false, shape);
         }
         let lost = self.cfg.leader_gain == 0.0 && !self.neighbours.is_empty() && live == 0;
         if lost && !self.lost_leader {
@@ -477,7 +482,11 @@ impl FormationAgent {
         }
         let broadcast = (triggered || matches!(self.cfg.trigger.mode, TriggerMode::Event { .. }))
             .then(|| self.message(t_s, triggered));
-        self.output(&est, leader, broadcast, triggered, shape)
+        let mut out = self.output(&est, leader, triggered, shape);
+        if let Some(msg) = broadcast {
+            out.broadcast = Some(msg);
+        }
+        out
     }
 
     /// The observer's estimate from the measurement, δ̂ against the leader's plan,

@@ -204,7 +204,7 @@ impl FormationAgent {
         let triggered = promised || (dwell_ok && (self.return_pending || left));
         self.fresh_data = false;
         self.held_feedback = self.consensus_feedback(&z);
-        let mut out = self.output(est, leader, None, triggered, shape);
+        let mut out = self.output(est, leader, triggered, shape);
         if triggered {
             // What the receivers extrapolate this UAV with is the feedback it
             // flies: Eq 18's, saturated to the envelope and shaped by the avoider.

@@ -42,16 +42,22 @@ impl Law for FormationAgent {
             &leader_ff,
             &mut |nominal, _est| avoid.shape(&slot, nominal),
         );
-        Step {
+        // Built where it is returned, the message moved into it only when there
+        // is one (a step without one copies no message).
+        let mut step = Step {
             accel_cmd_mps2: out.accel_cmd_mps2,
             velocity_estimate_mps: Some(FormationAgent::velocity_estimate(self)),
             triggered: out.triggered,
-            broadcast: out.broadcast.map(|m| Outgoing {
+            broadcast: None,
+            absent: false,
+        };
+        if let Some(m) = out.broadcast {
+            step.broadcast = Some(Outgoing {
                 kind: m.kind,
                 message: m,
-            }),
-            absent: false,
+            });
         }
+        step
     }
 
     fn receive(&mut self, msg: &Received<StateMessage>) {

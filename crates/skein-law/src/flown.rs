@@ -95,7 +95,16 @@ impl<L: Law> FlownLaw for Flown<L> {
         } else {
             avoid.shape(&obs.slot.position_m, &step.accel_cmd_mps2)
         };
-        let broadcast = step.broadcast.and_then(|out| {
+        // Built where it is returned, the envelope sealed into it only on a
+        // trigger: an untriggered step copies no message-sized value.
+        let mut flown = FlownStep {
+            accel_cmd_mps2: accel,
+            velocity_estimate_mps: step.velocity_estimate_mps,
+            triggered: step.triggered,
+            broadcast: None,
+            absent: step.absent,
+        };
+        if let Some(out) = step.broadcast {
             let header = Header {
                 sender: self.uav_id,
                 seq: self.seq + 1,
@@ -105,21 +114,12 @@ impl<L: Law> FlownLaw for Flown<L> {
             match Envelope::seal(header, &out.message) {
                 Ok(e) => {
                     self.seq += 1;
-                    Some(e)
+                    flown.broadcast = Some(e);
                 }
-                Err(e) => {
-                    self.fault = Some(e);
-                    None
-                }
+                Err(e) => self.fault = Some(e),
             }
-        });
-        FlownStep {
-            accel_cmd_mps2: accel,
-            velocity_estimate_mps: step.velocity_estimate_mps,
-            triggered: step.triggered,
-            broadcast,
-            absent: step.absent,
         }
+        flown
     }
 
     fn receive(&mut self, msg: &Envelope) -> Result<(), DecodeError> {

@@ -74,23 +74,26 @@ impl Simulation {
         // One UAV's outer loop reads only its own UAV and the shared context, and
         // nothing it sends is delivered before the next control step; its inner
         // loops' side of the command touches only itself.
-        // The law's step of a UAV in Auto (a vehicle link flies the others).
-        let outer = |a: &mut Uav, sensed_here: &[usize]| {
+        // Before the law's step of a UAV in Auto (a vehicle link flies the
+        // others): its slot, and what it senses of the others.
+        let prepare = |a: &mut Uav, sensed_here: &[usize]| {
             let others: Vec<Kinematics> = match &sensing {
                 Some((kin, _)) => sensed_here.iter().map(|&j| kin[j]).collect(),
                 None => Vec::new(),
             };
             prepare_uav(&shared, a);
-            step_outer_loop(&shared, a, &others)
+            others
         };
         if !parallel {
             // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
-            // The step is used where it is made (no copy of its envelope into an
-            // Option).
+            // The step is used where it is made (neither it nor its envelope
+            // copied out of the outer loop's frame).
             for (position, a) in self.uavs.iter_mut().enumerate() {
                 let v = if a.link.mode == VehicleMode::Auto {
-                    let out = outer(a, sensed(position));
-                    finish_control(&mut cx, &shared, position, a, Some(&out))
+                    let others = prepare(a, sensed(position));
+                    step_outer_loop(&shared, a, &others, |a, out| {
+                        finish_control(&mut cx, &shared, position, a, Some(out))
+                    })
                 } else {
                     finish_control(&mut cx, &shared, position, a, None)
                 };
@@ -105,7 +108,10 @@ impl Simulation {
             let steps = &mut self.parallel_steps;
             (self.uavs.par_iter_mut().enumerate())
                 .map(|(position, a)| {
-                    (a.link.mode == VehicleMode::Auto).then(|| outer(a, sensed(position)))
+                    (a.link.mode == VehicleMode::Auto).then(|| {
+                        let others = prepare(a, sensed(position));
+                        step_outer_loop(&shared, a, &others, |_, out| *out)
+                    })
                 })
                 .collect_into_vec(&mut steps.outer);
             steps.velocities.clear();
@@ -238,11 +244,18 @@ fn finish_control(
     }
 }
 
-/// The scenario's outer loop of `a`, its command shaped by its avoider. The avoider
+/// The scenario's outer loop of `a`, its command shaped by its avoider, the step
+/// handed to `then` (with the UAV) in this frame: a step is a few hundred bytes
+/// with its envelope, and returning it would copy it. The avoider
 /// flies on the vehicle's navigation solution (the measured position; the velocity
 /// an autopilot's estimator provides, here the true one), not on the outer loop's
 /// observer, whose model lags the realised acceleration in hard manoeuvres.
-fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) -> FlownStep {
+fn step_outer_loop<R>(
+    cx: &OuterContext<'_>,
+    a: &mut Uav,
+    others: &[Kinematics],
+    then: impl FnOnce(&mut Uav, &FlownStep) -> R,
+) -> R {
     let (t, dt) = (cx.t_s, cx.dt_s);
     let nav = Kinematics {
         position_m: a.measured_position_m,
@@ -289,7 +302,7 @@ fn step_outer_loop(cx: &OuterContext<'_>, a: &mut Uav, others: &[Kinematics]) ->
     }
     out.velocity_estimate_mps = Some(out.velocity_estimate_mps.unwrap_or(velocity_estimate_mps));
     a.command.accel_mps2 = out.accel_cmd_mps2;
-    out
+    then(a, &out)
 }
 
 /// What the engine makes of an outer loop's step: the judged metrics, and its
