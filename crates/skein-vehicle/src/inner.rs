@@ -230,11 +230,22 @@ impl InnerLoop {
         yaw_rad: f64,
         velocity_est_mps: &Vector3<f64>,
     ) -> AttitudeSetpoint {
+        self.setpoint_heading(accel_cmd_mps2, &Heading::new(yaw_rad), velocity_est_mps)
+    }
+
+    /// [`Self::setpoint`] at a heading whose sine and cosine are already known
+    /// (the same setpoint, bit for bit).
+    pub fn setpoint_heading(
+        &self,
+        accel_cmd_mps2: &Vector3<f64>,
+        heading: &Heading,
+        velocity_est_mps: &Vector3<f64>,
+    ) -> AttitudeSetpoint {
         let f = self.thrust_world(accel_cmd_mps2, velocity_est_mps);
         AttitudeSetpoint {
-            world_from_body: attitude_from_thrust(&f, yaw_rad),
+            world_from_body: attitude_from_thrust_heading(&f, heading),
             thrust_world_n: f,
-            yaw_rad,
+            yaw_rad: heading.yaw_rad,
         }
     }
 
@@ -453,8 +464,48 @@ impl MassEstimator {
 /// `yaw_rad`: body x is taken perpendicular to the heading's lateral axis
 /// `y_c = [−sin ψ, cos ψ, 0]`, so its horizontal projection points along the heading.
 pub fn attitude_from_thrust(thrust_world: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    attitude_from_thrust_heading(thrust_world, &Heading::new(yaw_rad))
+}
+
+/// A heading (ZYX yaw) with its sine and cosine, worked out once: every control
+/// step flown at one heading needs them for its attitude setpoint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Heading {
+    yaw_rad: f64,
+    sin: f64,
+    cos: f64,
+}
+
+impl Heading {
+    pub fn new(yaw_rad: f64) -> Self {
+        Self {
+            yaw_rad,
+            sin: yaw_rad.sin(),
+            cos: yaw_rad.cos(),
+        }
+    }
+
+    pub fn yaw_rad(&self) -> f64 {
+        self.yaw_rad
+    }
+
+    /// This heading if it is `yaw_rad` (bit for bit), else `yaw_rad`'s.
+    pub fn at(self, yaw_rad: f64) -> Self {
+        if self.yaw_rad.to_bits() == yaw_rad.to_bits() {
+            self
+        } else {
+            Self::new(yaw_rad)
+        }
+    }
+}
+
+/// [`attitude_from_thrust`] at `heading`.
+pub fn attitude_from_thrust_heading(
+    thrust_world: &Vector3<f64>,
+    heading: &Heading,
+) -> UnitQuaternion<f64> {
     let zb = thrust_world.try_normalize(1e-9).unwrap_or_else(Vector3::z);
-    let lateral = Vector3::new(-yaw_rad.sin(), yaw_rad.cos(), 0.0);
+    let lateral = Vector3::new(-heading.sin, heading.cos, 0.0);
     let xb = lateral
         .cross(&zb)
         .try_normalize(1e-9)

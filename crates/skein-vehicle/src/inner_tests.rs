@@ -51,6 +51,41 @@ fn desired_attitude_keeps_the_commanded_yaw_when_tilted() {
     }
 }
 
+/// A heading kept from step to step gives the setpoint a fresh one gives, bit
+/// for bit, and is refreshed when the yaw moves by as little as one ulp.
+#[test]
+fn a_kept_heading_gives_the_setpoint_of_a_fresh_one() {
+    let p = Preset::Iris.params();
+    let inner = InnerLoop::new(&p, G).unwrap();
+    let mut heading = Heading::new(0.0);
+    for (k, yaw) in [
+        0.0,
+        0.0,
+        0.7,
+        0.7,
+        f64::from_bits(0.7f64.to_bits() + 1),
+        -2.5,
+        -0.0,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        heading = heading.at(yaw);
+        assert_eq!(heading.yaw_rad().to_bits(), yaw.to_bits());
+        assert_eq!(heading, Heading::new(yaw));
+        let accel = Vector3::new(0.3 * k as f64, -0.2, 0.1);
+        let velocity = Vector3::new(1.0, 0.5, -0.1);
+        let kept = inner.setpoint_heading(&accel, &heading, &velocity);
+        let fresh = inner.setpoint(&accel, yaw, &velocity);
+        assert_eq!(
+            kept.world_from_body.coords.map(f64::to_bits),
+            fresh.world_from_body.coords.map(f64::to_bits)
+        );
+        assert_eq!(kept.thrust_world_n, fresh.thrust_world_n);
+        assert_eq!(kept.yaw_rad.to_bits(), fresh.yaw_rad.to_bits());
+    }
+}
+
 /// A UAV thrown past 90° from its setpoint keeps the least collective and
 /// with it torque to turn back, with PX4's default mixer on every preset
 /// (the projected thrust alone would be zero, and the torque with it).

@@ -394,6 +394,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
             setpoint: inner.setpoint(&Vector3::zeros(), u.start_yaw_rad, &Vector3::zeros()),
             accel_mps2: Vector3::zeros(),
             yaw_rad: u.start_yaw_rad,
+            heading: skein_vehicle::inner::Heading::new(u.start_yaw_rad),
             rotor_radps: rotor0,
         },
         avoider: build_avoider(scenario, u, &inner, cx.roadmap.as_ref()).map(Box::new),

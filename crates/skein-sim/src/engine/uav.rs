@@ -14,7 +14,7 @@ use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNois
 use skein_vehicle::batch::{InputBlock, StateBlock};
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::estimator::ExtendedStateObserver;
-use skein_vehicle::inner::{AttitudeSetpoint, InnerLoop};
+use skein_vehicle::inner::{AttitudeSetpoint, Heading, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 
@@ -152,6 +152,9 @@ pub(super) struct Command {
     pub(super) setpoint: AttitudeSetpoint,
     pub(super) accel_mps2: Vector3<f64>,
     pub(super) yaw_rad: f64,
+    /// The heading of the newest setpoint with its sine and cosine (kept while
+    /// the yaw holds).
+    pub(super) heading: Heading,
     pub(super) rotor_radps: [f64; 4],
 }
 
@@ -523,9 +526,11 @@ impl Uav {
             self.inner
                 .update_mass_estimate(dt_s, thrust_n, specific_z, &body_z, velocity_est);
         }
-        self.command.setpoint =
-            self.inner
-                .setpoint(&self.command.accel_mps2, self.command.yaw_rad, velocity_est);
+        let cmd = &mut self.command;
+        cmd.heading = cmd.heading.at(cmd.yaw_rad);
+        cmd.setpoint = self
+            .inner
+            .setpoint_heading(&cmd.accel_mps2, &cmd.heading, velocity_est);
         self.disturbances.step();
     }
 }
