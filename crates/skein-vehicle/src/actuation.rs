@@ -207,6 +207,8 @@ impl TransientState {
 pub struct TransientPropagator {
     step_h: Matrix5<f64>,
     step_v: Matrix3<f64>,
+    /// `step_h`'s rows, for [`Self::advance`]'s pairs of axes.
+    rows_h: [[f64; 5]; 5],
 }
 
 impl TransientPropagator {
@@ -234,9 +236,11 @@ impl TransientPropagator {
         );
         let (h, _) = zoh_discretize(&cont_h, &DMatrix::zeros(5, 1), dt_s)?;
         let (v, _) = zoh_discretize(&cont_v, &DMatrix::zeros(3, 1), dt_s)?;
+        let step_h = Matrix5::from_iterator(h.iter().copied());
         Ok(Self {
-            step_h: Matrix5::from_iterator(h.iter().copied()),
+            step_h,
             step_v: Matrix3::from_iterator(v.iter().copied()),
+            rows_h: std::array::from_fn(|i| std::array::from_fn(|j| step_h[(i, j)])),
         })
     }
 
@@ -249,11 +253,31 @@ impl TransientPropagator {
         }
     }
 
-    /// One control step on.
+    /// One control step on: each axis's state times its step matrix, as
+    /// nalgebra's `Matrix * Vector` forms it (each row's sum in column order,
+    /// the products not fused: bit for bit, test
+    /// `advance_is_nalgebra_s_product_bit_for_bit`), the two horizontal axes
+    /// side by side (one matrix: each operation is one instruction on the pair).
+    /// The self-trigger's prediction runs this a few hundred times a re-plan.
+    #[inline]
     pub fn advance(&self, st: &mut TransientState) {
-        for x in &mut st.horizontal {
-            *x = self.step_h * *x;
+        let [x, y] = &st.horizontal;
+        let (x, y) = (x.as_slice(), y.as_slice());
+        let mut nx = [0.0; 5];
+        let mut ny = [0.0; 5];
+        for ((row, ox), oy) in self.rows_h.iter().zip(&mut nx).zip(&mut ny) {
+            let (mut sx, mut sy) = (row[0] * x[0], row[0] * y[0]);
+            sx += row[1] * x[1];
+            sy += row[1] * y[1];
+            sx += row[2] * x[2];
+            sy += row[2] * y[2];
+            sx += row[3] * x[3];
+            sy += row[3] * y[3];
+            sx += row[4] * x[4];
+            sy += row[4] * y[4];
+            (*ox, *oy) = (sx, sy);
         }
+        st.horizontal = [Vector5::from(nx), Vector5::from(ny)];
         st.vertical = self.step_v * st.vertical;
     }
 
@@ -274,6 +298,44 @@ mod tests {
 
     fn model(preset: Preset, dt: f64) -> RealisedAccelModel {
         RealisedAccelModel::new(&ActuationLag::of_vehicle(&preset.params()), dt).unwrap()
+    }
+
+    /// `advance` is nalgebra's matrix-vector products bit for bit, on every
+    /// preset's propagator and on random states (a different summation order or
+    /// a fused product shows in the last bits of most of them).
+    #[test]
+    fn advance_is_nalgebra_s_product_bit_for_bit() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Uniform};
+        let uniform = Uniform::new(-10.0, 10.0).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(32);
+        for preset in Preset::ALL {
+            for dt in [1e-3, 5e-3, 1e-2] {
+                let lag = ActuationLag::of_vehicle(&preset.params());
+                let prop = TransientPropagator::new(&lag, dt).unwrap();
+                for _ in 0..200 {
+                    let mut r = || uniform.sample(&mut rng);
+                    let mut st = TransientState {
+                        horizontal: [Vector5::from_fn(|_, _| r()), Vector5::from_fn(|_, _| r())],
+                        vertical: Vector3::from_fn(|_, _| r()),
+                    };
+                    let want = TransientState {
+                        horizontal: st.horizontal.map(|x| prop.step_h * x),
+                        vertical: prop.step_v * st.vertical,
+                    };
+                    prop.advance(&mut st);
+                    let bits = |s: &TransientState| {
+                        let [x, y] = s.horizontal;
+                        (
+                            x.map(f64::to_bits),
+                            y.map(f64::to_bits),
+                            s.vertical.map(f64::to_bits),
+                        )
+                    };
+                    assert_eq!(bits(&st), bits(&want), "{preset:?} dt {dt}");
+                }
+            }
+        }
     }
 
     #[test]
