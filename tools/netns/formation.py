@@ -76,6 +76,9 @@ RECOVERY_S = 8.0
 # next one 9.165 % (formation within 0.0135 m, no false switch; the VM had lost
 # 4.5 % of its CPU to steal since boot), and the same stage by hand right after
 # 0.95 % and 1.38 %: the bound is left where it is on one sample (CHANGELOG).
+# Issue 32's sixth round: 1.34 % in one fresh-clone run, 9.729 % in the next
+# (everything else within bounds). Each run now reports the VM's steal over it
+# (host_steal_fraction) beside the misses, to tell the host from the change.
 DEADLINE_MISS_BOUND = 4e-2
 
 
@@ -252,6 +255,21 @@ def endpoint(transport, host):
     return f"{transport}/{ip(host)}:7447"
 
 
+def cpu_times():
+    """The machine's CPU time so far (/proc/stat's first line, in clock ticks):
+    (steal, total). Steal is the time the hypervisor ran something else while this
+    VM had work."""
+    with open("/proc/stat") as f:
+        fields = [int(v) for v in f.readline().split()[1:9]]
+    return fields[7], sum(fields)
+
+
+def steal_fraction(before, after):
+    """The share of the CPU time between two `cpu_times()` lost to steal."""
+    total = after[1] - before[1]
+    return (after[0] - before[0]) / total if total > 0 else 0.0
+
+
 def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed", offsets_ms=None,
         partition=None, dos=None, quiet_windows=(), extra=()):
     """One formation run. `partition` = (host, start_s, length_s) on the harness's
@@ -263,6 +281,7 @@ def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed"
     # Sessions over a lossy UDP link can take several handshakes to open (each
     # abandoned after 1 s): 15 s before the epoch to meet and agree on time.
     epoch = time.time_ns() + 15_000_000_000
+    cpu_before = cpu_times()
     procs = []
     for i in net.hosts:
         cmd = ["ip", "netns", "exec", ns(i), skein, "agent", str(scenario), "--uav", str(i),
@@ -285,7 +304,11 @@ def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed"
         time.sleep(length_s)
         net.cut(host, False)
     codes = [p.wait(timeout=duration_s + 90) for p in procs]
-    return analyse(net, out, codes, settle_s, duration_s, partition, dos)
+    r = analyse(net, out, codes, settle_s, duration_s, partition, dos)
+    # Reported beside the missed deadlines: a VM that loses its CPU misses them
+    # whatever the agents do (the ten hosts' bound, DEADLINE_MISS_BOUND).
+    r["host_steal_fraction"] = steal_fraction(cpu_before, cpu_times())
+    return r
 
 
 def analyse(net, out, codes, settle_s, duration_s, partition, dos):
@@ -564,7 +587,9 @@ def main():
             check_ten(r, failures)
             if r["deadline_miss_fraction"] >= DEADLINE_MISS_BOUND:
                 failures.append(f"ten: missed deadlines {100 * r['deadline_miss_fraction']:.3f} %"
-                                f" ≥ {100 * DEADLINE_MISS_BOUND:.1f} %")
+                                f" ≥ {100 * DEADLINE_MISS_BOUND:.1f} % (the VM lost"
+                                f" {100 * r['host_steal_fraction']:.2f} % of its CPU time"
+                                " to steal during the run)")
         if "table" in only:
             results["table"] = table(net, a.skein, work, a.table_duration, resume=a.json)
     finally:
