@@ -205,10 +205,10 @@ impl TransientState {
 /// that it propagates through the inner loop (docs/control.md).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TransientPropagator {
-    step_h: Matrix5<f64>,
-    step_v: Matrix3<f64>,
-    /// `step_h`'s rows, for [`Self::advance`]'s pairs of axes.
+    /// The horizontal axis's step matrix by rows, for [`Self::advance`]'s
+    /// pairs of axes.
     rows_h: [[f64; 5]; 5],
+    step_v: Matrix3<f64>,
 }
 
 impl TransientPropagator {
@@ -238,9 +238,8 @@ impl TransientPropagator {
         let (v, _) = zoh_discretize(&cont_v, &DMatrix::zeros(3, 1), dt_s)?;
         let step_h = Matrix5::from_iterator(h.iter().copied());
         Ok(Self {
-            step_h,
-            step_v: Matrix3::from_iterator(v.iter().copied()),
             rows_h: std::array::from_fn(|i| std::array::from_fn(|j| step_h[(i, j)])),
+            step_v: Matrix3::from_iterator(v.iter().copied()),
         })
     }
 
@@ -313,6 +312,7 @@ mod tests {
             for dt in [1e-3, 5e-3, 1e-2] {
                 let lag = ActuationLag::of_vehicle(&preset.params());
                 let prop = TransientPropagator::new(&lag, dt).unwrap();
+                let step_h = Matrix5::from_fn(|i, j| prop.rows_h[i][j]);
                 for _ in 0..200 {
                     let mut r = || uniform.sample(&mut rng);
                     let mut st = TransientState {
@@ -320,7 +320,7 @@ mod tests {
                         vertical: Vector3::from_fn(|_, _| r()),
                     };
                     let want = TransientState {
-                        horizontal: st.horizontal.map(|x| prop.step_h * x),
+                        horizontal: st.horizontal.map(|x| step_h * x),
                         vertical: prop.step_v * st.vertical,
                     };
                     prop.advance(&mut st);
