@@ -384,12 +384,16 @@ impl Prediction<'_> {
         let mut transient = self
             .lag
             .map(|(prop, e)| (prop, TransientPropagator::start(e)));
+        let screen = H1Screen::new(self.xi1, self.floor);
         for k in 1..=steps {
             let s = k as f64 * self.dt_s;
             let mut z = predict_z(self.z_now, self.g, s);
             if let Some((prop, st)) = &mut transient {
                 prop.advance(st);
                 z += st.position_velocity();
+            }
+            if screen.is_some_and(|screen| screen.rules_out(self.held_z, &z)) {
+                continue;
             }
             if h1_trips(self.held_z, &z, self.xi1, self.floor) {
                 return Some(s);
@@ -399,266 +403,44 @@ impl Prediction<'_> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::design::FormationGains;
-    use crate::graph::Graph;
+/// A test that [`h1_trips`] is false, on squared norms and without its two
+/// square roots, for the prediction's steps far from the threshold (most of
+/// them). It says "no trip" only where h1 computed in floating point is false:
+/// ‖d‖² < (ξ1² ‖z‖² + floor²)(1 − 10⁻⁹) gives ‖d‖ < (ξ1 ‖z‖ + floor)(1 − 4·10⁻¹⁰)
+/// (as (ξ1‖z‖ + floor)² ≥ ξ1²‖z‖² + floor² for ξ1, floor ≥ 0), and the few
+/// roundings of either side (each under 2⁻⁵³ relative, on the same squared
+/// norms `h1_trips` takes the roots of) are far inside that margin. Built only
+/// where that argument holds: ξ1 ≥ 0 and the floor positive, both finite and
+/// small enough that their squares are normal numbers; a bound that overflows
+/// or a NaN falls through to `h1_trips`.
+#[derive(Debug, Clone, Copy)]
+struct H1Screen {
+    /// ξ1² (1 − margin).
+    xi1_sq: f64,
+    /// floor² (1 − margin).
+    floor_sq: f64,
+}
 
-    /// The model rule's default dwell: the longest for the pairs' 13.2 rad/s
-    /// design, shortened for the commanded ring's 22.7 rad/s below the 0.08 s it
-    /// was measured to hold (0.1 s lost it), never below the other rules' default,
-    /// the longest where no mode was computed.
-    #[test]
-    fn the_model_dwell_spans_a_bounded_phase_of_the_fastest_mode() {
-        assert_eq!(model_min_dwell_s(Some(13.226)), DEFAULT_MODEL_MIN_DWELL_S);
-        let ring = model_min_dwell_s(Some(22.723));
-        assert!((ring - MODEL_DWELL_PHASE_RAD / 22.723).abs() < 1e-15);
-        assert!(ring < 0.08 && ring > 0.05, "{ring}");
-        assert_eq!(model_min_dwell_s(Some(1e6)), DEFAULT_MIN_DWELL_S);
-        for none in [None, Some(f64::NAN), Some(0.0), Some(-1.0)] {
-            assert_eq!(model_min_dwell_s(none), DEFAULT_MODEL_MIN_DWELL_S);
-        }
+impl H1Screen {
+    /// The margin, relative, on the squared threshold.
+    const MARGIN: f64 = 1e-9;
+
+    fn new(xi1: f64, floor: f64) -> Option<Self> {
+        let usable = (0.0..=1e100).contains(&xi1) && (1e-100..=1e100).contains(&floor);
+        // Both squares taken down by the margin once, here.
+        usable.then_some(Self {
+            xi1_sq: xi1 * xi1 * (1.0 - Self::MARGIN),
+            floor_sq: floor * floor * (1.0 - Self::MARGIN),
+        })
     }
 
-    #[test]
-    fn prediction_is_exact_for_the_double_integrator() {
-        let z0 = Vector6::new(1.0, -2.0, 0.5, 0.3, 0.1, -0.2);
-        let g = Vector3::new(0.2, -0.4, 1.0);
-        // Integrate ż = A z + B g with small steps and compare.
-        let mut z = z0;
-        let dt = 1e-4;
-        for _ in 0..10_000 {
-            let zv = z.fixed_rows::<3>(3).into_owned();
-            let dp = zv * dt + g * (0.5 * dt * dt);
-            z[0] += dp.x;
-            z[1] += dp.y;
-            z[2] += dp.z;
-            z[3] += g.x * dt;
-            z[4] += g.y * dt;
-            z[5] += g.z * dt;
-        }
-        assert!((z - predict_z(&z0, &g, 1.0)).norm() < 1e-9);
-    }
-
-    #[test]
-    fn the_predictive_delay_is_the_first_h1_crossing() {
-        let z0 = Vector6::new(0.5, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let g = Vector3::new(-1.0, 0.0, 0.0);
-        let d = predictive_delay_s(&z0, &z0, &g, 0.2, 0.0, 0.001, 0.0, 2.0, None);
-        // Just before: no trip; at d: trip.
-        assert!(!h1_trips(&z0, &predict_z(&z0, &g, d - 0.001), 0.2, 0.0));
-        assert!(h1_trips(&z0, &predict_z(&z0, &g, d), 0.2, 0.0));
-        assert!(d > 0.05 && d < 1.0, "{d}");
-    }
-
-    #[test]
-    fn the_paper_rule_solves_eq_25() {
-        let g = Graph::new(&[1, 2], &[[1, 2], [2, 1]], &[1.0, 0.0]).unwrap();
-        let design = FormationDesign::new(FormationGains::default(), &g).unwrap();
-        let z = Vector6::new(0.3, -0.1, 0.05, 0.02, 0.0, 0.01);
-        let y = Vector3::new(0.001, 0.0, -0.002);
-        let nb = [NeighbourReport {
-            z: z * 1.5,
-            output_error: y * 0.5,
-        }];
-        let tau = paper_interval_s(&design, &z, &y, 1.0, &nb, 2.0, 1e-6);
-        let tau1_root = |theta: f64| -> f64 {
-            // Numerical root of Θ (e^t − 1) − s1 ‖z‖ = 0 by bisection.
-            let s1 = 0.2 / 1.2;
-            let (mut lo, mut hi) = (0.0f64, 10.0f64);
-            for _ in 0..200 {
-                let mid = 0.5 * (lo + hi);
-                if theta * (mid.exp() - 1.0) - s1 * z.norm() > 0.0 {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            lo
-        };
-        let bbtp = 2.0 * design.norm_bbt_p;
-        let zj = z * 1.5;
-        let theta = z.norm()
-            + bbtp * (zj - z).norm()
-            + design.norm_h * (y * 0.5 - y).norm()
-            + (bbtp * z.norm() + design.norm_h * y.norm());
-        let expected = tau1_root(theta).min(design.tau2_s);
-        assert!((tau - expected).abs() < 1e-9, "{tau} vs {expected}");
-    }
-
-    /// A UAV whose held command has just changed: its estimate (realised-input
-    /// observer) moves through the inner loop. The first h1 crossing predicted
-    /// through the transient against the crossing on the estimate stepped with the
-    /// inner loop's own discrete model; the double integrator alone predicts it
-    /// early.
-    #[test]
-    fn through_the_inner_loop_the_predicted_crossing_is_the_realised_one() {
-        use skein_vehicle::actuation::{ActuationLag, RealisedAccelModel};
-        use skein_vehicle::params::Preset;
-        let dt = 1e-3;
-        let lag = ActuationLag::of_vehicle(&Preset::M300.params());
-        let prop = TransientPropagator::new(&lag, dt).unwrap();
-        let mut model = RealisedAccelModel::new(&lag, dt).unwrap();
-        model.reset_to(&Vector3::new(-0.3, 0.1, 0.0));
-        let w = Vector3::new(0.4, -0.2, 0.05);
-        let z0 = Vector6::new(0.02, -0.01, 0.0, 0.0, 0.01, 0.0);
-        let (xi1, floor) = (0.2, 0.015);
-        let e = model.transient(&w);
-        let with = predictive_delay_s(&z0, &z0, &w, xi1, floor, dt, 0.0, 2.0, Some((&prop, &e)));
-        let without = predictive_delay_s(&z0, &z0, &w, xi1, floor, dt, 0.0, 2.0, None);
-        // The reference: the estimate stepped with what the model realises.
-        let (mut p, mut v) = (
-            z0.fixed_rows::<3>(0).into_owned(),
-            z0.fixed_rows::<3>(3).into_owned(),
-        );
-        let mut crossing = None;
-        for k in 1..=2000 {
-            let a = model.step(&w);
-            p += v * dt + a * (0.5 * dt * dt);
-            v += a * dt;
-            let z = Vector6::new(p.x, p.y, p.z, v.x, v.y, v.z);
-            if h1_trips(&z0, &z, xi1, floor) {
-                crossing = Some(k as f64 * dt);
-                break;
-            }
-        }
-        let crossing = crossing.expect("it crosses");
-        assert!((with - crossing).abs() <= 1.5 * dt, "{with} vs {crossing}");
-        // Measured: 0.246 s through the inner loop and on the model, 0.047 s without.
-        assert!(
-            crossing - without > 0.1,
-            "the lag must matter: {without} vs {crossing}"
-        );
-    }
-
-    /// The model rule's promise against the same model stepped independently:
-    /// each neighbour and the own message extrapolated on their own with the
-    /// matrix exponential of the double integrator, the own UAV under Eq 18's
-    /// feedback on the live z, and the first step at which the broadcast error
-    /// trips.
-    #[test]
-    fn the_model_promise_is_the_first_crossing_of_the_stepped_model() {
-        use nalgebra::{Matrix2, Vector2};
-        let dt = 1e-3;
-        // Per axis: [p; v]' = Φ [p; v] + Γ u over one step.
-        let phi = Matrix2::new(1.0, dt, 0.0, 1.0);
-        let gamma = Vector2::new(0.5 * dt * dt, dt);
-        let axis = |d: &Vector6<f64>, k: usize| Vector2::new(d[k], d[k + 3]);
-        let own0 = Vector6::new(0.2, -0.1, 0.05, 0.0, 0.1, 0.0);
-        let feedback = Vector3::new(-0.3, 0.2, 0.0);
-        let neighbours = [
-            (
-                Vector6::new(0.1, 0.0, 0.0, -0.05, 0.0, 0.0),
-                Vector3::new(0.1, 0.0, 0.0),
-            ),
-            (
-                Vector6::new(-0.1, 0.2, 0.0, 0.0, 0.0, 0.02),
-                Vector3::new(0.0, -0.1, 0.05),
-            ),
-        ];
-        let (kp, kv, eta1, c) = (1.0, 1.7, 2.0, 1.0);
-        let plan = ModelPlan {
-            own: own0,
-            feedback,
-            neighbours: &neighbours,
-            leader_gain: c,
-            kp,
-            kv,
-            eta1,
-            xi: 0.4,
-            floor: 0.005,
-        };
-        let promise = model_delay_s(&plan, dt, 1.0);
-        let mut own = [0, 1, 2].map(|k| axis(&own0, k));
-        let mut sent = own;
-        let mut nb = neighbours.map(|(d, _)| [0, 1, 2].map(|k| axis(&d, k)));
-        let mut crossing = None;
-        for step in 1..=1000 {
-            let mut e = Vector6::zeros();
-            let mut z = Vector6::zeros();
-            for k in 0..3 {
-                let mut zk = own[k] * (c + 2.0);
-                for n in &nb {
-                    zk -= n[k];
-                }
-                let u = -eta1 * (kp * zk[0] + kv * zk[1]);
-                own[k] = phi * own[k] + gamma * u;
-                sent[k] = phi * sent[k] + gamma * feedback[k];
-                for (n, (_, w)) in nb.iter_mut().zip(&neighbours) {
-                    n[k] = phi * n[k] + gamma * w[k];
-                }
-                let mut zk = own[k] * (c + 2.0);
-                for n in &nb {
-                    zk -= n[k];
-                }
-                (z[k], z[k + 3]) = (zk[0], zk[1]);
-                (e[k], e[k + 3]) = (own[k][0] - sent[k][0], own[k][1] - sent[k][1]);
-            }
-            if e.norm() >= (0.4 * z.norm()).min(MODEL_RELATIVE_CAP) + 0.005 {
-                crossing = Some(step as f64 * dt);
-                break;
-            }
-        }
-        let crossing = crossing.expect("the model crosses within 1 s");
-        assert!(
-            (promise - crossing).abs() < 0.5 * dt,
-            "{promise} vs {crossing}"
-        );
-        assert!(promise > 5.0 * dt, "a promise of {promise} s says nothing");
-        // Where nothing moves the extrapolation stays exact: the promise is the cap.
-        let still = ModelPlan {
-            own: Vector6::zeros(),
-            feedback: Vector3::zeros(),
-            neighbours: &[],
-            ..plan
-        };
-        assert_eq!(model_delay_s(&still, dt, 1.0), 1.0);
-    }
-
-    proptest::proptest! {
-        /// A re-plan that stops at `before_s` finds the same delay as the whole
-        /// search whenever that delay is at most `before_s`, and says "later"
-        /// (None) exactly when it is not; with and without the inner loop.
-        #[test]
-        fn the_search_stopped_at_a_deadline_agrees_with_the_whole_search(
-            held in proptest::array::uniform6(-0.3f64..0.3),
-            now in proptest::array::uniform6(-0.3f64..0.3),
-            g in proptest::array::uniform3(-2.0f64..2.0),
-            transient in proptest::array::uniform3(-1.0f64..1.0),
-            elapsed_s in 0.0f64..0.9,
-            before_s in -0.05f64..1.2,
-            through_lag in proptest::bool::ANY,
-        ) {
-            use skein_vehicle::actuation::ActuationLag;
-            use skein_vehicle::params::Preset;
-            let dt = 1e-3;
-            let prop = TransientPropagator::new(
-                &ActuationLag::of_vehicle(&Preset::Iris.params()),
-                dt,
-            )
-            .unwrap();
-            let e = LagTransient {
-                horizontal: [Vector3::from(transient), Vector3::from(transient) * -0.5],
-                vertical: transient[2] * 0.1,
-            };
-            let lag = through_lag.then_some((&prop, &e));
-            let (held, now, g) = (
-                Vector6::from(held),
-                Vector6::from(now),
-                Vector3::from(g),
-            );
-            let whole = predictive_delay_s(&held, &now, &g, 0.2, 0.015, dt, elapsed_s, 1.0, lag);
-            let stopped = predictive_delay_before_s(
-                &held, &now, &g, 0.2, 0.015, dt, elapsed_s, 1.0, lag, before_s,
-            );
-            match stopped {
-                Some(d) => proptest::prop_assert_eq!(d, whole),
-                None => proptest::prop_assert!(whole > before_s, "{whole} <= {before_s}"),
-            }
-            if whole <= before_s {
-                proptest::prop_assert_eq!(stopped, Some(whole));
-            }
-        }
+    /// True only where `h1_trips(held_z, z, ξ1, floor)` is false.
+    fn rules_out(&self, held_z: &Vector6<f64>, z: &Vector6<f64>) -> bool {
+        let bound = self.xi1_sq * z.norm_squared() + self.floor_sq;
+        bound.is_finite() && (held_z - z).norm_squared() < bound
     }
 }
+
+#[cfg(test)]
+#[path = "trigger_tests.rs"]
+mod tests;
