@@ -23,7 +23,9 @@ Runs (`--only`, comma-separated):
   moving    the leader at 5 m/s, host 3's clock 200 ms behind: every UAV within
             0.05 m of its slot;
   ten       the ring of ten in ten namespaces, shaped, at 1 kHz (the control loops
-            under SCHED_FIFO): missed deadlines < 4 %, the formation within 0.05 m;
+            under SCHED_FIFO): missed deadlines < 1 % in the seconds the VM lost at
+            most 1 % of its CPU to steal (< 4 % of the whole run where fewer than
+            20 s are that quiet), the formation within 0.05 m;
   table     the false-alarm table of docs/runtime.md (TCP and UDP, loss, delay and
             skew varied one at a time; 40 s each): long, not in CI.
 
@@ -45,6 +47,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -80,6 +83,21 @@ RECOVERY_S = 8.0
 # (everything else within bounds). Each run now reports the VM's steal over it
 # (host_steal_fraction) beside the misses, to tell the host from the change.
 DEADLINE_MISS_BOUND = 4e-2
+# The misses follow the VM's steal second by second (issue 32's seventh round:
+# StealSampler): seconds in which the hypervisor took 5-15 % of the CPU carry
+# 150-800 misses of their 10 000 ticks, seconds with at most 1 % a few. So the
+# ten hosts are judged on their quiet seconds (steal at most QUIET_STEAL, two of
+# /proc/stat's 200 ticks a second on two CPUs) wherever a run has MIN_QUIET_S of
+# them, against QUIET_DEADLINE_MISS_BOUND, and on the whole run against
+# DEADLINE_MISS_BOUND only where it has fewer. Measured on a Zen 5 machine by
+# hand with the test build: 0.091 %, 0.041 %, 0.068 %, 0.046 % in the quiet
+# seconds (32, 44, 58, 47 of 60; 0.99 %, 0.24 %, 0.07 %, 0.26 % over the whole
+# runs). The bound is 11x the worst of these, not 3x: four samples from one machine, and the Zen 3
+# machines' whole runs (0.62-0.85 % above) are all that is known of the others;
+# it is to come down once fresh-clone runs report their quiet seconds.
+QUIET_STEAL = 0.01
+MIN_QUIET_S = 20
+QUIET_DEADLINE_MISS_BOUND = 1e-2
 
 
 def sh(*cmd, check=True):
@@ -270,6 +288,37 @@ def steal_fraction(before, after):
     return (after[0] - before[0]) / total if total > 0 else 0.0
 
 
+class StealSampler:
+    """The VM's steal in each whole second after the epoch (`cpu_times()` read on
+    every second's boundary in a thread of its own, until stopped): the share of
+    each second's CPU time the hypervisor gave to something else, to set beside
+    the agents' missed deadlines in the same seconds."""
+
+    def __init__(self, epoch_ns, seconds):
+        self.epoch_ns, self.seconds = epoch_ns, seconds
+        self.samples = {}
+        self.stopped = threading.Event()
+        self.thread = threading.Thread(target=self._sample, daemon=True)
+        self.thread.start()
+
+    def _sample(self):
+        for k in range(self.seconds + 1):
+            wait_s = (self.epoch_ns + k * 1_000_000_000 - time.time_ns()) / 1e9
+            if wait_s < 0 and k > 0:
+                continue  # a boundary already past (the harness was late): no sample
+            if self.stopped.wait(max(0.0, wait_s)):
+                return
+            self.samples[k] = cpu_times()
+
+    def per_second(self):
+        """Steal fraction of second k (from k to k + 1), None where a boundary was missed."""
+        self.stopped.set()
+        self.thread.join()
+        return [steal_fraction(self.samples[k], self.samples[k + 1])
+                if k in self.samples and k + 1 in self.samples else None
+                for k in range(self.seconds)]
+
+
 def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed", offsets_ms=None,
         partition=None, dos=None, quiet_windows=(), extra=()):
     """One formation run. `partition` = (host, start_s, length_s) on the harness's
@@ -282,6 +331,7 @@ def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed"
     # abandoned after 1 s): 15 s before the epoch to meet and agree on time.
     epoch = time.time_ns() + 15_000_000_000
     cpu_before = cpu_times()
+    steal = StealSampler(epoch, int(math.ceil(duration_s)))
     procs = []
     for i in net.hosts:
         cmd = ["ip", "netns", "exec", ns(i), skein, "agent", str(scenario), "--uav", str(i),
@@ -308,7 +358,19 @@ def run(net, skein, work, tag, scenario, duration_s, settle_s, transport="mixed"
     # Reported beside the missed deadlines: a VM that loses its CPU misses them
     # whatever the agents do (the ten hosts' bound, DEADLINE_MISS_BOUND).
     r["host_steal_fraction"] = steal_fraction(cpu_before, cpu_times())
+    r["host_steal_per_second"] = steal.per_second()
     return r
+
+
+def merged_misses_per_second(reports):
+    """Every agent's missed deadlines in each whole second since the epoch, summed."""
+    total = []
+    for r in reports:
+        for k, n in enumerate(r["timing"].get("misses_per_second", [])):
+            if k >= len(total):
+                total.extend([0] * (k + 1 - len(total)))
+            total[k] += n
+    return total
 
 
 def analyse(net, out, codes, settle_s, duration_s, partition, dos):
@@ -363,6 +425,12 @@ def analyse(net, out, codes, settle_s, duration_s, partition, dos):
         "detection_s": detection,
         "deadline_miss_fraction": sum(r["timing"]["deadline_misses"] for r in rt.values())
         / max(1, sum(r["timing"]["ticks"] for r in rt.values())),
+        # Where the misses fall: by agent, and by second of the run over all agents
+        # (a VM stall shows as every agent's misses in the same seconds).
+        "deadline_miss_fraction_by_agent": {i: r["timing"]["deadline_misses"] / max(1, r["timing"]["ticks"])
+                                            for i, r in rt.items()},
+        "deadline_misses_per_second": merged_misses_per_second(rt.values()),
+        "ticks": sum(r["timing"]["ticks"] for r in rt.values()),
         "clock": {i: {"injected_ms": r["clock"]["injected_offset_ms"], "correction_ms": r["clock"]["correction_ms"],
                       "agreed_ms": agreed_ms[i], "peers": r["clock"]["peers"]} for i, r in rt.items()},
         "latency": merged_latency(rt.values()),
@@ -441,6 +509,39 @@ def check_lossy(r, failures, tag):
 def check_ten(r, failures):
     check_completed(r, failures, "ten")
     print(f"ten: false switches {r['false_switches']} (reported, not a failure)", flush=True)
+
+
+def quiet_seconds(r, duration_s):
+    """The seconds of the run in which the VM lost at most QUIET_STEAL of its CPU
+    time to steal, and the share of the deadlines due in them that were missed."""
+    quiet = [k for k, s in enumerate(r["host_steal_per_second"]) if s is not None and s <= QUIET_STEAL]
+    misses = r["deadline_misses_per_second"]
+    missed = sum(misses[k] for k in quiet if k < len(misses))
+    due = len(quiet) * r["ticks"] / duration_s
+    return quiet, (missed / due if due > 0 else None)
+
+
+def check_deadlines(r, failures, duration_s):
+    """The ten hosts' missed deadlines, judged on the seconds the VM had its CPU
+    (QUIET_DEADLINE_MISS_BOUND) where there are at least MIN_QUIET_S of them, else
+    on the whole run (DEADLINE_MISS_BOUND)."""
+    quiet, fraction = quiet_seconds(r, duration_s)
+    r["quiet_seconds"] = len(quiet)
+    r["quiet_deadline_miss_fraction"] = fraction
+    whole = r["deadline_miss_fraction"]
+    steal = (f"the VM lost {100 * r['host_steal_fraction']:.2f} % of its CPU time to steal"
+             f" over the run; {len(quiet)} of {len(r['host_steal_per_second'])} s with at most"
+             f" {100 * QUIET_STEAL:.0f} %")
+    print(f"ten: missed deadlines {100 * whole:.3f} % of the run,"
+          f" {'-' if fraction is None else f'{100 * fraction:.3f} %'} in its quiet seconds ({steal})",
+          flush=True)
+    if len(quiet) >= MIN_QUIET_S:
+        if fraction >= QUIET_DEADLINE_MISS_BOUND:
+            failures.append(f"ten: missed deadlines in the quiet seconds {100 * fraction:.3f} %"
+                            f" ≥ {100 * QUIET_DEADLINE_MISS_BOUND:.2f} % ({steal})")
+    elif whole >= DEADLINE_MISS_BOUND:
+        failures.append(f"ten: missed deadlines {100 * whole:.3f} % ≥ {100 * DEADLINE_MISS_BOUND:.1f} %"
+                        f" with too few quiet seconds to judge them apart ({steal})")
 
 
 def check_clock(r, failures, tag, tolerance_ms=5.0):
@@ -585,11 +686,7 @@ def main():
             # cores a link now and then goes quiet for the 0.235 s the detection
             # takes for a cut (1 switch of 3 ms in one of two 60 s runs, docs/runtime.md).
             check_ten(r, failures)
-            if r["deadline_miss_fraction"] >= DEADLINE_MISS_BOUND:
-                failures.append(f"ten: missed deadlines {100 * r['deadline_miss_fraction']:.3f} %"
-                                f" ≥ {100 * DEADLINE_MISS_BOUND:.1f} % (the VM lost"
-                                f" {100 * r['host_steal_fraction']:.2f} % of its CPU time"
-                                " to steal during the run)")
+            check_deadlines(r, failures, 60.0)
         if "table" in only:
             results["table"] = table(net, a.skein, work, a.table_duration, resume=a.json)
     finally:
