@@ -287,6 +287,7 @@ pub fn paper_interval_s(
 
 /// z(s) of the double integrator from `z0` with the consensus input `g` held:
 /// position part `zp + s zv + s²/2 g`, velocity part `zv + s g`.
+#[inline(always)]
 pub fn predict_z(z0: &Vector6<f64>, g: &Vector3<f64>, s: f64) -> Vector6<f64> {
     let zp = z0.fixed_rows::<3>(0);
     let zv = z0.fixed_rows::<3>(3);
@@ -380,7 +381,27 @@ struct Prediction<'a> {
 
 impl Prediction<'_> {
     /// The first `k dt_s`, k = 1 … `steps`, at which h1 trips on the prediction.
+    /// Compiled twice, for the baseline and for AVX2 (chosen at run time): the
+    /// same operations in the same order, so the same bits, in three-operand
+    /// instructions without the baseline's register copies (the search is
+    /// bound by its instruction count, docs/performance.md).
     fn first_crossing_s(&self, steps: usize) -> Option<f64> {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            return unsafe { self.first_crossing_avx2_s(steps) };
+        }
+        self.first_crossing_baseline_s(steps)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn first_crossing_avx2_s(&self, steps: usize) -> Option<f64> {
+        self.first_crossing_baseline_s(steps)
+    }
+
+    #[inline(always)]
+    fn first_crossing_baseline_s(&self, steps: usize) -> Option<f64> {
         let mut transient = self
             .lag
             .map(|(prop, e)| (prop, TransientPropagator::start(e)));
@@ -435,6 +456,7 @@ impl H1Screen {
     }
 
     /// True only where `h1_trips(held_z, z, ξ1, floor)` is false.
+    #[inline(always)]
     fn rules_out(&self, held_z: &Vector6<f64>, z: &Vector6<f64>) -> bool {
         let bound = self.xi1_sq * z.norm_squared() + self.floor_sq;
         bound.is_finite() && (held_z - z).norm_squared() < bound

@@ -321,7 +321,8 @@ proptest::proptest! {
 
     /// The screened search finds the very step the search with h1's square
     /// roots at every step finds, with and without the inner loop, on settings
-    /// that put many crossings near the threshold.
+    /// that put many crossings near the threshold; in its baseline and its AVX2
+    /// compilation alike.
     #[test]
     fn the_screened_search_is_the_unscreened_one(
         held in proptest::array::uniform6(-0.3f64..0.3),
@@ -354,10 +355,16 @@ proptest::proptest! {
             dt_s: dt,
             lag: through_lag.then_some((&prop, &e)),
         };
-        proptest::prop_assert_eq!(
-            prediction.first_crossing_s(1000),
-            first_crossing_unscreened(&prediction, 1000)
-        );
+        let unscreened = first_crossing_unscreened(&prediction, 1000);
+        proptest::prop_assert_eq!(prediction.first_crossing_s(1000), unscreened);
+        // Both compilations, whichever the processor picks.
+        proptest::prop_assert_eq!(prediction.first_crossing_baseline_s(1000), unscreened);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            let avx2 = unsafe { prediction.first_crossing_avx2_s(1000) };
+            proptest::prop_assert_eq!(avx2, unscreened);
+        }
     }
 }
 

@@ -182,6 +182,7 @@ pub struct TransientState {
 
 impl TransientState {
     /// Position then velocity added so far (world x, y, z).
+    #[inline(always)]
     pub fn position_velocity(&self) -> Vector6<f64> {
         let [x, y] = self.horizontal;
         let v = self.vertical;
@@ -257,8 +258,9 @@ impl TransientPropagator {
     /// the products not fused: bit for bit, test
     /// `advance_is_nalgebra_s_product_bit_for_bit`), the two horizontal axes
     /// side by side (one matrix: each operation is one instruction on the pair).
-    /// The self-trigger's prediction runs this a few hundred times a re-plan.
-    #[inline]
+    /// The self-trigger's prediction runs this a few hundred times a re-plan
+    /// (always inlined: into its AVX2 compilation too).
+    #[inline(always)]
     pub fn advance(&self, st: &mut TransientState) {
         let [x, y] = &st.horizontal;
         let (x, y) = (x.as_slice(), y.as_slice());
