@@ -380,24 +380,12 @@ struct Prediction<'a> {
 }
 
 impl Prediction<'_> {
-    /// The first `k dt_s`, k = 1 … `steps`, at which h1 trips on the prediction.
-    /// Compiled twice, for the baseline and for AVX2 (chosen at run time): the
-    /// same operations in the same order, so the same bits, in three-operand
-    /// instructions without the baseline's register copies (the search is
-    /// bound by its instruction count, docs/performance.md).
-    fn first_crossing_s(&self, steps: usize) -> Option<f64> {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2, checked just above.
-            return unsafe { self.first_crossing_avx2_s(steps) };
-        }
-        self.first_crossing_baseline_s(steps)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn first_crossing_avx2_s(&self, steps: usize) -> Option<f64> {
-        self.first_crossing_baseline_s(steps)
+    skein_math::avx2_or_baseline! {
+        /// The first `k dt_s`, k = 1 … `steps`, at which h1 trips on the
+        /// prediction; compiled for AVX2 too (the search is bound by its
+        /// instruction count, docs/performance.md).
+        fn first_crossing_s(&self, steps: usize) -> Option<f64>
+            => first_crossing_avx2_s, first_crossing_baseline_s
     }
 
     #[inline(always)]

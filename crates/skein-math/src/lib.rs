@@ -2,9 +2,11 @@
 //! fixed-step integration, and small linear-systems tools (exact discretisation,
 //! Lyapunov equations, observer gains).
 //!
-//! Nothing in this crate performs I/O, reads a clock or keeps global state.
+//! Nothing in this crate performs I/O, reads a clock or keeps global state
+//! (beyond std's cached answer to which instructions the processor has, [`isa`]).
 
 pub mod integrate;
+pub mod isa;
 pub mod lti;
 pub mod reference;
 pub mod riccati;

@@ -251,6 +251,8 @@ impl InnerLoop {
 
     /// Body torques of the SO(3) law for the current attitude, rates and the rotor
     /// speeds the motors report (the torque they deliver now is fed back).
+    /// (Always inlined: into the AVX2 compilation of [`Self::rotor_commands`] too.)
+    #[inline(always)]
     pub fn torque(
         &self,
         sp: &AttitudeSetpoint,
@@ -318,6 +320,7 @@ impl InnerLoop {
 
     /// The collective thrust the attitude loop commands: the setpoint's thrust on
     /// the body z axis, at least the least collective.
+    #[inline(always)]
     fn collective_n(&self, sp: &AttitudeSetpoint, world_from_body: &UnitQuaternion<f64>) -> f64 {
         let body_z = world_from_body * Vector3::z();
         sp.thrust_world_n
@@ -325,8 +328,20 @@ impl InnerLoop {
             .max(MIN_COLLECTIVE_FRACTION * self.design.max_thrust_n)
     }
 
-    /// Rotor speed commands for the current attitude, rates and rotor speeds.
-    pub fn rotor_commands(
+    skein_math::avx2_or_baseline! {
+        /// Rotor speed commands for the current attitude, rates and rotor
+        /// speeds; compiled for AVX2 too (skein_math::isa).
+        pub fn rotor_commands(
+            &self,
+            sp: &AttitudeSetpoint,
+            world_from_body: &UnitQuaternion<f64>,
+            body_rates_radps: &Vector3<f64>,
+            rotor_speeds_radps: &[f64; 4],
+        ) -> MixerOutput => rotor_commands_avx2, rotor_commands_baseline
+    }
+
+    #[inline(always)]
+    fn rotor_commands_baseline(
         &self,
         sp: &AttitudeSetpoint,
         world_from_body: &UnitQuaternion<f64>,

@@ -186,6 +186,9 @@ impl Mixer {
         most.max(0.0)
     }
 
+    /// (Always inlined: into the AVX2 compilation of the attitude loop's
+    /// `InnerLoop::rotor_commands` too.)
+    #[inline(always)]
     pub fn mix(&self, requested: &Wrench) -> MixerOutput {
         let inv = &self.allocation.inverse;
         let req = requested.to_vector();

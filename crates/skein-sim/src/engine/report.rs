@@ -257,8 +257,15 @@ struct ObserveContext<'a> {
     avoidance: &'a crate::scenario::AvoidanceSpec,
 }
 
-/// One UAV's metric sample observed, and its trajectory row when it is logged now.
-fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
+skein_math::avx2_or_baseline! {
+    /// One UAV's metric sample observed, and its trajectory row when it is
+    /// logged now; compiled for AVX2 too (skein_math::isa).
+    fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow>
+        => observe_uav_avx2, observe_uav_baseline
+}
+
+#[inline(always)]
+fn observe_uav_baseline(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow> {
     let (t, av) = (cx.t_s, cx.avoidance);
     let p = a.airframe.position();
     let error = (p - cx.leader_position_m - a.offset_m).norm();
