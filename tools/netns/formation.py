@@ -25,7 +25,7 @@ Runs (`--only`, comma-separated):
   ten       the ring of ten in ten namespaces, shaped, at 1 kHz (the control loops
             under SCHED_FIFO): missed deadlines < 1 % in the seconds the VM lost at
             most 1 % of its CPU to steal (< 4 % of the whole run where fewer than
-            20 s are that quiet), the formation within 0.05 m;
+            10 s are that quiet), the formation within 0.05 m;
   table     the false-alarm table of docs/runtime.md (TCP and UDP, loss, delay and
             skew varied one at a time; 40 s each): long, not in CI.
 
@@ -92,11 +92,13 @@ DEADLINE_MISS_BOUND = 4e-2
 # DEADLINE_MISS_BOUND only where it has fewer. Measured on a Zen 5 machine by
 # hand with the test build: 0.091 %, 0.041 %, 0.068 %, 0.046 % in the quiet
 # seconds (32, 44, 58, 47 of 60; 0.99 %, 0.24 %, 0.07 %, 0.26 % over the whole
-# runs). The bound is 11x the worst of these, not 3x: four samples from one machine, and the Zen 3
-# machines' whole runs (0.62-0.85 % above) are all that is known of the others;
-# it is to come down once fresh-clone runs report their quiet seconds.
+# runs). The first fresh-clone run with the rule (seventh round): 0.298 % in 21
+# quiet seconds of 60, 4.381 % over the whole run, which lost 7.55 % of its CPU
+# time to steal (the old rule would have failed it on the host). The bound is
+# 3.4x that worst sample. MIN_QUIET_S = 10 s is 100 000 ticks of the ten agents:
+# enough to tell 0.3 % from 1 %; that run had 21.
 QUIET_STEAL = 0.01
-MIN_QUIET_S = 20
+MIN_QUIET_S = 10
 QUIET_DEADLINE_MISS_BOUND = 1e-2
 
 
