@@ -225,3 +225,44 @@ fn yaw_step_converges_within_2_s_on_both_presets() {
         assert!(t > 0.05 && t < 2.0, "{}: yaw settle {t} s", preset.name());
     }
 }
+
+proptest::proptest! {
+    /// The attitude loop's rotor commands compiled for AVX2 are the baseline's
+    /// bit for bit (skein_math::isa), on every preset, far from the setpoint
+    /// and near it, rotors saturated or not.
+    #[test]
+    fn rotor_commands_are_the_same_bits_in_both_compilations(
+        preset in 0usize..3,
+        accel in proptest::array::uniform3(-8.0f64..8.0),
+        yaw in -3.2f64..3.2,
+        attitude in proptest::array::uniform4(-1.0f64..1.0),
+        rates in proptest::array::uniform3(-6.0f64..6.0),
+        rotor_fraction in proptest::array::uniform4(0.0f64..1.2),
+    ) {
+        let p = [Preset::Iris, Preset::M300, Preset::Crazyflie][preset].params();
+        let inner = InnerLoop::new(&p, G).unwrap();
+        let sp = inner.setpoint(&Vector3::from(accel), yaw, &Vector3::zeros());
+        let q = nalgebra::Quaternion::new(attitude[0], attitude[1], attitude[2], attitude[3]);
+        proptest::prop_assume!(q.norm() > 0.1);
+        let q = UnitQuaternion::from_quaternion(q);
+        let hover = p.hover_rotor_speed_radps(G);
+        let rotors = rotor_fraction.map(|f| f * 2.0 * hover);
+        let rates = Vector3::from(rates);
+        let bits = |m: &MixerOutput| {
+            (
+                m.rotor_speed_cmd_radps.map(f64::to_bits),
+                m.roll_pitch_scale.to_bits(),
+                m.yaw_scale.to_bits(),
+                m.thrust_clipped,
+            )
+        };
+        let baseline = inner.rotor_commands_baseline(&sp, &q, &rates, &rotors);
+        proptest::prop_assert_eq!(bits(&inner.rotor_commands(&sp, &q, &rates, &rotors)), bits(&baseline));
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            let avx2 = unsafe { inner.rotor_commands_avx2(&sp, &q, &rates, &rotors) };
+            proptest::prop_assert_eq!(bits(&avx2), bits(&baseline));
+        }
+    }
+}
