@@ -677,18 +677,19 @@ def main():
             # shapers under SCHED_FIFO 60 too was worse: every link stalled 0.8 s
             # twice in 60 s and 0.72 % of deadlines were missed.)
             net.shape(LOSSY, seed=4)
-            r = run(net, a.skein, work, "ten", SCENARIOS / "ring10-hover-self.toml", 60.0, 30.0,
+            ten_s = 60.0
+            r = run(net, a.skein, work, "ten", SCENARIOS / "ring10-hover-self.toml", ten_s, 30.0,
                     extra=("--realtime-priority", "50"))
             net.unshape()
             results["ten"] = r
             print("ten:", json.dumps(r), flush=True)
             # The issue's criteria for ten hosts: every agent completes, the
-            # formation within BOUND_M, missed deadlines < DEADLINE_MISS_BOUND. False switches are
+            # formation within BOUND_M, missed deadlines within check_deadlines' bounds. False switches are
             # reported, not failed on: with ten agents and ten shapers on two
             # cores a link now and then goes quiet for the 0.235 s the detection
             # takes for a cut (1 switch of 3 ms in one of two 60 s runs, docs/runtime.md).
             check_ten(r, failures)
-            check_deadlines(r, failures, 60.0)
+            check_deadlines(r, failures, ten_s)
         if "table" in only:
             results["table"] = table(net, a.skein, work, a.table_duration, resume=a.json)
     finally:

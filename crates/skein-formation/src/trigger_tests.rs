@@ -213,6 +213,21 @@ fn the_model_promise_is_the_first_crossing_of_the_stepped_model() {
     assert_eq!(model_delay_s(&still, dt, 1.0), 1.0);
 }
 
+/// The iris's transient propagator at `dt_s` and a transient drawn from
+/// `transient` (the second horizontal axis −½ the first, a tenth of its z
+/// vertically), for the search's property tests.
+fn iris_transient(transient: [f64; 3], dt_s: f64) -> (TransientPropagator, LagTransient) {
+    use skein_vehicle::actuation::ActuationLag;
+    use skein_vehicle::params::Preset;
+    let prop =
+        TransientPropagator::new(&ActuationLag::of_vehicle(&Preset::Iris.params()), dt_s).unwrap();
+    let e = LagTransient {
+        horizontal: [Vector3::from(transient), Vector3::from(transient) * -0.5],
+        vertical: transient[2] * 0.1,
+    };
+    (prop, e)
+}
+
 proptest::proptest! {
     /// A re-plan that stops at `before_s` finds the same delay as the whole
     /// search whenever that delay is at most `before_s`, and says "later"
@@ -227,18 +242,8 @@ proptest::proptest! {
         before_s in -0.05f64..1.2,
         through_lag in proptest::bool::ANY,
     ) {
-        use skein_vehicle::actuation::ActuationLag;
-        use skein_vehicle::params::Preset;
         let dt = 1e-3;
-        let prop = TransientPropagator::new(
-            &ActuationLag::of_vehicle(&Preset::Iris.params()),
-            dt,
-        )
-        .unwrap();
-        let e = LagTransient {
-            horizontal: [Vector3::from(transient), Vector3::from(transient) * -0.5],
-            vertical: transient[2] * 0.1,
-        };
+        let (prop, e) = iris_transient(transient, dt);
         let lag = through_lag.then_some((&prop, &e));
         let (held, now, g) = (
             Vector6::from(held),
@@ -333,18 +338,8 @@ proptest::proptest! {
         floor in 1e-4f64..0.05,
         through_lag in proptest::bool::ANY,
     ) {
-        use skein_vehicle::actuation::ActuationLag;
-        use skein_vehicle::params::Preset;
         let dt = 1e-3;
-        let prop = TransientPropagator::new(
-            &ActuationLag::of_vehicle(&Preset::Iris.params()),
-            dt,
-        )
-        .unwrap();
-        let e = LagTransient {
-            horizontal: [Vector3::from(transient), Vector3::from(transient) * -0.5],
-            vertical: transient[2] * 0.1,
-        };
+        let (prop, e) = iris_transient(transient, dt);
         let (held, now, g) = (Vector6::from(held), Vector6::from(now), Vector3::from(g));
         let prediction = Prediction {
             held_z: &held,
