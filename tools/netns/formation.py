@@ -100,6 +100,17 @@ DEADLINE_MISS_BOUND = 4e-2
 QUIET_STEAL = 0.01
 MIN_QUIET_S = 10
 QUIET_DEADLINE_MISS_BOUND = 1e-2
+# The links' latency against the configured 30 ± 10 ms (20-40 ms, uniform): p50
+# within 25-35 ms and p99 at most 42 ms (the shaper's 0.2 ms polling and the
+# probes' own scheduling on top of 40 ms). Measured: p99 40.1-40.3 ms in every
+# fresh-clone run but one (and 40.3-40.6 ms by hand while the VM lost 5.7 % of
+# its CPU to steal, 2-13 % in every second), whose five links all gave 42.0-43.1
+# ms with their p50 0.6 ms later than usual: the whole host late, not one link
+# (the ten hosts' run in it lost 5.6 % to steal). A failed measurement on a VM
+# that lost more than QUIET_STEAL of its CPU is taken again, up to LINK_ATTEMPTS.
+LINK_P50_S = (25e-3, 35e-3)
+LINK_P99_MAX_S = 42e-3
+LINK_ATTEMPTS = 3
 
 
 def sh(*cmd, check=True):
@@ -214,7 +225,8 @@ class Net:
 
 def measure_links(net, links, count=2000, rate=200.0):
     """One-way latency, loss, reordering and duplication of `count` datagrams on
-    each link (from, to), all links at once."""
+    each link (from, to), all links at once; beside them the VM's steal over the
+    measurement and in each of its seconds."""
     work = net.work
     recv = {}
     for k, (a, b) in enumerate(links):
@@ -223,6 +235,10 @@ def measure_links(net, links, count=2000, rate=200.0):
             ["ip", "netns", "exec", ns(b), sys.executable, str(ROOT / "tools/netns/probe.py"), "recv",
              "--bind", ip(b), "--port", str(9100 + k), "--expect", str(count), "--out", str(out)]))
     time.sleep(0.5)
+    epoch = time.time_ns()
+    cpu_before = cpu_times()
+    # The receivers end 2 s after the last datagram (probe.py's --idle).
+    steal = StealSampler(epoch, int(math.ceil(count / rate)) + 2)
     senders = [subprocess.Popen(
         ["ip", "netns", "exec", ns(a), sys.executable, str(ROOT / "tools/netns/probe.py"), "send",
          "--to", ip(b), "--port", str(9100 + k), "--count", str(count), "--rate", str(rate)])
@@ -233,11 +249,31 @@ def measure_links(net, links, count=2000, rate=200.0):
     for (a, b), (out, p) in recv.items():
         p.wait(timeout=60)
         result[f"{a}->{b}"] = json.loads(out.read_text())
+    per_second = steal.per_second()
     sent = sum(r["sent"] for r in result.values())
     got = sum(r["received"] for r in result.values())
     return {"links": result, "datagrams": sent, "loss": 1 - got / sent,
             "reordered": sum(r["reordered"] for r in result.values()),
-            "duplicated": sum(r["duplicated"] for r in result.values())}
+            "duplicated": sum(r["duplicated"] for r in result.values()),
+            "host_steal_fraction": steal_fraction(cpu_before, cpu_times()),
+            "host_steal_per_second": per_second}
+
+
+def check_links(links, failures):
+    """Each link's latency against the configured 30 ± 10 ms, and the loss over
+    all links against the configured."""
+    ok = True
+    for name, l in links["links"].items():
+        p50, p99 = l["latency_p50_s"], l["latency_p99_s"]
+        if p50 is None or p99 is None or not (LINK_P50_S[0] <= p50 <= LINK_P50_S[1] and p99 <= LINK_P99_MAX_S):
+            ok = False
+            failures.append(f"links: {name} p50 {p50} s, p99 {p99} s (the VM lost "
+                            f"{100 * links['host_steal_fraction']:.2f} % of its CPU time to steal) "
+                            "against 30 ± 10 ms configured")
+    if abs(links["loss"] - LOSSY["loss"]) > 0.01:
+        ok = False
+        failures.append(f"links: loss {links['loss']:.4f} against {LOSSY['loss']} configured")
+    return ok
 
 
 def scenario_variant(work, base, tag, leader=None, attack_windows=None):
@@ -636,17 +672,28 @@ def main():
         net.setup()
         results["shaping"] = net.mode
         if "links" in only:
-            net.shape(LOSSY)
-            results["links"] = measure_links(net, [(i, i % 5 + 1) for i in net.hosts])
-            results["links"]["configured"] = LOSSY
-            results["links"]["shaper_counts"] = net.unshape()
-            print("links:", json.dumps(results["links"]), flush=True)
-            for name, l in results["links"]["links"].items():
-                if not (25e-3 <= l["latency_p50_s"] <= 35e-3 and l["latency_p99_s"] <= 42e-3):
-                    failures.append(f"links: {name} p50 {l['latency_p50_s']} s, p99 {l['latency_p99_s']} s "
-                                    "against 30 ± 10 ms configured")
-            if abs(results["links"]["loss"] - LOSSY["loss"]) > 0.01:
-                failures.append(f"links: loss {results['links']['loss']:.4f} against {LOSSY['loss']} configured")
+            # A failed measurement on a VM that lost more than QUIET_STEAL of its CPU
+            # to steal is taken again, up to LINK_ATTEMPTS; one on a quiet VM is
+            # final. Every attempt is reported.
+            attempts = []
+            for _ in range(LINK_ATTEMPTS):
+                net.shape(LOSSY)
+                links = measure_links(net, [(i, i % 5 + 1) for i in net.hosts])
+                links["configured"] = LOSSY
+                links["shaper_counts"] = net.unshape()
+                print("links:", json.dumps(links), flush=True)
+                attempt_failures = []
+                passed = check_links(links, attempt_failures)
+                attempts.append({"host_steal_fraction": links["host_steal_fraction"], "passed": passed,
+                                 "failures": attempt_failures})
+                if passed or links["host_steal_fraction"] <= QUIET_STEAL:
+                    break
+                print(f"links: attempt {len(attempts)} failed while the VM lost "
+                      f"{100 * links['host_steal_fraction']:.2f} % of its CPU to steal: {attempt_failures};"
+                      " measuring again", flush=True)
+            results["links"] = links
+            results["links"]["attempts"] = attempts
+            failures.extend(attempt_failures)
         if "lossy" in only:
             net.shape(LOSSY, seed=2)
             sc = scenario_variant(work, "ring5-hover-self.toml", "lossy", attack_windows=[(80.0, 83.0)])
