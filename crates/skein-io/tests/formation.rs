@@ -240,7 +240,7 @@ fn a_low_gain_is_refused_unless_allowed() {
 #[test]
 fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
     let mut text = String::from(
-        "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\nallow_fast_design = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n",
+        "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\nallow_fast_design = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n[attack]\nkind = \"windows\"\nwindows_s = [[0.4, 0.6]]\n",
     );
     for k in 0..300 {
         let (x, y) = ((k % 20) as f64 * 3.0, (k / 20) as f64 * 3.0);
@@ -271,6 +271,10 @@ fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
     assert_eq!(rows_one, rows_seq);
     assert_eq!(ev_one, ev_seq);
     assert!(!rows_par.is_empty() && !ev_par.is_empty());
+    // The attack was detected (each UAV's own side judges it, in parallel on the
+    // first path).
+    let detections: u64 = s_par.uavs.iter().filter_map(|u| u.detections).sum();
+    assert!(detections > 0, "no UAV detected the attack");
     // A run the divergence judge ends: the same UAV and instant either way.
     let mut tight = scenario.clone();
     tight.duration_s = 0.3;

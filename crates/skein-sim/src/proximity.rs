@@ -19,11 +19,16 @@ const ACCEL_BOUND_MPS2: f64 = 25.0;
 /// Up to this many UAVs, pairs are found by checking all of them.
 const BRUTE_FORCE_MAX: usize = 64;
 
+/// From this many points on, the grid's sort and queries run in parallel: each
+/// query reads the sorted list and writes only its own pairs, and the keys and
+/// the pairs are distinct, so both sorts give one order: the same list.
+pub const PARALLEL_MIN_POINTS: usize = 2048;
+
 /// Every pair (i < j) whose centres are closer than `reach_m`, sorted.
 pub fn pairs_within(positions: &[Vector3<f64>], reach_m: f64) -> Vec<(usize, usize)> {
     let n = positions.len();
-    let mut out = Vec::new();
     if n <= BRUTE_FORCE_MAX {
+        let mut out = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
                 if (positions[i] - positions[j]).norm() < reach_m {
@@ -33,32 +38,71 @@ pub fn pairs_within(positions: &[Vector3<f64>], reach_m: f64) -> Vec<(usize, usi
         }
         return out;
     }
-    // A grid of square cells of side reach_m in x and y: every pair within
-    // reach lies in the same or neighbouring cells. The points sorted by cell
-    // (x, then y), the three cells of a neighbouring column are one run of the
-    // sorted list, found by two binary searches: no hashing, no list per cell.
+    grid_pairs_within(positions, reach_m, n >= PARALLEL_MIN_POINTS)
+}
+
+/// [`pairs_within`] on a grid of square cells of side `reach_m` in x and y:
+/// every pair within reach lies in the same or neighbouring cells. The points
+/// sorted by cell (x, then y, then index), the three cells of a neighbouring
+/// column are one run of the sorted list, found by two binary searches: no
+/// hashing, no list per cell.
+fn grid_pairs_within(
+    positions: &[Vector3<f64>],
+    reach_m: f64,
+    parallel: bool,
+) -> Vec<(usize, usize)> {
+    use rayon::prelude::*;
     let cell = reach_m.max(1e-3);
-    let key = |p: &Vector3<f64>| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64);
     let mut sorted: Vec<((i64, i64), usize)> = positions
         .iter()
         .enumerate()
-        .map(|(i, p)| (key(p), i))
+        .map(|(i, p)| (cell_of(p, cell), i))
         .collect();
-    sorted.sort_unstable();
-    for (i, p) in positions.iter().enumerate() {
-        let (cx, cy) = key(p);
-        for column in cx.saturating_sub(1)..=cx.saturating_add(1) {
-            let from = sorted.partition_point(|&(k, _)| k < (column, cy.saturating_sub(1)));
-            let to = sorted.partition_point(|&(k, _)| k <= (column, cy.saturating_add(1)));
-            for &(_, j) in &sorted[from..to] {
-                if j > i && (p - positions[j]).norm() < reach_m {
-                    out.push((i, j));
-                }
-            }
-        }
+    if parallel {
+        sorted.par_sort_unstable();
+    } else {
+        sorted.sort_unstable();
     }
-    out.sort_unstable();
+    let near = |(i, p)| near_pairs(i, p, positions, &sorted, cell, reach_m);
+    let mut out: Vec<(usize, usize)>;
+    if parallel {
+        out = positions
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(near)
+            .collect();
+        out.par_sort_unstable();
+    } else {
+        out = positions.iter().enumerate().flat_map(near).collect();
+        out.sort_unstable();
+    }
     out
+}
+
+/// The grid cell (x, y) of side `cell_m` holding `p`.
+fn cell_of(p: &Vector3<f64>, cell_m: f64) -> (i64, i64) {
+    ((p.x / cell_m).floor() as i64, (p.y / cell_m).floor() as i64)
+}
+
+/// The pairs (i, j > i) of point `i` at `p` within `reach_m`, from the three
+/// columns of cells around it in the sorted list.
+fn near_pairs<'a>(
+    i: usize,
+    p: &'a Vector3<f64>,
+    positions: &'a [Vector3<f64>],
+    sorted: &'a [((i64, i64), usize)],
+    cell_m: f64,
+    reach_m: f64,
+) -> impl Iterator<Item = (usize, usize)> + 'a {
+    let (cx, cy) = cell_of(p, cell_m);
+    (cx.saturating_sub(1)..=cx.saturating_add(1)).flat_map(move |column| {
+        let from = sorted.partition_point(|&(k, _)| k < (column, cy.saturating_sub(1)));
+        let to = sorted.partition_point(|&(k, _)| k <= (column, cy.saturating_add(1)));
+        sorted[from..to]
+            .iter()
+            .filter(move |&&(_, j)| j > i && (p - positions[j]).norm() < reach_m)
+            .map(move |&(_, j)| (i, j))
+    })
 }
 
 /// For each UAV, the others within `reach_m` (ascending).
@@ -99,19 +143,22 @@ impl Broadphase {
     ) {
         let m = BROADPHASE_MARGIN_M;
         self.pairs = pairs_within(positions, 2.0 * body_radius_m + m);
-        self.obstacles = positions
-            .iter()
-            .map(|p| {
-                if map.is_empty() {
-                    Vec::new()
-                } else {
-                    map.within(p, body_radius_m, m)
-                        .into_iter()
-                        .map(|q| q.index)
-                        .collect()
-                }
-            })
-            .collect();
+        let near_obstacles = |p: &Vector3<f64>| -> Vec<usize> {
+            if map.is_empty() {
+                Vec::new()
+            } else {
+                map.within(p, body_radius_m, m)
+                    .into_iter()
+                    .map(|q| q.index)
+                    .collect()
+            }
+        };
+        self.obstacles = if positions.len() >= PARALLEL_MIN_POINTS {
+            use rayon::prelude::*;
+            positions.par_iter().map(near_obstacles).collect()
+        } else {
+            positions.iter().map(near_obstacles).collect()
+        };
         // 2 (v T + A T²/2) ≤ m with T ≤ 1 s holds for T = m / (2 (v + A/2)).
         let valid_s = (m / (2.0 * (max_speed_mps + 0.5 * ACCEL_BOUND_MPS2))).min(1.0);
         self.valid_until_s = t_s + valid_s;
@@ -129,6 +176,7 @@ mod tests {
         fn grid_pairs_equal_brute_force(pts in prop::collection::vec(prop::array::uniform3(-20.0..20.0f64), 65..150), reach in 0.5..5.0f64) {
             let positions: Vec<Vector3<f64>> = pts.into_iter().map(Vector3::from).collect();
             let got = pairs_within(&positions, reach);
+            prop_assert_eq!(&grid_pairs_within(&positions, reach, true), &got);
             let mut want = Vec::new();
             for i in 0..positions.len() {
                 for j in i + 1..positions.len() {

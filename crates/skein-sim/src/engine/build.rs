@@ -176,7 +176,7 @@ impl Simulation {
             warnings,
             pending_events: Vec::new(),
             h1_states: Vec::new(),
-            parallel_steps: Default::default(),
+            pending_sends: Vec::new(),
             mode_changes: Vec::new(),
         })
     }

@@ -92,10 +92,21 @@ impl Simulation {
         if !self.fleet.is_whole() {
             return;
         }
-        // The snapshot in a buffer kept between control steps (no allocation).
+        // The snapshot in a buffer kept between control steps (no allocation),
+        // taken in parallel for a large formation (each read touches one UAV's
+        // law).
         let mut states = std::mem::take(&mut self.h1_states);
-        states.clear();
-        states.extend(self.uavs.iter().map(|a| a.outer.event_state()));
+        let snapshot = |a: &Uav| a.outer.event_state();
+        if parallel {
+            use rayon::prelude::*;
+            self.uavs
+                .par_iter()
+                .map(snapshot)
+                .collect_into_vec(&mut states);
+        } else {
+            states.clear();
+            states.extend(self.uavs.iter().map(snapshot));
+        }
         let delta = |s: &Option<EventState>| s.map_or(Vector6::zeros(), |s| s.delta_hat);
         // Each UAV's check reads the snapshot and writes only its own metrics.
         let check = |(i, a): (usize, &mut Uav)| {
@@ -215,13 +226,23 @@ impl Simulation {
     /// formations) every pair's separation recorded.
     fn rebuild_broadphase(&mut self, t_s: f64) {
         let r = self.body_radius_m;
-        let positions: Vec<Vector3<f64>> =
-            self.uavs.iter().map(|a| a.airframe.position()).collect();
-        let vmax = self
-            .uavs
-            .iter()
-            .map(|a| a.airframe.velocity().norm())
-            .fold(0.0, f64::max);
+        let position = |a: &Uav| a.airframe.position();
+        let speed = |a: &Uav| a.airframe.velocity().norm();
+        // A large formation's read in parallel (each read touches one UAV; a
+        // maximum is the same in any order).
+        let (positions, vmax): (Vec<Vector3<f64>>, f64) =
+            if self.uavs.len() >= crate::proximity::PARALLEL_MIN_POINTS {
+                use rayon::prelude::*;
+                (
+                    self.uavs.par_iter().map(position).collect(),
+                    self.uavs.par_iter().map(speed).reduce(|| 0.0, f64::max),
+                )
+            } else {
+                (
+                    self.uavs.iter().map(position).collect(),
+                    self.uavs.iter().map(speed).fold(0.0, f64::max),
+                )
+            };
         self.broadphase.rebuild(t_s, &positions, vmax, &self.map, r);
         // Sampled values for what is not near enough to be checked exactly.
         if !self.map.is_empty() {

@@ -72,7 +72,9 @@ pub struct Simulation {
     /// A large formation's control step: each UAV's outer-loop step and its
     /// inner loop's velocity estimate, kept between control steps so that the
     /// three phases reuse their buffers.
-    parallel_steps: ParallelSteps,
+    /// A large formation's control step: its broadcasts (and its UAVs flown by a
+    /// vehicle link, `None`) in UAV order, a buffer kept between steps.
+    pending_sends: Vec<(usize, Option<skein_law::Envelope>)>,
     map: ObstacleMap,
     body_radius_m: f64,
     broadphase: Broadphase,
@@ -85,13 +87,6 @@ pub struct Simulation {
     fleet: Fleet,
     /// Flight-mode changes not yet taken by the caller.
     mode_changes: Vec<ModeChange>,
-}
-
-/// The buffers of a large formation's control step (see `parallel_steps`).
-#[derive(Debug, Clone, Default)]
-struct ParallelSteps {
-    outer: Vec<Option<skein_law::FlownStep>>,
-    velocities: Vec<Vector3<f64>>,
 }
 
 /// The tick counter and the rates of the loops, as dividers of the plant rate.

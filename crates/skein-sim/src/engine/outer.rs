@@ -11,7 +11,7 @@ use crate::record::EventRow;
 use crate::vehicle_link::{ModeChange, VehicleMode};
 use nalgebra::Vector3;
 use skein_avoid::{AvoidanceMethod, Kinematics, ObstacleMap};
-use skein_law::{FlownStep, Observation};
+use skein_law::{Envelope, FlownStep, Observation};
 use skein_traj::ReferenceSample;
 
 /// What every UAV's outer loop reads at a control step (shared, read-only: the
@@ -70,7 +70,6 @@ impl Simulation {
             pending_events: &mut self.pending_events,
             mode_changes: &mut self.mode_changes,
         };
-        let dt = cx.dt_s;
         // One UAV's outer loop reads only its own UAV and the shared context, and
         // nothing it sends is delivered before the next control step; its inner
         // loops' side of the command touches only itself.
@@ -85,45 +84,56 @@ impl Simulation {
             others
         };
         if !parallel {
-            // UAV by UAV: outer loop, what is judged and sent, the inner loops' side.
-            // The step is used where it is made (neither it nor its envelope
-            // copied out of the outer loop's frame).
+            // UAV by UAV: outer loop, its own side (judged, the inner loops'
+            // command), its broadcast sent. The step is used where it is made
+            // (neither it nor its envelope copied out of the outer loop's frame).
             for (position, a) in self.uavs.iter_mut().enumerate() {
-                let v = if a.link.mode == VehicleMode::Auto {
-                    let others = prepare(a, sensed(position));
-                    step_outer_loop(&shared, a, &others, |a, out| {
-                        finish_control(&mut cx, &shared, position, a, Some(out))
-                    })
-                } else {
-                    finish_control(&mut cx, &shared, position, a, None)
-                };
-                a.apply_command(dt, &v);
+                if a.link.mode != VehicleMode::Auto {
+                    fly_linked(&mut cx, &shared, a);
+                    continue;
+                }
+                let others = prepare(a, sensed(position));
+                let node = cx.fleet.node(position);
+                step_outer_loop(&shared, a, &others, |a, out| {
+                    finish_own(&cx.own(), node, a, out);
+                    if let Some(msg) = &out.broadcast {
+                        send_broadcast(&mut cx, node, msg);
+                    }
+                });
             }
         } else {
-            // A large formation in three phases: 1. the outer loops in parallel;
-            // 2. in UAV order, judges, broadcasts sent, vehicle links' commands;
-            // 3. the inner loops' side in parallel. The same results as UAV by UAV.
-            // The buffers are the last step's (no allocation per step).
+            // A large formation in two phases: 1. each UAV's outer loop and its
+            // own side, in parallel; 2. in UAV order, the broadcasts sent and the
+            // vehicle links' commands. Each UAV's own side touches only itself and
+            // what no send changes (the attack's schedule, the radios' silences),
+            // so the results are those of UAV by UAV. The buffer is the last
+            // step's (no allocation per step).
             use rayon::prelude::*;
-            let steps = &mut self.parallel_steps;
-            (self.uavs.par_iter_mut().enumerate())
-                .map(|(position, a)| {
-                    (a.link.mode == VehicleMode::Auto).then(|| {
-                        let others = prepare(a, sensed(position));
-                        step_outer_loop(&shared, a, &others, |_, out| *out)
+            let pending = &mut self.pending_sends;
+            let (own, fleet) = (cx.own(), &*cx.fleet);
+            pending.clear();
+            pending.par_extend((self.uavs.par_iter_mut().enumerate()).filter_map(
+                |(position, a)| {
+                    if a.link.mode != VehicleMode::Auto {
+                        return Some((position, None));
+                    }
+                    let others = prepare(a, sensed(position));
+                    let node = fleet.node(position);
+                    step_outer_loop(&shared, a, &others, |a, out| {
+                        finish_own(&own, node, a, out);
+                        out.broadcast.map(|msg| (position, Some(msg)))
                     })
-                })
-                .collect_into_vec(&mut steps.outer);
-            steps.velocities.clear();
-            steps
-                .velocities
-                .extend((self.uavs.iter_mut().zip(&steps.outer).enumerate()).map(
-                    |(position, (a, out))| {
-                        finish_control(&mut cx, &shared, position, a, out.as_ref())
-                    },
-                ));
-            (self.uavs.par_iter_mut().zip(&steps.velocities))
-                .for_each(|(a, v)| a.apply_command(dt, v));
+                },
+            ));
+            for (position, msg) in pending.iter() {
+                match msg {
+                    Some(msg) => {
+                        let node = cx.fleet.node(*position);
+                        send_broadcast(&mut cx, node, msg);
+                    }
+                    None => fly_linked(&mut cx, &shared, &mut self.uavs[*position]),
+                }
+            }
         }
         self.check_h1();
         self.check_reachability(t);
@@ -210,38 +220,71 @@ fn prepare_uav(cx: &OuterContext<'_>, a: &mut Uav) {
     a.command.yaw_rad = a.reference.yaw_rad;
 }
 
-/// The rest of one UAV's control step, given its outer loop's output (None: a
-/// vehicle link flies it): what is judged and sent. Returns the velocity estimate
-/// its inner loop is to use.
-fn finish_control(
-    cx: &mut ControlContext<'_>,
-    shared: &OuterContext<'_>,
-    position: usize,
-    a: &mut Uav,
-    out: Option<&FlownStep>,
-) -> Vector3<f64> {
-    let (t, dt) = (cx.t_s, cx.dt_s);
-    match out {
-        Some(out) => {
-            let node = cx.fleet.node(position);
-            record_outer_output(cx, a, node, out);
-            if let Some(accel) = a.policy_accel_mps2 {
-                a.command.accel_mps2 =
-                    super::link::level_on_the_ground(accel, a.airframe.position().z);
-            }
-            out.velocity_estimate_mps
-                .expect("filled in by step_outer_loop")
-        }
-        None => {
-            // A vehicle link flies it: offboard setpoints, hold or land, on the
-            // autopilot's navigation solution.
-            prepare_uav(shared, a);
-            let (accel, yaw) = linked_command(a, t, dt, cx.vertical_limit_mps2, cx.mode_changes);
-            a.command.accel_mps2 = accel;
-            a.command.yaw_rad = yaw;
-            a.airframe.velocity()
+/// What one UAV's own side of a control step reads besides the UAV: nothing a
+/// send changes (see [`send_broadcast`]), so that the own sides of a large
+/// formation run in parallel.
+struct OwnContext<'a> {
+    t_s: f64,
+    dt_s: f64,
+    formation: Option<&'a FormationRuntime>,
+}
+
+impl ControlContext<'_> {
+    fn own(&self) -> OwnContext<'_> {
+        OwnContext {
+            t_s: self.t_s,
+            dt_s: self.dt_s,
+            formation: self.formation.as_deref(),
         }
     }
+}
+
+/// The rest of one UAV's control step, given its outer loop's output, except
+/// its broadcast: what is judged, and the inner loops' side of the command with
+/// the velocity estimate the law used.
+fn finish_own(cx: &OwnContext<'_>, node: usize, a: &mut Uav, out: &FlownStep) {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    if out.absent {
+        a.metrics.on_absent(dt);
+    } else {
+        a.triggered_now = out.triggered;
+        super::judge::judge_detection(a, cx.formation, node, t, dt);
+    }
+    if out.triggered {
+        a.metrics.on_trigger(t);
+    }
+    if let (Some(msg), Some(_)) = (&out.broadcast, cx.formation) {
+        a.metrics.on_transmission();
+        a.energy.add_sent(msg.air_bytes());
+    }
+    if let Some(accel) = a.policy_accel_mps2 {
+        a.command.accel_mps2 = super::link::level_on_the_ground(accel, a.airframe.position().z);
+    }
+    let v = out
+        .velocity_estimate_mps
+        .expect("filled in by step_outer_loop");
+    a.apply_command(dt, &v);
+}
+
+/// A broadcast of the UAV at `node` sent on the formation's network (none
+/// without a formation). Sends go in UAV order: the network's random draws are
+/// taken in it.
+fn send_broadcast(cx: &mut ControlContext<'_>, node: usize, msg: &Envelope) {
+    if let Some(f) = cx.formation.as_deref_mut() {
+        cx.fleet.send(f, cx.pending_events, cx.t_s, node, msg);
+    }
+}
+
+/// The control step of a UAV a vehicle link flies: offboard setpoints, hold or
+/// land, on the autopilot's navigation solution; then the inner loops' side.
+fn fly_linked(cx: &mut ControlContext<'_>, shared: &OuterContext<'_>, a: &mut Uav) {
+    let (t, dt) = (cx.t_s, cx.dt_s);
+    prepare_uav(shared, a);
+    let (accel, yaw) = linked_command(a, t, dt, cx.vertical_limit_mps2, cx.mode_changes);
+    a.command.accel_mps2 = accel;
+    a.command.yaw_rad = yaw;
+    let v = a.airframe.velocity();
+    a.apply_command(dt, &v);
 }
 
 /// The scenario's outer loop of `a`, its command shaped by its avoider, the step
@@ -303,24 +346,4 @@ fn step_outer_loop<R>(
     out.velocity_estimate_mps = Some(out.velocity_estimate_mps.unwrap_or(velocity_estimate_mps));
     a.command.accel_mps2 = out.accel_cmd_mps2;
     then(a, &out)
-}
-
-/// What the engine makes of an outer loop's step: the judged metrics, and its
-/// broadcast sent.
-fn record_outer_output(cx: &mut ControlContext<'_>, a: &mut Uav, node: usize, out: &FlownStep) {
-    let (t, dt) = (cx.t_s, cx.dt_s);
-    if out.absent {
-        a.metrics.on_absent(dt);
-    } else {
-        a.triggered_now = out.triggered;
-        super::judge::judge_detection(a, cx.formation.as_deref(), node, t, dt);
-    }
-    if out.triggered {
-        a.metrics.on_trigger(t);
-    }
-    if let (Some(msg), Some(f)) = (&out.broadcast, cx.formation.as_deref_mut()) {
-        a.metrics.on_transmission();
-        a.energy.add_sent(msg.air_bytes());
-        cx.fleet.send(f, cx.pending_events, t, node, msg);
-    }
 }
