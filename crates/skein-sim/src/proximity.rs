@@ -63,17 +63,21 @@ fn grid_pairs_within(
     } else {
         sorted.sort_unstable();
     }
-    let near = |(i, p)| near_pairs(i, p, positions, &sorted, cell, reach_m);
+    let near = |mut out: Vec<(usize, usize)>, (i, p)| {
+        push_near_pairs(&mut out, i, p, positions, &sorted, cell, reach_m);
+        out
+    };
     let mut out: Vec<(usize, usize)>;
     if parallel {
-        out = positions
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(near)
-            .collect();
+        out = (positions.par_iter().enumerate())
+            .fold(Vec::new, near)
+            .reduce(Vec::new, |mut a, b| {
+                a.extend(b);
+                a
+            });
         out.par_sort_unstable();
     } else {
-        out = positions.iter().enumerate().flat_map(near).collect();
+        out = positions.iter().enumerate().fold(Vec::new(), near);
         out.sort_unstable();
     }
     out
@@ -85,24 +89,26 @@ fn cell_of(p: &Vector3<f64>, cell_m: f64) -> (i64, i64) {
 }
 
 /// The pairs (i, j > i) of point `i` at `p` within `reach_m`, from the three
-/// columns of cells around it in the sorted list.
-fn near_pairs<'a>(
+/// columns of cells around it in the sorted list, pushed onto `out`.
+fn push_near_pairs(
+    out: &mut Vec<(usize, usize)>,
     i: usize,
-    p: &'a Vector3<f64>,
-    positions: &'a [Vector3<f64>],
-    sorted: &'a [((i64, i64), usize)],
+    p: &Vector3<f64>,
+    positions: &[Vector3<f64>],
+    sorted: &[((i64, i64), usize)],
     cell_m: f64,
     reach_m: f64,
-) -> impl Iterator<Item = (usize, usize)> + 'a {
+) {
     let (cx, cy) = cell_of(p, cell_m);
-    (cx.saturating_sub(1)..=cx.saturating_add(1)).flat_map(move |column| {
+    for column in cx.saturating_sub(1)..=cx.saturating_add(1) {
         let from = sorted.partition_point(|&(k, _)| k < (column, cy.saturating_sub(1)));
         let to = sorted.partition_point(|&(k, _)| k <= (column, cy.saturating_add(1)));
-        sorted[from..to]
-            .iter()
-            .filter(move |&&(_, j)| j > i && (p - positions[j]).norm() < reach_m)
-            .map(move |&(_, j)| (i, j))
-    })
+        for &(_, j) in &sorted[from..to] {
+            if j > i && (p - positions[j]).norm() < reach_m {
+                out.push((i, j));
+            }
+        }
+    }
 }
 
 /// For each UAV, the others within `reach_m` (ascending).
