@@ -51,18 +51,20 @@ impl Simulation {
         // One UAV: nothing to batch.
         let batch = in_use(&self.batch, self.single_plant).filter(|_| self.uavs.len() > 1);
         let step = |uavs: &mut [Uav]| match batch {
-            Some(plant) => uavs
-                .chunks_mut(LANES)
-                .map(|chunk| {
-                    let mut lanes: Lanes<'_> = Default::default();
-                    for (lane, a) in lanes.iter_mut().zip(chunk) {
-                        *lane = Some(a);
-                    }
-                    step_block(plant, &mut lanes, tick)
-                        .into_iter()
-                        .fold(None, Option::or)
-                })
-                .fold(None, Option::or),
+            Some(plant) => {
+                let mut blocks = Blocks::default();
+                uavs.chunks_mut(LANES)
+                    .map(|chunk| {
+                        let mut lanes: Lanes<'_> = Default::default();
+                        for (lane, a) in lanes.iter_mut().zip(chunk) {
+                            *lane = Some(a);
+                        }
+                        step_block(plant, &mut lanes, tick, &mut blocks)
+                            .into_iter()
+                            .fold(None, Option::or)
+                    })
+                    .fold(None, Option::or)
+            }
             None => uavs
                 .iter_mut()
                 .map(|a| a.step_plant(dt_s, inner_tick, t_next_s))
@@ -79,23 +81,36 @@ impl Simulation {
     }
 }
 
+/// The state and input blocks the plant steps, kept from block to block (not
+/// built for each). A lane a block leaves unused is set to a copy of its lane 0
+/// (state and input): stepped in its own lane, never read.
+#[derive(Default)]
+struct Blocks {
+    states: StateBlock,
+    inputs: InputBlock,
+}
+
 /// One block of UAVs through the batched plant: inner loops and inputs per UAV,
 /// one plant step for the block, then each UAV's state taken and checked. A UAV
 /// that is not a quadrotor steps on its own.
-fn step_block(plant: &BatchPlant, lanes: &mut Lanes<'_>, tick: PlantTick) -> LaneFailures {
+fn step_block(
+    plant: &BatchPlant,
+    lanes: &mut Lanes<'_>,
+    tick: PlantTick,
+    blocks: &mut Blocks,
+) -> LaneFailures {
     let PlantTick {
         dt_s,
         inner_tick,
         t_next_s,
     } = tick;
-    let mut states = StateBlock::default();
-    let mut inputs = InputBlock::default();
+    let Blocks { states, inputs } = blocks;
     let mut slot_of = [usize::MAX; LANES];
     let mut n = 0;
     let mut failures: LaneFailures = Default::default();
     for (lane, a) in lanes.iter_mut().enumerate() {
         let Some(a) = a else { continue };
-        if a.load_lane(inner_tick, &mut states, &mut inputs, n) {
+        if a.load_lane(inner_tick, states, inputs, n) {
             slot_of[lane] = n;
             n += 1;
         } else {
@@ -113,22 +128,19 @@ fn step_block(plant: &BatchPlant, lanes: &mut Lanes<'_>, tick: PlantTick) -> Lan
         }
         _ => {
             // Unused lanes step a copy of lane 0: finite, never read.
-            states.fill_from_lane0(n);
-            plant.step(&mut states, &inputs, dt_s, &mut contacts);
+            if n < LANES {
+                states.fill_from_lane0(n);
+                inputs.fill_from_lane0(n);
+            }
+            plant.step(states, inputs, dt_s, &mut contacts);
         }
     }
-    let inside = plant.plainly_within(&states, &QUADROTOR_SCREEN);
+    let inside = plant.plainly_within(states, &QUADROTOR_SCREEN);
     for (lane, a) in lanes.iter_mut().enumerate() {
         let slot = slot_of[lane];
         if let (Some(a), true) = (a, slot < n) {
-            failures[lane] = a.finish_quadrotor_step(
-                &states,
-                slot,
-                contacts[slot],
-                inside[slot],
-                dt_s,
-                t_next_s,
-            );
+            failures[lane] =
+                a.finish_quadrotor_step(states, slot, contacts[slot], inside[slot], dt_s, t_next_s);
         }
     }
     failures
@@ -168,6 +180,7 @@ pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
                 .collect()
         }
     };
+    let mut blocks = Blocks::default();
     let mut stepping = vec![false; sims.len()];
     let mut failures: Vec<Option<RunStatus>> = vec![None; sims.len()];
     loop {
@@ -198,13 +211,21 @@ pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
             owner[filled] = k;
             filled += 1;
             if filled == LANES {
-                take_failures(&mut failures, &owner, step_block(&plant, &mut lanes, tick));
+                take_failures(
+                    &mut failures,
+                    &owner,
+                    step_block(&plant, &mut lanes, tick, &mut blocks),
+                );
                 lanes = Default::default();
                 filled = 0;
             }
         }
         if filled > 0 {
-            take_failures(&mut failures, &owner, step_block(&plant, &mut lanes, tick));
+            take_failures(
+                &mut failures,
+                &owner,
+                step_block(&plant, &mut lanes, tick, &mut blocks),
+            );
         }
         for ((sim, &on), failure) in sims.iter_mut().zip(&stepping).zip(&mut failures) {
             if on {

@@ -187,6 +187,20 @@ pub struct PlainBounds {
 }
 
 impl InputBlock {
+    /// Lanes `n..` set to a copy of lane 0 (padding for a partly filled block).
+    pub fn fill_from_lane0(&mut self, n: usize) {
+        for row in self
+            .rotor_cmd
+            .iter_mut()
+            .chain(&mut self.wind)
+            .chain(&mut self.accel)
+        {
+            for l in n..LANES {
+                row[l] = row[0];
+            }
+        }
+    }
+
     pub fn get(&self, lane: usize) -> PlantInput {
         PlantInput {
             rotor_speed_cmd_radps: std::array::from_fn(|i| self.rotor_cmd[i][lane]),

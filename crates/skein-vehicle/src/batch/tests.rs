@@ -128,6 +128,30 @@ proptest! {
     }
 }
 
+proptest! {
+    /// The padding of a partly filled block: lanes `n..` become copies of lane
+    /// 0, state and input, and lanes below `n` keep theirs.
+    #[test]
+    fn padding_lanes_are_copies_of_lane_zero(
+        lanes in prop::collection::vec((state_strategy(), input_strategy()), LANES),
+        n in 1..LANES,
+    ) {
+        let mut sb = StateBlock::splat(&lanes[0].0);
+        let mut ub = InputBlock::default();
+        for (l, (s, u)) in lanes.iter().enumerate() {
+            sb.set(l, s);
+            ub.set(l, u);
+        }
+        sb.fill_from_lane0(n);
+        ub.fill_from_lane0(n);
+        for (l, (s, u)) in lanes.iter().enumerate() {
+            let (want_s, want_u) = if l < n { (s, u) } else { (&lanes[0].0, &lanes[0].1) };
+            prop_assert_eq!(bits(&sb.get(l)), bits(want_s), "state, lane {}", l);
+            prop_assert_eq!(ub.get(l), *want_u, "input, lane {}", l);
+        }
+    }
+}
+
 /// A component for the screen: ordinary, zero, or at a bound.
 fn screened_component() -> impl Strategy<Value = f64> {
     prop_oneof![
