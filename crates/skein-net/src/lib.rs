@@ -58,25 +58,28 @@ struct Link {
 }
 
 #[derive(Debug, Clone)]
-struct InFlight<M> {
+/// A message in flight, as the queue orders it: its arrival, its place in
+/// sending order (which breaks ties), and the slot of [`SimNetwork`]'s parcels
+/// that holds its receiver and payload. The queue's sifts move these 24 bytes,
+/// not the payload.
+struct InFlight {
     at_s: f64,
     order: u64,
-    to: usize,
-    msg: M,
+    slot: usize,
 }
 
-impl<M> PartialEq for InFlight<M> {
+impl PartialEq for InFlight {
     fn eq(&self, other: &Self) -> bool {
         self.at_s == other.at_s && self.order == other.order
     }
 }
-impl<M> Eq for InFlight<M> {}
-impl<M> PartialOrd for InFlight<M> {
+impl Eq for InFlight {}
+impl PartialOrd for InFlight {
     fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
         Some(self.cmp(other))
     }
 }
-impl<M> Ord for InFlight<M> {
+impl Ord for InFlight {
     // BinaryHeap is a max-heap: reverse so the earliest arrival pops first.
     fn cmp(&self, other: &Self) -> Ordering {
         other
@@ -110,7 +113,11 @@ pub enum LinkOutcome {
 #[derive(Debug, Clone)]
 pub struct SimNetwork<M> {
     out_links: Vec<Vec<Link>>,
-    in_flight: BinaryHeap<InFlight<M>>,
+    in_flight: BinaryHeap<InFlight>,
+    /// Receiver and payload of each message in flight, by slot; a delivered
+    /// message's slot is reused (`free_slots`).
+    parcels: Vec<Option<(usize, M)>>,
+    free_slots: Vec<usize>,
     sent: u64,
     attack: AttackSchedule,
     /// Links the attack jams, as (from, to); None: every link.
@@ -137,6 +144,8 @@ impl<M: Clone> SimNetwork<M> {
         Self {
             out_links,
             in_flight: BinaryHeap::new(),
+            parcels: Vec::new(),
+            free_slots: Vec::new(),
             sent: 0,
             attack: AttackSchedule::default(),
             attacked_links: None,
@@ -242,11 +251,21 @@ impl<M: Clone> SimNetwork<M> {
                 delay += m.reorder_delay_s;
             }
             self.sent += 1;
+            let parcel = Some((to, msg.clone()));
+            let slot = match self.free_slots.pop() {
+                Some(slot) => {
+                    self.parcels[slot] = parcel;
+                    slot
+                }
+                None => {
+                    self.parcels.push(parcel);
+                    self.parcels.len() - 1
+                }
+            };
             self.in_flight.push(InFlight {
                 at_s: t_s + delay,
                 order: self.sent,
-                to,
-                msg: msg.clone(),
+                slot,
             });
         }
         LinkOutcome::Delivered
@@ -257,12 +276,16 @@ impl<M: Clone> SimNetwork<M> {
         let mut out = Vec::new();
         while self.in_flight.peek().is_some_and(|m| m.at_s <= t_s + 1e-12) {
             let m = self.in_flight.pop().expect("peeked");
+            let (to, msg) = self.parcels[m.slot]
+                .take()
+                .expect("a slot in flight holds its parcel");
+            self.free_slots.push(m.slot);
             // A dead radio hears nothing that arrives while it is dead.
-            if !self.silent[m.to]
+            if !self.silent[to]
                 .iter()
                 .any(|&(a, b)| m.at_s >= a && m.at_s < b)
             {
-                out.push((m.to, m.msg));
+                out.push((to, msg));
             }
         }
         out
@@ -357,6 +380,38 @@ mod tests {
         let got: Vec<u32> = net.arrivals(10.0).into_iter().map(|(_, m)| m).collect();
         assert!(got.len() > 1100 && got.len() < 1300, "{}", got.len());
         assert!(got.windows(2).any(|w| w[1] < w[0]), "no reordering");
+    }
+
+    /// Messages taken as they arrive (their slots reused by later sends) come
+    /// out as they do when all are taken at the end, each delivered copy once,
+    /// to its receiver.
+    #[test]
+    fn slots_reused_while_others_fly_keep_the_arrival_order() {
+        let model = LinkModel {
+            latency_s: 0.002,
+            jitter_s: 0.02,
+            loss: 0.1,
+            duplicate: 0.1,
+            ..Default::default()
+        };
+        let links = [(0, 1, model), (0, 2, model), (1, 2, model)];
+        let mut polled = SimNetwork::new(3, &links, 5);
+        let mut at_end = SimNetwork::new(3, &links, 5);
+        let (mut got, mut delivered) = (Vec::new(), 0);
+        for k in 0..3000u32 {
+            let (t, from) = (k as f64 * 0.001, (k % 2) as usize);
+            let report = polled.broadcast(t, from, &k);
+            assert_eq!(report, at_end.broadcast(t, from, &k));
+            delivered += report.delivered.len();
+            got.extend(polled.arrivals(t));
+        }
+        got.extend(polled.arrivals(100.0));
+        let want = at_end.arrivals(100.0);
+        assert_eq!(got, want);
+        // Duplicates are extra copies of delivered messages.
+        assert!(got.len() >= delivered && got.len() < delivered + delivered / 5);
+        assert!(polled.parcels.len() < 200, "{} slots", polled.parcels.len());
+        assert_eq!(at_end.parcels.len(), want.len());
     }
 
     #[test]
