@@ -644,6 +644,10 @@ pub const ROLL_PITCH_STEP: EulerZyx =
 /// The Fig 6 yaw step used in summaries: 60°.
 pub const YAW_STEP: EulerZyx = EulerZyx::new(0.0, 0.0, 1.047_197_551_196_597_6);
 
+#[path = "inner_lanes.rs"]
+mod lanes;
+pub use lanes::AttitudeInputs;
+
 #[cfg(test)]
 #[path = "inner_tests.rs"]
 mod tests;

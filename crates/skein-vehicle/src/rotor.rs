@@ -156,6 +156,11 @@ impl Mixer {
         })
     }
 
+    /// The range of the squared rotor speeds, (min, max), (rad/s)².
+    pub fn speed_squared_range(&self) -> (f64, f64) {
+        (self.w_min, self.w_max)
+    }
+
     pub fn allocation(&self) -> &Allocation {
         &self.allocation
     }

@@ -11,6 +11,7 @@ use crate::metrics::Summary;
 use crate::record::NullRecorder;
 use crate::status::{RunStatus, QUADROTOR_SCREEN};
 use skein_vehicle::batch::{BatchPlant, InputBlock, StateBlock, LANES};
+use skein_vehicle::inner::AttitudeInputs;
 use skein_vehicle::plant::GroundContact;
 
 /// UAVs per unit of parallel work (a multiple of the plant's block).
@@ -88,6 +89,50 @@ impl Simulation {
 struct Blocks {
     states: StateBlock,
     inputs: InputBlock,
+    attitude: AttitudeInputs,
+}
+
+/// Fewest quadrotors of one design in a block for the attitude loop across
+/// lanes: measured (callgrind), the block's loop costs about what two single
+/// loops do, so with two it saves nothing and with three or four it does.
+const ATTITUDE_LANES_MIN: usize = 3;
+
+/// The attitude loop of a block's quadrotors across the lanes
+/// ([`skein_vehicle::inner::InnerLoop::rotor_commands_lanes`], bit for bit each
+/// UAV's own) for those that fly the first one's design (a formation's UAVs
+/// share one), where at least [`ATTITUDE_LANES_MIN`] do: their rotor commands
+/// set. Returns which lanes it set; the others run their own loop.
+fn block_attitude(lanes: &mut Lanes<'_>, x: &mut AttitudeInputs) -> [bool; LANES] {
+    let mut slot_of = [usize::MAX; LANES];
+    let mut m = 0;
+    let mut design: Option<&skein_vehicle::inner::InnerLoop> = None;
+    for (lane, a) in lanes.iter().enumerate() {
+        let Some(inner) = a.as_deref().and_then(Uav::quadrotor_inner) else {
+            continue;
+        };
+        if design.is_none_or(|d| d.shares_design_with(inner)) {
+            design.get_or_insert(inner);
+            slot_of[lane] = m;
+            m += 1;
+        }
+    }
+    let mut done = [false; LANES];
+    let Some(inner) = design.filter(|_| m >= ATTITUDE_LANES_MIN) else {
+        return done;
+    };
+    for (lane, a) in lanes.iter().enumerate() {
+        if let (Some(a), true) = (a, slot_of[lane] < m) {
+            a.load_attitude_lane(x, slot_of[lane]);
+        }
+    }
+    let commands = inner.rotor_commands_lanes(x, m);
+    for (lane, a) in lanes.iter_mut().enumerate() {
+        if let (Some(a), true) = (a, slot_of[lane] < m) {
+            a.set_rotor_commands(commands[slot_of[lane]]);
+            done[lane] = true;
+        }
+    }
+    done
 }
 
 /// One block of UAVs through the batched plant: inner loops and inputs per UAV,
@@ -104,13 +149,22 @@ fn step_block(
         inner_tick,
         t_next_s,
     } = tick;
-    let Blocks { states, inputs } = blocks;
+    let Blocks {
+        states,
+        inputs,
+        attitude,
+    } = blocks;
+    let attitude_done = if inner_tick {
+        block_attitude(lanes, attitude)
+    } else {
+        [false; LANES]
+    };
     let mut slot_of = [usize::MAX; LANES];
     let mut n = 0;
     let mut failures: LaneFailures = Default::default();
     for (lane, a) in lanes.iter_mut().enumerate() {
         let Some(a) = a else { continue };
-        if a.load_lane(inner_tick, states, inputs, n) {
+        if a.load_lane(inner_tick && !attitude_done[lane], states, inputs, n) {
             slot_of[lane] = n;
             n += 1;
         } else {
@@ -180,6 +234,16 @@ pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
                 .collect()
         }
     };
+    // The seeds' inner loops were built apart: where their designs are the same
+    // to the bit, they share one, so that a block of them runs the attitude loop
+    // across its lanes (block_attitude).
+    if let Some(first) = sims[0].uavs.iter().find_map(Uav::quadrotor_inner).cloned() {
+        for a in sims.iter_mut().flat_map(|s| s.uavs.iter_mut()) {
+            if a.quadrotor_inner().is_some() {
+                a.adopt_design_of(&first);
+            }
+        }
+    }
     let mut blocks = Blocks::default();
     let mut stepping = vec![false; sims.len()];
     let mut failures: Vec<Option<RunStatus>> = vec![None; sims.len()];

@@ -14,7 +14,7 @@ use skein_vehicle::atmosphere::{DrydenTurbulence, GaussMarkovAccel, GaussianNois
 use skein_vehicle::batch::{InputBlock, StateBlock};
 use skein_vehicle::energy::{EnergyMeter, EnergyParams};
 use skein_vehicle::estimator::ExtendedStateObserver;
-use skein_vehicle::inner::{AttitudeSetpoint, Heading, InnerLoop};
+use skein_vehicle::inner::{AttitudeInputs, AttitudeSetpoint, Heading, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 
@@ -435,6 +435,36 @@ impl Uav {
                 check_finite(self.id, t_next, &state.position_m, &state.velocity_mps)
             }
         }
+    }
+
+    /// A quadrotor's inner loop; None for the other airframes.
+    pub(super) fn quadrotor_inner(&self) -> Option<&InnerLoop> {
+        matches!(self.airframe, Airframe::Quadrotor { .. }).then_some(&self.inner)
+    }
+
+    /// The inner loop takes `other`'s design where it is the same to the bit
+    /// ([`InnerLoop::adopt_design_of`]).
+    pub(super) fn adopt_design_of(&mut self, other: &InnerLoop) -> bool {
+        self.inner.adopt_design_of(other)
+    }
+
+    /// A quadrotor's attitude-loop inputs written to `lane` of `x` (nothing for
+    /// the other airframes).
+    pub(super) fn load_attitude_lane(&self, x: &mut AttitudeInputs, lane: usize) {
+        if let Airframe::Quadrotor { state, .. } = &self.airframe {
+            x.set(
+                lane,
+                &self.command.setpoint,
+                &state.world_from_body,
+                &state.body_rates_radps,
+                &state.rotor_speeds_radps,
+            );
+        }
+    }
+
+    /// The attitude loop's rotor commands, worked out for a block of UAVs.
+    pub(super) fn set_rotor_commands(&mut self, rotor_radps: [f64; 4]) {
+        self.command.rotor_radps = rotor_radps;
     }
 
     /// A quadrotor's side of the plant step before the plant: the attitude loop's
