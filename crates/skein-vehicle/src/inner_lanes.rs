@@ -105,7 +105,9 @@ type LaneCommands = ([[f64; 4]; LANES], [bool; LANES]);
 
 impl InnerLoop {
     /// [`Self::rotor_commands`] on lanes `0..n` of `x`, bit for bit (see the
-    /// module); the lanes from `n` on are zero.
+    /// module); the lanes from `n` on are zero. The rotor commands read only the
+    /// loop's design, not its mass estimate, so one loop serves every vehicle
+    /// that flies its design ([`Self::shares_design_with`]).
     pub fn rotor_commands_lanes(&self, x: &AttitudeInputs, n: usize) -> [[f64; 4]; LANES] {
         self.lane_commands(x, n).0
     }
