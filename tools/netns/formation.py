@@ -262,18 +262,14 @@ def measure_links(net, links, count=2000, rate=200.0):
 def check_links(links, failures):
     """Each link's latency against the configured 30 ± 10 ms, and the loss over
     all links against the configured."""
-    ok = True
     for name, l in links["links"].items():
         p50, p99 = l["latency_p50_s"], l["latency_p99_s"]
         if p50 is None or p99 is None or not (LINK_P50_S[0] <= p50 <= LINK_P50_S[1] and p99 <= LINK_P99_MAX_S):
-            ok = False
             failures.append(f"links: {name} p50 {p50} s, p99 {p99} s (the VM lost "
                             f"{100 * links['host_steal_fraction']:.2f} % of its CPU time to steal) "
                             "against 30 ± 10 ms configured")
     if abs(links["loss"] - LOSSY["loss"]) > 0.01:
-        ok = False
         failures.append(f"links: loss {links['loss']:.4f} against {LOSSY['loss']} configured")
-    return ok
 
 
 def scenario_variant(work, base, tag, leader=None, attack_windows=None):
@@ -683,7 +679,8 @@ def main():
                 links["shaper_counts"] = net.unshape()
                 print("links:", json.dumps(links), flush=True)
                 attempt_failures = []
-                passed = check_links(links, attempt_failures)
+                check_links(links, attempt_failures)
+                passed = not attempt_failures
                 attempts.append({"host_steal_fraction": links["host_steal_fraction"], "passed": passed,
                                  "failures": attempt_failures})
                 if passed or links["host_steal_fraction"] <= QUIET_STEAL:

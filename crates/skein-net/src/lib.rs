@@ -57,11 +57,11 @@ struct Link {
     bad: bool,
 }
 
-#[derive(Debug, Clone)]
 /// A message in flight, as the queue orders it: its arrival, its place in
 /// sending order (which breaks ties), and the slot of [`SimNetwork`]'s parcels
 /// that holds its receiver and payload. The queue's sifts move these 24 bytes,
 /// not the payload.
+#[derive(Debug, Clone)]
 struct InFlight {
     at_s: f64,
     order: u64,

@@ -115,7 +115,7 @@ impl InnerLoop {
     skein_math::avx2_or_baseline! {
         /// The rotor commands of lanes `0..n` and which took the common case;
         /// compiled for AVX2 too (skein_math::isa).
-        pub(super) fn lane_commands(
+        fn lane_commands(
             &self,
             x: &AttitudeInputs,
             n: usize,
@@ -123,7 +123,7 @@ impl InnerLoop {
     }
 
     #[inline(always)]
-    pub(super) fn lane_commands_baseline(&self, x: &AttitudeInputs, n: usize) -> LaneCommands {
+    fn lane_commands_baseline(&self, x: &AttitudeInputs, n: usize) -> LaneCommands {
         let d = &*self.design;
         let q = &x.world_from_body;
         let qv = [q[0], q[1], q[2]];

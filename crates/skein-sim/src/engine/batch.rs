@@ -128,7 +128,7 @@ fn block_attitude(lanes: &mut Lanes<'_>, x: &mut AttitudeInputs) -> [bool; LANES
     let commands = inner.rotor_commands_lanes(x, m);
     for (lane, a) in lanes.iter_mut().enumerate() {
         if let (Some(a), true) = (a, slot_of[lane] < m) {
-            a.set_rotor_commands(commands[slot_of[lane]]);
+            a.command.rotor_radps = commands[slot_of[lane]];
             done[lane] = true;
         }
     }
@@ -240,7 +240,7 @@ pub fn run_together(sims: &mut [Simulation]) -> Vec<Summary> {
     if let Some(first) = sims[0].uavs.iter().find_map(Uav::quadrotor_inner).cloned() {
         for a in sims.iter_mut().flat_map(|s| s.uavs.iter_mut()) {
             if a.quadrotor_inner().is_some() {
-                a.adopt_design_of(&first);
+                a.inner.adopt_design_of(&first);
             }
         }
     }

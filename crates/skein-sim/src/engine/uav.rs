@@ -442,12 +442,6 @@ impl Uav {
         matches!(self.airframe, Airframe::Quadrotor { .. }).then_some(&self.inner)
     }
 
-    /// The inner loop takes `other`'s design where it is the same to the bit
-    /// ([`InnerLoop::adopt_design_of`]).
-    pub(super) fn adopt_design_of(&mut self, other: &InnerLoop) -> bool {
-        self.inner.adopt_design_of(other)
-    }
-
     /// A quadrotor's attitude-loop inputs written to `lane` of `x` (nothing for
     /// the other airframes).
     pub(super) fn load_attitude_lane(&self, x: &mut AttitudeInputs, lane: usize) {
@@ -460,11 +454,6 @@ impl Uav {
                 &state.rotor_speeds_radps,
             );
         }
-    }
-
-    /// The attitude loop's rotor commands, worked out for a block of UAVs.
-    pub(super) fn set_rotor_commands(&mut self, rotor_radps: [f64; 4]) {
-        self.command.rotor_radps = rotor_radps;
     }
 
     /// A quadrotor's side of the plant step before the plant: the attitude loop's
