@@ -48,14 +48,11 @@ impl AttitudeInputs {
             self.world_from_body[i][lane] = world_from_body.coords[i];
             self.rotor_speeds_radps[i][lane] = speed;
         }
-        for (i, (&thrust, &rate)) in sp
-            .thrust_world_n
-            .iter()
-            .zip(body_rates_radps.iter())
-            .enumerate()
-        {
-            self.thrust_world_n[i][lane] = thrust;
-            self.body_rates_radps[i][lane] = rate;
+        // Indexed, not nalgebra's zipped iterators: those compiled to a loop
+        // of some 150 instructions for six stores (docs/performance.md).
+        for i in 0..3 {
+            self.thrust_world_n[i][lane] = sp.thrust_world_n[i];
+            self.body_rates_radps[i][lane] = body_rates_radps[i];
         }
         self.yaw_rad[lane] = sp.yaw_rad;
     }
