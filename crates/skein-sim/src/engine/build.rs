@@ -80,6 +80,9 @@ struct BuildContext<'a> {
     inner: InnerLoop,
     /// What every UAV's energy meter needs of the true vehicle.
     energy: Arc<EnergyModel>,
+    /// The true vehicle's plant, one for every quadrotor (built once: a large
+    /// formation's control step reads it for every UAV, from one place).
+    plant: Option<Arc<QuadrotorPlant>>,
 }
 
 impl Simulation {
@@ -106,6 +109,13 @@ impl Simulation {
                 torque_coeff_nm_per_radps2: true_vehicle.torque_coeff_nm_per_radps2,
                 thrust_coeff: true_vehicle.thrust_coeff_n_per_radps2,
             }),
+            plant: match s.plant {
+                PlantKind::Quadrotor => Some(Arc::new(
+                    QuadrotorPlant::new(true_vehicle.clone(), s.gravity_mps2)
+                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
+                )),
+                PlantKind::DoubleIntegrator => None,
+            },
         };
         let uavs = (scenario.uavs.iter().enumerate())
             .map(|(index, u)| build_uav(&cx, index, u))
@@ -372,7 +382,7 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
     let s = &scenario.sim;
     // Every UAV flies the nominal vehicle's loop: clones share its constants.
     let inner = cx.inner.clone();
-    let airframe = build_airframe(scenario, cx.true_vehicle, u)?;
+    let airframe = build_airframe(cx, u);
     let disturbances = build_disturbances(scenario, index, cx.control_dt_s)?;
     let (outer, estimate) = build_outer_loop(cx, index, u, &inner)?;
     let mut metrics = UavMetrics::new(u.id, s.settle_s, cx.control_dt_s, cx.step_test);
@@ -429,28 +439,22 @@ fn build_uav(cx: &BuildContext<'_>, index: usize, u: &UavSpec) -> Result<Uav, Sc
 
 /// The true vehicle's airframe at rest at the UAV's start; one that starts above the
 /// ground starts in hover there.
-fn build_airframe(
-    scenario: &Scenario,
-    true_vehicle: &VehicleParams,
-    u: &UavSpec,
-) -> Result<Airframe, ScenarioError> {
-    let g = scenario.sim.gravity_mps2;
-    Ok(match scenario.sim.plant {
-        PlantKind::Quadrotor => {
+fn build_airframe(cx: &BuildContext<'_>, u: &UavSpec) -> Airframe {
+    let true_vehicle = cx.true_vehicle;
+    let g = cx.scenario.sim.gravity_mps2;
+    match &cx.plant {
+        Some(plant) => {
             let w0 = if u.start_m.z > 0.0 {
                 true_vehicle.hover_rotor_speed_radps(g)
             } else {
                 true_vehicle.rotor_speed_min_radps
             };
             Airframe::Quadrotor {
-                plant: Box::new(
-                    QuadrotorPlant::new(true_vehicle.clone(), g)
-                        .map_err(|e| ScenarioError::new("vehicle", e.to_string()))?,
-                ),
+                plant: Arc::clone(plant),
                 state: QuadState::at_rest(u.start_m, u.start_yaw_rad, w0),
             }
         }
-        PlantKind::DoubleIntegrator => Airframe::PointMass {
+        None => Airframe::PointMass {
             plant: PointMassPlant {
                 mass_kg: true_vehicle.mass_kg,
                 drag_n_s_per_m: Vector3::from(true_vehicle.drag_diag_n_s_per_m()),
@@ -462,7 +466,7 @@ fn build_airframe(
                 world_from_body: UnitQuaternion::from_euler_angles(0.0, 0.0, u.start_yaw_rad),
             },
         },
-    })
+    }
 }
 
 /// UAV `index`'s seeded disturbances and position sensor.

@@ -17,6 +17,7 @@ use skein_vehicle::estimator::ExtendedStateObserver;
 use skein_vehicle::inner::{AttitudeInputs, AttitudeSetpoint, Heading, InnerLoop};
 use skein_vehicle::plant::{GroundContact, PlantInput, QuadState, QuadrotorPlant};
 use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
+use std::sync::Arc;
 
 // One value per UAV, built once and never moved in the hot loop. The quadrotor's
 // plant (its constants) is behind a pointer: the batched plant steps with its own
@@ -24,7 +25,8 @@ use skein_vehicle::point_mass::{PointMassPlant, PointMassState};
 #[derive(Debug, Clone)]
 pub(super) enum Airframe {
     Quadrotor {
-        plant: Box<QuadrotorPlant>,
+        /// Shared by every quadrotor of the simulation (one true vehicle).
+        plant: Arc<QuadrotorPlant>,
         state: QuadState,
     },
     PointMass {
