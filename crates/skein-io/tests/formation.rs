@@ -405,3 +405,123 @@ fn the_model_rule_saves_95_percent_of_the_messages_at_the_periodic_error() {
         assert!(m <= 1.10 * p, "{file}: {m} against periodic {p}");
     }
 }
+
+/// Flies to its slot; the UAVs in `fail_ids` report a fault from `fail_after_s`
+/// on (a law hosted in another language whose code raised).
+#[derive(Debug, Clone)]
+struct Faulty {
+    id: u32,
+    fails: bool,
+    fail_after_s: f64,
+    t_s: f64,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FaultyParams {
+    fail_ids: Vec<u32>,
+    fail_after_s: f64,
+}
+
+impl skein_law::Law for Faulty {
+    type Message = ();
+
+    fn step(
+        &mut self,
+        obs: &skein_law::Observation<'_>,
+        _avoid: &mut skein_law::Avoid<'_, '_>,
+    ) -> skein_law::Step<()> {
+        self.t_s = obs.t_s;
+        let e = obs.position_estimate_m - obs.slot.position_m;
+        skein_law::Step::command(-2.0 * e - 2.0 * obs.velocity_estimate_mps)
+    }
+
+    fn fault(&self) -> Option<String> {
+        (self.fails && self.t_s >= self.fail_after_s).then(|| format!("UAV {} gave up", self.id))
+    }
+}
+
+impl skein_sim::laws::RegisteredLaw for Faulty {
+    type Params = FaultyParams;
+
+    fn new(
+        p: &FaultyParams,
+        _cx: &skein_sim::laws::LawContext<'_>,
+        setup: &skein_sim::laws::LawSetup<'_>,
+    ) -> Result<Self, String> {
+        Ok(Self {
+            id: setup.id(),
+            fails: p.fail_ids.contains(&setup.id()),
+            fail_after_s: p.fail_after_s,
+            t_s: 0.0,
+        })
+    }
+}
+
+/// The judges of a large formation's control step (stepped in parallel, its
+/// metric samples, law faults and divergence taken in the step's own pass
+/// when no trajectory row is kept) end a run as the sequential engine does:
+/// the first failed law by UAV order, at the same instant, with the same
+/// summary, with a recorder that keeps rows and one that keeps nothing.
+#[test]
+fn a_large_formation_s_judges_in_its_control_pass_match_the_sequential_ones() {
+    let mut registry = skein_sim::laws::Registry::builtin();
+    registry.register::<Faulty>("faulty");
+    skein_sim::laws::install(registry);
+    let mut text = String::from(
+        "schema = 1\nname = \"judged\"\nduration_s = 0.5\nseed = 4\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"faulty\"\n[controller.params]\nfail_ids = [33, 17]\nfail_after_s = 0.2\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\n[disturbance]\nposition_noise_m = 0.01\n",
+    );
+    for k in 0..40 {
+        let (x, y) = ((k % 8) as f64 * 3.0, (k / 8) as f64 * 3.0);
+        text.push_str(&format!(
+            "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 10.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
+            k + 1,
+            if k == 0 { 1.0 } else { 0.0 }
+        ));
+    }
+    let scenario = parse_scenario(&text, Path::new("judged.toml")).unwrap();
+    let run_with = |scenario: &skein_sim::Scenario, threshold: usize, rows: bool| {
+        let mut sim = Simulation::new(scenario.clone())
+            .unwrap()
+            .with_parallel_threshold(threshold);
+        if rows {
+            let mut rec = MemoryRecorder::default();
+            let Ok(summary) = sim.run(&mut rec, |_| true);
+            summary
+        } else {
+            let Ok(summary) = sim.run(&mut skein_sim::record::NullRecorder, |_| true);
+            summary
+        }
+    };
+    let sequential = run_with(&scenario, usize::MAX, false);
+    assert_eq!(sequential.status, Outcome::LawFailed);
+    let detail = sequential.status_detail.clone().unwrap_or_default();
+    assert!(
+        detail.starts_with("UAV 17's law failed at t = 0.2"),
+        "{detail}"
+    );
+    for rows in [false, true] {
+        assert_eq!(
+            run_with(&scenario, 1, rows),
+            sequential,
+            "rows kept: {rows}"
+        );
+    }
+    // No fault: the metrics sampled in the pass are the separate pass's, to
+    // the bit, and a divergence ends the run at the same UAV and instant.
+    let mut healthy = scenario.clone();
+    healthy.controller.params = toml::from_str("fail_ids = []\nfail_after_s = 0.0").unwrap();
+    let sequential = run_with(&healthy, usize::MAX, false);
+    assert_eq!(sequential.status, Outcome::Completed);
+    assert_eq!(run_with(&healthy, 1, false), sequential);
+    let mut tight = healthy;
+    tight.sim.divergence_error_m = Some(0.004);
+    let sequential = run_with(&tight, usize::MAX, false);
+    assert_eq!(
+        sequential.status,
+        Outcome::Diverged,
+        "{:?}",
+        sequential.status_detail
+    );
+    assert_eq!(run_with(&tight, 1, false), sequential);
+}

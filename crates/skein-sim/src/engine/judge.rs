@@ -60,6 +60,20 @@ pub(super) fn judge_detection(
     }
 }
 
+/// Whether `a` is still judged for divergence: flown by the scenario's own
+/// controller throughout (see [`Simulation::divergence_check`]).
+#[inline]
+pub(super) fn update_divergence_judging(a: &mut Uav) {
+    a.track.judged_for_divergence &=
+        a.link.mode == VehicleMode::Auto && !matches!(a.airframe, Airframe::External { .. });
+}
+
+/// `a` judged and further from its slot than `bound_m` at its newest sample.
+#[inline]
+pub(super) fn is_diverged(a: &Uav, bound_m: f64) -> bool {
+    a.track.judged_for_divergence && a.track.slot_error_m > bound_m
+}
+
 impl Simulation {
     /// Which UAVs the leader cannot reach while radios are dead (recorded for the
     /// summary). Needs the whole formation.
@@ -83,7 +97,10 @@ impl Simulation {
     /// Counts, for every UAV that did not trigger now, whether the event condition
     /// h1 holds on the true current information of its neighbours (an oracle only
     /// the simulator has). Cost: one pass over the links. Needs the whole formation.
-    pub(super) fn check_h1(&mut self) {
+    /// With `taken`, the snapshot of every law's event state is already in
+    /// `h1_states` (a large formation's control step takes it as it goes).
+    #[inline]
+    pub(super) fn check_h1(&mut self, taken: bool) {
         let t = self.time_s();
         let parallel = self.parallel();
         let Some(f) = self.formation.as_ref() else {
@@ -97,7 +114,9 @@ impl Simulation {
         // law).
         let mut states = std::mem::take(&mut self.h1_states);
         let snapshot = |a: &Uav| a.outer.event_state();
-        if parallel {
+        if taken {
+            debug_assert_eq!(states.len(), self.uavs.len());
+        } else if parallel {
             use rayon::prelude::*;
             self.uavs
                 .par_iter()
@@ -144,28 +163,35 @@ impl Simulation {
     /// throughout is judged: not an external vehicle (the caller flies it), nor
     /// one a ground station has put in another mode (`skein serve`: a mission or
     /// offboard flight goes where it is told, not to the slot).
+    #[inline]
     pub(super) fn divergence_check(&mut self, t_s: f64) -> Option<RunStatus> {
         let bound_m = self.divergence.bound_m();
         let parallel = self.parallel();
         each_uav(&mut self.uavs, parallel, |a| {
-            a.track.judged_for_divergence &= a.link.mode == VehicleMode::Auto
-                && !matches!(a.airframe, Airframe::External { .. });
+            update_divergence_judging(a);
         });
-        let diverged = |a: &&Uav| a.track.judged_for_divergence && a.track.slot_error_m > bound_m;
         let first = if parallel {
             use rayon::prelude::*;
-            self.uavs.par_iter().find_first(diverged)
+            self.uavs
+                .par_iter()
+                .position_first(|a| is_diverged(a, bound_m))
         } else {
-            self.uavs.iter().find(diverged)
+            self.uavs.iter().position(|a| is_diverged(a, bound_m))
         };
-        first.map(|a| RunStatus::Diverged {
+        first.map(|index| self.diverged_status(index, t_s))
+    }
+
+    /// The status of a run that UAV `index` ended by diverging.
+    pub(super) fn diverged_status(&self, index: usize, t_s: f64) -> RunStatus {
+        let a = &self.uavs[index];
+        RunStatus::Diverged {
             uav: a.id,
             t_s,
             reason: DivergedBecause::FormationError {
                 error_m: a.track.slot_error_m,
                 bound: self.divergence,
             },
-        })
+        }
     }
 
     pub(super) fn geometry_check(&mut self, t_s: f64) -> Option<RunStatus> {

@@ -228,18 +228,23 @@ impl Simulation {
         let tick = self.clock.tick;
         if tick >= self.clock.total_ticks {
             // Final sample at t = duration.
-            self.control();
+            self.control(false);
             self.flush_events(recorder)?;
             self.metrics_and_log(recorder, true)?;
             self.status = Some(RunStatus::Completed);
             return Ok(false);
         }
         if tick.is_multiple_of(self.clock.control_div) {
-            self.control();
+            let log = tick.is_multiple_of(self.clock.log_div);
+            // Without rows to keep, a large formation samples its metrics and
+            // judges divergence inside the control step's pass.
+            let observed = self.control(!(log && recorder.wants_rows()));
             self.flush_events(recorder)?;
-            self.metrics_and_log(recorder, tick.is_multiple_of(self.clock.log_div))?;
-            if self.status.is_none() {
-                self.status = self.divergence_check(self.time_s());
+            if !observed {
+                self.metrics_and_log(recorder, log)?;
+                if self.status.is_none() {
+                    self.status = self.divergence_check(self.time_s());
+                }
             }
         }
         Ok(true)

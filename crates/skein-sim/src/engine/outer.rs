@@ -3,7 +3,9 @@
 //! inner loops' setpoints set; then the judges run.
 
 use super::autopilot::linked_command;
+use super::judge::{is_diverged, update_divergence_judging};
 use super::member::Fleet;
+use super::report::{observe_uav, ObserveContext};
 use super::uav::{each_uav, Uav};
 use super::{FormationRuntime, Simulation};
 use crate::proximity::neighbour_lists;
@@ -11,7 +13,7 @@ use crate::record::EventRow;
 use crate::vehicle_link::{ModeChange, VehicleMode};
 use nalgebra::Vector3;
 use skein_avoid::{AvoidanceMethod, Kinematics, ObstacleMap};
-use skein_law::{Envelope, FlownStep, Observation};
+use skein_law::{Envelope, EventState, FlownStep, Observation};
 use skein_traj::ReferenceSample;
 
 /// What every UAV's outer loop reads at a control step (shared, read-only: the
@@ -37,28 +39,45 @@ struct ControlContext<'a> {
 }
 
 impl Simulation {
-    /// Outer loop of every UAV at the current time.
-    pub(super) fn control(&mut self) {
+    /// Outer loop of every UAV at the current time. With `observe`, a large
+    /// formation (one stepped in parallel) also takes the step's metric samples
+    /// and judges divergence in the same pass over its UAVs, while each UAV's
+    /// memory is in the cache, and true is returned: the caller then neither
+    /// samples the metrics ([`Self::metrics_and_log`], no rows) nor runs
+    /// [`Self::divergence_check`]. Same results as the separate passes: what a
+    /// UAV's sample and its judges read and write is its own, and its own side
+    /// of the step is done by then (test
+    /// `parallel_and_batched_stepping_give_the_same_run_as_sequential_single`).
+    pub(super) fn control(&mut self, observe: bool) -> bool {
         let t = self.time_s();
         let leader = self.scenario.leader.sample(t);
         let leader_ahead = self.scenario.leader.sample(t + self.feedforward_lead_s);
         self.deliver_arrivals(t);
-        // Each UAV's sensor draws from its own generator.
+        // Each UAV's sensor draws from its own generator. A large formation
+        // whose UAVs sense nothing of each other measures in its step's pass.
         let parallel = self.parallel();
-        each_uav(&mut self.uavs, parallel, |a| {
-            a.measured_position_m = a.disturbances.measure(a.airframe.position());
-        });
-        // None without avoidance (or alone): nothing sensed, nothing allocated.
-        let sensing = self.sense_others();
-        let sensed = |position: usize| -> &[usize] {
-            sensing.as_ref().map_or(&[], |(_, lists)| &lists[position])
-        };
-        let shared = OuterContext {
+        let measure_in_pass = parallel && !self.senses_others();
+        if !measure_in_pass {
+            each_uav(&mut self.uavs, parallel, measure);
+        }
+        let observing = (parallel && observe).then(|| ObserveContext {
             t_s: t,
-            dt_s: self.clock.control_dt_s,
-            leader,
-            leader_ahead,
-            map: &self.map,
+            leader_position_m: leader.position_m,
+            goal_m: self.goal_m,
+            attacked: (self.formation.as_ref()).is_some_and(|f| f.network.attack().is_attacked(t)),
+            log: false,
+            avoidance: &self.scenario.avoidance,
+        });
+        let inputs = StepInputs {
+            shared: OuterContext {
+                t_s: t,
+                dt_s: self.clock.control_dt_s,
+                leader,
+                leader_ahead,
+                map: &self.map,
+            },
+            // None without avoidance (or alone): nothing sensed, nothing allocated.
+            sensing: self.sense_others(),
         };
         let mut cx = ControlContext {
             t_s: t,
@@ -70,88 +89,48 @@ impl Simulation {
             pending_events: &mut self.pending_events,
             mode_changes: &mut self.mode_changes,
         };
-        // One UAV's outer loop reads only its own UAV and the shared context, and
-        // nothing it sends is delivered before the next control step; its inner
-        // loops' side of the command touches only itself.
-        // Before the law's step of a UAV in Auto (a vehicle link flies the
-        // others): its slot, and what it senses of the others.
-        let prepare = |a: &mut Uav, sensed_here: &[usize]| {
-            let others: Vec<Kinematics> = match &sensing {
-                Some((kin, _)) => sensed_here.iter().map(|&j| kin[j]).collect(),
-                None => Vec::new(),
-            };
-            prepare_uav(&shared, a);
-            others
-        };
         if !parallel {
-            // UAV by UAV: outer loop, its own side (judged, the inner loops'
-            // command), its broadcast sent. The step is used where it is made
-            // (neither it nor its envelope copied out of the outer loop's frame).
-            for (position, a) in self.uavs.iter_mut().enumerate() {
-                if a.link.mode != VehicleMode::Auto {
-                    fly_linked(&mut cx, &shared, a);
-                    continue;
-                }
-                let others = prepare(a, sensed(position));
-                let node = cx.fleet.node(position);
-                step_outer_loop(&shared, a, &others, |a, out| {
-                    finish_own(&cx.own(), node, a, out);
-                    if let Some(msg) = &out.broadcast {
-                        send_broadcast(&mut cx, node, msg);
-                    }
-                });
+            control_in_order(&mut self.uavs, &inputs, &mut cx);
+            self.check_h1(false);
+            self.check_reachability(t);
+            if self.status.is_none() {
+                let first_fault = self.uavs.iter().position(|a| a.outer.fault().is_some());
+                self.check_law_faults(t, first_fault);
             }
-        } else {
-            // A large formation in two phases: 1. each UAV's outer loop and its
-            // own side, in parallel; 2. in UAV order, the broadcasts sent and the
-            // vehicle links' commands. Each UAV's own side touches only itself and
-            // what no send changes (the attack's schedule, the radios' silences),
-            // so the results are those of UAV by UAV. The buffer is the last
-            // step's (no allocation per step).
-            use rayon::prelude::*;
-            let pending = &mut self.pending_sends;
-            let (own, fleet) = (cx.own(), &*cx.fleet);
-            pending.clear();
-            pending.par_extend((self.uavs.par_iter_mut().enumerate()).filter_map(
-                |(position, a)| {
-                    if a.link.mode != VehicleMode::Auto {
-                        return Some((position, None));
-                    }
-                    let others = prepare(a, sensed(position));
-                    let node = fleet.node(position);
-                    step_outer_loop(&shared, a, &others, |a, out| {
-                        finish_own(&own, node, a, out);
-                        out.broadcast.map(|msg| (position, Some(msg)))
-                    })
-                },
-            ));
-            for (position, msg) in pending.iter() {
-                match msg {
-                    Some(msg) => {
-                        let node = cx.fleet.node(*position);
-                        send_broadcast(&mut cx, node, msg);
-                    }
-                    None => fly_linked(&mut cx, &shared, &mut self.uavs[*position]),
-                }
-            }
+            return false;
         }
-        self.check_h1();
+        let pass = ParallelPass {
+            inputs: &inputs,
+            measure: measure_in_pass,
+            observing: observing.as_ref(),
+            divergence_bound_m: self.divergence.bound_m(),
+        };
+        let found = pass.run(
+            &mut self.uavs,
+            &mut self.h1_states,
+            &mut self.pending_sends,
+            &mut cx,
+        );
+        let observed = observing.is_some();
+        self.check_h1(true);
         self.check_reachability(t);
-        self.check_law_faults(t);
+        self.check_law_faults(t, found.first_fault);
+        if let (Some(index), None) = (found.first_diverged, &self.status) {
+            self.status = Some(self.diverged_status(index, t));
+        }
+        observed
     }
 
-    /// A law that failed ends the run, naming the UAV and why.
-    fn check_law_faults(&mut self, t_s: f64) {
+    /// A law that failed ends the run, naming the UAV and why: the first one,
+    /// at index `first` (None: no law failed).
+    fn check_law_faults(&mut self, t_s: f64, first: Option<usize>) {
         if self.status.is_some() {
             return;
         }
-        let fault = |a: &Uav| a.outer.fault().map(|f| (a.id, f));
-        let first = if self.parallel() {
-            use rayon::prelude::*;
-            self.uavs.par_iter().find_map_first(fault)
-        } else {
-            self.uavs.iter().find_map(fault)
-        };
+        let first = first.and_then(|i| {
+            let a = &self.uavs[i];
+            a.outer.fault().map(|f| (a.id, f))
+        });
         if let Some((uav, reason)) = first {
             self.status = Some(crate::status::RunStatus::LawFailed { uav, t_s, reason });
         }
@@ -175,12 +154,16 @@ impl Simulation {
         }
     }
 
+    /// Whether a UAV's avoider senses the others (avoidance on, more than one).
+    fn senses_others(&self) -> bool {
+        self.scenario.avoidance.config.method != AvoidanceMethod::None && self.uavs.len() > 1
+    }
+
     /// What each avoider senses of the others: measured positions and velocities
     /// of the UAVs within its range (on-board relative sensing, not the network).
     /// None where nothing is sensed (no avoidance, or one UAV).
     fn sense_others(&self) -> Option<(Vec<Kinematics>, Vec<Vec<usize>>)> {
-        let avoid = self.scenario.avoidance.config;
-        if avoid.method == AvoidanceMethod::None || self.uavs.len() <= 1 {
+        if !self.senses_others() {
             return None;
         }
         let kin: Vec<Kinematics> = self
@@ -206,6 +189,176 @@ impl Simulation {
         Some((kin, lists))
     }
 }
+
+/// A UAV's position measurement, from its own generator.
+#[inline]
+fn measure(a: &mut Uav) {
+    a.measured_position_m = a.disturbances.measure(a.airframe.position());
+}
+
+/// What every UAV's step reads besides its own: the shared context, and what
+/// each UAV senses of the others.
+struct StepInputs<'a> {
+    shared: OuterContext<'a>,
+    sensing: Option<(Vec<Kinematics>, Vec<Vec<usize>>)>,
+}
+
+impl StepInputs<'_> {
+    /// Before the law's step of a UAV in Auto (a vehicle link flies the
+    /// others): its slot, and what it senses of the others.
+    fn prepare(&self, a: &mut Uav, position: usize) -> Vec<Kinematics> {
+        let others: Vec<Kinematics> = match &self.sensing {
+            Some((kin, lists)) => lists[position].iter().map(|&j| kin[j]).collect(),
+            None => Vec::new(),
+        };
+        prepare_uav(&self.shared, a);
+        others
+    }
+}
+
+/// UAV by UAV: outer loop, its own side (judged, the inner loops' command), its
+/// broadcast sent. The step is used where it is made (neither it nor its
+/// envelope copied out of the outer loop's frame). One UAV's outer loop reads
+/// only its own UAV and the shared context, and nothing it sends is delivered
+/// before the next control step; its inner loops' side of the command touches
+/// only itself. (One caller; inlined there, as it was before it was split
+/// out: 0.4 % of a campaign's instructions.)
+#[inline(always)]
+fn control_in_order(uavs: &mut [Uav], inputs: &StepInputs<'_>, cx: &mut ControlContext<'_>) {
+    for (position, a) in uavs.iter_mut().enumerate() {
+        if a.link.mode != VehicleMode::Auto {
+            fly_linked(cx, &inputs.shared, a);
+            continue;
+        }
+        let others = inputs.prepare(a, position);
+        let node = cx.fleet.node(position);
+        step_outer_loop(&inputs.shared, a, &others, |a, out| {
+            finish_own(&cx.own(), node, a, out);
+            if let Some(msg) = &out.broadcast {
+                send_broadcast(cx, node, msg);
+            }
+        });
+    }
+}
+
+/// A large formation's control step in two phases: 1. each UAV's outer loop, its
+/// own side and its judges, in parallel; 2. in UAV order, the broadcasts sent
+/// and the vehicle links' commands (and those UAVs' judges). Each UAV's own side
+/// touches only itself and what no send changes (the attack's schedule, the
+/// radios' silences), so the results are those of UAV by UAV. The buffers are
+/// the last step's (no allocation per step).
+struct ParallelPass<'a> {
+    inputs: &'a StepInputs<'a>,
+    /// Each UAV's position measurement taken in the pass (nothing sensed of
+    /// the others needs them all first).
+    measure: bool,
+    /// The metric sample taken in the pass, and divergence judged.
+    observing: Option<&'a ObserveContext<'a>>,
+    divergence_bound_m: f64,
+}
+
+/// The first UAV (by index) whose law failed, and the first that diverged.
+struct Found {
+    first_fault: Option<usize>,
+    first_diverged: Option<usize>,
+}
+
+impl ParallelPass<'_> {
+    fn run(
+        &self,
+        uavs: &mut [Uav],
+        h1_states: &mut Vec<Option<EventState>>,
+        pending: &mut Vec<(usize, Option<Envelope>)>,
+        cx: &mut ControlContext<'_>,
+    ) -> Found {
+        use rayon::prelude::*;
+        use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
+        // Each UAV's judges after its own side (and after its vehicle link's
+        // command): its law's event state for the h1 check, its law's fault,
+        // and with `observing` its metric sample and divergence. The first
+        // UAV of a fault or a divergence is the least index found.
+        let (first_fault, first_diverged) =
+            (AtomicUsize::new(usize::MAX), AtomicUsize::new(usize::MAX));
+        let settle = |position: usize, a: &mut Uav, h1: &mut Option<EventState>| {
+            *h1 = a.outer.event_state();
+            if a.outer.fault().is_some() {
+                first_fault.fetch_min(position, Relaxed);
+            }
+            if let Some(ocx) = self.observing {
+                observe_uav(ocx, a);
+                update_divergence_judging(a);
+                if is_diverged(a, self.divergence_bound_m) {
+                    first_diverged.fetch_min(position, Relaxed);
+                }
+            }
+        };
+        let shared = &self.inputs.shared;
+        let (own, fleet) = (cx.own(), &*cx.fleet);
+        // One UAV's phase 1: Some for what phase 2 does for it.
+        let step = |position: usize, a: &mut Uav, h1: &mut Option<EventState>| {
+            if self.measure {
+                measure(a);
+            }
+            if a.link.mode != VehicleMode::Auto {
+                return Some((position, None));
+            }
+            let others = self.inputs.prepare(a, position);
+            let node = fleet.node(position);
+            step_outer_loop(shared, a, &others, |a, out| {
+                finish_own(&own, node, a, out);
+                settle(position, a, h1);
+                out.broadcast.map(|msg| (position, Some(msg)))
+            })
+        };
+        h1_states.resize(uavs.len(), None);
+        pending.clear();
+        // In runs of UAVs, each asking for the next one's memory first.
+        pending.par_extend(
+            (uavs.par_chunks_mut(PASS_RUN))
+                .zip(h1_states.par_chunks_mut(PASS_RUN))
+                .enumerate()
+                .flat_map_iter(|(run, (uavs, h1))| {
+                    let mut k = 0;
+                    std::iter::from_fn(move || {
+                        while k < uavs.len() {
+                            if let Some(next) = uavs.get(k + 1) {
+                                next.prefetch_control_step();
+                            }
+                            let done = step(run * PASS_RUN + k, &mut uavs[k], &mut h1[k]);
+                            k += 1;
+                            if done.is_some() {
+                                return done;
+                            }
+                        }
+                        None
+                    })
+                }),
+        );
+        for (position, msg) in pending.iter() {
+            match msg {
+                Some(msg) => {
+                    let node = cx.fleet.node(*position);
+                    send_broadcast(cx, node, msg);
+                }
+                None => {
+                    let a = &mut uavs[*position];
+                    fly_linked(cx, shared, a);
+                    settle(*position, a, &mut h1_states[*position]);
+                }
+            }
+        }
+        let found = |first: AtomicUsize| Some(first.into_inner()).filter(|&i| i != usize::MAX);
+        Found {
+            first_fault: found(first_fault),
+            first_diverged: found(first_diverged),
+        }
+    }
+}
+
+/// A large formation's control pass takes its UAVs in runs of this many, in
+/// order within a run (each UAV's memory asked for while the one before it
+/// computes); the runs go to the threads.
+const PASS_RUN: usize = 64;
 
 /// A head-on pair: both vehicles brake for each other.
 const HEAD_ON_BRAKERS: f64 = 2.0;

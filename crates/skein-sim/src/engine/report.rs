@@ -248,19 +248,19 @@ impl Simulation {
 
 /// One trajectory row of `a` at `t`.
 /// What every UAV's metric sample reads at a control step.
-struct ObserveContext<'a> {
-    t_s: f64,
-    leader_position_m: Vector3<f64>,
-    goal_m: Vector3<f64>,
-    attacked: bool,
-    log: bool,
-    avoidance: &'a crate::scenario::AvoidanceSpec,
+pub(super) struct ObserveContext<'a> {
+    pub(super) t_s: f64,
+    pub(super) leader_position_m: Vector3<f64>,
+    pub(super) goal_m: Vector3<f64>,
+    pub(super) attacked: bool,
+    pub(super) log: bool,
+    pub(super) avoidance: &'a crate::scenario::AvoidanceSpec,
 }
 
 skein_math::avx2_or_baseline! {
     /// One UAV's metric sample observed, and its trajectory row when it is
     /// logged now; compiled for AVX2 too (skein_math::isa).
-    fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow>
+    pub(super) fn observe_uav(cx: &ObserveContext<'_>, a: &mut Uav) -> Option<TrajectoryRow>
         => observe_uav_avx2, observe_uav_baseline
 }
 

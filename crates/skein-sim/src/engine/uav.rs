@@ -394,7 +394,39 @@ pub(super) struct Uav {
     pub(super) policy_accel_mps2: Option<Vector3<f64>>,
 }
 
+/// Asks the cache for every line of `value` (a hint: no effect on any result).
+#[inline(always)]
+fn prefetch<T: ?Sized>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let start = (value as *const T).cast::<i8>();
+        for offset in (0..std::mem::size_of_val(value)).step_by(64) {
+            // SAFETY: a prefetch reads nothing and cannot fault, and the
+            // address is inside `value`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(start.add(offset)) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
 impl Uav {
+    /// Starts the loads of what this UAV's control step reads: the UAV, and
+    /// what it keeps behind pointers (its law, random processes, metrics, track
+    /// and link). A large formation's control step asks for the next UAV's
+    /// while it computes this one's, so that the next one's memory, far out of
+    /// the cache since the last control step, arrives in the meantime.
+    #[inline(always)]
+    pub(super) fn prefetch_control_step(&self) {
+        prefetch(self);
+        prefetch(&*self.outer);
+        prefetch(&*self.disturbances.processes);
+        prefetch(&*self.metrics);
+        prefetch(&*self.track);
+        prefetch(&*self.link);
+    }
+
     /// One plant step (with the attitude loop when it is due) and its validity
     /// check, behind the same screen as the batched plant's.
     pub(super) fn step_plant(
