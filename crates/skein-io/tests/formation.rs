@@ -237,19 +237,27 @@ fn a_low_gain_is_refused_unless_allowed() {
         .any(|w| w.contains("below the sufficient condition")));
 }
 
+/// `n` UAVs hovering at 10 m on a grid `per_row` wide, 3 m apart, each at its
+/// slot; UAV 1 hears the leader.
+fn grid_of_uavs(n: usize, per_row: usize) -> String {
+    (0..n)
+        .map(|k| {
+            let (x, y) = ((k % per_row) as f64 * 3.0, (k / per_row) as f64 * 3.0);
+            format!(
+                "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 10.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
+                k + 1,
+                if k == 0 { 1.0 } else { 0.0 }
+            )
+        })
+        .collect()
+}
+
 #[test]
 fn parallel_and_batched_stepping_give_the_same_run_as_sequential_single() {
-    let mut text = String::from(
+    let text = String::from(
         "schema = 1\nname = \"par\"\nduration_s = 1.0\nseed = 9\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"formation\"\nallow_low_gain = true\nallow_fast_design = true\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\nloss = 0.1\n[disturbance]\nposition_noise_m = 0.01\nturbulence = \"light\"\n[attack]\nkind = \"windows\"\nwindows_s = [[0.4, 0.6]]\n",
     );
-    for k in 0..300 {
-        let (x, y) = ((k % 20) as f64 * 3.0, (k / 20) as f64 * 3.0);
-        text.push_str(&format!(
-            "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 10.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
-            k + 1,
-            if k == 0 { 1.0 } else { 0.0 }
-        ));
-    }
+    let text = text + &grid_of_uavs(300, 20);
     let scenario = parse_scenario(&text, Path::new("par.toml")).unwrap();
     // Built once each (the design of 300 UAVs is most of a debug build's time).
     let run_with = |built: &Simulation, threshold: usize, single_plant: bool| {
@@ -468,17 +476,10 @@ fn a_large_formation_s_judges_in_its_control_pass_match_the_sequential_ones() {
     let mut registry = skein_sim::laws::Registry::builtin();
     registry.register::<Faulty>("faulty");
     skein_sim::laws::install(registry);
-    let mut text = String::from(
+    let text = String::from(
         "schema = 1\nname = \"judged\"\nduration_s = 0.5\nseed = 4\n[leader]\nkind = \"hover\"\nposition_m = [0.0, 0.0, 10.0]\n[controller]\nkind = \"faulty\"\n[controller.params]\nfail_ids = [33, 17]\nfail_after_s = 0.2\n[network]\ntopology = \"random\"\nlatency_ms = 2.0\n[disturbance]\nposition_noise_m = 0.01\n",
     );
-    for k in 0..40 {
-        let (x, y) = ((k % 8) as f64 * 3.0, (k / 8) as f64 * 3.0);
-        text.push_str(&format!(
-            "[[uav]]\nid = {}\nstart_m = [{x}, {y}, 10.0]\noffset_m = [{x}, {y}, 0.0]\nleader_gain = {}\n",
-            k + 1,
-            if k == 0 { 1.0 } else { 0.0 }
-        ));
-    }
+    let text = text + &grid_of_uavs(40, 8);
     let scenario = parse_scenario(&text, Path::new("judged.toml")).unwrap();
     let run_with = |scenario: &skein_sim::Scenario, threshold: usize, rows: bool| {
         let mut sim = Simulation::new(scenario.clone())
