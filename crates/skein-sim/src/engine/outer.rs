@@ -46,8 +46,9 @@ impl Simulation {
     /// samples the metrics ([`Self::metrics_and_log`], no rows) nor runs
     /// [`Self::divergence_check`]. Same results as the separate passes: what a
     /// UAV's sample and its judges read and write is its own, and its own side
-    /// of the step is done by then (test
-    /// `parallel_and_batched_stepping_give_the_same_run_as_sequential_single`).
+    /// of the step is done by then (tests
+    /// `parallel_and_batched_stepping_give_the_same_run_as_sequential_single`,
+    /// `a_large_formation_s_judges_in_its_control_pass_match_the_sequential_ones`).
     pub(super) fn control(&mut self, observe: bool) -> bool {
         let t = self.time_s();
         let leader = self.scenario.leader.sample(t);
@@ -60,13 +61,14 @@ impl Simulation {
         if !measure_in_pass {
             each_uav(&mut self.uavs, parallel, measure);
         }
-        let observing = (parallel && observe).then(|| ObserveContext {
-            t_s: t,
-            leader_position_m: leader.position_m,
-            goal_m: self.goal_m,
-            attacked: (self.formation.as_ref()).is_some_and(|f| f.network.attack().is_attacked(t)),
-            log: false,
-            avoidance: &self.scenario.avoidance,
+        let observing = (parallel && observe).then(|| {
+            ObserveContext::at(
+                &self.scenario,
+                self.formation.as_ref(),
+                self.goal_m,
+                t,
+                false,
+            )
         });
         let inputs = StepInputs {
             shared: OuterContext {

@@ -18,19 +18,13 @@ impl Simulation {
         log: bool,
     ) -> Result<(), R::Error> {
         let t = self.time_s();
-        let leader = self.scenario.leader.sample(t);
-        let attacked = self
-            .formation
-            .as_ref()
-            .is_some_and(|f| f.network.attack().is_attacked(t));
-        let cx = ObserveContext {
-            t_s: t,
-            leader_position_m: leader.position_m,
-            goal_m: self.goal_m,
-            attacked,
-            log: log && recorder.wants_rows(),
-            avoidance: &self.scenario.avoidance,
-        };
+        let cx = ObserveContext::at(
+            &self.scenario,
+            self.formation.as_ref(),
+            self.goal_m,
+            t,
+            log && recorder.wants_rows(),
+        );
         if self.parallel() && !cx.log {
             // Each UAV's metrics in parallel, no row to keep.
             use rayon::prelude::*;
@@ -246,15 +240,35 @@ impl Simulation {
     }
 }
 
-/// One trajectory row of `a` at `t`.
 /// What every UAV's metric sample reads at a control step.
 pub(super) struct ObserveContext<'a> {
-    pub(super) t_s: f64,
-    pub(super) leader_position_m: Vector3<f64>,
-    pub(super) goal_m: Vector3<f64>,
-    pub(super) attacked: bool,
-    pub(super) log: bool,
-    pub(super) avoidance: &'a crate::scenario::AvoidanceSpec,
+    t_s: f64,
+    leader_position_m: Vector3<f64>,
+    goal_m: Vector3<f64>,
+    attacked: bool,
+    log: bool,
+    avoidance: &'a crate::scenario::AvoidanceSpec,
+}
+
+impl<'a> ObserveContext<'a> {
+    /// The samples' context at `t_s`; with `log`, the rows of the logged UAVs
+    /// are kept too.
+    pub(super) fn at(
+        scenario: &'a crate::scenario::Scenario,
+        formation: Option<&FormationRuntime>,
+        goal_m: Vector3<f64>,
+        t_s: f64,
+        log: bool,
+    ) -> Self {
+        Self {
+            t_s,
+            leader_position_m: scenario.leader.sample(t_s).position_m,
+            goal_m,
+            attacked: formation.is_some_and(|f| f.network.attack().is_attacked(t_s)),
+            log,
+            avoidance: &scenario.avoidance,
+        }
+    }
 }
 
 skein_math::avx2_or_baseline! {
